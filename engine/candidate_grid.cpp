@@ -1,0 +1,88 @@
+#include "engine/candidate_grid.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace dermis {
+
+std::vector<Box3> expanded_triangle_boxes(Span<const float> xyz, Span<const VertexIndex> triangles, double e) {
+  const std::size_t nt = triangles.size() / 3;
+  std::vector<Box3> boxes(nt);
+  const float ef = static_cast<float>(e);
+  for (std::size_t t = 0; t < nt; ++t) {
+    Box3 b;
+    for (int k = 0; k < 3; ++k) b.extend(xyz.data() + 3 * std::size_t(triangles[3 * t + k]));
+    for (int k = 0; k < 3; ++k) {
+      b.lo[k] -= ef;
+      b.hi[k] += ef;
+    }
+    boxes[t] = b;
+  }
+  return boxes;
+}
+
+CandidateGrid CandidateGrid::build(std::vector<Box3> boxes, double cells_per_triangle) {
+  CandidateGrid g;
+  g.boxes_ = std::move(boxes);
+  const std::size_t nt = g.boxes_.size();
+  Box3 all;
+  double extent_sum = 0;
+  for (const Box3& b : g.boxes_) {
+    all.extend(b);
+    extent_sum += std::max({double(b.hi[0]) - b.lo[0], double(b.hi[1]) - b.lo[1], double(b.hi[2]) - b.lo[2]});
+  }
+  g.all_ = all;
+  if (nt == 0 || !all.valid()) {
+    g.offsets_.assign(1, 0);
+    return g;
+  }
+  double size[3];
+  for (int k = 0; k < 3; ++k) {
+    g.origin_[k] = all.lo[k];
+    size[k] = std::max(double(all.hi[k]) - all.lo[k], 1e-30);
+  }
+  // Cell edge: the mean box extent, grown until the grid has at most cells_per_triangle * nt cells.
+  double cell = std::max(extent_sum / double(nt), 1e-30);
+  const double max_cells = std::max(1.0, cells_per_triangle * double(nt));
+  for (;;) {
+    double cells = 1;
+    for (int k = 0; k < 3; ++k) cells *= std::floor(size[k] / cell) + 1;
+    if (cells <= max_cells) break;
+    cell *= 1.25;
+  }
+  for (int k = 0; k < 3; ++k) g.dims_[k] = static_cast<int>(std::floor(size[k] / cell)) + 1;
+  g.inv_cell_ = 1.0 / cell;
+  const std::size_t ncell = std::size_t(g.dims_[0]) * g.dims_[1] * g.dims_[2];
+  const auto range = [&](const Box3& b, int lo[3], int hi[3]) {
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = std::clamp(static_cast<int>(std::floor((double(b.lo[k]) - g.origin_[k]) * g.inv_cell_)), 0, g.dims_[k] - 1);
+      hi[k] = std::clamp(static_cast<int>(std::floor((double(b.hi[k]) - g.origin_[k]) * g.inv_cell_)), 0, g.dims_[k] - 1);
+    }
+  };
+  std::vector<std::uint32_t> counts(ncell + 1, 0);
+  int lo[3], hi[3];
+  for (const Box3& b : g.boxes_) {
+    range(b, lo, hi);
+    for (int z = lo[2]; z <= hi[2]; ++z)
+      for (int y = lo[1]; y <= hi[1]; ++y)
+        for (int x = lo[0]; x <= hi[0]; ++x) ++counts[(std::size_t(z) * g.dims_[1] + y) * g.dims_[0] + x];
+  }
+  g.offsets_.assign(ncell + 1, 0);
+  for (std::size_t c = 0; c < ncell; ++c) g.offsets_[c + 1] = g.offsets_[c] + counts[c];
+  g.items_.resize(g.offsets_[ncell]);
+  std::vector<std::uint32_t> fill(g.offsets_.begin(), g.offsets_.end() - 1);
+  for (std::size_t t = 0; t < nt; ++t) {
+    range(g.boxes_[t], lo, hi);
+    for (int z = lo[2]; z <= hi[2]; ++z)
+      for (int y = lo[1]; y <= hi[1]; ++y)
+        for (int x = lo[0]; x <= hi[0]; ++x)
+          g.items_[fill[(std::size_t(z) * g.dims_[1] + y) * g.dims_[0] + x]++] = static_cast<TriangleIndex>(t);
+  }
+  return g;
+}
+
+std::size_t CandidateGrid::memory_bytes() const {
+  return boxes_.size() * sizeof(Box3) + offsets_.size() * 4 + items_.size() * 4;
+}
+
+}  // namespace dermis

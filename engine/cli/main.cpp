@@ -1,0 +1,387 @@
+// The dermis command line: a thin layer that parses flags into settings structs and calls the
+// library (engine/*.hpp). Exit codes: 0 ok, 2 usage, 3 bad input, 4 cannot write, 130 interrupted.
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+#include <tbb/task_arena.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include "engine/cli/progress.hpp"
+#include "engine/compare.hpp"
+#include "engine/control.hpp"
+#include "engine/generate.hpp"
+#include "engine/interrupt.hpp"
+#include "engine/parameterize.hpp"
+#include "engine/reconstruct.hpp"
+#include "engine/simplify.hpp"
+#include "formats/error.hpp"
+#include "formats/mesh_io.hpp"
+#include "formats/skin.hpp"
+#include "kernels/mesh_stats.hpp"
+
+using json = nlohmann::ordered_json;
+using namespace dermis;
+
+namespace {
+
+constexpr int kExitUsage = 2, kExitInput = 3, kExitWrite = 4, kExitInterrupted = 130;
+
+struct Common {
+  bool json = false;
+  bool quiet = false;
+  int threads = 0;
+};
+
+double since(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
+int thread_count() { return tbb::this_task_arena::max_concurrency(); }
+
+// Refuses to overwrite an input.
+void check_output(const std::string& out, std::initializer_list<std::string> inputs) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::exists(out, ec)) return;
+  for (const std::string& in : inputs)
+    if (!in.empty() && fs::equivalent(out, in, ec))
+      throw WriteError("refusing to overwrite the input " + in + " with the output");
+}
+
+void emit(const Common& c, const json& j, const std::string& human) {
+  if (!c.quiet && !human.empty()) std::cout << human;
+  if (c.json) std::cout << j.dump() << std::endl;
+}
+
+std::string fmt(const char* f, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, f, v);
+  return b;
+}
+
+std::string hex64(std::uint64_t v) {
+  char b[24];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
+  return b;
+}
+
+json stats_json(const DistanceStats& s, double diag) {
+  return {{"min", s.min}, {"max", s.max}, {"mean", s.mean()}, {"rms", s.rms()},
+          {"min_rel", s.min / diag}, {"max_rel", s.max / diag}, {"mean_rel", s.mean() / diag}, {"rms_rel", s.rms() / diag}};
+}
+
+json mesh_stats_json(const MeshStats& s) {
+  return {{"vertices", s.vertices}, {"triangles", s.triangles}, {"degenerate_triangles", s.degenerate_triangles},
+          {"duplicate_vertices", s.duplicate_vertices}, {"unreferenced_vertices", s.unreferenced_vertices},
+          {"boundary_edges", s.boundary_edges}, {"non_manifold_edges", s.non_manifold_edges},
+          {"bbox_diagonal", s.bbox_diagonal}, {"mean_edge_length", s.mean_edge_length}};
+}
+
+json header_json(const SkinHeader& h) {
+  return {{"version", std::to_string(h.major) + "." + std::to_string(h.minor)},
+          {"record_encoding", h.record_encoding == kSkinEncodingFloat32 ? "float32-planes" : "unknown"},
+          {"subdivide_levels", h.params.subdivide_levels},
+          {"normals", to_string(h.params.normals)},
+          {"direction", to_string(h.params.direction)},
+          {"unmapped", to_string(h.params.unmapped)},
+          {"expansion", h.params.expansion},
+          {"alpha", h.params.alpha},
+          {"beta", h.params.beta},
+          {"max_abs_d", std::isfinite(h.params.max_abs_d) ? json(h.params.max_abs_d) : json("none")},
+          {"max_error", h.params.max_error},
+          {"max_error_relative", h.params.max_error_relative},
+          {"control", {{"vertices", h.control.vertices}, {"triangles", h.control.triangles},
+                       {"face_hash", hex64(h.control.face_hash)},
+                       {"bbox_diagonal", h.control_diagonal}}},
+          {"scan", {{"vertices", h.scan_vertices}, {"triangles", h.scan_triangles}, {"mapped_vertices", h.mapped_vertices},
+                    {"kept_triangles", h.kept_triangles}, {"bbox_diagonal", h.scan_diagonal}}},
+          {"chunk_vertices", h.chunk_vertices}};
+}
+
+void add_common(CLI::App* app, Common& c) {
+  app->add_flag("--json", c.json, "Print one JSON object as the last line on stdout");
+  app->add_flag("-q,--quiet", c.quiet, "No human-readable summary");
+  app->add_option("-j,--threads", c.threads, "Worker threads (default: all cores)")->check(CLI::Range(1, 1024));
+}
+
+NormalWeighting parse_normals(const std::string& s) { return s == "angle" ? NormalWeighting::kAngle : NormalWeighting::kEqual; }
+Direction parse_direction(const std::string& s) { return s == "exact" ? Direction::kExact : Direction::kThesis; }
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  install_interrupt_handlers();
+  CLI::App app{"dermis: 3D-skin capture and reconstruction of high-resolution scans (Soon 2006)"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "dermis 0.1.0 (skin format 1.0)");
+  Common common;
+  std::unique_ptr<tbb::global_control> threads_limit;
+  std::function<int()> run;
+
+  // simplify
+  std::string s_in, s_out;
+  std::size_t s_triangles = 0;
+  double s_fraction = 0;
+  CLI::App* simplify = app.add_subcommand("simplify", "Make a control model from a scan (meshoptimizer, quadric edge collapse)");
+  simplify->add_option("input", s_in, "Scan (.ply .obj .stl .drc)")->required();
+  simplify->add_option("--triangles", s_triangles, "Target triangle count");
+  simplify->add_option("--fraction", s_fraction, "Target as a fraction of the input's triangles (e.g. 0.02)")->check(CLI::Range(1e-9, 1.0));
+  simplify->add_option("-o,--output", s_out, "Output mesh (.ply .obj .drc)")->required();
+  add_common(simplify, common);
+
+  // subdivide
+  std::string d_in, d_out;
+  int d_levels = 1;
+  CLI::App* subdivide = app.add_subcommand("subdivide", "Loop subdivision (Loop 1987; crease rules on boundary and non-manifold edges)");
+  subdivide->add_option("input", d_in, "Mesh")->required();
+  subdivide->add_option("--levels", d_levels, "Subdivision levels")->check(CLI::Range(0, 8));
+  subdivide->add_option("-o,--output", d_out, "Output mesh")->required();
+  add_common(subdivide, common);
+
+  // parameterize
+  ParameterizeSettings ps;
+  std::string p_normals = "equal", p_direction = "thesis";
+  CLI::App* param = app.add_subcommand("parameterize", "Capture a scan as a 3D skin on a control model (thesis 4.2-4.3)");
+  param->add_option("scan", ps.scan_path, "Scan (subject model): .ply streamed; .obj .stl .drc loaded")->required();
+  param->add_option("--control", ps.control_path, "Control model")->required();
+  param->add_option("-o,--output", ps.output_path, "Output .skin")->required();
+  param->add_option("--subdivide-control", ps.subdivide_levels, "Loop-subdivide the control N times first (thesis 4.3.2)")->check(CLI::Range(0, 6));
+  param->add_option("--normals", p_normals, "Vertex normals: equal (thesis: equal-weight face average) or angle")->check(CLI::IsMember({"equal", "angle"}));
+  param->add_option("--direction", p_direction, "Offset direction for the error heuristic and the default rebuild: thesis (eq. 4.5) or exact")->check(CLI::IsMember({"thesis", "exact"}));
+  param->add_option("--expansion", ps.expansion, "Bounding-box expansion e, absolute (default: --expansion-edges x mean control edge)");
+  param->add_option("--expansion-edges", ps.expansion_edges, "e relative to the mean edge length of the subdivided control")->capture_default_str();
+  param->add_option("--alpha", ps.alpha, "Lower bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
+  param->add_option("--beta", ps.beta, "Upper bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
+  param->add_option("--max-d", ps.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)");
+  param->add_option("--max-error", ps.max_error_relative, "Reconstruction-error threshold relative to the control's bbox diagonal")->capture_default_str();
+  param->add_option("--tile-vertices", ps.tile_vertices, "Vertices per streamed tile / skin chunk")->check(CLI::Range(1, 1 << 21))->capture_default_str();
+  param->add_option("--zstd-level", ps.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
+  add_common(param, common);
+
+  // reconstruct
+  ReconstructSettings rs;
+  int r_levels = -1;
+  std::string r_direction;
+  CLI::App* recon = app.add_subcommand("reconstruct", "Rebuild a scan from its 3D skin on a (possibly edited) control (thesis 4.4)");
+  recon->add_option("skin", rs.skin_path, "Input .skin")->required();
+  recon->add_option("--control", rs.control_path, "Control model (same structure as at capture)")->required();
+  recon->add_option("-o,--output", rs.output_path, "Output .ply")->required();
+  recon->add_option("--subdivide-control", r_levels, "Override the skin's subdivision level")->check(CLI::Range(0, 6));
+  recon->add_option("--direction", r_direction, "thesis (eq. 4.5) or exact (default: the skin's)")->check(CLI::IsMember({"thesis", "exact"}));
+  add_common(recon, common);
+
+  // compare
+  std::string c_a, c_b;
+  CLI::App* compare = app.add_subcommand("compare", "Metro-style distances between two meshes, both ways, and Hausdorff");
+  compare->add_option("a", c_a, "Mesh A")->required();
+  compare->add_option("b", c_b, "Mesh B (reference: relative figures use its bbox diagonal)")->required();
+  add_common(compare, common);
+
+  // info
+  std::string i_in;
+  CLI::App* info = app.add_subcommand("info", "Describe a .skin (verifying every chunk) or a mesh (soundness counts)");
+  info->add_option("file", i_in, "A .skin or a mesh")->required();
+  add_common(info, common);
+
+  // generate
+  std::string g_out;
+  std::size_t g_triangles = 500000;
+  std::uint32_t g_seed = 1;
+  CLI::App* gen = app.add_subcommand("generate", "Write a procedural scan-like surface (for demos and derived benchmarks)");
+  gen->add_option("--triangles", g_triangles, "Approximate triangle count")->capture_default_str();
+  gen->add_option("--seed", g_seed, "Noise seed")->capture_default_str();
+  gen->add_option("-o,--output", g_out, "Output mesh")->required();
+  add_common(gen, common);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : kExitUsage;
+  }
+  if (common.threads > 0)
+    threads_limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, common.threads);
+
+  try {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (simplify->parsed()) {
+      check_output(s_out, {s_in});
+      TriangleMesh m = read_mesh(s_in);
+      validate_mesh(m, s_in);
+      const double t_read = since(t0);
+      std::size_t target = s_triangles;
+      if (!target && s_fraction > 0) target = static_cast<std::size_t>(s_fraction * double(m.triangle_count()));
+      if (!target) throw CLI::ValidationError("simplify", "give --triangles or --fraction");
+      const auto t1 = std::chrono::steady_clock::now();
+      SimplifyReport r;
+      const TriangleMesh out = simplify_mesh(m, target, &r);
+      const double t_simplify = since(t1);
+      write_mesh(s_out, out, "dermis simplify");
+      json j = {{"schema", "dermis.simplify/1"}, {"input", s_in}, {"output", s_out},
+                {"subject_vertices", m.vertex_count()}, {"subject_triangles", m.triangle_count()},
+                {"target_triangles", target}, {"output_vertices", r.output_vertices}, {"output_triangles", r.output_triangles},
+                {"relative_error", r.relative_error}, {"sloppy_fallback", r.sloppy},
+                {"seconds", {{"read", t_read}, {"simplify", t_simplify}, {"total", since(t0)}}}, {"threads", thread_count()}};
+      emit(common, j, "simplified " + std::to_string(m.triangle_count()) + " -> " + std::to_string(r.output_triangles) +
+                          " triangles (" + std::to_string(r.output_vertices) + " vertices), error " + fmt("%.3g", r.relative_error) +
+                          " of the extent" + (r.sloppy ? " (sloppy fallback)" : "") + "\n");
+      return 0;
+    }
+    if (subdivide->parsed()) {
+      check_output(d_out, {d_in});
+      TriangleMesh m = read_mesh(d_in);
+      validate_mesh(m, d_in);
+      const TriangleMesh out = loop_subdivide(m, d_levels);
+      write_mesh(d_out, out, "dermis subdivide --levels " + std::to_string(d_levels));
+      json j = {{"schema", "dermis.subdivide/1"}, {"subject_vertices", m.vertex_count()}, {"subject_triangles", m.triangle_count()},
+                {"levels", d_levels}, {"output_vertices", out.vertex_count()}, {"output_triangles", out.triangle_count()},
+                {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
+      emit(common, j, "Loop x" + std::to_string(d_levels) + ": " + std::to_string(m.triangle_count()) + " -> " +
+                          std::to_string(out.triangle_count()) + " triangles\n");
+      return 0;
+    }
+    if (param->parsed()) {
+      check_output(ps.output_path, {ps.scan_path, ps.control_path});
+      ps.normals = parse_normals(p_normals);
+      ps.direction = parse_direction(p_direction);
+      ProgressBar bar("parameterize", !common.quiet);
+      ps.progress = [&](double f) { bar.update(f); };
+      const ParameterizeReport r = parameterize(ps);
+      bar.done();
+      const SkinHeader& h = r.header;
+      const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
+      const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
+      json j = {{"schema", "dermis.parameterize/1"}, {"scan", ps.scan_path}, {"control", ps.control_path}, {"output", ps.output_path},
+                {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
+                {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
+                {"output_triangles", h.kept_triangles}, {"coverage", cov},
+                {"mapped_inside", r.stats.inside}, {"candidate_pairs", r.stats.candidates},
+                {"control_vertices", r.control_base_vertices}, {"control_triangles", r.control_base_triangles},
+                {"subdivided_control_vertices", h.control.vertices}, {"subdivided_control_triangles", h.control.triangles},
+                {"roundtrip_error", {{"direction", to_string(h.params.direction)}, {"max", r.stats.max_error},
+                                     {"max_rel", r.stats.max_error / diag},
+                                     {"mean_rel", r.stats.mapped ? r.stats.sum_error / double(r.stats.mapped) / diag : 0},
+                                     {"thesis_max_rel", r.stats.max_error_thesis / diag},
+                                     {"thesis_mean_rel", r.stats.mapped ? r.stats.sum_error_thesis / double(r.stats.mapped) / diag : 0},
+                                     {"exact_max_rel", r.stats.max_error_exact / diag}}},
+                {"settings", header_json(h)}, {"skin_bytes", r.skin_bytes}, {"streamed", r.streamed},
+                {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide}, {"build", r.seconds_build},
+                             {"stream", r.seconds_stream}, {"map_cpu", r.map_cpu_seconds}, {"write", r.write_seconds},
+                             {"total", r.seconds_total}}},
+                {"threads", thread_count()}};
+      emit(common, j,
+           "captured " + std::to_string(h.mapped_vertices) + " of " + std::to_string(h.scan_vertices) + " vertices (" +
+               fmt("%.4f", 100 * cov) + " %) on a control of " + std::to_string(h.control.triangles) + " triangles; " +
+               std::to_string(h.kept_triangles) + " of " + std::to_string(h.scan_triangles) + " triangles kept\n" +
+               "round-trip error max " + fmt("%.3g", r.stats.max_error / diag) + " of the diagonal (" + to_string(h.params.direction) +
+               "); skin " + std::to_string(r.skin_bytes) + " bytes; " + fmt("%.3f", r.seconds_total) + " s on " +
+               std::to_string(thread_count()) + " threads\n");
+      return 0;
+    }
+    if (recon->parsed()) {
+      check_output(rs.output_path, {rs.skin_path, rs.control_path});
+      if (r_levels >= 0) rs.subdivide_levels = r_levels;
+      if (!r_direction.empty()) rs.direction = parse_direction(r_direction);
+      ProgressBar bar("reconstruct", !common.quiet);
+      rs.progress = [&](double f) { bar.update(f); };
+      const ReconstructReport r = reconstruct(rs);
+      bar.done();
+      const SkinHeader& h = r.header;
+      json j = {{"schema", "dermis.reconstruct/1"}, {"skin", rs.skin_path}, {"control", rs.control_path}, {"output", rs.output_path},
+                {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
+                {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
+                {"output_vertices", r.output_vertices}, {"output_triangles", r.output_triangles},
+                {"direction", to_string(r.direction)}, {"subdivide_levels", r.subdivide_levels},
+                {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide},
+                             {"compute", r.compute_seconds}, {"stream", r.seconds_stream}, {"total", r.seconds_total}}},
+                {"threads", thread_count()}};
+      emit(common, j, "rebuilt " + std::to_string(r.output_vertices) + " vertices, " + std::to_string(r.output_triangles) +
+                          " triangles (" + std::to_string(h.scan_vertices - h.mapped_vertices) + " unmapped vertices removed) in " +
+                          fmt("%.3f", r.seconds_total) + " s\n");
+      return 0;
+    }
+    if (compare->parsed()) {
+      const TriangleMesh a = read_mesh(c_a);
+      validate_mesh(a, c_a);
+      const TriangleMesh b = read_mesh(c_b);
+      validate_mesh(b, c_b);
+      if (a.triangle_count() == 0) throw InputError(c_a, "", "mesh has no triangles");
+      if (b.triangle_count() == 0) throw InputError(c_b, "", "mesh has no triangles");
+      const CompareReport r = compare_meshes(a, b);
+      const double diag = r.diagonal > 0 ? r.diagonal : 1;
+      json j = {{"schema", "dermis.compare/1"}, {"a", c_a}, {"b", c_b},
+                {"subject_vertices", r.a_vertices}, {"subject_triangles", r.a_triangles},
+                {"reference_vertices", r.b_vertices}, {"reference_triangles", r.b_triangles},
+                {"bbox_diagonal", r.diagonal}, {"a_to_b", stats_json(r.a_to_b, diag)}, {"b_to_a", stats_json(r.b_to_a, diag)},
+                {"hausdorff", r.hausdorff()}, {"hausdorff_rel", r.hausdorff() / diag},
+                {"seconds", {{"total", since(t0)}, {"distances", r.seconds}}}, {"threads", thread_count()}};
+      std::string human;
+      for (const auto& [name, s] : {std::pair<const char*, const DistanceStats&>{"A -> B", r.a_to_b}, {"B -> A", r.b_to_a}})
+        human += std::string(name) + ": min " + fmt("%.6g", s.min) + "  max " + fmt("%.6g", s.max) + "  mean " + fmt("%.6g", s.mean()) +
+                 "  rms " + fmt("%.6g", s.rms()) + "   (max " + fmt("%.3e", s.max / diag) + ", rms " + fmt("%.3e", s.rms() / diag) +
+                 " of the diagonal " + fmt("%.6g", r.diagonal) + ")\n";
+      human += "Hausdorff: " + fmt("%.6g", r.hausdorff()) + " (" + fmt("%.3e", r.hausdorff() / diag) + " of the diagonal)\n";
+      emit(common, j, human);
+      return 0;
+    }
+    if (info->parsed()) {
+      ByteSource probe = ByteSource::open_file(i_in);
+      const std::string_view head = probe.peek(8);
+      if (head.size() >= 7 && head.substr(0, 7) == "DRMSKIN") {
+        SkinReader reader(std::move(probe));
+        const SkinHeader h = reader.header();
+        SkinChunk c;
+        std::uint64_t vchunks = 0, tchunks = 0;
+        while (reader.next(&c)) (c.type == SkinChunk::Type::kVertices ? vchunks : tchunks)++;
+        json j = {{"schema", "dermis.info/1"}, {"file", i_in}, {"kind", "skin"}, {"bytes", reader.file_size()},
+                  {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
+                  {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
+                  {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks},
+                  {"verified", true}, {"header", header_json(h)}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
+        std::string human = "dermis skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + ", " +
+                            std::to_string(reader.file_size()) + " bytes, all " + std::to_string(vchunks + tchunks) +
+                            " chunks verified\n" + header_json(h).dump(2) + "\n";
+        emit(common, j, human);
+        return 0;
+      }
+      const TriangleMesh m = read_mesh(i_in);
+      validate_mesh(m, i_in);
+      const MeshStats s = mesh_stats(m.xyz, m.triangles);
+      json j = {{"schema", "dermis.info/1"}, {"file", i_in}, {"kind", "mesh"}, {"subject_vertices", s.vertices},
+                {"subject_triangles", s.triangles}, {"stats", mesh_stats_json(s)}, {"seconds", {{"total", since(t0)}}},
+                {"threads", thread_count()}};
+      emit(common, j, mesh_stats_json(s).dump(2) + "\n");
+      return 0;
+    }
+    if (gen->parsed()) {
+      const TriangleMesh m = generate_scan_like(g_triangles, g_seed);
+      write_mesh(g_out, m, "dermis generate (procedural scan-like surface, derived data)");
+      json j = {{"schema", "dermis.generate/1"}, {"output", g_out}, {"output_vertices", m.vertex_count()},
+                {"output_triangles", m.triangle_count()}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
+      emit(common, j, "wrote " + g_out + ": " + std::to_string(m.vertex_count()) + " vertices, " + std::to_string(m.triangle_count()) + " triangles\n");
+      return 0;
+    }
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : kExitUsage;
+  } catch (const InputError& e) {
+    std::cerr << "dermis: error: " << e.what() << "\n";
+    return kExitInput;
+  } catch (const WriteError& e) {
+    std::cerr << "dermis: error: " << e.what() << "\n";
+    return kExitWrite;
+  } catch (const Interrupted&) {
+    std::cerr << "dermis: interrupted; no output was written\n";
+    return kExitInterrupted;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "dermis: error: out of memory\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "dermis: error: " << e.what() << "\n";
+    return 1;
+  }
+  return kExitUsage;
+}

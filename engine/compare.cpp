@@ -1,0 +1,123 @@
+#include "engine/compare.hpp"
+
+#include <embree3/rtcore.h>
+#include <tbb/combinable.h>
+#include <tbb/parallel_for.h>
+
+#include <chrono>
+#include <stdexcept>
+
+namespace dermis {
+
+struct SurfaceQuery::Impl {
+  const TriangleMesh& mesh;
+  std::vector<float> padded;  // Embree reads 16 bytes at the last vertex
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  explicit Impl(const TriangleMesh& m) : mesh(m) {}
+  ~Impl() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
+};
+
+namespace {
+struct QueryState {
+  const TriangleMesh* mesh;
+  Vec3 p;
+  double best = std::numeric_limits<double>::infinity();
+  TriangleIndex triangle = kNoTriangle;
+};
+
+bool closest_point_callback(RTCPointQueryFunctionArguments* args) {
+  QueryState* q = static_cast<QueryState*>(args->userPtr);
+  const VertexIndex* t = q->mesh->triangles.data() + 3 * std::size_t(args->primID);
+  const float* X = q->mesh->xyz.data();
+  const Vec3 c = closest_point_on_triangle(q->p, load3(X, t[0]), load3(X, t[1]), load3(X, t[2]));
+  const double d = norm(c - q->p);
+  if (d < q->best) {
+    q->best = d;
+    q->triangle = args->primID;
+    args->query->radius = static_cast<float>(d);
+    return true;
+  }
+  return false;
+}
+}  // namespace
+
+SurfaceQuery::SurfaceQuery(const TriangleMesh& mesh) : impl_(new Impl(mesh)) {
+  Impl& m = *impl_;
+  m.device = rtcNewDevice("verbose=0");
+  if (!m.device) throw std::runtime_error("Embree: cannot create a device");
+  m.scene = rtcNewScene(m.device);
+  rtcSetSceneBuildQuality(m.scene, RTC_BUILD_QUALITY_MEDIUM);
+  if (mesh.triangle_count() > 0) {
+    m.padded.assign(mesh.xyz.begin(), mesh.xyz.end());
+    m.padded.push_back(0);
+    RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, m.padded.data(), 0, 12, mesh.vertex_count());
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, mesh.triangles.data(), 0, 12, mesh.triangle_count());
+    rtcCommitGeometry(g);
+    rtcAttachGeometry(m.scene, g);
+    rtcReleaseGeometry(g);
+  }
+  rtcCommitScene(m.scene);
+}
+
+SurfaceQuery::~SurfaceQuery() = default;
+
+double SurfaceQuery::distance(const Vec3& p, TriangleIndex* triangle) const {
+  QueryState st{&impl_->mesh, p};
+  RTCPointQuery q;
+  q.x = static_cast<float>(p.x);
+  q.y = static_cast<float>(p.y);
+  q.z = static_cast<float>(p.z);
+  q.time = 0;
+  q.radius = std::numeric_limits<float>::infinity();
+  RTCPointQueryContext ctx;
+  rtcInitPointQueryContext(&ctx);
+  rtcPointQuery(impl_->scene, &q, &ctx, closest_point_callback, &st);
+  if (triangle) *triangle = st.triangle;
+  return st.best;
+}
+
+void SurfaceQuery::distances(const float* xyz, std::size_t n, double* out) const {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) out[i] = distance(load3(xyz, i));
+  });
+}
+
+namespace {
+DistanceStats one_way(const TriangleMesh& from, const SurfaceQuery& to) {
+  tbb::combinable<DistanceStats> part;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, from.vertex_count(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+    DistanceStats& s = part.local();
+    for (std::size_t i = r.begin(); i < r.end(); ++i) s.add(to.distance(load3(from.xyz.data(), i)));
+  });
+  DistanceStats all;
+  part.combine_each([&](const DistanceStats& s) { all.merge(s); });
+  return all;
+}
+}  // namespace
+
+CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b) {
+  const auto t0 = std::chrono::steady_clock::now();
+  CompareReport r;
+  r.a_vertices = a.vertex_count();
+  r.a_triangles = a.triangle_count();
+  r.b_vertices = b.vertex_count();
+  r.b_triangles = b.triangle_count();
+  r.diagonal = bounding_box(b.xyz).diagonal();
+  {
+    const SurfaceQuery qb(b);
+    r.a_to_b = one_way(a, qb);
+  }
+  {
+    const SurfaceQuery qa(a);
+    r.b_to_a = one_way(b, qa);
+  }
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+}  // namespace dermis

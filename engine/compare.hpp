@@ -1,0 +1,41 @@
+// Metro-style distances between two meshes (Cignoni et al. 1998): from every vertex of one mesh
+// to the surface of the other (exact point-to-triangle distance through Embree point queries),
+// in both directions, and the symmetric Hausdorff distance.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "kernels/loop_subdivision.hpp"
+#include "kernels/metrics.hpp"
+
+namespace dermis {
+
+// An Embree scene over a triangle mesh for closest-point queries. Thread-safe queries.
+class SurfaceQuery {
+ public:
+  explicit SurfaceQuery(const TriangleMesh& mesh);  // the mesh must outlive the query
+  ~SurfaceQuery();
+  SurfaceQuery(const SurfaceQuery&) = delete;
+  SurfaceQuery& operator=(const SurfaceQuery&) = delete;
+  // Distance from p to the closest point of the surface; `triangle` receives its triangle.
+  double distance(const Vec3& p, TriangleIndex* triangle = nullptr) const;
+  // Distances of n points (packed xyz) in parallel.
+  void distances(const float* xyz, std::size_t n, double* out) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+struct CompareReport {
+  std::size_t a_vertices = 0, a_triangles = 0, b_vertices = 0, b_triangles = 0;
+  DistanceStats a_to_b, b_to_a;  // vertices of A to the surface of B, and back
+  double diagonal = 0;           // bbox diagonal of B, the reference for relative figures
+  double hausdorff() const { return std::max(a_to_b.max, b_to_a.max); }
+  double seconds = 0;
+};
+
+CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b);
+
+}  // namespace dermis

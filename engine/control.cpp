@@ -1,0 +1,148 @@
+#include "engine/control.hpp"
+
+#include <tbb/parallel_for.h>
+
+#include "formats/checksum.hpp"
+#include "formats/error.hpp"
+#include "kernels/mesh_stats.hpp"
+
+namespace dermis {
+
+void validate_mesh(const TriangleMesh& m, const std::string& name) {
+  const std::size_t nv = m.vertex_count();
+  for (std::size_t i = 0; i < m.triangles.size(); ++i)
+    if (m.triangles[i] >= nv)
+      throw InputError(name, "", "triangle " + std::to_string(i / 3) + " refers to vertex " + std::to_string(m.triangles[i]) +
+                                     " of " + std::to_string(nv));
+  for (float x : m.xyz)
+    if (!std::isfinite(x)) throw InputError(name, "", "non-finite vertex coordinate");
+}
+
+ControlFingerprint fingerprint_of(const TriangleMesh& m) {
+  ControlFingerprint f;
+  f.vertices = m.vertex_count();
+  f.triangles = m.triangle_count();
+  f.face_hash = fnv1a64(m.triangles.data(), m.triangles.size() * sizeof(VertexIndex));
+  return f;
+}
+
+Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting) {
+  Control c;
+  c.mesh = loop_subdivide(base, levels);
+  c.levels = levels;
+  c.weighting = weighting;
+  c.normals.resize(c.mesh.xyz.size());
+  vertex_normals(c.mesh.xyz, c.mesh.triangles, weighting, c.normals);
+  c.fingerprint = fingerprint_of(c.mesh);
+  c.diagonal = bounding_box(c.mesh.xyz).diagonal();
+  c.mean_edge = mean_edge_length(c.mesh.xyz, c.mesh.triangles);
+  return c;
+}
+
+void MappingStats::merge(const MappingStats& o) {
+  vertices += o.vertices;
+  mapped += o.mapped;
+  inside += o.inside;
+  candidates += o.candidates;
+  max_error = std::max(max_error, o.max_error);
+  sum_error += o.sum_error;
+  max_error_thesis = std::max(max_error_thesis, o.max_error_thesis);
+  max_error_exact = std::max(max_error_exact, o.max_error_exact);
+  sum_error_thesis += o.sum_error_thesis;
+}
+
+std::vector<MappingTriangle> mapping_triangles(const Control& control) {
+  const TriangleMesh& m = control.mesh;
+  std::vector<MappingTriangle> t(m.triangle_count());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, t.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const VertexIndex* f = m.triangles.data() + 3 * i;
+      t[i] = make_mapping_triangle(load3(m.xyz.data(), f[0]), load3(m.xyz.data(), f[1]), load3(m.xyz.data(), f[2]),
+                                   load3(control.normals.data(), f[0]), load3(control.normals.data(), f[1]),
+                                   load3(control.normals.data(), f[2]));
+    }
+  });
+  return t;
+}
+
+Mapper::Mapper(const Control& control, const MappingSettings& settings)
+    : control_(control), settings_(settings), triangles_(mapping_triangles(control)) {
+  grid_ = CandidateGrid::build(expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, settings.expansion));
+}
+
+std::size_t Mapper::memory_bytes() const { return triangles_.size() * sizeof(MappingTriangle) + grid_.memory_bytes(); }
+
+namespace {
+
+// Reconstruction error of a chosen mapping with the other direction, for the report.
+void account(const Candidate& c, const MappingTriangle& t, const Vec3& V, Direction chosen, MappingStats* s) {
+  Candidate other;
+  const Direction o = chosen == Direction::kExact ? Direction::kThesis : Direction::kExact;
+  const double e_other = map_point(t, c.triangle, V, o, &other) ? other.error : 0;
+  const double e_thesis = chosen == Direction::kThesis ? c.error : e_other;
+  const double e_exact = chosen == Direction::kExact ? c.error : e_other;
+  s->max_error_thesis = std::max(s->max_error_thesis, e_thesis);
+  s->max_error_exact = std::max(s->max_error_exact, e_exact);
+  s->sum_error_thesis += e_thesis;
+}
+
+inline MappingRecord to_record(const Candidate* best) {
+  if (!best) return {kNoTriangle, 0, 0, 0};
+  return {best->triangle, static_cast<float>(best->u), static_cast<float>(best->v), static_cast<float>(best->d)};
+}
+
+}  // namespace
+
+void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingStats* stats) const {
+  MappingStats s;
+  for (std::size_t i = 0; i < n; ++i) {
+    const float* p = xyz + 3 * i;
+    const Vec3 V = load3(p);
+    Candidate best, cand;
+    bool have = false;
+    grid_.for_each_candidate(p, [&](TriangleIndex t) {
+      ++s.candidates;
+      if (!map_point(triangles_[t], t, V, settings_.direction, &cand)) return;
+      if (heuristics_accept(settings_.heuristics, have ? &best : nullptr, cand)) {
+        best = cand;
+        have = true;
+      }
+    });
+    out[i] = to_record(have ? &best : nullptr);
+    ++s.vertices;
+    if (have) {
+      ++s.mapped;
+      s.inside += best.inside;
+      s.max_error = std::max(s.max_error, best.error);
+      s.sum_error += best.error;
+      account(best, triangles_[best.triangle], V, settings_.direction, &s);
+    }
+  }
+  stats->merge(s);
+}
+
+void Mapper::map_brute_force(const Control& control, const MappingSettings& settings, const float* xyz, std::size_t n,
+                             MappingRecord* out) {
+  const std::vector<MappingTriangle> tris = mapping_triangles(control);
+  const std::vector<Box3> boxes = expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, settings.expansion);
+  std::vector<Candidate> incumbent(n);
+  std::vector<char> have(n, 0);
+  // Literal section 4.3.1: bins per triangle, pairs visited triangle by triangle.
+  std::vector<std::uint32_t> bin;
+  for (std::size_t t = 0; t < tris.size(); ++t) {
+    bin.clear();
+    for (std::size_t i = 0; i < n; ++i)
+      if (boxes[t].contains(xyz + 3 * i)) bin.push_back(static_cast<std::uint32_t>(i));
+    for (std::uint32_t i : bin) {
+      Candidate c;
+      if (!map_point(tris[t], static_cast<TriangleIndex>(t), load3(xyz + 3 * std::size_t(i)), settings.direction, &c)) continue;
+      if (heuristics_accept(settings.heuristics, have[i] ? &incumbent[i] : nullptr, c)) {
+        incumbent[i] = c;
+        have[i] = 1;
+      }
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i) out[i] = to_record(have[i] ? &incumbent[i] : nullptr);
+}
+
+}  // namespace dermis

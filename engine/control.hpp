@@ -1,0 +1,72 @@
+// The control model as the engine uses it: Loop-subdivided, with vertex normals, a
+// fingerprint of its structure, and (for capture) per-triangle mapping data and the candidate grid.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "engine/candidate_grid.hpp"
+#include "formats/skin.hpp"
+#include "kernels/loop_subdivision.hpp"
+#include "kernels/mapping.hpp"
+#include "kernels/normals.hpp"
+
+namespace dermis {
+
+struct Control {
+  TriangleMesh mesh;           // after subdivision
+  std::vector<float> normals;  // unit vertex normals, 3 per vertex
+  ControlFingerprint fingerprint;
+  double diagonal = 0;
+  double mean_edge = 0;
+  NormalWeighting weighting = NormalWeighting::kEqual;
+  int levels = 0;
+};
+
+// Checks indices against the vertex count (a reader's job, repeated for meshes built in memory).
+void validate_mesh(const TriangleMesh& m, const std::string& name);
+
+ControlFingerprint fingerprint_of(const TriangleMesh& m);
+
+// Subdivides `base` `levels` times (Loop) and computes normals and fingerprint.
+Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting);
+
+// Everything the capture needs, built once per control.
+struct MappingSettings {
+  double expansion = 0;  // absolute e
+  HeuristicSettings heuristics;
+  Direction direction = Direction::kThesis;
+};
+
+// Per-vertex capture statistics, merged across tiles.
+struct MappingStats {
+  std::uint64_t vertices = 0, mapped = 0, inside = 0;
+  std::uint64_t candidates = 0;  // (vertex, triangle) pairs in expanded boxes
+  double max_error = 0, sum_error = 0;              // with the chosen direction
+  double max_error_thesis = 0, max_error_exact = 0;  // both reconstructions of the chosen mapping
+  double sum_error_thesis = 0;
+  void merge(const MappingStats& o);
+};
+
+class Mapper {
+ public:
+  Mapper(const Control& control, const MappingSettings& settings);
+  // Maps n vertices (packed xyz) to records; accumulates stats.
+  void map(const float* xyz, std::size_t n, MappingRecord* out, MappingStats* stats) const;
+  // The same vertex with the literal thesis procedure: every triangle's expanded box tested.
+  // (The brute-force reference the tests compare the grid against.)
+  static void map_brute_force(const Control& control, const MappingSettings& settings, const float* xyz,
+                              std::size_t n, MappingRecord* out);
+  const CandidateGrid& grid() const { return grid_; }
+  std::size_t memory_bytes() const;
+
+ private:
+  const Control& control_;
+  MappingSettings settings_;
+  std::vector<MappingTriangle> triangles_;
+  CandidateGrid grid_;
+};
+
+std::vector<MappingTriangle> mapping_triangles(const Control& control);
+
+}  // namespace dermis

@@ -1,0 +1,213 @@
+#include "engine/parameterize.hpp"
+
+#include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
+
+#include <chrono>
+#include <memory>
+#include <mutex>
+
+#include "engine/interrupt.hpp"
+#include "formats/error.hpp"
+#include "formats/mesh_io.hpp"
+#include "formats/ply.hpp"
+
+namespace dermis {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// Batches of the scan in file order: streamed from a PLY, or cut from a mesh in memory.
+class ScanSource {
+ public:
+  explicit ScanSource(const std::string& path) {
+    if (detect_mesh_format(path) == MeshFormat::kPly) {
+      ply_ = std::make_unique<PlyReader>(ByteSource::open_file(path));
+      if (ply_->vertices_before_faces()) {
+        vertices_ = ply_->vertex_count();
+        return;
+      }
+      ply_.reset();
+    }
+    mesh_ = read_mesh(path);
+    validate_mesh(mesh_, path);
+    vertices_ = mesh_.vertex_count();
+  }
+  bool streamed() const { return ply_ != nullptr; }
+  std::uint64_t vertices() const { return vertices_; }
+  double fraction() const {
+    if (ply_) return double(ply_->bytes_read()) / double(std::max<std::uint64_t>(1, ply_->file_size()));
+    return double(pos_v_ + pos_t_) / double(std::max<std::size_t>(1, mesh_.vertex_count() + mesh_.triangle_count()));
+  }
+  bool next(PlyReader::Batch* b, std::size_t max) {
+    if (ply_) return ply_->next(b, max);
+    if (pos_v_ < mesh_.vertex_count()) {
+      const std::size_t n = std::min(max, mesh_.vertex_count() - pos_v_);
+      b->kind = PlyReader::Batch::Kind::kVertices;
+      b->first = pos_v_;
+      b->xyz.assign(mesh_.xyz.begin() + 3 * pos_v_, mesh_.xyz.begin() + 3 * (pos_v_ + n));
+      pos_v_ += n;
+      return true;
+    }
+    if (pos_t_ < mesh_.triangle_count()) {
+      const std::size_t n = std::min(max, mesh_.triangle_count() - pos_t_);
+      b->kind = PlyReader::Batch::Kind::kTriangles;
+      b->first = pos_t_;
+      b->triangles.assign(mesh_.triangles.begin() + 3 * pos_t_, mesh_.triangles.begin() + 3 * (pos_t_ + n));
+      pos_t_ += n;
+      return true;
+    }
+    return false;
+  }
+
+ private:
+  std::unique_ptr<PlyReader> ply_;
+  TriangleMesh mesh_;
+  std::uint64_t vertices_ = 0;
+  std::size_t pos_v_ = 0, pos_t_ = 0;
+};
+
+struct Tile {
+  PlyReader::Batch batch;
+  std::vector<MappingRecord> records;
+  EncodedChunk chunk;
+  MappingStats stats;
+  std::uint64_t first_triangle = 0;
+  double map_seconds = 0;
+};
+
+}  // namespace
+
+MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c) {
+  MappingSettings m;
+  m.expansion = s.expansion > 0 ? s.expansion : s.expansion_edges * c.mean_edge;
+  m.direction = s.direction;
+  m.heuristics.alpha = s.alpha;
+  m.heuristics.beta = s.beta;
+  m.heuristics.max_abs_d = s.max_abs_d;
+  m.heuristics.max_error = s.max_error_relative * c.diagonal;
+  return m;
+}
+
+ParameterizeReport parameterize(const ParameterizeSettings& s) {
+  const auto t_start = Clock::now();
+  ParameterizeReport rep;
+  auto t = Clock::now();
+  const TriangleMesh base = read_mesh(s.control_path);
+  validate_mesh(base, s.control_path);
+  if (base.triangle_count() == 0) throw InputError(s.control_path, "", "control has no triangles");
+  rep.control_base_vertices = base.vertex_count();
+  rep.control_base_triangles = base.triangle_count();
+  rep.seconds_read_control = since(t);
+  throw_if_interrupted();
+
+  t = Clock::now();
+  const Control control = prepare_control(base, s.subdivide_levels, s.normals);
+  rep.seconds_subdivide = since(t);
+  throw_if_interrupted();
+
+  t = Clock::now();
+  const MappingSettings ms = mapping_settings(s, control);
+  const Mapper mapper(control, ms);
+  rep.mapper_bytes = mapper.memory_bytes();
+  rep.seconds_build = since(t);
+  throw_if_interrupted();
+
+  t = Clock::now();
+  ScanSource scan(s.scan_path);
+  rep.streamed = scan.streamed();
+  SkinHeader h;
+  h.params.subdivide_levels = static_cast<std::uint32_t>(s.subdivide_levels);
+  h.params.normals = s.normals;
+  h.params.direction = s.direction;
+  h.params.unmapped = UnmappedPolicy::kRemove;
+  h.params.expansion = ms.expansion;
+  h.params.alpha = s.alpha;
+  h.params.beta = s.beta;
+  h.params.max_abs_d = s.max_abs_d;
+  h.params.max_error = ms.heuristics.max_error;
+  h.params.max_error_relative = s.max_error_relative;
+  h.control = control.fingerprint;
+  h.control_diagonal = control.diagonal;
+  h.scan_vertices = scan.vertices();
+  h.chunk_vertices = static_cast<std::uint32_t>(s.tile_vertices);
+  SkinWriter writer(s.output_path, h);
+
+  std::vector<std::uint8_t> mapped(scan.vertices(), 0);
+  Box3 scan_box;
+  std::uint64_t triangles = 0, kept = 0;
+  double map_cpu = 0, write_s = 0;
+  const std::size_t tokens = 2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()) + 2;
+  const int level = s.zstd_level;
+  tbb::parallel_pipeline(
+      tokens,
+      tbb::make_filter<void, std::shared_ptr<Tile>>(
+          tbb::filter_mode::serial_in_order,
+          [&](tbb::flow_control& fc) -> std::shared_ptr<Tile> {
+            if (interrupt_requested()) throw Interrupted();
+            auto tile = std::make_shared<Tile>();
+            if (!scan.next(&tile->batch, s.tile_vertices)) {
+              fc.stop();
+              return nullptr;
+            }
+            if (tile->batch.kind == PlyReader::Batch::Kind::kTriangles) {
+              tile->first_triangle = triangles;
+              triangles += tile->batch.triangles.size() / 3;
+            }
+            if (s.progress) s.progress(scan.fraction());
+            return tile;
+          }) &
+          tbb::make_filter<std::shared_ptr<Tile>, std::shared_ptr<Tile>>(
+              tbb::filter_mode::parallel,
+              [&](std::shared_ptr<Tile> tile) {
+                const auto t0 = Clock::now();
+                PlyReader::Batch& b = tile->batch;
+                if (b.kind == PlyReader::Batch::Kind::kVertices) {
+                  const std::size_t n = b.xyz.size() / 3;
+                  tile->records.resize(n);
+                  mapper.map(b.xyz.data(), n, tile->records.data(), &tile->stats);
+                  tile->map_seconds = since(t0);
+                  tile->chunk = encode_vertex_chunk(b.first, tile->records, level);
+                } else if (!b.triangles.empty()) {
+                  tile->chunk = encode_triangle_chunk(tile->first_triangle, b.triangles, level);
+                }
+                return tile;
+              }) &
+          tbb::make_filter<std::shared_ptr<Tile>, void>(
+              tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Tile> tile) {
+                const auto t0 = Clock::now();
+                const PlyReader::Batch& b = tile->batch;
+                if (b.kind == PlyReader::Batch::Kind::kVertices) {
+                  for (std::size_t i = 0; i < tile->records.size(); ++i) {
+                    mapped[b.first + i] = tile->records[i].triangle != kNoTriangle;
+                    scan_box.extend(b.xyz.data() + 3 * i);
+                  }
+                  rep.stats.merge(tile->stats);
+                  map_cpu += tile->map_seconds;
+                } else {
+                  for (std::size_t i = 0; i < b.triangles.size(); i += 3)
+                    kept += mapped[b.triangles[i]] && mapped[b.triangles[i + 1]] && mapped[b.triangles[i + 2]];
+                }
+                if (!tile->chunk.bytes.empty()) writer.write(tile->chunk);
+                write_s += since(t0);
+              }));
+  throw_if_interrupted();
+  h.scan_triangles = triangles;
+  h.mapped_vertices = rep.stats.mapped;
+  h.kept_triangles = kept;
+  h.scan_diagonal = scan_box.diagonal();
+  const auto t_fin = Clock::now();
+  writer.finish(h);
+  write_s += since(t_fin);
+  rep.skin_bytes = writer.bytes_written();
+  rep.seconds_stream = since(t);
+  rep.map_cpu_seconds = map_cpu;
+  rep.write_seconds = write_s;
+  rep.header = h;
+  rep.seconds_total = since(t_start);
+  return rep;
+}
+
+}  // namespace dermis

@@ -1,0 +1,43 @@
+// `dermis parameterize`: capture a scan as a 3D skin on a control model (section 4.3), streamed.
+#pragma once
+
+#include <functional>
+#include <string>
+
+#include "engine/control.hpp"
+#include "formats/skin.hpp"
+
+namespace dermis {
+
+struct ParameterizeSettings {
+  std::string scan_path, control_path, output_path;
+  int subdivide_levels = 0;
+  NormalWeighting normals = NormalWeighting::kEqual;
+  Direction direction = Direction::kThesis;
+  double expansion = 0;           // absolute e; <= 0: expansion_edges * mean control edge length
+  double expansion_edges = 1.0;   // e relative to the mean edge length of the subdivided control
+  double alpha = -0.1, beta = 1.1;
+  double max_abs_d = std::numeric_limits<double>::infinity();  // absolute; infinity = no |d| threshold
+  double max_error_relative = 0.01;  // relative to the control's bbox diagonal (Table 4.2)
+  std::size_t tile_vertices = 1 << 16;
+  int zstd_level = 1;
+  std::function<void(double)> progress;  // fraction of the scan file read
+};
+
+struct ParameterizeReport {
+  SkinHeader header;
+  MappingStats stats;
+  std::uint64_t skin_bytes = 0;
+  std::size_t control_base_vertices = 0, control_base_triangles = 0;
+  std::size_t mapper_bytes = 0;
+  double seconds_read_control = 0, seconds_subdivide = 0, seconds_build = 0, seconds_stream = 0, seconds_total = 0;
+  double map_cpu_seconds = 0, read_cpu_seconds = 0, write_seconds = 0;
+  bool streamed = true;  // false when the scan had to be loaded whole (non-PLY, faces before vertices)
+};
+
+ParameterizeReport parameterize(const ParameterizeSettings& s);
+
+// The mapping settings a skin's header records, for a prepared control.
+MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c);
+
+}  // namespace dermis

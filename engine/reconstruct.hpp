@@ -1,0 +1,36 @@
+// `dermis reconstruct`: rebuild a scan from its 3D skin on the present state of a control
+// (section 4.4), streamed chunk by chunk. The scan's vertex order and connectivity are kept;
+// unmapped vertices and their adjacent triangles are removed (4.4, first course) and the
+// remaining vertices renumbered in their original order.
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "engine/control.hpp"
+
+namespace dermis {
+
+struct ReconstructSettings {
+  std::string skin_path, control_path, output_path;
+  std::optional<int> subdivide_levels;  // default: the skin's
+  std::optional<Direction> direction;   // default: the skin's
+  std::function<void(double)> progress;
+};
+
+struct ReconstructReport {
+  SkinHeader header;
+  Direction direction = Direction::kThesis;
+  int subdivide_levels = 0;
+  std::uint64_t output_vertices = 0, output_triangles = 0;
+  double seconds_read_control = 0, seconds_subdivide = 0, seconds_stream = 0, seconds_total = 0;
+  double compute_seconds = 0;  // reconstruction arithmetic only
+};
+
+ReconstructReport reconstruct(const ReconstructSettings& s);
+
+// In-memory reconstruction of every record (unmapped left at the origin), in parallel.
+void reconstruct_all(const Control& control, Span<const MappingRecord> records, Direction direction, Span<float> out);
+
+}  // namespace dermis

@@ -1,0 +1,49 @@
+#include "engine/simplify.hpp"
+
+#include <meshoptimizer.h>
+
+namespace dermis {
+
+TriangleMesh simplify_mesh(const TriangleMesh& mesh, std::size_t target_triangles, SimplifyReport* report) {
+  const std::size_t nv = mesh.vertex_count();
+  const std::size_t ni = mesh.triangles.size();
+  // Weld exact duplicates.
+  std::vector<unsigned int> remap(nv);
+  const std::size_t unique = meshopt_generateVertexRemap(remap.data(), mesh.triangles.data(), ni, mesh.xyz.data(), nv, 12);
+  std::vector<unsigned int> indices(ni);
+  meshopt_remapIndexBuffer(indices.data(), mesh.triangles.data(), ni, remap.data());
+  std::vector<float> xyz(3 * unique);
+  meshopt_remapVertexBuffer(xyz.data(), mesh.xyz.data(), nv, 12, remap.data());
+
+  const std::size_t target_indices = 3 * std::max<std::size_t>(1, target_triangles);
+  std::vector<unsigned int> out(ni);
+  float err = 0;
+  std::size_t n = meshopt_simplify(out.data(), indices.data(), ni, xyz.data(), unique, 12, target_indices, 1.0f, 0, &err);
+  bool sloppy = false;
+  if (n > target_indices + target_indices / 10) {
+    float err2 = 0;
+    std::vector<unsigned int> in(out.begin(), out.begin() + static_cast<std::ptrdiff_t>(n));
+    n = meshopt_simplifySloppy(out.data(), in.data(), in.size(), xyz.data(), unique, 12, target_indices, 1.0f, &err2);
+    err = std::max(err, err2);
+    sloppy = true;
+  }
+  out.resize(n);
+  // Compact the vertices the result uses, in first-use order.
+  std::vector<unsigned int> fetch(unique);
+  const std::size_t used = meshopt_optimizeVertexFetchRemap(fetch.data(), out.data(), n, unique);
+  TriangleMesh r;
+  r.xyz.resize(3 * used);
+  meshopt_remapVertexBuffer(r.xyz.data(), xyz.data(), unique, 12, fetch.data());
+  r.triangles.resize(n);
+  meshopt_remapIndexBuffer(r.triangles.data(), out.data(), n, fetch.data());
+  if (report) {
+    report->input_triangles = mesh.triangle_count();
+    report->output_triangles = r.triangle_count();
+    report->output_vertices = r.vertex_count();
+    report->relative_error = err;
+    report->sloppy = sloppy;
+  }
+  return r;
+}
+
+}  // namespace dermis

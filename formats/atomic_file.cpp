@@ -1,0 +1,55 @@
+#include "formats/atomic_file.hpp"
+
+#include <cerrno>
+#include <cstdint>
+#include <cstring>
+#include <unistd.h>
+
+#include "formats/error.hpp"
+
+namespace dermis {
+
+AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
+  temp_ = path_ + ".part-" + std::to_string(::getpid());
+  file_ = std::fopen(temp_.c_str(), "wb");
+  if (!file_) throw WriteError("cannot write " + path_ + ": " + std::strerror(errno));
+  std::setvbuf(file_, nullptr, _IOFBF, 1 << 20);
+}
+
+AtomicFile::~AtomicFile() {
+  if (file_) std::fclose(file_);
+  if (!committed_) std::remove(temp_.c_str());
+}
+
+void AtomicFile::write(const void* data, std::size_t n) {
+  if (n && std::fwrite(data, 1, n, file_) != n)
+    throw WriteError("cannot write " + path_ + ": " + std::strerror(errno));
+  written_ += n;
+}
+
+void AtomicFile::write_at(std::uint64_t offset, const void* data, std::size_t n) {
+  if (std::fflush(file_) != 0 || std::fseek(file_, static_cast<long>(offset), SEEK_SET) != 0 ||
+      std::fwrite(data, 1, n, file_) != n || std::fseek(file_, 0, SEEK_END) != 0)
+    throw WriteError("cannot write " + path_ + ": " + std::strerror(errno));
+}
+
+void AtomicFile::commit() {
+  if (std::fflush(file_) != 0 || ::fsync(::fileno(file_)) != 0)
+    throw WriteError("cannot write " + path_ + ": " + std::strerror(errno));
+  if (std::fclose(file_) != 0) {
+    file_ = nullptr;
+    throw WriteError("cannot write " + path_ + ": " + std::strerror(errno));
+  }
+  file_ = nullptr;
+  if (std::rename(temp_.c_str(), path_.c_str()) != 0)
+    throw WriteError("cannot rename " + temp_ + " to " + path_ + ": " + std::strerror(errno));
+  committed_ = true;
+}
+
+void write_file_atomic(const std::string& path, const std::string& bytes) {
+  AtomicFile f(path);
+  f.write(bytes.data(), bytes.size());
+  f.commit();
+}
+
+}  // namespace dermis

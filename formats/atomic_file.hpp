@@ -1,0 +1,36 @@
+// An output file that appears under its name only when complete.
+//
+// Bytes go to "<path>.part-<pid>" in the same directory; commit() flushes, fsyncs and renames it
+// over <path>. Destroying an uncommitted AtomicFile (an error, an interruption) removes the
+// temporary, so an interrupted run never leaves a partial file under the output name.
+#pragma once
+
+#include <cstdio>
+#include <string>
+
+namespace dermis {
+
+class AtomicFile {
+ public:
+  explicit AtomicFile(std::string path);  // throws WriteError
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+  ~AtomicFile();
+
+  void write(const void* data, std::size_t n);                       // throws WriteError
+  void write_at(std::uint64_t offset, const void* data, std::size_t n);  // overwrite earlier bytes
+  std::uint64_t size() const { return written_; }
+  void commit();  // throws WriteError
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_, temp_;
+  std::FILE* file_ = nullptr;
+  std::uint64_t written_ = 0;
+  bool committed_ = false;
+};
+
+// Writes a whole buffer atomically.
+void write_file_atomic(const std::string& path, const std::string& bytes);
+
+}  // namespace dermis

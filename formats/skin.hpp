@@ -1,0 +1,120 @@
+// The `.skin` file, version 1.0: a 3D skin (Soon 2006, section 4.3) as a stream of chunks.
+//
+// Layout (all integers and floats little-endian):
+//   header   "DRMSKIN\x1a", u16 major = 1, u16 minor = 0, u32 header size, the fields of
+//            SkinHeader in declaration order (see skin.cpp: encode_header), u32 CRC-32 of all
+//            preceding header bytes.
+//   chunks   each: u32 tag ("VREC" vertex records, "TRIS" scan triangles, "END!" trailer),
+//            u32 encoding, u64 first index, u32 count, u32 raw size, u32 stored size,
+//            u32 CRC-32 of the stored payload, u32 CRC-32 of the 32 bytes before it; then the
+//            payload. VREC and TRIS payloads are zstd frames; END! is stored raw.
+//   VREC     count records as byte planes: triangle id (u32, 0xffffffff = unmapped) as 4 planes,
+//            u, v, d (IEEE-754 binary32, bit-exact) as 4 planes each, then one flags byte per
+//            record (bit 0: mapped). Encoding 1 = these raw float planes; the quantized
+//            encoding will take another number, which a v1 reader rejects by name.
+//   TRIS     count scan triangles (3 u32 vertex indices) as 4 byte planes over 3*count values.
+//   END!     u64 scan vertices, scan triangles, mapped vertices, kept triangles (must match the
+//            header; a file without it is truncated).
+// All VREC chunks come first, in vertex order, then all TRIS chunks in triangle order.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "formats/byte_source.hpp"
+#include "kernels/mapping.hpp"
+#include "kernels/normals.hpp"
+
+namespace dermis {
+
+constexpr std::uint16_t kSkinMajor = 1;
+constexpr std::uint16_t kSkinMinor = 0;
+constexpr std::uint32_t kSkinEncodingFloat32 = 1;
+
+enum class UnmappedPolicy : std::uint8_t {
+  kRemove = 0,  // thesis 4.4, first course: the vertex and its adjacent triangles are dropped
+};
+const char* to_string(UnmappedPolicy p);
+
+struct ControlFingerprint {
+  std::uint64_t vertices = 0;
+  std::uint64_t triangles = 0;
+  std::uint64_t face_hash = 0;  // FNV-1a 64 over the little-endian u32 face list
+  bool operator==(const ControlFingerprint& o) const {
+    return vertices == o.vertices && triangles == o.triangles && face_hash == o.face_hash;
+  }
+  bool operator!=(const ControlFingerprint& o) const { return !(*this == o); }
+};
+
+struct SkinParameters {
+  std::uint32_t subdivide_levels = 0;  // Loop levels applied to the control before capture
+  NormalWeighting normals = NormalWeighting::kEqual;
+  Direction direction = Direction::kThesis;  // used for the error heuristic; reconstruct's default
+  UnmappedPolicy unmapped = UnmappedPolicy::kRemove;
+  double expansion = 0;          // absolute bounding-box expansion e
+  double alpha = -0.1, beta = 1.1;
+  double max_abs_d = 0;          // absolute |d| threshold (infinity: none)
+  double max_error = 0;          // absolute reconstruction-error threshold
+  double max_error_relative = 0; // the same, as given: relative to the control's bbox diagonal
+};
+
+struct SkinHeader {
+  std::uint16_t major = kSkinMajor, minor = kSkinMinor;
+  std::uint32_t record_encoding = kSkinEncodingFloat32;
+  SkinParameters params;
+  ControlFingerprint control;  // after subdivision
+  double control_diagonal = 0;
+  std::uint64_t scan_vertices = 0, scan_triangles = 0, mapped_vertices = 0, kept_triangles = 0;
+  double scan_diagonal = 0;
+  std::uint32_t chunk_vertices = 0;  // largest VREC chunk
+};
+
+// A chunk ready to be written: built (compressed) in parallel, written in order.
+struct EncodedChunk {
+  std::vector<unsigned char> bytes;
+};
+EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> records, int zstd_level = 1);
+EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> triangles, int zstd_level = 1);
+
+// Streams a skin to an AtomicFile. The header is written first and rewritten by finish() with
+// the final counts, then the file is committed.
+class SkinWriter {
+ public:
+  SkinWriter(const std::string& path, const SkinHeader& header);
+  ~SkinWriter();
+  void write(const EncodedChunk& chunk);
+  void finish(const SkinHeader& final_header);
+  std::uint64_t bytes_written() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+struct SkinChunk {
+  enum class Type { kVertices, kTriangles } type = Type::kVertices;
+  std::uint64_t first = 0;
+  std::vector<MappingRecord> records;   // kVertices
+  std::vector<VertexIndex> triangles;   // kTriangles: 3 per triangle
+};
+
+// Reads and validates a skin: every chunk's checksums, sizes, order and values (triangle ids
+// below the control's count, finite parameters, scan indices in range). Throws InputError.
+class SkinReader {
+ public:
+  explicit SkinReader(ByteSource source);
+  static SkinReader open(const std::string& path) { return SkinReader(ByteSource::open_file(path)); }
+  SkinReader(SkinReader&&) noexcept;
+  ~SkinReader();
+  const SkinHeader& header() const;
+  // Next chunk in file order; false after the END! trailer (which is verified).
+  bool next(SkinChunk* chunk);
+  std::uint64_t file_size() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace dermis

@@ -1,0 +1,124 @@
+#include "formats/stl.hpp"
+
+#include <charconv>
+#include <cstring>
+#include <unordered_map>
+
+#include "formats/error.hpp"
+
+namespace dermis {
+
+namespace {
+
+struct Welder {
+  struct Key {
+    float x, y, z;
+    bool operator==(const Key& o) const { return std::memcmp(this, &o, sizeof(Key)) == 0; }
+  };
+  struct Hash {
+    std::size_t operator()(const Key& k) const {
+      std::uint32_t b[3];
+      std::memcpy(b, &k, 12);
+      return (std::size_t(b[0]) * 73856093u) ^ (std::size_t(b[1]) * 19349663u) ^ (std::size_t(b[2]) * 83492791u);
+    }
+  };
+  std::unordered_map<Key, VertexIndex, Hash> map;
+  TriangleMesh mesh;
+  void add(const float p[3]) {
+    Key k{p[0] == 0 ? 0.0f : p[0], p[1] == 0 ? 0.0f : p[1], p[2] == 0 ? 0.0f : p[2]};  // -0 == +0
+    auto it = map.find(k);
+    if (it == map.end()) {
+      it = map.emplace(k, static_cast<VertexIndex>(mesh.vertex_count())).first;
+      mesh.xyz.insert(mesh.xyz.end(), {k.x, k.y, k.z});
+    }
+    mesh.triangles.push_back(it->second);
+  }
+};
+
+std::string_view token(std::string_view& s) {
+  std::size_t i = 0;
+  while (i < s.size() && (s[i] == ' ' || s[i] == '\t')) ++i;
+  std::size_t j = i;
+  while (j < s.size() && s[j] != ' ' && s[j] != '\t') ++j;
+  const std::string_view t = s.substr(i, j - i);
+  s = s.substr(j);
+  return t;
+}
+
+}  // namespace
+
+TriangleMesh read_stl(ByteSource src) {
+  const std::string file = src.name();
+  const std::uint64_t size = src.size();
+  if (size == 0) throw InputError(file, at_byte(0), "empty file");
+  Welder w;
+  if (size >= 84) {
+    const unsigned char* h = src.need(84, "STL header");
+    std::uint32_t n;
+    std::memcpy(&n, h + 80, 4);
+    const bool starts_solid = std::memcmp(h, "solid", 5) == 0;
+    if (size == 84 + 50 * std::uint64_t(n)) {
+      src.consume(84);
+      w.mesh.xyz.reserve(3 * std::size_t(n) / 2);
+      for (std::uint32_t t = 0; t < n; ++t) {
+        const std::uint64_t at = src.offset();
+        const unsigned char* p = src.need(50, "STL facet");
+        for (int k = 0; k < 3; ++k) {
+          float v[3];
+          std::memcpy(v, p + 12 + 12 * k, 12);
+          for (float c : v)
+            if (!std::isfinite(c)) throw InputError(file, at_byte(at), "facet " + std::to_string(t) + " has a non-finite coordinate");
+          w.add(v);
+        }
+        src.consume(50);
+      }
+      return std::move(w.mesh);
+    }
+    if (!starts_solid)
+      throw InputError(file, at_byte(80),
+                       "binary STL header declares " + std::to_string(n) + " triangles (" + std::to_string(84 + 50 * std::uint64_t(n)) +
+                           " bytes) but the file has " + std::to_string(size) + " bytes");
+  } else {
+    const std::string_view head = src.peek(5);
+    if (head != "solid") throw InputError(file, at_byte(0), "too short for a binary STL (" + std::to_string(size) + " bytes) and not an ascii STL");
+  }
+  std::string_view line;
+  std::uint64_t ln = 0;
+  int corner = 0;
+  bool in_loop = false;
+  while (src.read_line(&line)) {
+    ++ln;
+    std::string_view rest = line;
+    const std::string_view kw = token(rest);
+    if (kw.empty() || kw == "solid" || kw == "endsolid" || kw == "facet" || kw == "endfacet") continue;
+    if (kw == "outer") { in_loop = true; corner = 0; continue; }
+    if (kw == "endloop") {
+      if (corner != 3) throw InputError(file, at_line(ln), "facet loop has " + std::to_string(corner) + " vertices (3 needed)");
+      in_loop = false;
+      continue;
+    }
+    if (kw == "vertex") {
+      if (!in_loop || corner >= 3) throw InputError(file, at_line(ln), "vertex outside a 3-vertex facet loop");
+      float v[3];
+      for (int k = 0; k < 3; ++k) {
+        const std::string_view t = token(rest);
+        double d;
+        const auto r = std::from_chars(t.data(), t.data() + t.size(), d);
+        if (t.empty() || r.ec != std::errc() || r.ptr != t.data() + t.size())
+          throw InputError(file, at_line(ln), "bad vertex coordinate '" + std::string(t) + "'");
+        v[k] = static_cast<float>(d);
+        if (!std::isfinite(v[k])) throw InputError(file, at_line(ln), "non-finite vertex coordinate");
+      }
+      if (!token(rest).empty()) throw InputError(file, at_line(ln), "too many values on a vertex line");
+      w.add(v);
+      ++corner;
+      continue;
+    }
+    throw InputError(file, at_line(ln), "unexpected ascii STL line '" + std::string(line.substr(0, 60)) + "'");
+  }
+  if (in_loop) throw InputError(file, at_line(ln), "file ends inside a facet");
+  if (w.mesh.triangles.empty()) throw InputError(file, at_line(ln), "no facets");
+  return std::move(w.mesh);
+}
+
+}  // namespace dermis

@@ -1,0 +1,14 @@
+// STL reader, ascii and binary. Binary is recognized by size: 84 + 50 * n bytes for the n
+// triangles its header declares; otherwise a file starting with "solid" is parsed as ascii, and
+// anything else is an error. Facets carry their own corners: vertices at exactly equal
+// positions are welded (first occurrence order), so the mesh has shared connectivity.
+#pragma once
+
+#include "formats/byte_source.hpp"
+#include "kernels/loop_subdivision.hpp"
+
+namespace dermis {
+
+TriangleMesh read_stl(ByteSource source);
+
+}  // namespace dermis

@@ -1,0 +1,44 @@
+// Loop subdivision (C. Loop, "Smooth Subdivision Surfaces Based on Triangles", 1987), the scheme
+// the thesis uses (sections 3.3.1 and 4.3.2).
+//
+// Variant, stated exactly:
+//   * interior edge (two incident faces, ends a, b, opposite c, d): 3/8 (a + b) + 1/8 (c + d);
+//   * boundary or non-manifold edge (one, or three and more, incident faces): (a + b) / 2;
+//   * interior vertex of valence n: (1 - n beta) v + beta * sum(neighbours), with Loop's
+//     beta = (1/n) (5/8 - (3/8 + 1/4 cos(2 pi / n))^2);
+//   * vertex on exactly two boundary/non-manifold edges (ends b1, b2): 3/4 v + 1/8 (b1 + b2);
+//   * vertex on one or more than two such edges (a corner), and unreferenced vertices: unchanged.
+// Connectivity: old vertices keep their indices; the vertex of edge k (edges numbered in
+// increasing (min, max) index order) is vertex_count + k; triangle t = (a, b, c) becomes four
+// triangles 4t..4t+3 = (a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca). The result depends only
+// on the input face list, so two controls with identical face lists subdivide to identical ones.
+#pragma once
+
+#include <vector>
+
+#include "kernels/types.hpp"
+
+namespace dermis {
+
+struct TriangleMesh {
+  std::vector<float> xyz;              // 3 floats per vertex
+  std::vector<VertexIndex> triangles;  // 3 indices per triangle
+  std::size_t vertex_count() const { return xyz.size() / 3; }
+  std::size_t triangle_count() const { return triangles.size() / 3; }
+};
+
+// Unique undirected edges of a triangle list, sorted by (min, max), with incidence counts.
+struct EdgeTable {
+  std::vector<std::uint64_t> keys;   // (min << 32) | max, ascending
+  std::vector<std::uint32_t> faces;  // incident face count per edge
+  std::vector<std::uint32_t> of_corner;  // edge id of each triangle corner's edge: 3 per triangle, edge (i, i+1)
+};
+EdgeTable build_edge_table(Span<const VertexIndex> triangles);
+
+// One level of Loop subdivision. Indices must be < the vertex count (the caller validates).
+TriangleMesh loop_subdivide(const TriangleMesh& mesh);
+
+// `levels` levels of Loop subdivision (0 returns a copy).
+TriangleMesh loop_subdivide(const TriangleMesh& mesh, int levels);
+
+}  // namespace dermis

@@ -1,0 +1,107 @@
+#include "kernels/mapping.hpp"
+
+namespace dermis {
+
+const char* to_string(Direction d) { return d == Direction::kExact ? "exact" : "thesis-4.5"; }
+
+namespace {
+inline Vec3 ld(const float* p) { return {p[0], p[1], p[2]}; }
+inline void st(float* p, const Vec3& v) { store3(p, v); }
+}  // namespace
+
+MappingTriangle make_mapping_triangle(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na,
+                                      const Vec3& nb, const Vec3& nc, double min_normal_dot) {
+  MappingTriangle t{};
+  const Vec3 e1 = b - a, e2 = c - a;
+  const Vec3 n = normalized(cross(e1, e2));
+  st(t.a, a); st(t.e1, e1); st(t.e2, e2); st(t.n, n);
+  st(t.na, na); st(t.dnb, nb - na); st(t.dnc, nc - na);
+  const double ka = dot(na, n), kb = dot(nb, n), kc = dot(nc, n);
+  t.usable = (dot(n, n) > 0 && ka > min_normal_dot && kb > min_normal_dot && kc > min_normal_dot) ? 1u : 0u;
+  if (t.usable) {
+    const Vec3 ma = na * (1.0 / ka), mb = nb * (1.0 / kb), mc = nc * (1.0 / kc);
+    st(t.ma, ma); st(t.db, mb - ma); st(t.dc, mc - ma);
+  }
+  return t;
+}
+
+bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direction direction, Candidate* out) {
+  if (!t.usable) return false;
+  const Vec3 a = ld(t.a), n = ld(t.n), ma = ld(t.ma), db = ld(t.db), dc = ld(t.dc);
+  const Vec3 w0 = V - a;
+  const double h = dot(w0, n);  // height of V above the plane of ABC
+  // Parallel triangle A'B'C' at height h: A' = A + h mA, B' = B + h mB, C' = C + h mC.
+  const Vec3 e1 = ld(t.e1) + db * h, e2 = ld(t.e2) + dc * h, w = w0 - ma * h;
+  const double den = dot(cross(e1, e2), n);
+  if (!(den > 0)) return false;  // degenerate or flipped parallel triangle
+  const double u = dot(cross(w, e2), n) / den;
+  const double v = dot(cross(e1, w), n) / den;
+  const Vec3 P = a + ld(t.e1) * u + ld(t.e2) * v;
+  const Vec3 M = ma + db * u + dc * v;  // V - P = h M exactly
+  const double d = h * norm(M);
+  Vec3 rebuilt;
+  if (direction == Direction::kExact) {
+    rebuilt = P + M * h;
+  } else {
+    const Vec3 np = ld(t.na) + ld(t.dnb) * u + ld(t.dnc) * v;
+    const double len = norm(np);
+    if (!(len > 0)) return false;
+    rebuilt = P + np * (d / len);
+  }
+  out->triangle = id;
+  out->u = u;
+  out->v = v;
+  out->d = d;
+  out->error = norm(V - rebuilt);
+  out->inside = u >= 0 && v >= 0 && u <= 1 && v <= 1 && u + v <= 1;
+  return true;
+}
+
+bool heuristics_accept(const HeuristicSettings& h, const Candidate* incumbent, const Candidate& s) {
+  if (incumbent && incumbent->inside && !s.inside) return false;                 // 1
+  const double uv = s.u + s.v;
+  if (s.u < h.alpha || s.u > h.beta || s.v < h.alpha || s.v > h.beta || uv < h.alpha || uv > h.beta)
+    return false;                                                                // 2
+  const double ad = std::fabs(s.d);
+  if (ad > h.max_abs_d) return false;                                            // 3
+  if (s.error > h.max_error) return false;                                       // 4
+  if (incumbent && ad > std::fabs(incumbent->d)) return false;                   // 5
+  if (incumbent && s.error > incumbent->error) return false;                     // 6
+  return true;                                                                   // 7
+}
+
+Vec3 reconstruct_point(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb,
+                       const Vec3& nc, double u, double v, double d, Direction direction) {
+  const double w = 1.0 - u - v;
+  const Vec3 P = a * w + b * u + c * v;  // eq. 4.4
+  Vec3 dir;
+  if (direction == Direction::kExact) {
+    const Vec3 n = normalized(cross(b - a, c - a));
+    const double ka = dot(na, n), kb = dot(nb, n), kc = dot(nc, n);
+    if (ka != 0 && kb != 0 && kc != 0) {
+      dir = na * (w / ka) + nb * (u / kb) + nc * (v / kc);
+    } else {
+      dir = na * w + nb * u + nc * v;  // tangent normal on an edited control: fall back to N_P
+    }
+  } else {
+    dir = na * w + nb * u + nc * v;  // N_P, eq. 4.4
+  }
+  const double len = norm(dir);
+  return len > 0 ? P + dir * (d / len) : P;  // eq. 4.5
+}
+
+void reconstruct_points(Span<const float> xyz, Span<const float> normals, Span<const VertexIndex> triangles,
+                        Span<const MappingRecord> records, Direction direction, Span<float> out) {
+  const float* X = xyz.data();
+  const float* N = normals.data();
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    const MappingRecord& r = records[i];
+    if (r.triangle == kNoTriangle) continue;
+    const VertexIndex* t = triangles.data() + 3 * std::size_t(r.triangle);
+    const Vec3 p = reconstruct_point(load3(X, t[0]), load3(X, t[1]), load3(X, t[2]), load3(N, t[0]),
+                                     load3(N, t[1]), load3(N, t[2]), r.u, r.v, r.d, direction);
+    store3(out.data() + 3 * i, p);
+  }
+}
+
+}  // namespace dermis

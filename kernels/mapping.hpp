@@ -1,0 +1,96 @@
+// Point-to-surface mapping and reconstruction (Soon 2006, sections 4.2 to 4.4).
+//
+// A point V is mapped to a control triangle ABC with vertex normals NA, NB, NC:
+//   * the triangle A'B'C' parallel to ABC through V is built by moving A, B, C along their
+//     vertex normals to the plane through V parallel to ABC (fig. 4.5);
+//   * (u, v) are the barycentric coordinates of V in A'B'C' (eq. 4.3);
+//   * P = (1-u-v)A + uB + vC is the ray origin and N_P = (1-u-v)NA + uNB + vNC the
+//     interpolated normal (eq. 4.1);
+//   * d is the signed distance from P to V, positive on the side the face normal points to
+//     (eq. 4.2: V = P + d * N_P / |N_P|).
+// Reconstruction (eq. 4.4, 4.5) applies (I, u, v, d) to the present state of the control.
+//
+// Eq. 4.5 is not the exact inverse of eq. 4.3: V - P is parallel to
+//   M = sum_i w_i N_i / (N_i . n)      (n the unit face normal, w = (1-u-v, u, v)),
+// not to N_P. Direction::kThesis uses N_P (eq. 4.5, the default); Direction::kExact uses M,
+// which rebuilds V exactly on the unmodified control. The stored d is the same in both.
+#pragma once
+
+#include "kernels/types.hpp"
+
+namespace dermis {
+
+enum class Direction : std::uint8_t {
+  kThesis = 0,  // eq. 4.5: V = P + d N_P / |N_P|
+  kExact = 1,   // V = P + d M / |M|, M = sum w_i N_i / (N_i . n)
+};
+const char* to_string(Direction d);
+
+// Per-triangle data precomputed once per control (floats, 124 bytes).
+struct MappingTriangle {
+  float a[3];    // vertex A
+  float e1[3];   // B - A
+  float e2[3];   // C - A
+  float n[3];    // unit face normal
+  float ma[3];   // NA / (NA . n)
+  float db[3];   // NB / (NB . n) - ma
+  float dc[3];   // NC / (NC . n) - ma
+  float na[3];   // NA
+  float dnb[3];  // NB - NA
+  float dnc[3];  // NC - NA
+  std::uint32_t usable;  // 0 if the face is degenerate or a vertex normal is (nearly) tangent to it
+};
+
+// Builds the mapping data of one triangle. `min_normal_dot` is the smallest allowed N_i . n:
+// a vertex normal more tangent than that makes the parallel triangle ill-defined.
+MappingTriangle make_mapping_triangle(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na,
+                                      const Vec3& nb, const Vec3& nc, double min_normal_dot = 1e-3);
+
+// One candidate mapping of a point to a triangle.
+struct Candidate {
+  TriangleIndex triangle = kNoTriangle;
+  double u = 0, v = 0, d = 0;
+  double error = 0;     // |V - reconstruct(u, v, d)| on this control with the chosen direction
+  bool inside = false;  // u, v in [0, 1] and u + v <= 1
+};
+
+// Maps V to triangle t. Returns false (and leaves `out` alone) when the triangle is unusable or
+// the parallel triangle through V is degenerate or flipped.
+bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direction direction, Candidate* out);
+
+// Settings of the sequential heuristics of section 4.3.1.
+struct HeuristicSettings {
+  double alpha = -0.1;  // accepted barycentric range [alpha, beta] for u, v and u + v
+  double beta = 1.1;
+  double max_abs_d = std::numeric_limits<double>::infinity();  // |d| threshold
+  double max_error = 0;  // absolute reconstruction-error threshold
+};
+
+// The heuristics, in the thesis's order. `incumbent` is null when the vertex has none.
+// Returns true when `s` becomes the new incumbent:
+//   1. the incumbent maps inside its triangle and s does not: reject;
+//   2. u, v or u + v outside [alpha, beta]: reject;
+//   3. |d| above the threshold: reject;
+//   4. reconstruction error above the threshold: reject;
+//   5. |d| larger than the incumbent's: reject;
+//   6. error larger than the incumbent's: reject;
+//   7. accept.
+bool heuristics_accept(const HeuristicSettings& h, const Candidate* incumbent, const Candidate& s);
+
+// Reconstructs one point from (u, v, d) on triangle (a, b, c) with vertex normals (na, nb, nc).
+Vec3 reconstruct_point(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb,
+                       const Vec3& nc, double u, double v, double d, Direction direction);
+
+// One stored mapping record, as in the skin file.
+struct MappingRecord {
+  TriangleIndex triangle;  // kNoTriangle when unmapped
+  float u, v, d;
+};
+
+// Reconstructs every mapped record into `out` (3 floats per record; unmapped records untouched).
+// `xyz`, `normals`: the control's positions and unit vertex normals; `triangles`: its index
+// triples. Each record's triangle must be < triangle count (the caller validates).
+void reconstruct_points(Span<const float> xyz, Span<const float> normals, Span<const VertexIndex> triangles,
+                        Span<const MappingRecord> records, Direction direction, Span<float> out);
+
+}  // namespace dermis

@@ -1,0 +1,26 @@
+// Soundness figures of a triangle mesh. Scans are allowed to have every one of these.
+#pragma once
+
+#include "kernels/types.hpp"
+
+namespace dermis {
+
+struct MeshStats {
+  std::size_t vertices = 0;
+  std::size_t triangles = 0;
+  std::size_t degenerate_triangles = 0;  // repeated index or zero area
+  std::size_t duplicate_vertices = 0;    // vertices at exactly the position of an earlier one
+  std::size_t unreferenced_vertices = 0;
+  std::size_t boundary_edges = 0;        // edges with one incident face
+  std::size_t non_manifold_edges = 0;    // edges with three or more incident faces
+  double bbox_diagonal = 0;
+  double mean_edge_length = 0;
+};
+
+// Indices must be < vertex count (the caller validates).
+MeshStats mesh_stats(Span<const float> xyz, Span<const VertexIndex> triangles);
+
+// Mean length of the triangle edges (each triangle's three edges, shared edges counted twice).
+double mean_edge_length(Span<const float> xyz, Span<const VertexIndex> triangles);
+
+}  // namespace dermis
