@@ -34,7 +34,8 @@ add_library(dermis_kernels
   kernels/mapping.cpp
   kernels/loop_subdivision.cpp
   kernels/metrics.cpp
-  kernels/mesh_stats.cpp)
+  kernels/mesh_stats.cpp
+  kernels/border.cpp)
 target_include_directories(dermis_kernels PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dermis_kernels PRIVATE dermis_warnings)
 

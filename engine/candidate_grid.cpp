@@ -21,19 +21,21 @@ std::vector<Box3> expanded_triangle_boxes(Span<const float> xyz, Span<const Vert
   return boxes;
 }
 
-CandidateGrid CandidateGrid::build(std::vector<Box3> boxes, double cells_per_triangle) {
+CandidateGrid CandidateGrid::build(std::vector<Box3> expanded, const std::vector<Box3>& search,
+                                   const std::vector<std::uint32_t>& search_offsets, double cells_per_entry) {
   CandidateGrid g;
-  g.boxes_ = std::move(boxes);
+  g.boxes_ = std::move(expanded);
   const std::size_t nt = g.boxes_.size();
   Box3 all;
   double extent_sum = 0;
-  for (const Box3& b : g.boxes_) {
+  for (const Box3& b : search) {
     all.extend(b);
     extent_sum += std::max({double(b.hi[0]) - b.lo[0], double(b.hi[1]) - b.lo[1], double(b.hi[2]) - b.lo[2]});
   }
   g.all_ = all;
-  if (nt == 0 || !all.valid()) {
-    g.offsets_.assign(1, 0);
+  if (search.empty() || !all.valid()) {
+    g.offsets_.assign(2, 0);
+    g.all_ = Box3{};
     return g;
   }
   double size[3];
@@ -41,48 +43,45 @@ CandidateGrid CandidateGrid::build(std::vector<Box3> boxes, double cells_per_tri
     g.origin_[k] = all.lo[k];
     size[k] = std::max(double(all.hi[k]) - all.lo[k], 1e-30);
   }
-  // Cell edge: the mean box extent, grown until the grid has at most cells_per_triangle * nt cells.
-  double cell = std::max(extent_sum / double(nt), 1e-30);
-  const double max_cells = std::max(1.0, cells_per_triangle * double(nt));
+  // Cell edge: the mean search-box extent, grown until there are at most cells_per_entry cells
+  // per search box (a surface fills few cells of its bounding volume).
+  double cell = std::max(extent_sum / double(search.size()), 1e-30);
+  const double max_cells = std::max(1.0, cells_per_entry * double(search.size()));
   for (;;) {
     double cells = 1;
     for (int k = 0; k < 3; ++k) cells *= std::floor(size[k] / cell) + 1;
     if (cells <= max_cells) break;
-    cell *= 1.25;
+    cell *= 1.1;
   }
   for (int k = 0; k < 3; ++k) g.dims_[k] = static_cast<int>(std::floor(size[k] / cell)) + 1;
   g.inv_cell_ = 1.0 / cell;
   const std::size_t ncell = std::size_t(g.dims_[0]) * g.dims_[1] * g.dims_[2];
-  const auto range = [&](const Box3& b, int lo[3], int hi[3]) {
+  g.search_ = search;
+  g.owner_.resize(search.size());
+  for (std::size_t t = 0; t < nt; ++t)
+    for (std::uint32_t s = search_offsets[t]; s < search_offsets[t + 1]; ++s) g.owner_[s] = static_cast<TriangleIndex>(t);
+  const auto for_cells = [&](const Box3& b, auto&& fn) {
+    int lo[3], hi[3];
     for (int k = 0; k < 3; ++k) {
       lo[k] = std::clamp(static_cast<int>(std::floor((double(b.lo[k]) - g.origin_[k]) * g.inv_cell_)), 0, g.dims_[k] - 1);
       hi[k] = std::clamp(static_cast<int>(std::floor((double(b.hi[k]) - g.origin_[k]) * g.inv_cell_)), 0, g.dims_[k] - 1);
     }
-  };
-  std::vector<std::uint32_t> counts(ncell + 1, 0);
-  int lo[3], hi[3];
-  for (const Box3& b : g.boxes_) {
-    range(b, lo, hi);
     for (int z = lo[2]; z <= hi[2]; ++z)
       for (int y = lo[1]; y <= hi[1]; ++y)
-        for (int x = lo[0]; x <= hi[0]; ++x) ++counts[(std::size_t(z) * g.dims_[1] + y) * g.dims_[0] + x];
-  }
+        for (int x = lo[0]; x <= hi[0]; ++x) fn((std::size_t(z) * g.dims_[1] + y) * g.dims_[0] + x);
+  };
   g.offsets_.assign(ncell + 1, 0);
-  for (std::size_t c = 0; c < ncell; ++c) g.offsets_[c + 1] = g.offsets_[c] + counts[c];
+  for (const Box3& b : search) for_cells(b, [&](std::size_t c) { ++g.offsets_[c + 1]; });
+  for (std::size_t c = 0; c < ncell; ++c) g.offsets_[c + 1] += g.offsets_[c];
   g.items_.resize(g.offsets_[ncell]);
   std::vector<std::uint32_t> fill(g.offsets_.begin(), g.offsets_.end() - 1);
-  for (std::size_t t = 0; t < nt; ++t) {
-    range(g.boxes_[t], lo, hi);
-    for (int z = lo[2]; z <= hi[2]; ++z)
-      for (int y = lo[1]; y <= hi[1]; ++y)
-        for (int x = lo[0]; x <= hi[0]; ++x)
-          g.items_[fill[(std::size_t(z) * g.dims_[1] + y) * g.dims_[0] + x]++] = static_cast<TriangleIndex>(t);
-  }
+  for (std::size_t s = 0; s < search.size(); ++s)
+    for_cells(search[s], [&](std::size_t c) { g.items_[fill[c]++] = static_cast<std::uint32_t>(s); });
   return g;
 }
 
 std::size_t CandidateGrid::memory_bytes() const {
-  return boxes_.size() * sizeof(Box3) + offsets_.size() * 4 + items_.size() * 4;
+  return boxes_.size() * sizeof(Box3) + offsets_.size() * 4 + items_.size() * 4 + search_.size() * (sizeof(Box3) + 4);
 }
 
 }  // namespace dermis

@@ -3,9 +3,14 @@
 // The thesis puts every subject vertex into the bin of each control triangle whose bounding box,
 // expanded by e on every side, contains it, then visits the (triangle, vertex) pairs triangle by
 // triangle. For one vertex that is: every triangle whose expanded box contains it, in increasing
-// triangle order. This grid yields exactly that set in exactly that order: each triangle is
-// listed in every cell its expanded box overlaps (lists ascending), and a query tests the exact
-// box of each triangle listed in the vertex's cell. Tests check it against the literal bins.
+// triangle order. This grid yields that sequence minus only pairs that heuristic 2 rejects
+// whatever the incumbent (so the chosen mapping is the same):
+//   * each triangle has *search boxes* covering the part of its expanded box where u, v, u + v
+//     can lie in [alpha, beta] (kernels/mapping.hpp: accepted_region_boxes); each search box is
+//     listed in the grid cells it overlaps, lists ascending;
+//   * a query visits the list of the vertex's cell and keeps the triangles with a search box
+//     containing the vertex and whose full expanded box contains it (the thesis's bin test).
+// Tests check the result against the literal bins on real scans.
 #pragma once
 
 #include <vector>
@@ -16,10 +21,14 @@ namespace dermis {
 
 class CandidateGrid {
  public:
-  // `boxes`: one expanded box per triangle. `cells_per_triangle`: grid resolution target.
-  static CandidateGrid build(std::vector<Box3> boxes, double cells_per_triangle = 2.0);
+  // `expanded`: the expanded box of every triangle (the exact bin test).
+  // `search`, `search_offsets`: the search boxes of triangle t are
+  // search[search_offsets[t] .. search_offsets[t + 1]) (none: never a candidate).
+  // `cells_per_entry`: grid resolution target, in cells per search box.
+  static CandidateGrid build(std::vector<Box3> expanded, const std::vector<Box3>& search,
+                             const std::vector<std::uint32_t>& search_offsets, double cells_per_entry = 2.0);
 
-  // Calls fn(triangle) for every triangle whose expanded box contains p, ascending.
+  // Calls fn(triangle) for the candidates of p, in ascending triangle order.
   template <class F>
   void for_each_candidate(const float p[3], F&& fn) const {
     if (!all_.contains(p)) return;
@@ -29,9 +38,14 @@ class CandidateGrid {
       c[k] = x <= 0 ? 0 : (x >= dims_[k] - 1 ? dims_[k] - 1 : static_cast<int>(x));
     }
     const std::size_t cell = (std::size_t(c[2]) * dims_[1] + c[1]) * dims_[0] + c[0];
+    TriangleIndex last = kNoTriangle;
     for (std::uint32_t i = offsets_[cell], e = offsets_[cell + 1]; i < e; ++i) {
-      const TriangleIndex t = items_[i];
-      if (boxes_[t].contains(p)) fn(t);
+      const std::uint32_t s = items_[i];
+      if (!search_[s].contains(p)) continue;
+      const TriangleIndex t = owner_[s];
+      if (t == last || !boxes_[t].contains(p)) continue;
+      last = t;  // a triangle's search boxes are adjacent in a cell's list
+      fn(t);
     }
   }
 
@@ -39,6 +53,7 @@ class CandidateGrid {
   std::size_t triangle_count() const { return boxes_.size(); }
   std::size_t cell_count() const { return offsets_.empty() ? 0 : offsets_.size() - 1; }
   std::size_t entry_count() const { return items_.size(); }
+  std::size_t list_length(std::size_t cell) const { return offsets_[cell + 1] - offsets_[cell]; }
   std::size_t memory_bytes() const;
 
  private:
@@ -46,9 +61,11 @@ class CandidateGrid {
   Box3 all_;
   double origin_[3] = {0, 0, 0};
   double inv_cell_ = 1;
-  int dims_[3] = {0, 0, 0};
+  int dims_[3] = {1, 1, 1};
   std::vector<std::uint32_t> offsets_;
-  std::vector<TriangleIndex> items_;
+  std::vector<std::uint32_t> items_;   // search-box ids, ascending (so triangles ascending)
+  std::vector<Box3> search_;
+  std::vector<TriangleIndex> owner_;   // triangle of each search box
 };
 
 // Expanded bounding boxes (each side moved out by e) of the triangles of a mesh.

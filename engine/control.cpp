@@ -2,11 +2,19 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
+
 #include "formats/checksum.hpp"
 #include "formats/error.hpp"
 #include "kernels/mesh_stats.hpp"
 
 namespace dermis {
+
+namespace {
+// Height of one search slice, in triangle widths (measured on the dragon and igea: 2 balances
+// build time against candidates per vertex; 1 builds twice as long, 4 maps 40 % slower).
+constexpr double kSliceHeight = 2.0;
+}  // namespace
 
 void validate_mesh(const TriangleMesh& m, const std::string& name) {
   const std::size_t nv = m.vertex_count();
@@ -28,6 +36,7 @@ ControlFingerprint fingerprint_of(const TriangleMesh& m) {
 
 Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting) {
   Control c;
+  c.base_mean_edge = mean_edge_length(base.xyz, base.triangles);
   c.mesh = loop_subdivide(base, levels);
   c.levels = levels;
   c.weighting = weighting;
@@ -67,7 +76,36 @@ std::vector<MappingTriangle> mapping_triangles(const Control& control) {
 
 Mapper::Mapper(const Control& control, const MappingSettings& settings)
     : control_(control), settings_(settings), triangles_(mapping_triangles(control)) {
-  grid_ = CandidateGrid::build(expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, settings.expansion));
+  // The grid lists each triangle under the cells of its search boxes: its expanded box clipped
+  // to where heuristic 2 can pass, in height slices about as tall as the triangle is wide
+  // (kernels/mapping.hpp: accepted_region_boxes). Candidates are still tested against the full
+  // expanded box, so the chosen mapping is the exhaustive search's.
+  std::vector<Box3> expanded = expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, settings.expansion);
+  const std::size_t nt = expanded.size();
+  constexpr int kMaxSlices = 8;
+  const auto slices_of = [&](std::size_t i, Box3* out) {
+    const MappingTriangle& t = triangles_[i];
+    const double width = std::max({norm(load3(t.e1)), norm(load3(t.e2)), 1e-30});
+    const Box3& b = expanded[i];
+    const double tall = std::max({double(b.hi[0]) - b.lo[0], double(b.hi[1]) - b.lo[1], double(b.hi[2]) - b.lo[2]});
+    const int k = std::clamp(static_cast<int>(std::ceil(tall / (kSliceHeight * width))), 1, kMaxSlices);
+    return accepted_region_boxes(t, b, settings.heuristics.alpha, settings.heuristics.beta, k, out);
+  };
+  std::vector<std::uint32_t> offsets(nt + 1, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nt, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    Box3 tmp[kMaxSlices];
+    for (std::size_t i = r.begin(); i < r.end(); ++i) offsets[i + 1] = static_cast<std::uint32_t>(slices_of(i, tmp));
+  });
+  for (std::size_t i = 0; i < nt; ++i) offsets[i + 1] += offsets[i];
+  std::vector<Box3> search(offsets[nt]);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nt, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    Box3 tmp[kMaxSlices];
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const int n = slices_of(i, tmp);
+      std::copy(tmp, tmp + n, search.begin() + offsets[i]);
+    }
+  });
+  grid_ = CandidateGrid::build(std::move(expanded), search, offsets);
 }
 
 std::size_t Mapper::memory_bytes() const { return triangles_.size() * sizeof(MappingTriangle) + grid_.memory_bytes(); }
@@ -102,7 +140,7 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
     bool have = false;
     grid_.for_each_candidate(p, [&](TriangleIndex t) {
       ++s.candidates;
-      if (!map_point(triangles_[t], t, V, settings_.direction, &cand)) return;
+      if (!map_point(triangles_[t], t, V, settings_.direction, &cand, &settings_.heuristics)) return;
       if (heuristics_accept(settings_.heuristics, have ? &best : nullptr, cand)) {
         best = cand;
         have = true;

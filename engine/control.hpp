@@ -18,7 +18,8 @@ struct Control {
   std::vector<float> normals;  // unit vertex normals, 3 per vertex
   ControlFingerprint fingerprint;
   double diagonal = 0;
-  double mean_edge = 0;
+  double mean_edge = 0;       // after subdivision
+  double base_mean_edge = 0;  // of the control as given, before subdivision
   NormalWeighting weighting = NormalWeighting::kEqual;
   int levels = 0;
 };

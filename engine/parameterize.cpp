@@ -82,7 +82,7 @@ struct Tile {
 
 MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c) {
   MappingSettings m;
-  m.expansion = s.expansion > 0 ? s.expansion : s.expansion_edges * c.mean_edge;
+  m.expansion = s.expansion > 0 ? s.expansion : s.expansion_edges * c.base_mean_edge;
   m.direction = s.direction;
   m.heuristics.alpha = s.alpha;
   m.heuristics.beta = s.beta;

@@ -15,7 +15,9 @@ struct ParameterizeSettings {
   NormalWeighting normals = NormalWeighting::kEqual;
   Direction direction = Direction::kThesis;
   double expansion = 0;           // absolute e; <= 0: expansion_edges * mean control edge length
-  double expansion_edges = 1.0;   // e relative to the mean edge length of the subdivided control
+  // e relative to the mean edge length of the control as given (before subdivision): the scale
+  // of how far a scan strays from a coarse control, which subdivision does not reduce.
+  double expansion_edges = 1.0;
   double alpha = -0.1, beta = 1.1;
   double max_abs_d = std::numeric_limits<double>::infinity();  // absolute; infinity = no |d| threshold
   double max_error_relative = 0.01;  // relative to the control's bbox diagonal (Table 4.2)

@@ -2,9 +2,12 @@
 
 #include <meshoptimizer.h>
 
+#include "kernels/border.hpp"
+
 namespace dermis {
 
-TriangleMesh simplify_mesh(const TriangleMesh& mesh, std::size_t target_triangles, SimplifyReport* report) {
+TriangleMesh simplify_mesh(const TriangleMesh& mesh, const SimplifySettings& settings, SimplifyReport* report) {
+  const std::size_t target_triangles = settings.target_triangles;
   const std::size_t nv = mesh.vertex_count();
   const std::size_t ni = mesh.triangles.size();
   // Weld exact duplicates.
@@ -36,7 +39,11 @@ TriangleMesh simplify_mesh(const TriangleMesh& mesh, std::size_t target_triangle
   meshopt_remapVertexBuffer(r.xyz.data(), xyz.data(), unique, 12, fetch.data());
   r.triangles.resize(n);
   meshopt_remapIndexBuffer(r.triangles.data(), out.data(), n, fetch.data());
+  BorderExtension ext;
+  if (settings.border_width > 0) r = extend_border(r, settings.border_width, 1, &ext);
   if (report) {
+    report->boundary_edges = ext.boundary_edges;
+    report->border_triangles = ext.added_triangles;
     report->input_triangles = mesh.triangle_count();
     report->output_triangles = r.triangle_count();
     report->output_vertices = r.vertex_count();

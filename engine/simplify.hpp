@@ -7,12 +7,20 @@
 
 namespace dermis {
 
+struct SimplifySettings {
+  std::size_t target_triangles = 0;
+  // Border extension (kernels/border.hpp) after simplification, in mean boundary-edge lengths;
+  // 0 disables it. The thesis advises controls whose borders extend beyond the scan's (4.3.1).
+  double border_width = 1.0;
+};
+
 struct SimplifyReport {
   std::size_t input_triangles = 0, output_triangles = 0, output_vertices = 0;
   double relative_error = 0;  // meshoptimizer's error estimate, relative to the mesh extent
   bool sloppy = false;
+  std::size_t boundary_edges = 0, border_triangles = 0;  // of the simplified mesh; added by the extension
 };
 
-TriangleMesh simplify_mesh(const TriangleMesh& mesh, std::size_t target_triangles, SimplifyReport* report = nullptr);
+TriangleMesh simplify_mesh(const TriangleMesh& mesh, const SimplifySettings& settings, SimplifyReport* report = nullptr);
 
 }  // namespace dermis

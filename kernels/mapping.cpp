@@ -1,5 +1,7 @@
 #include "kernels/mapping.hpp"
 
+#include <algorithm>
+
 namespace dermis {
 
 const char* to_string(Direction d) { return d == Direction::kExact ? "exact" : "thesis-4.5"; }
@@ -25,7 +27,8 @@ MappingTriangle make_mapping_triangle(const Vec3& a, const Vec3& b, const Vec3& 
   return t;
 }
 
-bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direction direction, Candidate* out) {
+bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direction direction, Candidate* out,
+               const HeuristicSettings* range) {
   if (!t.usable) return false;
   const Vec3 a = ld(t.a), n = ld(t.n), ma = ld(t.ma), db = ld(t.db), dc = ld(t.dc);
   const Vec3 w0 = V - a;
@@ -34,8 +37,18 @@ bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direct
   const Vec3 e1 = ld(t.e1) + db * h, e2 = ld(t.e2) + dc * h, w = w0 - ma * h;
   const double den = dot(cross(e1, e2), n);
   if (!(den > 0)) return false;  // degenerate or flipped parallel triangle
-  const double u = dot(cross(w, e2), n) / den;
-  const double v = dot(cross(e1, w), n) / den;
+  const double un = dot(cross(w, e2), n), vn = dot(cross(e1, w), n);
+  if (range) {  // heuristic 2 on the numerators (den > 0), before anything else is computed
+    const double lo = range->alpha * den, hi = range->beta * den, sn = un + vn;
+    if (un < lo || un > hi || vn < lo || vn > hi || sn < lo || sn > hi) {
+      // Recheck after the division so the decision is exactly the one on (u, v).
+      const double u = un / den, v = vn / den;
+      if (u < range->alpha || u > range->beta || v < range->alpha || v > range->beta || u + v < range->alpha ||
+          u + v > range->beta)
+        return false;
+    }
+  }
+  const double u = un / den, v = vn / den;
   const Vec3 P = a + ld(t.e1) * u + ld(t.e2) * v;
   const Vec3 M = ma + db * u + dc * v;  // V - P = h M exactly
   const double d = h * norm(M);
@@ -68,6 +81,73 @@ bool heuristics_accept(const HeuristicSettings& h, const Candidate* incumbent, c
   if (incumbent && ad > std::fabs(incumbent->d)) return false;                   // 5
   if (incumbent && s.error > incumbent->error) return false;                     // 6
   return true;                                                                   // 7
+}
+
+namespace {
+// Bounding box of the accepted region between heights h0 and h1, padded, clipped to `box`.
+Box3 region_slice(const MappingTriangle& t, const Box3& box, double alpha, double beta, double h0, double h1) {
+  const Vec3 a = ld(t.a);
+  const double uv[3][2] = {{alpha, alpha}, {beta - alpha, alpha}, {alpha, beta - alpha}};
+  double lo[3] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+                  std::numeric_limits<double>::infinity()};
+  double hi[3] = {-lo[0], -lo[0], -lo[0]};
+  double scale = 0;
+  for (const auto& c : uv) {
+    const Vec3 P = a + ld(t.e1) * c[0] + ld(t.e2) * c[1];
+    const Vec3 M = ld(t.ma) + ld(t.db) * c[0] + ld(t.dc) * c[1];
+    for (double h : {h0, h1}) {
+      const Vec3 X = P + M * h;
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], X[k]);
+        hi[k] = std::max(hi[k], X[k]);
+        scale = std::max(scale, std::fabs(X[k]));
+      }
+    }
+  }
+  Box3 out;
+  double ext = 0;
+  for (int k = 0; k < 3; ++k) ext = std::max(ext, hi[k] - lo[k]);
+  for (int k = 0; k < 3; ++k) {
+    const double pad = 1e-3 * ext + 1e-6 * scale;
+    out.lo[k] = std::max(box.lo[k], static_cast<float>(lo[k] - pad));
+    out.hi[k] = std::min(box.hi[k], static_cast<float>(hi[k] + pad));
+    if (out.lo[k] > out.hi[k]) return Box3{};
+  }
+  return out;
+}
+
+void height_range(const MappingTriangle& t, const Box3& box, double* hmin, double* hmax) {
+  const Vec3 a = ld(t.a), n = ld(t.n);
+  *hmin = std::numeric_limits<double>::infinity();
+  *hmax = -*hmin;
+  for (int k = 0; k < 8; ++k) {
+    const Vec3 corner{(k & 1) ? box.hi[0] : box.lo[0], (k & 2) ? box.hi[1] : box.lo[1], (k & 4) ? box.hi[2] : box.lo[2]};
+    const double h = dot(corner - a, n);
+    *hmin = std::min(*hmin, h);
+    *hmax = std::max(*hmax, h);
+  }
+}
+}  // namespace
+
+Box3 accepted_region_box(const MappingTriangle& t, const Box3& box, double alpha, double beta) {
+  if (!t.usable || !box.valid()) return Box3{};
+  double hmin, hmax;
+  height_range(t, box, &hmin, &hmax);
+  return region_slice(t, box, alpha, beta, hmin, hmax);
+}
+
+int accepted_region_boxes(const MappingTriangle& t, const Box3& box, double alpha, double beta, int slices, Box3* out) {
+  if (!t.usable || !box.valid() || slices < 1) return 0;
+  double hmin, hmax;
+  height_range(t, box, &hmin, &hmax);
+  int n = 0;
+  for (int i = 0; i < slices; ++i) {
+    const double h0 = hmin + (hmax - hmin) * i / slices;
+    const double h1 = i + 1 == slices ? hmax : hmin + (hmax - hmin) * (i + 1) / slices;
+    const Box3 b = region_slice(t, box, alpha, beta, h0, h1);
+    if (b.valid()) out[n++] = b;
+  }
+  return n;
 }
 
 Vec3 reconstruct_point(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb,

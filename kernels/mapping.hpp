@@ -54,9 +54,12 @@ struct Candidate {
   bool inside = false;  // u, v in [0, 1] and u + v <= 1
 };
 
+struct HeuristicSettings;
 // Maps V to triangle t. Returns false (and leaves `out` alone) when the triangle is unusable or
-// the parallel triangle through V is degenerate or flipped.
-bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direction direction, Candidate* out);
+// the parallel triangle through V is degenerate or flipped, and, when `range` is given, when
+// (u, v) fails heuristic 2 (a candidate that would be rejected whatever the incumbent).
+bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direction direction, Candidate* out,
+               const HeuristicSettings* range = nullptr);
 
 // Settings of the sequential heuristics of section 4.3.1.
 struct HeuristicSettings {
@@ -76,6 +79,18 @@ struct HeuristicSettings {
 //   6. error larger than the incumbent's: reject;
 //   7. accept.
 bool heuristics_accept(const HeuristicSettings& h, const Candidate* incumbent, const Candidate& s);
+
+// A box holding every point V inside `box` that maps to triangle t with u, v and u + v in
+// [alpha, beta] (heuristic 2). X(u, v, h) = P(u, v) + h M(u, v) is affine in (u, v) for fixed h
+// and in h for fixed (u, v), so over the accepted barycentric triangle and the heights h that
+// `box` spans, X stays in the convex hull of the six corner images; their bounding box, padded
+// for rounding and clipped to `box`, is returned. Points outside it fail heuristic 2 whatever
+// the incumbent, so a search may skip them without changing the chosen mapping. An unusable
+// triangle gives an empty box.
+// `slices` > 1 splits the height range into that many equal parts and writes one box per part
+// into out[0..slices) (a tighter cover of a tall, oblique region); returns the number written.
+Box3 accepted_region_box(const MappingTriangle& t, const Box3& box, double alpha, double beta);
+int accepted_region_boxes(const MappingTriangle& t, const Box3& box, double alpha, double beta, int slices, Box3* out);
 
 // Reconstructs one point from (u, v, d) on triangle (a, b, c) with vertex normals (na, nb, nc).
 Vec3 reconstruct_point(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb,

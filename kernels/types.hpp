@@ -85,7 +85,7 @@ struct Box3 {
     }
   }
   void extend(const Box3& b) { extend(b.lo); extend(b.hi); }
-  bool valid() const { return lo[0] <= hi[0]; }
+  bool valid() const { return lo[0] <= hi[0] && lo[1] <= hi[1] && lo[2] <= hi[2]; }
   double diagonal() const {
     if (!valid()) return 0;
     const double dx = double(hi[0]) - lo[0], dy = double(hi[1]) - lo[1], dz = double(hi[2]) - lo[2];

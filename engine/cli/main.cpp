@@ -6,6 +6,9 @@
 #include <tbb/task_arena.h>
 
 #include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <unistd.h>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -114,7 +117,21 @@ Direction parse_direction(const std::string& s) { return s == "exact" ? Directio
 
 }  // namespace
 
+// Large arrays (the control's search structures, tiles) are touched once each; with 4 KiB pages
+// the kernel's page faults cost a third of a run on this kind of machine. glibc's tunable
+// glibc.malloc.hugetlb=1 makes malloc advise transparent huge pages, and it is read only at
+// start-up, so the process re-executes itself once with it set (DERMIS_NO_REEXEC=1 disables).
+void reexec_with_huge_pages(char** argv) {
+  const char* t = std::getenv("GLIBC_TUNABLES");
+  if (std::getenv("DERMIS_NO_REEXEC") || (t && std::strstr(t, "glibc.malloc.hugetlb"))) return;
+  std::string v = t && *t ? std::string(t) + ":glibc.malloc.hugetlb=1" : "glibc.malloc.hugetlb=1";
+  ::setenv("GLIBC_TUNABLES", v.c_str(), 1);
+  ::setenv("DERMIS_NO_REEXEC", "1", 1);
+  ::execv("/proc/self/exe", argv);  // returns only on failure: carry on without
+}
+
 int main(int argc, char** argv) {
+  reexec_with_huge_pages(argv);
   install_interrupt_handlers();
   CLI::App app{"dermis: 3D-skin capture and reconstruction of high-resolution scans (Soon 2006)"};
   app.require_subcommand(1);
@@ -126,11 +143,12 @@ int main(int argc, char** argv) {
   // simplify
   std::string s_in, s_out;
   std::size_t s_triangles = 0;
-  double s_fraction = 0;
+  double s_fraction = 0, s_border = 1.0;
   CLI::App* simplify = app.add_subcommand("simplify", "Make a control model from a scan (meshoptimizer, quadric edge collapse)");
   simplify->add_option("input", s_in, "Scan (.ply .obj .stl .drc)")->required();
   simplify->add_option("--triangles", s_triangles, "Target triangle count");
   simplify->add_option("--fraction", s_fraction, "Target as a fraction of the input's triangles (e.g. 0.02)")->check(CLI::Range(1e-9, 1.0));
+  simplify->add_option("--border-extension", s_border, "Extend the control's open borders by this many boundary-edge lengths (0: off; thesis 4.3.1)")->check(CLI::Range(0.0, 10.0))->capture_default_str();
   simplify->add_option("-o,--output", s_out, "Output mesh (.ply .obj .drc)")->required();
   add_common(simplify, common);
 
@@ -154,7 +172,7 @@ int main(int argc, char** argv) {
   param->add_option("--normals", p_normals, "Vertex normals: equal (thesis: equal-weight face average) or angle")->check(CLI::IsMember({"equal", "angle"}));
   param->add_option("--direction", p_direction, "Offset direction for the error heuristic and the default rebuild: thesis (eq. 4.5) or exact")->check(CLI::IsMember({"thesis", "exact"}));
   param->add_option("--expansion", ps.expansion, "Bounding-box expansion e, absolute (default: --expansion-edges x mean control edge)");
-  param->add_option("--expansion-edges", ps.expansion_edges, "e relative to the mean edge length of the subdivided control")->capture_default_str();
+  param->add_option("--expansion-edges", ps.expansion_edges, "e relative to the mean edge length of the control before subdivision")->capture_default_str();
   param->add_option("--alpha", ps.alpha, "Lower bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
   param->add_option("--beta", ps.beta, "Upper bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
   param->add_option("--max-d", ps.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)");
@@ -218,17 +236,22 @@ int main(int argc, char** argv) {
       if (!target) throw CLI::ValidationError("simplify", "give --triangles or --fraction");
       const auto t1 = std::chrono::steady_clock::now();
       SimplifyReport r;
-      const TriangleMesh out = simplify_mesh(m, target, &r);
+      SimplifySettings ss;
+      ss.target_triangles = target;
+      ss.border_width = s_border;
+      const TriangleMesh out = simplify_mesh(m, ss, &r);
       const double t_simplify = since(t1);
       write_mesh(s_out, out, "dermis simplify");
       json j = {{"schema", "dermis.simplify/1"}, {"input", s_in}, {"output", s_out},
                 {"subject_vertices", m.vertex_count()}, {"subject_triangles", m.triangle_count()},
                 {"target_triangles", target}, {"output_vertices", r.output_vertices}, {"output_triangles", r.output_triangles},
                 {"relative_error", r.relative_error}, {"sloppy_fallback", r.sloppy},
+                {"boundary_edges", r.boundary_edges}, {"border_extension", s_border}, {"border_triangles", r.border_triangles},
                 {"seconds", {{"read", t_read}, {"simplify", t_simplify}, {"total", since(t0)}}}, {"threads", thread_count()}};
       emit(common, j, "simplified " + std::to_string(m.triangle_count()) + " -> " + std::to_string(r.output_triangles) +
                           " triangles (" + std::to_string(r.output_vertices) + " vertices), error " + fmt("%.3g", r.relative_error) +
-                          " of the extent" + (r.sloppy ? " (sloppy fallback)" : "") + "\n");
+                          " of the extent" + (r.sloppy ? " (sloppy fallback)" : "") +
+                          (r.border_triangles ? ", border extended by " + std::to_string(r.border_triangles) + " triangles" : "") + "\n");
       return 0;
     }
     if (subdivide->parsed()) {
