@@ -45,6 +45,13 @@ Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting we
   c.fingerprint = fingerprint_of(c.mesh);
   c.diagonal = bounding_box(c.mesh.xyz).diagonal();
   c.mean_edge = mean_edge_length(c.mesh.xyz, c.mesh.triangles);
+  double area = 0;
+  for (std::size_t t = 0; t < c.mesh.triangle_count(); ++t) {
+    const VertexIndex* f = &c.mesh.triangles[3 * t];
+    const Vec3 a = load3(c.mesh.xyz.data(), f[0]);
+    area += 0.5 * norm(cross(load3(c.mesh.xyz.data(), f[1]) - a, load3(c.mesh.xyz.data(), f[2]) - a));
+  }
+  c.size = std::sqrt(area);
   return c;
 }
 
@@ -53,6 +60,7 @@ void MappingStats::merge(const MappingStats& o) {
   mapped += o.mapped;
   inside += o.inside;
   candidates += o.candidates;
+  retried += o.retried;
   max_error = std::max(max_error, o.max_error);
   sum_error += o.sum_error;
   max_error_thesis = std::max(max_error_thesis, o.max_error_thesis);
@@ -74,13 +82,13 @@ std::vector<MappingTriangle> mapping_triangles(const Control& control) {
   return t;
 }
 
-Mapper::Mapper(const Control& control, const MappingSettings& settings)
-    : control_(control), settings_(settings), triangles_(mapping_triangles(control)) {
+CandidateGrid build_candidate_grid(const Control& control, const std::vector<MappingTriangle>& triangles_,
+                                   double expansion, const HeuristicSettings& heuristics) {
   // The grid lists each triangle under the cells of its search boxes: its expanded box clipped
   // to where heuristic 2 can pass, in height slices about as tall as the triangle is wide
   // (kernels/mapping.hpp: accepted_region_boxes). Candidates are still tested against the full
   // expanded box, so the chosen mapping is the exhaustive search's.
-  std::vector<Box3> expanded = expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, settings.expansion);
+  std::vector<Box3> expanded = expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, expansion);
   const std::size_t nt = expanded.size();
   constexpr int kMaxSlices = 8;
   const auto slices_of = [&](std::size_t i, Box3* out) {
@@ -89,7 +97,7 @@ Mapper::Mapper(const Control& control, const MappingSettings& settings)
     const Box3& b = expanded[i];
     const double tall = std::max({double(b.hi[0]) - b.lo[0], double(b.hi[1]) - b.lo[1], double(b.hi[2]) - b.lo[2]});
     const int k = std::clamp(static_cast<int>(std::ceil(tall / (kSliceHeight * width))), 1, kMaxSlices);
-    return accepted_region_boxes(t, b, settings.heuristics.alpha, settings.heuristics.beta, k, out);
+    return accepted_region_boxes(t, b, heuristics.alpha, heuristics.beta, k, out);
   };
   std::vector<std::uint32_t> offsets(nt + 1, 0);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nt, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
@@ -105,10 +113,40 @@ Mapper::Mapper(const Control& control, const MappingSettings& settings)
       std::copy(tmp, tmp + n, search.begin() + offsets[i]);
     }
   });
-  grid_ = CandidateGrid::build(std::move(expanded), search, offsets);
+  return CandidateGrid::build(std::move(expanded), search, offsets);
 }
 
-std::size_t Mapper::memory_bytes() const { return triangles_.size() * sizeof(MappingTriangle) + grid_.memory_bytes(); }
+struct Mapper::Level {
+  double expansion = 0;
+  mutable std::once_flag once;
+  mutable std::unique_ptr<CandidateGrid> grid;
+};
+
+Mapper::Mapper(const Control& control, const MappingSettings& settings)
+    : control_(control), settings_(settings), triangles_(mapping_triangles(control)) {
+  for (int k = 0; k <= std::max(0, settings.expansion_retries); ++k) {
+    levels_.push_back(std::make_unique<Level>());
+    levels_.back()->expansion = settings.expansion * double(1 << k);
+  }
+  grid(0);
+}
+
+Mapper::~Mapper() = default;
+
+const CandidateGrid& Mapper::grid(int level) const {
+  const Level& l = *levels_[static_cast<std::size_t>(level)];
+  std::call_once(l.once, [&] {
+    l.grid = std::make_unique<CandidateGrid>(build_candidate_grid(control_, triangles_, l.expansion, settings_.heuristics));
+  });
+  return *l.grid;
+}
+
+std::size_t Mapper::memory_bytes() const {
+  std::size_t b = triangles_.size() * sizeof(MappingTriangle);
+  for (const auto& l : levels_)
+    if (l->grid) b += l->grid->memory_bytes();
+  return b;
+}
 
 namespace {
 
@@ -131,29 +169,39 @@ inline MappingRecord to_record(const Candidate* best) {
 
 }  // namespace
 
+bool Mapper::map_one(const float* p, int level, Candidate* best, MappingStats* s) const {
+  const Vec3 V = load3(p);
+  Candidate cand;
+  bool have = false;
+  grid(level).for_each_candidate(p, [&](TriangleIndex t) {
+    ++s->candidates;
+    if (!map_point(triangles_[t], t, V, settings_.direction, &cand, &settings_.heuristics)) return;
+    if (heuristics_accept(settings_.heuristics, have ? best : nullptr, cand)) {
+      *best = cand;
+      have = true;
+    }
+  });
+  return have;
+}
+
 void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingStats* stats) const {
   MappingStats s;
+  const int levels = static_cast<int>(levels_.size());
   for (std::size_t i = 0; i < n; ++i) {
     const float* p = xyz + 3 * i;
-    const Vec3 V = load3(p);
-    Candidate best, cand;
+    Candidate best;
     bool have = false;
-    grid_.for_each_candidate(p, [&](TriangleIndex t) {
-      ++s.candidates;
-      if (!map_point(triangles_[t], t, V, settings_.direction, &cand, &settings_.heuristics)) return;
-      if (heuristics_accept(settings_.heuristics, have ? &best : nullptr, cand)) {
-        best = cand;
-        have = true;
-      }
-    });
+    int level = 0;
+    for (; level < levels && !have; ++level) have = map_one(p, level, &best, &s);
     out[i] = to_record(have ? &best : nullptr);
     ++s.vertices;
     if (have) {
       ++s.mapped;
+      s.retried += level > 1;
       s.inside += best.inside;
       s.max_error = std::max(s.max_error, best.error);
       s.sum_error += best.error;
-      account(best, triangles_[best.triangle], V, settings_.direction, &s);
+      account(best, triangles_[best.triangle], load3(p), settings_.direction, &s);
     }
   }
   stats->merge(s);
@@ -162,15 +210,18 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
 void Mapper::map_brute_force(const Control& control, const MappingSettings& settings, const float* xyz, std::size_t n,
                              MappingRecord* out) {
   const std::vector<MappingTriangle> tris = mapping_triangles(control);
-  const std::vector<Box3> boxes = expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, settings.expansion);
   std::vector<Candidate> incumbent(n);
   std::vector<char> have(n, 0);
+  for (int level = 0; level <= std::max(0, settings.expansion_retries); ++level) {
+  const std::vector<Box3> boxes =
+      expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, settings.expansion * double(1 << level));
+  std::vector<char> done(have);  // vertices mapped at an earlier level take no part
   // Literal section 4.3.1: bins per triangle, pairs visited triangle by triangle.
   std::vector<std::uint32_t> bin;
   for (std::size_t t = 0; t < tris.size(); ++t) {
     bin.clear();
     for (std::size_t i = 0; i < n; ++i)
-      if (boxes[t].contains(xyz + 3 * i)) bin.push_back(static_cast<std::uint32_t>(i));
+      if (!done[i] && boxes[t].contains(xyz + 3 * i)) bin.push_back(static_cast<std::uint32_t>(i));
     for (std::uint32_t i : bin) {
       Candidate c;
       if (!map_point(tris[t], static_cast<TriangleIndex>(t), load3(xyz + 3 * std::size_t(i)), settings.direction, &c)) continue;
@@ -179,6 +230,7 @@ void Mapper::map_brute_force(const Control& control, const MappingSettings& sett
         have[i] = 1;
       }
     }
+  }
   }
   for (std::size_t i = 0; i < n; ++i) out[i] = to_record(have[i] ? &incumbent[i] : nullptr);
 }

@@ -2,6 +2,8 @@
 // fingerprint of its structure, and (for capture) per-triangle mapping data and the candidate grid.
 #pragma once
 
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -18,6 +20,7 @@ struct Control {
   std::vector<float> normals;  // unit vertex normals, 3 per vertex
   ControlFingerprint fingerprint;
   double diagonal = 0;
+  double size = 0;            // sqrt of the surface area (rotation-invariant length)
   double mean_edge = 0;       // after subdivision
   double base_mean_edge = 0;  // of the control as given, before subdivision
   NormalWeighting weighting = NormalWeighting::kEqual;
@@ -35,6 +38,10 @@ Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting we
 // Everything the capture needs, built once per control.
 struct MappingSettings {
   double expansion = 0;  // absolute e
+  // A vertex left without a mapping by the search with e is searched again, from scratch, with
+  // 2e, then 4e, ... (`expansion_retries` times): each search is the thesis's exhaustive
+  // expanded-box search at that e, and the first that maps the vertex decides.
+  int expansion_retries = 3;
   HeuristicSettings heuristics;
   Direction direction = Direction::kThesis;
 };
@@ -43,6 +50,7 @@ struct MappingSettings {
 struct MappingStats {
   std::uint64_t vertices = 0, mapped = 0, inside = 0;
   std::uint64_t candidates = 0;  // (vertex, triangle) pairs in expanded boxes
+  std::uint64_t retried = 0;     // vertices mapped only by a search with a larger e
   double max_error = 0, sum_error = 0;              // with the chosen direction
   double max_error_thesis = 0, max_error_exact = 0;  // both reconstructions of the chosen mapping
   double sum_error_thesis = 0;
@@ -58,15 +66,25 @@ class Mapper {
   // (The brute-force reference the tests compare the grid against.)
   static void map_brute_force(const Control& control, const MappingSettings& settings, const float* xyz,
                               std::size_t n, MappingRecord* out);
-  const CandidateGrid& grid() const { return grid_; }
+  Mapper(const Mapper&) = delete;
+  Mapper& operator=(const Mapper&) = delete;
+  ~Mapper();
+  // The grid of expansion level k (e * 2^k), built on first use.
+  const CandidateGrid& grid(int level = 0) const;
   std::size_t memory_bytes() const;
 
  private:
+  bool map_one(const float* p, int level, Candidate* best, MappingStats* s) const;
+  struct Level;
   const Control& control_;
   MappingSettings settings_;
   std::vector<MappingTriangle> triangles_;
-  CandidateGrid grid_;
+  std::vector<std::unique_ptr<Level>> levels_;
 };
+
+// The search grid of one expansion (exposed for tests and benchmarks).
+CandidateGrid build_candidate_grid(const Control& control, const std::vector<MappingTriangle>& triangles,
+                                   double expansion, const HeuristicSettings& heuristics);
 
 std::vector<MappingTriangle> mapping_triangles(const Control& control);
 

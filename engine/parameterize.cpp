@@ -84,6 +84,7 @@ MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c
   MappingSettings m;
   m.expansion = s.expansion > 0 ? s.expansion : s.expansion_edges * c.base_mean_edge;
   m.direction = s.direction;
+  m.expansion_retries = s.expansion_retries;
   m.heuristics.alpha = s.alpha;
   m.heuristics.beta = s.beta;
   m.heuristics.max_abs_d = s.max_abs_d;
@@ -124,6 +125,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   h.params.direction = s.direction;
   h.params.unmapped = UnmappedPolicy::kRemove;
   h.params.expansion = ms.expansion;
+  h.params.expansion_retries = static_cast<std::uint32_t>(ms.expansion_retries);
   h.params.alpha = s.alpha;
   h.params.beta = s.beta;
   h.params.max_abs_d = s.max_abs_d;
@@ -131,6 +133,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   h.params.max_error_relative = s.max_error_relative;
   h.control = control.fingerprint;
   h.control_diagonal = control.diagonal;
+  h.control_size = control.size;
   h.scan_vertices = scan.vertices();
   h.chunk_vertices = static_cast<std::uint32_t>(s.tile_vertices);
   SkinWriter writer(s.output_path, h);

@@ -23,10 +23,11 @@ std::string hex(std::uint64_t v) {
 }
 }  // namespace
 
-void reconstruct_all(const Control& control, Span<const MappingRecord> records, Direction direction, Span<float> out) {
+void reconstruct_all(const Control& control, Span<const MappingRecord> records, Direction direction, Span<float> out,
+                     double offset_factor) {
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, records.size(), 8192), [&](const tbb::blocked_range<std::size_t>& r) {
     reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, records.subspan(r.begin(), r.size()),
-                       direction, out.subspan(3 * r.begin(), 3 * r.size()));
+                       direction, out.subspan(3 * r.begin(), 3 * r.size()), offset_factor);
   });
 }
 
@@ -53,6 +54,10 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
                          " triangles, face hash " + hex(control.fingerprint.face_hash) + "; the skin was captured on " +
                          std::to_string(h.control.vertices) + " vertices, " + std::to_string(h.control.triangles) +
                          " triangles, face hash " + hex(h.control.face_hash));
+  if (s.offset_scale == ReconstructSettings::OffsetScale::kControlSize) {
+    if (!(h.control_size > 0)) throw InputError(s.skin_path, "", "the skin records no control size to scale offsets by");
+    rep.offset_factor = control.size / h.control_size;
+  }
   throw_if_interrupted();
 
   t = Clock::now();
@@ -69,7 +74,7 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
     if (c.type == SkinChunk::Type::kVertices) {
       xyz.resize(3 * c.records.size());
       const auto t0 = Clock::now();
-      reconstruct_all(control, c.records, rep.direction, xyz);
+      reconstruct_all(control, c.records, rep.direction, xyz, rep.offset_factor);
       rep.compute_seconds += since(t0);
       compact.clear();
       for (std::size_t i = 0; i < c.records.size(); ++i) {

@@ -2,6 +2,9 @@
 
 #include <meshoptimizer.h>
 
+#include <algorithm>
+#include <array>
+
 #include "kernels/border.hpp"
 
 namespace dermis {
@@ -31,6 +34,35 @@ TriangleMesh simplify_mesh(const TriangleMesh& mesh, const SimplifySettings& set
     sloppy = true;
   }
   out.resize(n);
+  // Collapses can leave fins (two faces on the same three vertices) and needle triangles with a
+  // repeated index; a control keeps neither (their normals cancel or are undefined).
+  {
+    std::vector<std::array<unsigned int, 3>> keys(n / 3);
+    for (std::size_t t = 0; t < n / 3; ++t) {
+      keys[t] = {out[3 * t], out[3 * t + 1], out[3 * t + 2]};
+      std::sort(keys[t].begin(), keys[t].end());
+    }
+    std::vector<std::size_t> order(n / 3);
+    for (std::size_t t = 0; t < order.size(); ++t) order[t] = t;
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return keys[a] < keys[b]; });
+    std::vector<char> drop(n / 3, 0);
+    for (std::size_t i = 0; i < order.size();) {
+      std::size_t j = i;
+      while (j < order.size() && keys[order[j]] == keys[order[i]]) ++j;
+      const auto& k = keys[order[i]];
+      if (j - i > 1 || k[0] == k[1] || k[1] == k[2])
+        for (std::size_t q = i; q < j; ++q) drop[order[q]] = 1;
+      i = j;
+    }
+    std::size_t w = 0;
+    for (std::size_t t = 0; t < n / 3; ++t)
+      if (!drop[t]) {
+        for (int c = 0; c < 3; ++c) out[w + c] = out[3 * t + c];
+        w += 3;
+      }
+    out.resize(w);
+    n = w;
+  }
   // Compact the vertices the result uses, in first-use order.
   std::vector<unsigned int> fetch(unique);
   const std::size_t used = meshopt_optimizeVertexFetchRemap(fetch.data(), out.data(), n, unique);

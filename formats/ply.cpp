@@ -188,7 +188,7 @@ PlyReader::PlyReader(ByteSource source) : src_(std::move(source)) {
       throw InputError(file, at_byte(header_.body_offset),
                        "element '" + e.name + "' declares " + std::to_string(e.count) + " records, needing at least " +
                            (e.count > UINT64_MAX / min_record ? std::string("2^64") : std::to_string(e.count * min_record)) +
-                           " bytes, but only " + std::to_string(body) + " bytes follow the header");
+                           " bytes, but only " + std::to_string(body) + " bytes follow the header (truncated, or a wrong count)");
     if (e.name == "vertex") {
       if (have_vertex) throw InputError(file, at_line(header_.header_lines), "more than one vertex element");
       have_vertex = true;
@@ -473,7 +473,7 @@ std::size_t PlyReader::read_face_element(const PlyElement& e, bool strips, std::
       if (bytes > src_.remaining())
         throw InputError(file, at_byte(rec_offset),
                          e.name + " " + std::to_string(i) + " has list count " + std::to_string(c) + ", more than the " +
-                             std::to_string(src_.remaining()) + " bytes left in the file can hold");
+                             std::to_string(src_.remaining()) + " bytes left in the file can hold (truncated or corrupt)");
       if (static_cast<int>(p) == il) {
         std::uint64_t left = static_cast<std::uint64_t>(c);
         const std::size_t step_max = std::max<std::size_t>(1, (src_.window() / 2) / is);

@@ -61,6 +61,7 @@ std::vector<unsigned char> encode_header(const SkinHeader& h) {
   o.put<std::uint8_t>(static_cast<std::uint8_t>(h.params.unmapped));
   o.put<std::uint8_t>(0);
   o.put<double>(h.params.expansion);
+  o.put<std::uint32_t>(h.params.expansion_retries);
   o.put<double>(h.params.alpha);
   o.put<double>(h.params.beta);
   o.put<double>(h.params.max_abs_d);
@@ -70,6 +71,7 @@ std::vector<unsigned char> encode_header(const SkinHeader& h) {
   o.put<std::uint64_t>(h.control.triangles);
   o.put<std::uint64_t>(h.control.face_hash);
   o.put<double>(h.control_diagonal);
+  o.put<double>(h.control_size);
   o.put<std::uint64_t>(h.scan_vertices);
   o.put<std::uint64_t>(h.scan_triangles);
   o.put<std::uint64_t>(h.mapped_vertices);
@@ -231,6 +233,7 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   h.params.direction = static_cast<Direction>(direction);
   h.params.unmapped = static_cast<UnmappedPolicy>(unmapped);
   h.params.expansion = in.get<double>();
+  h.params.expansion_retries = in.get<std::uint32_t>();
   h.params.alpha = in.get<double>();
   h.params.beta = in.get<double>();
   h.params.max_abs_d = in.get<double>();
@@ -240,6 +243,7 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   h.control.triangles = in.get<std::uint64_t>();
   h.control.face_hash = in.get<std::uint64_t>();
   h.control_diagonal = in.get<double>();
+  h.control_size = in.get<double>();
   h.scan_vertices = in.get<std::uint64_t>();
   h.scan_triangles = in.get<std::uint64_t>();
   h.mapped_vertices = in.get<std::uint64_t>();

@@ -53,6 +53,7 @@ struct SkinParameters {
   Direction direction = Direction::kThesis;  // used for the error heuristic; reconstruct's default
   UnmappedPolicy unmapped = UnmappedPolicy::kRemove;
   double expansion = 0;          // absolute bounding-box expansion e
+  std::uint32_t expansion_retries = 0;  // searches with 2e, 4e, ... for vertices left unmapped
   double alpha = -0.1, beta = 1.1;
   double max_abs_d = 0;          // absolute |d| threshold (infinity: none)
   double max_error = 0;          // absolute reconstruction-error threshold
@@ -65,6 +66,7 @@ struct SkinHeader {
   SkinParameters params;
   ControlFingerprint control;  // after subdivision
   double control_diagonal = 0;
+  double control_size = 0;  // sqrt of the surface area: a rotation-invariant length of the control
   std::uint64_t scan_vertices = 0, scan_triangles = 0, mapped_vertices = 0, kept_triangles = 0;
   double scan_diagonal = 0;
   std::uint32_t chunk_vertices = 0;  // largest VREC chunk

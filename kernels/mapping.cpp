@@ -171,7 +171,7 @@ Vec3 reconstruct_point(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& 
 }
 
 void reconstruct_points(Span<const float> xyz, Span<const float> normals, Span<const VertexIndex> triangles,
-                        Span<const MappingRecord> records, Direction direction, Span<float> out) {
+                        Span<const MappingRecord> records, Direction direction, Span<float> out, double d_scale) {
   const float* X = xyz.data();
   const float* N = normals.data();
   for (std::size_t i = 0; i < records.size(); ++i) {
@@ -179,7 +179,7 @@ void reconstruct_points(Span<const float> xyz, Span<const float> normals, Span<c
     if (r.triangle == kNoTriangle) continue;
     const VertexIndex* t = triangles.data() + 3 * std::size_t(r.triangle);
     const Vec3 p = reconstruct_point(load3(X, t[0]), load3(X, t[1]), load3(X, t[2]), load3(N, t[0]),
-                                     load3(N, t[1]), load3(N, t[2]), r.u, r.v, r.d, direction);
+                                     load3(N, t[1]), load3(N, t[2]), r.u, r.v, d_scale * r.d, direction);
     store3(out.data() + 3 * i, p);
   }
 }

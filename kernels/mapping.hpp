@@ -105,7 +105,8 @@ struct MappingRecord {
 // Reconstructs every mapped record into `out` (3 floats per record; unmapped records untouched).
 // `xyz`, `normals`: the control's positions and unit vertex normals; `triangles`: its index
 // triples. Each record's triangle must be < triangle count (the caller validates).
+// `d_scale` multiplies every d (1: the stored lengths).
 void reconstruct_points(Span<const float> xyz, Span<const float> normals, Span<const VertexIndex> triangles,
-                        Span<const MappingRecord> records, Direction direction, Span<float> out);
+                        Span<const MappingRecord> records, Direction direction, Span<float> out, double d_scale = 1.0);
 
 }  // namespace dermis

@@ -24,11 +24,13 @@ void vertex_normals(Span<const float> xyz, Span<const VertexIndex> triangles, No
                     Span<float> normals) {
   const std::size_t vertex_count = xyz.size() / 3;
   std::vector<Vec3> acc(vertex_count);
+  std::vector<std::uint32_t> count(vertex_count, 0);
   for (std::size_t t = 0; t + 2 < triangles.size(); t += 3) {
     const VertexIndex i0 = triangles[t], i1 = triangles[t + 1], i2 = triangles[t + 2];
     const Vec3 a = load3(xyz.data(), i0), b = load3(xyz.data(), i1), c = load3(xyz.data(), i2);
     const Vec3 n = face_normal(a, b, c);
     if (dot(n, n) == 0) continue;
+    ++count[i0]; ++count[i1]; ++count[i2];
     if (weighting == NormalWeighting::kEqual) {
       acc[i0] += n; acc[i1] += n; acc[i2] += n;
     } else {
@@ -37,7 +39,14 @@ void vertex_normals(Span<const float> xyz, Span<const VertexIndex> triangles, No
       acc[i2] += n * corner_angle(c, a, b);
     }
   }
-  for (std::size_t i = 0; i < vertex_count; ++i) store3(normals.data() + 3 * i, normalized(acc[i]));
+  // Faces that cancel (a fin of two opposite faces) leave a rounding residue whose direction is
+  // noise: such a vertex has no normal. Equal weights sum unit vectors, so |sum| is compared with
+  // their count; angle weights with count * pi.
+  for (std::size_t i = 0; i < vertex_count; ++i) {
+    const double scale = weighting == NormalWeighting::kEqual ? 1.0 : M_PI;
+    const bool defined = norm(acc[i]) > 1e-6 * scale * count[i];
+    store3(normals.data() + 3 * i, defined ? normalized(acc[i]) : Vec3{});
+  }
 }
 
 }  // namespace dermis

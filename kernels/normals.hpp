@@ -21,7 +21,8 @@ Vec3 face_normal(const Vec3& a, const Vec3& b, const Vec3& c);
 // Writes one unit normal per vertex into `normals` (3 * vertex_count floats).
 // `xyz`: 3 * vertex_count floats; `triangles`: 3 * triangle_count indices, each < vertex_count
 // (the caller validates). Degenerate faces contribute nothing; a vertex with no non-degenerate
-// adjacent face gets the zero vector, which the mapping treats as unusable.
+// adjacent face, or whose face normals cancel (|sum| <= 1e-6 of their count), gets the zero
+// vector, which the mapping treats as unusable.
 void vertex_normals(Span<const float> xyz, Span<const VertexIndex> triangles, NormalWeighting weighting,
                     Span<float> normals);
 

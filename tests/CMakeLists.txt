@@ -1,1 +1,20 @@
+find_package(Catch2 2 REQUIRED)
+include(Catch)
 
+get_filename_component(DERMIS_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+set(DERMIS_SHARED_DATA "${DERMIS_SHARED_DATA}" CACHE PATH "The shared real meshes (../shared/data)")
+
+add_executable(dermis_tests
+  test_kernels.cpp
+  test_formats.cpp
+  test_skin.cpp
+  test_engine.cpp
+  test_cli.cpp
+  support.cpp)
+target_link_libraries(dermis_tests PRIVATE dermis_engine dermis_warnings Catch2::Catch2WithMain nlohmann_json::nlohmann_json)
+target_compile_definitions(dermis_tests PRIVATE
+  DERMIS_SHARED_DATA="${DERMIS_SHARED_DATA}"
+  DERMIS_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  DERMIS_BINARY="$<TARGET_FILE:dermis>")
+add_dependencies(dermis_tests dermis)
+catch_discover_tests(dermis_tests PROPERTIES TIMEOUT 600)

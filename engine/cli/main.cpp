@@ -93,6 +93,7 @@ json header_json(const SkinHeader& h) {
           {"direction", to_string(h.params.direction)},
           {"unmapped", to_string(h.params.unmapped)},
           {"expansion", h.params.expansion},
+          {"expansion_retries", h.params.expansion_retries},
           {"alpha", h.params.alpha},
           {"beta", h.params.beta},
           {"max_abs_d", std::isfinite(h.params.max_abs_d) ? json(h.params.max_abs_d) : json("none")},
@@ -100,7 +101,7 @@ json header_json(const SkinHeader& h) {
           {"max_error_relative", h.params.max_error_relative},
           {"control", {{"vertices", h.control.vertices}, {"triangles", h.control.triangles},
                        {"face_hash", hex64(h.control.face_hash)},
-                       {"bbox_diagonal", h.control_diagonal}}},
+                       {"bbox_diagonal", h.control_diagonal}, {"size", h.control_size}}},
           {"scan", {{"vertices", h.scan_vertices}, {"triangles", h.scan_triangles}, {"mapped_vertices", h.mapped_vertices},
                     {"kept_triangles", h.kept_triangles}, {"bbox_diagonal", h.scan_diagonal}}},
           {"chunk_vertices", h.chunk_vertices}};
@@ -173,6 +174,7 @@ int main(int argc, char** argv) {
   param->add_option("--direction", p_direction, "Offset direction for the error heuristic and the default rebuild: thesis (eq. 4.5) or exact")->check(CLI::IsMember({"thesis", "exact"}));
   param->add_option("--expansion", ps.expansion, "Bounding-box expansion e, absolute (default: --expansion-edges x mean control edge)");
   param->add_option("--expansion-edges", ps.expansion_edges, "e relative to the mean edge length of the control before subdivision")->capture_default_str();
+  param->add_option("--expansion-retries", ps.expansion_retries, "Search again with 2e, 4e, ... for vertices the search with e leaves unmapped")->check(CLI::Range(0, 8))->capture_default_str();
   param->add_option("--alpha", ps.alpha, "Lower bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
   param->add_option("--beta", ps.beta, "Upper bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
   param->add_option("--max-d", ps.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)");
@@ -184,13 +186,14 @@ int main(int argc, char** argv) {
   // reconstruct
   ReconstructSettings rs;
   int r_levels = -1;
-  std::string r_direction;
+  std::string r_direction, r_offsets = "none";
   CLI::App* recon = app.add_subcommand("reconstruct", "Rebuild a scan from its 3D skin on a (possibly edited) control (thesis 4.4)");
   recon->add_option("skin", rs.skin_path, "Input .skin")->required();
   recon->add_option("--control", rs.control_path, "Control model (same structure as at capture)")->required();
   recon->add_option("-o,--output", rs.output_path, "Output .ply")->required();
   recon->add_option("--subdivide-control", r_levels, "Override the skin's subdivision level")->check(CLI::Range(0, 6));
   recon->add_option("--direction", r_direction, "thesis (eq. 4.5) or exact (default: the skin's)")->check(CLI::IsMember({"thesis", "exact"}));
+  recon->add_option("--offset-scale", r_offsets, "none: d is a length (eq. 4.5); control-size: d scales with the control's size (sqrt of its area)")->check(CLI::IsMember({"none", "control-size"}))->capture_default_str();
   add_common(recon, common);
 
   // compare
@@ -282,7 +285,7 @@ int main(int argc, char** argv) {
                 {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
                 {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
                 {"output_triangles", h.kept_triangles}, {"coverage", cov},
-                {"mapped_inside", r.stats.inside}, {"candidate_pairs", r.stats.candidates},
+                {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"candidate_pairs", r.stats.candidates},
                 {"control_vertices", r.control_base_vertices}, {"control_triangles", r.control_base_triangles},
                 {"subdivided_control_vertices", h.control.vertices}, {"subdivided_control_triangles", h.control.triangles},
                 {"roundtrip_error", {{"direction", to_string(h.params.direction)}, {"max", r.stats.max_error},
@@ -309,6 +312,7 @@ int main(int argc, char** argv) {
       check_output(rs.output_path, {rs.skin_path, rs.control_path});
       if (r_levels >= 0) rs.subdivide_levels = r_levels;
       if (!r_direction.empty()) rs.direction = parse_direction(r_direction);
+      if (r_offsets == "control-size") rs.offset_scale = ReconstructSettings::OffsetScale::kControlSize;
       ProgressBar bar("reconstruct", !common.quiet);
       rs.progress = [&](double f) { bar.update(f); };
       const ReconstructReport r = reconstruct(rs);
@@ -319,6 +323,7 @@ int main(int argc, char** argv) {
                 {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
                 {"output_vertices", r.output_vertices}, {"output_triangles", r.output_triangles},
                 {"direction", to_string(r.direction)}, {"subdivide_levels", r.subdivide_levels},
+                {"offset_scale", r_offsets}, {"offset_factor", r.offset_factor},
                 {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide},
                              {"compute", r.compute_seconds}, {"stream", r.seconds_stream}, {"total", r.seconds_total}}},
                 {"threads", thread_count()}};

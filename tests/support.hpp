@@ -1,0 +1,40 @@
+// Shared helpers of the tests: paths, temporary folders, running the CLI.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "kernels/loop_subdivision.hpp"
+
+namespace dermis::test {
+
+std::string shared_scan(const std::string& name);  // ../shared/data/scans/<name>.ply
+std::string test_data(const std::string& rel);     // tests/data/<rel>
+
+// A fresh directory under the system temp dir, removed when the object dies.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  std::string path(const std::string& name) const { return dir_ + "/" + name; }
+  const std::string& dir() const { return dir_; }
+
+ private:
+  std::string dir_;
+};
+
+struct RunResult {
+  int exit_code = -1;
+  std::string out, err;
+};
+// Runs the dermis binary with the given arguments (no shell), capturing stdout and stderr.
+RunResult run_dermis(const std::vector<std::string>& args);
+
+std::string read_file(const std::string& path);
+void write_file(const std::string& path, const std::string& bytes);
+bool exists(const std::string& path);
+
+// A small scan-like mesh: an open, curved height field with detail.
+TriangleMesh small_scan(std::size_t triangles);
+
+}  // namespace dermis::test

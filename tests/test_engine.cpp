@@ -1,0 +1,280 @@
+// The engine on real scans: exact candidate search, coverage, round trips, following the control.
+#include <catch2/catch.hpp>
+
+#include <cstring>
+#include <iostream>
+#include <random>
+
+#include "engine/compare.hpp"
+#include "engine/control.hpp"
+#include "engine/parameterize.hpp"
+#include "engine/reconstruct.hpp"
+#include "engine/simplify.hpp"
+#include "formats/mesh_io.hpp"
+#include "formats/ply.hpp"
+#include "support.hpp"
+
+using namespace dermis;
+using namespace dermis::test;
+
+namespace {
+
+TriangleMesh control_for(const TriangleMesh& scan, double fraction) {
+  SimplifySettings s;
+  s.target_triangles = static_cast<std::size_t>(fraction * double(scan.triangle_count()));
+  return simplify_mesh(scan, s);
+}
+
+MappingSettings default_settings(const Control& c) {
+  ParameterizeSettings p;  // the CLI's defaults
+  return mapping_settings(p, c);
+}
+
+void check_same_records(const std::vector<MappingRecord>& a, const std::vector<MappingRecord>& b) {
+  REQUIRE(a.size() == b.size());
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (a[i].triangle != b[i].triangle || std::memcmp(&a[i].u, &b[i].u, 4) || std::memcmp(&a[i].v, &b[i].v, 4) ||
+        std::memcmp(&a[i].d, &b[i].d, 4))
+      ++differ;
+  CHECK(differ == 0);
+}
+
+}  // namespace
+
+TEST_CASE("the grid search chooses exactly the mappings of the literal expanded-box bins", "[engine][search]") {
+  struct Case { const char* scan; double fraction; int levels; std::size_t stride; };
+  for (const Case& k : {Case{"rvcg_humface", 0.05, 2, 1}, Case{"igea", 0.01, 2, 9}, Case{"facefuns_hires_avg_m36", 0.02, 1, 4},
+                        Case{"ict_face_identity003", 0.05, 2, 1}}) {
+    INFO(k.scan);
+    const TriangleMesh scan = read_mesh(shared_scan(k.scan));
+    const Control control = prepare_control(control_for(scan, k.fraction), k.levels, NormalWeighting::kEqual);
+    std::vector<float> sample;
+    for (std::size_t i = 0; i < scan.vertex_count(); i += k.stride) sample.insert(sample.end(), &scan.xyz[3 * i], &scan.xyz[3 * i] + 3);
+    const std::size_t n = sample.size() / 3;
+    for (Direction dir : {Direction::kThesis, Direction::kExact}) {
+      MappingSettings ms = default_settings(control);
+      ms.direction = dir;
+      const Mapper mapper(control, ms);
+      std::vector<MappingRecord> fast(n), slow(n);
+      MappingStats st;
+      mapper.map(sample.data(), n, fast.data(), &st);
+      Mapper::map_brute_force(control, ms, sample.data(), n, slow.data());
+      check_same_records(fast, slow);
+      CHECK(st.mapped > n * 99 / 100);
+    }
+  }
+}
+
+TEST_CASE("round trips on real scans: coverage >= 99.9 %, exact rebuild within 1e-5 of the diagonal", "[engine][roundtrip][slow]") {
+  const std::vector<std::string> scans = {
+      "igea", "stanford_dragon_vrip", "rvcg_humface",
+      "facefuns_hires_avg_f18", "facefuns_hires_avg_f36", "facefuns_hires_avg_f56",
+      "facefuns_hires_avg_m18", "facefuns_hires_avg_m36", "facefuns_hires_avg_m56",
+      "ict_face_generic_neutral", "ict_face_identity000", "ict_face_identity001", "ict_face_identity002",
+      "ict_face_identity003", "ict_face_identity004", "ict_face_identity005", "ict_face_identity006",
+      "ict_face_identity007", "ict_face_identity008", "ict_face_identity009"};
+  TempDir tmp;
+  for (const std::string& name : scans) {
+    const TriangleMesh scan = read_mesh(shared_scan(name));
+    const double diag = bounding_box(scan.xyz).diagonal();
+    for (double fraction : {0.01, 0.05}) {
+      INFO(name << " with a control of " << fraction * 100 << " % of its triangles, subdivided twice");
+      write_ply(tmp.path("control.ply"), control_for(scan, fraction));
+      ParameterizeSettings ps;
+      ps.scan_path = shared_scan(name);
+      ps.control_path = tmp.path("control.ply");
+      ps.output_path = tmp.path("scan.skin");
+      ps.subdivide_levels = 2;
+      const ParameterizeReport pr = parameterize(ps);
+      const SkinHeader& h = pr.header;
+      REQUIRE(h.scan_vertices == scan.vertex_count());
+      REQUIRE(h.scan_triangles == scan.triangle_count());
+      const double coverage = double(h.mapped_vertices) / double(h.scan_vertices);
+      CHECK(coverage >= 0.999);
+      // Which vertices were mapped, from the skin itself.
+      std::vector<char> mapped;
+      {
+        SkinReader r = SkinReader::open(ps.output_path);
+        SkinChunk c;
+        while (r.next(&c))
+          if (c.type == SkinChunk::Type::kVertices)
+            for (const MappingRecord& m : c.records) mapped.push_back(m.triangle != kNoTriangle);
+      }
+      double worst[2] = {0, 0};
+      for (Direction dir : {Direction::kExact, Direction::kThesis}) {
+        ReconstructSettings rs;
+        rs.skin_path = ps.output_path;
+        rs.control_path = ps.control_path;
+        rs.output_path = tmp.path("rebuilt.ply");
+        rs.direction = dir;
+        const ReconstructReport rr = reconstruct(rs);
+        const TriangleMesh out = read_mesh(rs.output_path);
+        REQUIRE(out.vertex_count() == h.mapped_vertices);
+        REQUIRE(out.triangle_count() == h.kept_triangles);
+        CHECK(rr.output_triangles == h.kept_triangles);
+        // Scan order kept: output vertex k is the k-th mapped scan vertex.
+        std::vector<VertexIndex> remap(scan.vertex_count(), kNoTriangle);
+        VertexIndex k = 0;
+        for (std::size_t i = 0; i < scan.vertex_count(); ++i) {
+          if (!mapped[i]) continue;
+          remap[i] = k;
+          worst[int(dir)] = std::max(worst[int(dir)], norm(load3(out.xyz.data(), k) - load3(scan.xyz.data(), i)));
+          ++k;
+        }
+        // Connectivity: the scan's triangles with all corners mapped, renumbered, in order.
+        std::size_t t_out = 0;
+        bool same = true;
+        for (std::size_t t = 0; t < scan.triangle_count(); ++t) {
+          const VertexIndex* f = &scan.triangles[3 * t];
+          if (remap[f[0]] == kNoTriangle || remap[f[1]] == kNoTriangle || remap[f[2]] == kNoTriangle) continue;
+          for (int c = 0; c < 3; ++c) same = same && out.triangles[3 * t_out + c] == remap[f[c]];
+          ++t_out;
+        }
+        CHECK(same);
+      }
+      CHECK(worst[int(Direction::kExact)] <= 1e-5 * diag);
+      // Eq. 4.5: bounded by the reconstruction-error heuristic (plus float storage of u, v, d).
+      CHECK(worst[int(Direction::kThesis)] <= h.params.max_error * 1.001 + 1e-5 * diag);
+      std::cout << "roundtrip " << name << " control " << h.control.triangles << " tris: coverage "
+                << 100 * coverage << " %, unmapped " << h.scan_vertices - h.mapped_vertices << ", max error exact "
+                << worst[int(Direction::kExact)] / diag << ", thesis-4.5 " << worst[int(Direction::kThesis)] / diag
+                << " of the diagonal\n";
+    }
+  }
+}
+
+namespace {
+struct Motion {
+  double R[3][3];
+  Vec3 t;
+  double s;
+  Vec3 apply(const Vec3& p) const {
+    return Vec3{R[0][0] * p.x + R[0][1] * p.y + R[0][2] * p.z, R[1][0] * p.x + R[1][1] * p.y + R[1][2] * p.z,
+                R[2][0] * p.x + R[2][1] * p.y + R[2][2] * p.z} * s + t;
+  }
+};
+Motion rotation(double ax, double ay, double az, Vec3 t, double s) {
+  const double cx = std::cos(ax), sx = std::sin(ax), cy = std::cos(ay), sy = std::sin(ay), cz = std::cos(az), sz = std::sin(az);
+  Motion m{{{cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx},
+            {sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx},
+            {-sy, cy * sx, cy * cx}},
+           t, s};
+  return m;
+}
+TriangleMesh moved(const TriangleMesh& m, const Motion& x) {
+  TriangleMesh r = m;
+  for (std::size_t i = 0; i < m.vertex_count(); ++i) store3(r.xyz.data() + 3 * i, x.apply(load3(m.xyz.data(), i)));
+  return r;
+}
+}  // namespace
+
+TEST_CASE("the reconstruction follows rigid motions and uniform scaling of the control", "[engine][follow]") {
+  TempDir tmp;
+  for (const char* name : {"igea", "facefuns_hires_avg_f36", "rvcg_humface"}) {
+    INFO(name);
+    const TriangleMesh scan = read_mesh(shared_scan(name));
+    const double diag = bounding_box(scan.xyz).diagonal();
+    const TriangleMesh control = control_for(scan, 0.02);
+    write_ply(tmp.path("c.ply"), control);
+    ParameterizeSettings ps;
+    ps.scan_path = shared_scan(name);
+    ps.control_path = tmp.path("c.ply");
+    ps.output_path = tmp.path("s.skin");
+    ps.subdivide_levels = 2;
+    parameterize(ps);
+    // d of every mapped record, for the scaling bound.
+    std::vector<float> d;
+    {
+      SkinReader r = SkinReader::open(ps.output_path);
+      SkinChunk c;
+      while (r.next(&c))
+        if (c.type == SkinChunk::Type::kVertices)
+          for (const MappingRecord& m : c.records)
+            if (m.triangle != kNoTriangle) d.push_back(m.d);
+    }
+    for (Direction dir : {Direction::kThesis, Direction::kExact}) {
+      ReconstructSettings rs;
+      rs.skin_path = ps.output_path;
+      rs.control_path = tmp.path("c.ply");
+      rs.output_path = tmp.path("base.ply");
+      rs.direction = dir;
+      reconstruct(rs);
+      const TriangleMesh base = read_mesh(rs.output_path);
+      const Vec3 shift{0.3 * diag, -0.2 * diag, 0.1 * diag};
+      for (const Motion& m : {rotation(0, 0, 0, shift, 1.0), rotation(0.3, -1.1, 2.0, shift, 1.0),
+                              rotation(0.7, 0.2, -0.4, Vec3{}, 1.01), rotation(0, 0, 0, Vec3{}, 2.0)}) {
+        write_ply(tmp.path("moved.ply"), moved(control, m));
+        rs.control_path = tmp.path("moved.ply");
+        rs.output_path = tmp.path("moved_rebuilt.ply");
+        reconstruct(rs);
+        const TriangleMesh out = read_mesh(rs.output_path);
+        REQUIRE(out.vertex_count() == base.vertex_count());
+        double worst = 0, worst_scale_law = 0;
+        for (std::size_t i = 0; i < out.vertex_count(); ++i) {
+          const double e = norm(load3(out.xyz.data(), i) - m.apply(load3(base.xyz.data(), i)));
+          worst = std::max(worst, e);
+          // d is a length (eq. 4.2): scaling the control by s moves P by s but keeps d, so each vertex
+          // lands (s - 1) |d| from s V, along the offset direction.
+          worst_scale_law = std::max(worst_scale_law, std::fabs(e - std::fabs(m.s - 1) * std::fabs(d[i])));
+        }
+        INFO("scale " << m.s << ", direction " << to_string(dir) << ": worst " << worst / diag << " of the diagonal");
+        if (m.s == 1.0) CHECK(worst <= 1e-4 * diag);
+        CHECK(worst_scale_law <= 1e-5 * diag * m.s);
+        // With offsets scaled by the control's size, the whole reconstruction follows the scaling.
+        rs.offset_scale = ReconstructSettings::OffsetScale::kControlSize;
+        rs.output_path = tmp.path("scaled_offsets.ply");
+        const ReconstructReport rr = reconstruct(rs);
+        CHECK(rr.offset_factor == Approx(m.s).epsilon(1e-5));
+        const TriangleMesh out2 = read_mesh(rs.output_path);
+        double worst2 = 0;
+        for (std::size_t i = 0; i < out2.vertex_count(); ++i)
+          worst2 = std::max(worst2, norm(load3(out2.xyz.data(), i) - m.apply(load3(base.xyz.data(), i))));
+        CHECK(worst2 <= 1e-4 * diag * m.s);
+        rs.offset_scale = ReconstructSettings::OffsetScale::kNone;
+      }
+    }
+  }
+}
+
+TEST_CASE("reconstruct refuses a control of another structure", "[engine][fingerprint]") {
+  TempDir tmp;
+  const TriangleMesh scan = small_scan(4000);
+  write_ply(tmp.path("scan.ply"), scan);
+  write_ply(tmp.path("c.ply"), control_for(scan, 0.05));
+  write_ply(tmp.path("other.ply"), control_for(scan, 0.04));
+  ParameterizeSettings ps;
+  ps.scan_path = tmp.path("scan.ply");
+  ps.control_path = tmp.path("c.ply");
+  ps.output_path = tmp.path("s.skin");
+  ps.subdivide_levels = 1;
+  parameterize(ps);
+  ReconstructSettings rs;
+  rs.skin_path = ps.output_path;
+  rs.control_path = tmp.path("other.ply");
+  rs.output_path = tmp.path("r.ply");
+  CHECK_THROWS_WITH(reconstruct(rs), Catch::Contains("control does not match the skin"));
+  CHECK_FALSE(exists(rs.output_path));
+  rs.control_path = tmp.path("c.ply");
+  rs.subdivide_levels = 2;  // the same control, subdivided differently
+  CHECK_THROWS_WITH(reconstruct(rs), Catch::Contains("does not match"));
+  rs.subdivide_levels.reset();
+  CHECK_NOTHROW(reconstruct(rs));
+}
+
+TEST_CASE("compare: zero on identical meshes, the offset of a shifted copy", "[engine][compare]") {
+  const TriangleMesh a = read_mesh(shared_scan("rvcg_humface"));
+  const CompareReport same = compare_meshes(a, a);
+  CHECK(same.hausdorff() == 0);
+  // A plane and a parallel plane 0.25 above it.
+  TriangleMesh p, q;
+  p.xyz = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
+  p.triangles = {0, 1, 2, 0, 2, 3};
+  q = p;
+  for (std::size_t i = 2; i < q.xyz.size(); i += 3) q.xyz[i] = 0.25f;
+  const CompareReport r = compare_meshes(p, q);
+  CHECK(r.a_to_b.min == Approx(0.25));
+  CHECK(r.a_to_b.max == Approx(0.25));
+  CHECK(r.b_to_a.rms() == Approx(0.25));
+  CHECK(r.hausdorff() == Approx(0.25));
+}

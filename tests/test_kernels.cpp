@@ -1,0 +1,373 @@
+// Kernel tests with analytic answers.
+#include <catch2/catch.hpp>
+
+#include <random>
+
+#include "kernels/border.hpp"
+#include "kernels/loop_subdivision.hpp"
+#include "kernels/mapping.hpp"
+#include "kernels/mesh_stats.hpp"
+#include "kernels/metrics.hpp"
+#include "kernels/normals.hpp"
+
+using namespace dermis;
+
+namespace {
+
+struct Tri {
+  Vec3 a, b, c, na, nb, nc;
+  MappingTriangle mt() const { return make_mapping_triangle(a, b, c, na, nb, nc); }
+};
+
+Vec3 random_unit(std::mt19937& rng) {
+  std::normal_distribution<double> g;
+  return normalized(Vec3{g(rng), g(rng), g(rng)});
+}
+
+// A random triangle with vertex normals within `spread` radians-ish of its face normal.
+Tri random_triangle(std::mt19937& rng, double spread) {
+  std::uniform_real_distribution<double> U(-1, 1);
+  Tri t;
+  for (;;) {
+    t.a = {U(rng), U(rng), U(rng)};
+    t.b = {U(rng), U(rng), U(rng)};
+    t.c = {U(rng), U(rng), U(rng)};
+    const Vec3 cr = cross(t.b - t.a, t.c - t.a);
+    // Reasonably shaped: area not tiny relative to the longest edge squared.
+    const double l = std::max({norm(t.b - t.a), norm(t.c - t.b), norm(t.a - t.c)});
+    if (norm(cr) > 0.3 * l * l) break;
+  }
+  const Vec3 n = face_normal(t.a, t.b, t.c);
+  t.na = normalized(n + random_unit(rng) * spread);
+  t.nb = normalized(n + random_unit(rng) * spread);
+  t.nc = normalized(n + random_unit(rng) * spread);
+  return t;
+}
+
+Vec3 exact_direction(const Tri& t, double u, double v) {
+  const Vec3 n = face_normal(t.a, t.b, t.c);
+  return t.na * ((1 - u - v) / dot(t.na, n)) + t.nb * (u / dot(t.nb, n)) + t.nc * (v / dot(t.nc, n));
+}
+
+}  // namespace
+
+TEST_CASE("a point on the triangle maps to d = 0 and its own barycentrics", "[kernels][mapping]") {
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<double> U(0, 1);
+  for (int i = 0; i < 1000; ++i) {
+    const Tri t = random_triangle(rng, 0.4);
+    double u = U(rng), v = U(rng);
+    if (u + v > 1) { u = 1 - u; v = 1 - v; }
+    const Vec3 P = t.a * (1 - u - v) + t.b * u + t.c * v;
+    Candidate c;
+    REQUIRE(map_point(t.mt(), 0, P, Direction::kThesis, &c));
+    CHECK(c.u == Approx(u).margin(1e-6));
+    CHECK(c.v == Approx(v).margin(1e-6));
+    CHECK(c.d == Approx(0).margin(1e-6));
+    CHECK(c.inside == (u >= 0 && v >= 0 && u + v <= 1));
+  }
+}
+
+TEST_CASE("with equal vertex normals a point offset along the normal maps back exactly", "[kernels][mapping]") {
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<double> U(-0.1, 1.1), D(-0.5, 0.5);
+  for (int i = 0; i < 1000; ++i) {
+    Tri t = random_triangle(rng, 0.0);
+    const Vec3 n = normalized(face_normal(t.a, t.b, t.c) + random_unit(rng) * 0.3);  // tilted, shared
+    t.na = t.nb = t.nc = n;
+    const double u = U(rng), v = U(rng), d = D(rng);
+    const Vec3 V = t.a * (1 - u - v) + t.b * u + t.c * v + n * d;  // eq. 4.5 with N_P = n
+    Candidate c;
+    REQUIRE(map_point(t.mt(), 0, V, Direction::kThesis, &c));
+    CHECK(c.u == Approx(u).margin(1e-5));
+    CHECK(c.v == Approx(v).margin(1e-5));
+    CHECK(c.d == Approx(d).margin(1e-5));
+    CHECK(c.error < 1e-5);
+    for (Direction dir : {Direction::kThesis, Direction::kExact}) {
+      const Vec3 r = reconstruct_point(t.a, t.b, t.c, t.na, t.nb, t.nc, c.u, c.v, c.d, dir);
+      CHECK(norm(r - V) < 1e-5);
+    }
+  }
+}
+
+TEST_CASE("random round trips: the exact direction inverts eq. 4.3, eq. 4.5 does not", "[kernels][mapping]") {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> U(-0.1, 1.1), D(-0.3, 0.3);
+  double worst_exact = 0, worst_thesis = 0;
+  for (int i = 0; i < 5000; ++i) {
+    const Tri t = random_triangle(rng, 0.25);
+    const double u = U(rng), v = U(rng), d = D(rng);
+    const Vec3 P = t.a * (1 - u - v) + t.b * u + t.c * v;
+    const Vec3 V = P + normalized(exact_direction(t, u, v)) * d;  // on the parallel triangle through V
+    Candidate c;
+    if (!map_point(t.mt(), 0, V, Direction::kExact, &c)) continue;
+    CHECK(c.u == Approx(u).margin(1e-4));
+    CHECK(c.v == Approx(v).margin(1e-4));
+    CHECK(c.d == Approx(d).margin(1e-4));
+    const Vec3 exact = reconstruct_point(t.a, t.b, t.c, t.na, t.nb, t.nc, c.u, c.v, c.d, Direction::kExact);
+    const Vec3 thesis = reconstruct_point(t.a, t.b, t.c, t.na, t.nb, t.nc, c.u, c.v, c.d, Direction::kThesis);
+    worst_exact = std::max(worst_exact, norm(exact - V));
+    worst_thesis = std::max(worst_thesis, norm(thesis - V));
+    // Eq. 4.5 deviates by |d| times the angle between N_P and M, never more than |d| * 2.
+    CHECK(norm(thesis - V) <= 2 * std::fabs(d) + 1e-6);
+  }
+  CHECK(worst_exact < 1e-5);
+  CHECK(worst_thesis > 1e-3);  // the subtlety the brief names is real
+}
+
+TEST_CASE("mapping stores the same d whichever direction is chosen", "[kernels][mapping]") {
+  std::mt19937 rng(4);
+  for (int i = 0; i < 200; ++i) {
+    const Tri t = random_triangle(rng, 0.3);
+    const Vec3 V = (t.a + t.b + t.c) * (1.0 / 3) + face_normal(t.a, t.b, t.c) * 0.2 + random_unit(rng) * 0.05;
+    Candidate c1, c2;
+    REQUIRE(map_point(t.mt(), 0, V, Direction::kThesis, &c1));
+    REQUIRE(map_point(t.mt(), 0, V, Direction::kExact, &c2));
+    CHECK(c1.u == c2.u);
+    CHECK(c1.v == c2.v);
+    CHECK(c1.d == c2.d);
+    CHECK(c2.error <= c1.error + 1e-12);
+  }
+}
+
+TEST_CASE("a tangent vertex normal makes the triangle unusable; a flipped parallel triangle is no mapping", "[kernels][mapping]") {
+  const Vec3 a{0, 0, 0}, b{1, 0, 0}, c{0, 1, 0}, up{0, 0, 1};
+  const MappingTriangle bad = make_mapping_triangle(a, b, c, up, Vec3{1, 0, 0}, up);
+  CHECK(bad.usable == 0);
+  Candidate cand;
+  CHECK_FALSE(map_point(bad, 0, Vec3{0.2, 0.2, 0.1}, Direction::kThesis, &cand));
+  // Normals converging below the face: far below, the parallel triangle flips.
+  const Vec3 na = normalized(Vec3{1, 1, 1}), nb = normalized(Vec3{-1, 0.5, 1}), nc = normalized(Vec3{0.5, -1, 1});
+  const MappingTriangle t = make_mapping_triangle(a, b, c, na, nb, nc);
+  CHECK(t.usable == 1);
+  CHECK(map_point(t, 0, Vec3{0.3, 0.3, 0.1}, Direction::kThesis, &cand));
+  CHECK_FALSE(map_point(t, 0, Vec3{0.3, 0.3, 0.5}, Direction::kThesis, &cand));  // A'B'C' flipped at h = 0.5
+}
+
+TEST_CASE("the sequential heuristics follow section 4.3.1 in order", "[kernels][heuristics]") {
+  HeuristicSettings h;
+  h.max_error = 0.01;
+  h.max_abs_d = 1.0;
+  Candidate inside;
+  inside.u = 0.3; inside.v = 0.3; inside.d = 0.5; inside.error = 0.001; inside.inside = true;
+  Candidate outside;
+  outside.u = -0.05; outside.v = 0.5; outside.d = 0.1; outside.error = 0.0001; outside.inside = false;
+  // 1: an outside set never replaces an inside incumbent, even when closer and more accurate.
+  CHECK_FALSE(heuristics_accept(h, &inside, outside));
+  // Without an incumbent the outside set is taken.
+  CHECK(heuristics_accept(h, nullptr, outside));
+  // An inside set replaces an outside incumbent only if it also wins on |d| and error (5, 6).
+  CHECK_FALSE(heuristics_accept(h, &outside, inside));
+  Candidate inside_close = inside;
+  inside_close.d = -0.05;
+  inside_close.error = 0.00005;
+  CHECK(heuristics_accept(h, &outside, inside_close));
+  // 2: the barycentric range [alpha, beta] applies to u, v and u + v.
+  Candidate far = outside;
+  far.u = -0.2;
+  CHECK_FALSE(heuristics_accept(h, nullptr, far));
+  far.u = 0.6; far.v = 0.6;  // u + v = 1.2 > beta
+  CHECK_FALSE(heuristics_accept(h, nullptr, far));
+  // 3: |d| threshold; 4: error threshold.
+  Candidate deep = inside;
+  deep.d = -1.5;
+  CHECK_FALSE(heuristics_accept(h, nullptr, deep));
+  Candidate sloppy = inside;
+  sloppy.error = 0.02;
+  CHECK_FALSE(heuristics_accept(h, nullptr, sloppy));
+  // 5 and 6: larger |d| or larger error than the incumbent is rejected; ties are taken.
+  Candidate worse_d = inside;
+  worse_d.d = 0.6;
+  CHECK_FALSE(heuristics_accept(h, &inside, worse_d));
+  Candidate worse_e = inside;
+  worse_e.d = 0.4;
+  worse_e.error = 0.002;
+  CHECK_FALSE(heuristics_accept(h, &inside, worse_e));
+  CHECK(heuristics_accept(h, &inside, inside));
+}
+
+TEST_CASE("accepted-region boxes hold every point that passes heuristic 2", "[kernels][mapping]") {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> U(-0.1, 1.1), D(-0.6, 0.6);
+  for (int i = 0; i < 300; ++i) {
+    const Tri t = random_triangle(rng, 0.3);
+    const MappingTriangle mt = t.mt();
+    Box3 box;
+    for (const Vec3& p : {t.a, t.b, t.c}) {
+      const float f[3] = {float(p.x), float(p.y), float(p.z)};
+      box.extend(f);
+    }
+    for (int k = 0; k < 3; ++k) { box.lo[k] -= 0.7f; box.hi[k] += 0.7f; }
+    Box3 slices[4];
+    const int ns = accepted_region_boxes(mt, box, -0.1, 1.1, 4, slices);
+    for (int j = 0; j < 200; ++j) {
+      double u = U(rng), v = U(rng);
+      if (u + v > 1.1) continue;
+      const Vec3 P = t.a * (1 - u - v) + t.b * u + t.c * v;
+      const Vec3 V = P + normalized(exact_direction(t, u, v)) * D(rng);
+      const float f[3] = {float(V.x), float(V.y), float(V.z)};
+      if (!box.contains(f)) continue;
+      bool in = false;
+      for (int s = 0; s < ns; ++s) in = in || slices[s].contains(f);
+      CHECK(in);
+      CHECK(accepted_region_box(mt, box, -0.1, 1.1).contains(f));
+    }
+  }
+}
+
+TEST_CASE("vertex normals: equal weighting averages unit face normals, angle weighting by corner angle", "[kernels][normals]") {
+  // A corner of a cube: three unit squares' worth of triangles meeting at the origin, but the
+  // x face split into two triangles at the corner, the others into one there.
+  TriangleMesh m;
+  m.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1};
+  // z=0 face (normal -z... oriented outward from the cube interior at +): use normals +x +y +z.
+  m.triangles = {0, 1, 2,   // normal +z
+                 0, 3, 1,   // normal +y... (0,0,0),(0,0,1),(1,0,0): cross((0,0,1),(1,0,0)) = (0,1,0)
+                 0, 2, 4,   // x = 0 plane: cross((0,1,0),(0,1,1)) = (1,0,0)
+                 0, 4, 3};  // x = 0 plane again: cross((0,1,1),(0,0,1)) = (1,0,0)
+  std::vector<float> n(m.xyz.size());
+  vertex_normals(m.xyz, m.triangles, NormalWeighting::kEqual, n);
+  const Vec3 eq = load3(n.data(), 0);
+  CHECK(eq.x == Approx(2 / std::sqrt(6.0)));  // (2, 1, 1) / |.|: the split face counts twice
+  CHECK(eq.y == Approx(1 / std::sqrt(6.0)));
+  CHECK(eq.z == Approx(1 / std::sqrt(6.0)));
+  vertex_normals(m.xyz, m.triangles, NormalWeighting::kAngle, n);
+  const Vec3 an = load3(n.data(), 0);  // corner angles: 90, 90, 45, 45 degrees -> (1, 1, 1)
+  CHECK(an.x == Approx(1 / std::sqrt(3.0)));
+  CHECK(an.y == Approx(1 / std::sqrt(3.0)));
+  CHECK(an.z == Approx(1 / std::sqrt(3.0)));
+}
+
+namespace {
+// A regular triangulated grid in the plane z = 0.5x + 0.25y, size n x n vertices.
+TriangleMesh plane_grid(int n) {
+  TriangleMesh m;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) m.xyz.insert(m.xyz.end(), {float(i), float(j), float(0.5 * i + 0.25 * j)});
+  for (int j = 0; j + 1 < n; ++j)
+    for (int i = 0; i + 1 < n; ++i) {
+      const VertexIndex a = j * n + i, b = a + 1, c = a + n, d = c + 1;
+      m.triangles.insert(m.triangles.end(), {a, b, d, a, d, c});
+    }
+  return m;
+}
+}  // namespace
+
+TEST_CASE("Loop subdivision: counts, planarity, and the stated rules", "[kernels][loop]") {
+  const TriangleMesh g = plane_grid(6);
+  const EdgeTable e = build_edge_table(g.triangles);
+  const TriangleMesh s = loop_subdivide(g);
+  CHECK(s.vertex_count() == g.vertex_count() + e.keys.size());
+  CHECK(s.triangle_count() == 4 * g.triangle_count());
+  // Affine invariance: a planar mesh stays in its plane (every rule is an affine combination).
+  for (std::size_t i = 0; i < s.vertex_count(); ++i)
+    CHECK(s.xyz[3 * i + 2] == Approx(0.5 * s.xyz[3 * i] + 0.25 * s.xyz[3 * i + 1]).margin(1e-5));
+  // Two levels: x16 triangles; the subdivided face list depends only on the input face list.
+  const TriangleMesh s2 = loop_subdivide(g, 2);
+  CHECK(s2.triangle_count() == 16 * g.triangle_count());
+  TriangleMesh moved = g;
+  for (float& x : moved.xyz) x = x * 3 + 1;
+  CHECK(loop_subdivide(moved, 2).triangles == s2.triangles);
+
+  // The rules on a closed octahedron (valence 4 everywhere): beta(4) = (5/8 - (3/8)^2) / 4.
+  TriangleMesh oct;
+  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  const TriangleMesh so = loop_subdivide(oct);
+  const double beta = (0.625 - 0.375 * 0.375) / 4;
+  CHECK(so.xyz[0] == Approx(1 - 4 * beta));  // neighbours of +x sum to (0,0,0) in x... plus -x? no: +-y, +-z
+  CHECK(so.xyz[1] == Approx(0).margin(1e-7));
+  // Edge (0, 2): 3/8 (v0 + v2) + 1/8 (v4 + v5).
+  const EdgeTable oe = build_edge_table(oct.triangles);
+  const std::uint64_t key = (std::uint64_t(0) << 32) | 2;
+  const auto it = std::lower_bound(oe.keys.begin(), oe.keys.end(), key);
+  REQUIRE(*it == key);
+  const std::size_t ev = oct.vertex_count() + static_cast<std::size_t>(it - oe.keys.begin());
+  CHECK(so.xyz[3 * ev] == Approx(0.375));
+  CHECK(so.xyz[3 * ev + 1] == Approx(0.375));
+  CHECK(so.xyz[3 * ev + 2] == Approx(0).margin(1e-7));
+
+  // Boundary rules on a single triangle: corners fixed (one... two crease edges each: 3/4 v + 1/8 (b1 + b2)).
+  TriangleMesh tri;
+  tri.xyz = {0, 0, 0, 8, 0, 0, 0, 8, 0};
+  tri.triangles = {0, 1, 2};
+  const TriangleMesh st = loop_subdivide(tri);
+  CHECK(st.xyz[0] == Approx(0.125 * 8));  // 3/4 * 0 + 1/8 * (8 + 0)
+  CHECK(st.xyz[1] == Approx(0.125 * 8));
+  // Boundary edge point: midpoint.
+  CHECK(st.xyz[3 * 3] == Approx(4));
+  CHECK(st.xyz[3 * 3 + 1] == Approx(0).margin(1e-7));
+}
+
+TEST_CASE("Loop subdivision converges toward a known surface: a subdivided octahedron is nearly round", "[kernels][loop]") {
+  TriangleMesh oct;
+  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  const TriangleMesh s = loop_subdivide(oct, 4);
+  double lo = 1e9, hi = 0;
+  for (std::size_t i = 0; i < s.vertex_count(); ++i) {
+    const double r = norm(load3(s.xyz.data(), i));
+    lo = std::min(lo, r);
+    hi = std::max(hi, r);
+  }
+  // The limit surface of the octahedron is a smooth, nearly spherical surface.
+  CHECK(hi / lo < 1.1);
+  CHECK(lo > 0.4);
+  CHECK(hi < 0.7);
+}
+
+TEST_CASE("closest point on a triangle matches dense sampling", "[kernels][metrics]") {
+  std::mt19937 rng(6);
+  std::uniform_real_distribution<double> U(-2, 2);
+  for (int i = 0; i < 200; ++i) {
+    const Vec3 a{U(rng), U(rng), U(rng)}, b{U(rng), U(rng), U(rng)}, c{U(rng), U(rng), U(rng)}, p{U(rng), U(rng), U(rng)};
+    const double d = norm(closest_point_on_triangle(p, a, b, c) - p);
+    double best = 1e9;
+    const int n = 200;
+    for (int x = 0; x <= n; ++x)
+      for (int y = 0; x + y <= n; ++y) {
+        const double u = double(x) / n, v = double(y) / n;
+        best = std::min(best, norm(a * (1 - u - v) + b * u + c * v - p));
+      }
+    CHECK(d <= best + 1e-9);
+    CHECK(d >= best - 0.05);
+  }
+  // Degenerate triangle (collinear): distance to the segment.
+  CHECK(norm(closest_point_on_triangle({0, 1, 0}, {0, 0, 0}, {1, 0, 0}, {2, 0, 0}) - Vec3{0, 0, 0}) < 1e-12);
+}
+
+TEST_CASE("mesh statistics count degenerate, duplicate, boundary and non-manifold elements", "[kernels][stats]") {
+  TriangleMesh m;
+  m.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 1, 0, 0, 5, 5, 5};  // vertex 4 duplicates 1; 5 unused
+  m.triangles = {0, 1, 2, 0, 2, 3, 0, 3, 1, 1, 2, 3, 0, 1, 3,   // edge (0,1) x3, (1,3) x3, (0,3) x3
+                 0, 1, 4};                                      // zero area (1 and 4 coincide)
+  const MeshStats s = mesh_stats(m.xyz, m.triangles);
+  CHECK(s.duplicate_vertices == 1);
+  CHECK(s.unreferenced_vertices == 1);
+  CHECK(s.degenerate_triangles == 1);
+  CHECK(s.non_manifold_edges >= 3);
+}
+
+TEST_CASE("border extension adds a strip on every boundary edge and leaves closed meshes alone", "[kernels][border]") {
+  const TriangleMesh g = plane_grid(5);  // 4x4 cells, 16 boundary edges
+  BorderExtension rep;
+  const TriangleMesh x = extend_border(g, 1.0, 1, &rep);
+  CHECK(rep.boundary_edges == 16);
+  CHECK(rep.added_vertices == 16);
+  CHECK(rep.added_triangles == 32);
+  CHECK(x.triangle_count() == g.triangle_count() + 32);
+  // The old border is now interior: the only boundary is the new outer ring.
+  const MeshStats s = mesh_stats(x.xyz, x.triangles);
+  CHECK(s.boundary_edges == 16);
+  CHECK(s.non_manifold_edges == 0);
+  // New vertices are outside the old square, in its plane.
+  for (std::size_t i = g.vertex_count(); i < x.vertex_count(); ++i) {
+    const float px = x.xyz[3 * i], py = x.xyz[3 * i + 1];
+    CHECK((px < 0 || px > 4 || py < 0 || py > 4));
+    CHECK(x.xyz[3 * i + 2] == Approx(0.5 * px + 0.25 * py).margin(1e-4));
+  }
+  TriangleMesh oct;
+  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  CHECK(extend_border(oct, 1.0).triangles == oct.triangles);
+}

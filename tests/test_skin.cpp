@@ -1,0 +1,256 @@
+// The .skin format: round trip, and rejection of every corruption the issue lists.
+#include <catch2/catch.hpp>
+
+#include <cstring>
+#include <filesystem>
+
+#include "engine/parameterize.hpp"
+#include "engine/reconstruct.hpp"
+#include "engine/simplify.hpp"
+#include "formats/error.hpp"
+#include "formats/mesh_io.hpp"
+#include "formats/ply.hpp"
+#include "formats/skin.hpp"
+#include "support.hpp"
+
+using namespace dermis;
+using namespace dermis::test;
+
+namespace {
+
+struct SmallCase {
+  TempDir dir;
+  std::string scan, control, skin;
+  SmallCase(std::size_t triangles = 3000, std::size_t tile = 700) {
+    scan = dir.path("scan.ply");
+    control = dir.path("control.ply");
+    skin = dir.path("scan.skin");
+    const TriangleMesh s = small_scan(triangles);
+    write_ply(scan, s);
+    SimplifySettings ss;
+    ss.target_triangles = triangles / 20;
+    write_ply(control, simplify_mesh(s, ss));
+    ParameterizeSettings ps;
+    ps.scan_path = scan;
+    ps.control_path = control;
+    ps.output_path = skin;
+    ps.subdivide_levels = 1;
+    ps.tile_vertices = tile;  // several chunks
+    parameterize(ps);
+  }
+};
+
+void read_all(const std::string& bytes) {
+  SkinReader r(ByteSource::from_bytes("test.skin", bytes));
+  SkinChunk c;
+  while (r.next(&c)) {
+  }
+}
+
+std::string error_of(const std::string& bytes) {
+  try {
+    read_all(bytes);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// Offsets of the chunk headers of a skin (after the header).
+std::vector<std::size_t> chunk_offsets(const std::string& bytes) {
+  std::uint32_t header_size;
+  std::memcpy(&header_size, bytes.data() + 12, 4);
+  std::vector<std::size_t> out;
+  for (std::size_t at = header_size; at < bytes.size();) {
+    out.push_back(at);
+    std::uint32_t stored;
+    std::memcpy(&stored, bytes.data() + at + 24, 4);
+    at += 36 + stored;
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("a skin round-trips its header and records, chunk by chunk", "[skin]") {
+  SmallCase c;
+  SkinReader r = SkinReader::open(c.skin);
+  const SkinHeader& h = r.header();
+  CHECK(h.major == 1);
+  CHECK(h.scan_vertices == small_scan(3000).vertex_count());
+  CHECK(h.scan_triangles == small_scan(3000).triangle_count());
+  CHECK(h.params.subdivide_levels == 1);
+  CHECK(h.params.alpha == -0.1);
+  CHECK(h.params.beta == 1.1);
+  CHECK(h.params.max_error_relative == 0.01);
+  std::uint64_t vertices = 0, triangles = 0, vchunks = 0;
+  SkinChunk ch;
+  while (r.next(&ch)) {
+    if (ch.type == SkinChunk::Type::kVertices) {
+      CHECK(ch.first == vertices);
+      vertices += ch.records.size();
+      ++vchunks;
+    } else {
+      triangles += ch.triangles.size() / 3;
+    }
+  }
+  CHECK(vertices == h.scan_vertices);
+  CHECK(triangles == h.scan_triangles);
+  CHECK(vchunks >= 3);
+  // Records survive encoding bit-exactly.
+  std::vector<MappingRecord> recs = {{5, 0.25f, -0.0625f, 1e-7f}, {kNoTriangle, 0, 0, 0}, {0, 1.1f, -0.1f, -3.5f}};
+  SkinHeader hh;
+  hh.scan_vertices = 3;
+  hh.control.triangles = 6;
+  hh.mapped_vertices = 2;
+  TempDir t;
+  {
+    SkinWriter w(t.path("x.skin"), hh);
+    w.write(encode_vertex_chunk(0, recs));
+    w.finish(hh);
+  }
+  SkinReader r2 = SkinReader::open(t.path("x.skin"));
+  REQUIRE(r2.next(&ch));
+  REQUIRE(ch.records.size() == 3);
+  for (int i = 0; i < 3; ++i) {
+    CHECK(ch.records[i].triangle == recs[i].triangle);
+    CHECK(std::memcmp(&ch.records[i].u, &recs[i].u, 4) == 0);
+    CHECK(std::memcmp(&ch.records[i].v, &recs[i].v, 4) == 0);
+    CHECK(std::memcmp(&ch.records[i].d, &recs[i].d, 4) == 0);
+  }
+  CHECK_FALSE(r2.next(&ch));
+}
+
+TEST_CASE("a skin truncated anywhere is rejected", "[skin][bad]") {
+  SmallCase c(1500, 300);
+  const std::string bytes = read_file(c.skin);
+  REQUIRE(error_of(bytes).empty());
+  const std::size_t step = std::max<std::size_t>(1, bytes.size() / 2000);
+  for (std::size_t n = 0; n < bytes.size(); n += step) {
+    const std::string e = error_of(bytes.substr(0, n));
+    INFO("truncated to " << n << " of " << bytes.size() << " bytes");
+    CHECK_FALSE(e.empty());
+  }
+  for (std::size_t n = bytes.size() - 64; n < bytes.size(); ++n) CHECK_FALSE(error_of(bytes.substr(0, n)).empty());
+}
+
+TEST_CASE("a flipped bit in the header or in any chunk is detected", "[skin][bad]") {
+  SmallCase c(1500, 300);
+  const std::string bytes = read_file(c.skin);
+  const auto chunks = chunk_offsets(bytes);
+  REQUIRE(chunks.size() >= 4);
+  std::vector<std::size_t> positions;
+  for (std::size_t i = 0; i < 128; ++i) positions.push_back(i);  // header
+  for (std::size_t k = 0; k < chunks.size(); ++k) {
+    const std::size_t end = k + 1 < chunks.size() ? chunks[k + 1] : bytes.size();
+    for (std::size_t p = chunks[k]; p < end; p += std::max<std::size_t>(1, (end - chunks[k]) / 97)) positions.push_back(p);
+    positions.push_back(end - 1);
+  }
+  for (std::size_t p : positions) {
+    if (p >= bytes.size()) continue;
+    for (int bit : {0, 5}) {
+      std::string b = bytes;
+      b[p] = static_cast<char>(b[p] ^ (1 << bit));
+      INFO("bit " << bit << " of byte " << p);
+      CHECK_FALSE(error_of(b).empty());
+    }
+  }
+}
+
+TEST_CASE("wrong magic, unknown major version, unknown encoding, and a triangle id beyond the control", "[skin][bad]") {
+  SmallCase c(1500, 300);
+  const std::string bytes = read_file(c.skin);
+  std::string b = bytes;
+  b[0] = 'X';
+  CHECK_THAT(error_of(b), Catch::Contains("wrong magic"));
+  b = bytes;
+  b[8] = 2;
+  CHECK_THAT(error_of(b), Catch::Contains("unknown major version 2"));
+  CHECK_THAT(error_of(""), Catch::Contains("empty"));
+  CHECK_THAT(error_of("DRMSKIN"), Catch::Contains("too short"));
+
+  SkinHeader h;
+  h.scan_vertices = 2;
+  h.control.triangles = 10;
+  h.mapped_vertices = 2;
+  TempDir t;
+  {
+    SkinWriter w(t.path("beyond.skin"), h);
+    const std::vector<MappingRecord> recs = {{3, 0.2f, 0.2f, 0}, {10, 0.2f, 0.2f, 0}};  // 10 >= 10 triangles
+    w.write(encode_vertex_chunk(0, recs));
+    w.finish(h);
+  }
+  CHECK_THAT(error_of(read_file(t.path("beyond.skin"))), Catch::Contains("beyond the control"));
+}
+
+TEST_CASE("every .skin in tests/data/bad is rejected; the golden v1 skin still decodes and rebuilds", "[skin][bad][golden]") {
+  std::size_t n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(test_data("bad"))) {
+    if (e.path().extension() != ".skin") continue;
+    ++n;
+    INFO(e.path());
+    CHECK_FALSE(error_of(read_file(e.path().string())).empty());
+  }
+  CHECK(n >= 5);
+  // Golden: written by version 1.0 of the format; must keep decoding and rebuilding exactly.
+  TempDir t;
+  ReconstructSettings rs;
+  rs.skin_path = test_data("golden/small_v1.skin");
+  rs.control_path = test_data("golden/small_control.ply");
+  rs.output_path = t.path("rebuilt.ply");
+  rs.direction = Direction::kExact;
+  const ReconstructReport r = reconstruct(rs);
+  const TriangleMesh scan = read_mesh(test_data("golden/small_scan.ply"));
+  const TriangleMesh out = read_mesh(rs.output_path);
+  REQUIRE(r.header.mapped_vertices == r.header.scan_vertices);
+  REQUIRE(out.vertex_count() == scan.vertex_count());
+  CHECK(out.triangles == scan.triangles);
+  const double diag = bounding_box(scan.xyz).diagonal();
+  double worst = 0;
+  for (std::size_t i = 0; i < scan.vertex_count(); ++i)
+    worst = std::max(worst, norm(load3(out.xyz.data(), i) - load3(scan.xyz.data(), i)));
+  CHECK(worst < 1e-5 * diag);
+}
+
+// Hidden: regenerates tests/data/bad/*.skin and tests/data/golden (run by hand, then commit).
+TEST_CASE("generate the static bad skins and the golden skin", "[.generate-bad-skins]") {
+  const std::string golden = test_data("golden");
+  std::filesystem::create_directories(golden);
+  const TriangleMesh s = small_scan(1200);
+  write_ply(golden + "/small_scan.ply", s);
+  SimplifySettings ss;
+  ss.target_triangles = 80;
+  write_ply(golden + "/small_control.ply", simplify_mesh(s, ss));
+  ParameterizeSettings ps;
+  ps.scan_path = golden + "/small_scan.ply";
+  ps.control_path = golden + "/small_control.ply";
+  ps.output_path = golden + "/small_v1.skin";
+  ps.subdivide_levels = 1;
+  ps.tile_vertices = 256;
+  parameterize(ps);
+  const std::string bytes = read_file(ps.output_path);
+  const auto chunks = chunk_offsets(bytes);
+  const std::string bad = test_data("bad");
+  std::string b = bytes;
+  b[0] = 'X';
+  write_file(bad + "/skin_wrong_magic.skin", b);
+  b = bytes;
+  b[8] = 9;
+  write_file(bad + "/skin_unknown_major.skin", b);
+  write_file(bad + "/skin_truncated_in_chunk.skin", bytes.substr(0, chunks[1] + 50));
+  write_file(bad + "/skin_truncated_before_end.skin", bytes.substr(0, chunks.back()));
+  b = bytes;
+  b[chunks[1] + 40] = static_cast<char>(b[chunks[1] + 40] ^ 4);
+  write_file(bad + "/skin_flipped_bit.skin", b);
+  SkinHeader h;
+  h.scan_vertices = 1;
+  h.control.triangles = 4;
+  h.mapped_vertices = 1;
+  {
+    SkinWriter w(bad + "/skin_triangle_beyond_control.skin", h);
+    const std::vector<MappingRecord> recs = {{4, 0.1f, 0.1f, 0}};
+    w.write(encode_vertex_chunk(0, recs));
+    w.finish(h);
+  }
+  write_file(bad + "/skin_empty.skin", "");
+}
