@@ -1,1 +1,307 @@
-int main(){}
+// dermis benchmark harness: parameterize and reconstruct on real scans and on derived
+// multi-million-triangle cases, with 1 and 2 threads. One row per (dataset, control, threads):
+// seconds per stage (read, build, map, write; reconstruct compute), vertices per second, peak RSS,
+// coverage and the round-trip error. Every figure is the median of --repeat runs, each in a fresh
+// child process (so peak RSS is that run's own).
+//
+//   dermis_bench [--quick] [--repeat N] [--json FILE] [--cache DIR] [--datasets a,b,...]
+#include <nlohmann/json.hpp>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "engine/control.hpp"
+#include "engine/generate.hpp"
+#include "engine/parameterize.hpp"
+#include "engine/reconstruct.hpp"
+#include "engine/simplify.hpp"
+#include "formats/mesh_io.hpp"
+#include "formats/ply.hpp"
+#include "formats/skin.hpp"
+
+using json = nlohmann::ordered_json;
+using namespace dermis;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double peak_rss_mb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return double(u.ru_maxrss) / 1024.0;  // KiB -> MiB
+}
+
+struct Dataset {
+  std::string name, path, origin;  // origin: "real" or how it was derived
+};
+
+struct ControlSpec {
+  std::string label;
+  std::size_t base_triangles;  // simplify target
+  int levels;                  // --subdivide-control
+};
+
+// Child: the stages in memory (read, build, map, write), then reconstruct compute.
+json child_stages(const std::string& scan_path, const std::string& control_path, int levels, const std::string& skin_path) {
+  json j;
+  auto t = Clock::now();
+  const TriangleMesh scan = read_mesh(scan_path);
+  j["read"] = since(t);
+  t = Clock::now();
+  const TriangleMesh base = read_mesh(control_path);
+  const Control control = prepare_control(base, levels, NormalWeighting::kEqual);
+  ParameterizeSettings ps;
+  const MappingSettings ms = mapping_settings(ps, control);
+  const Mapper mapper(control, ms);
+  j["build"] = since(t);
+  const std::size_t nv = scan.vertex_count();
+  std::vector<MappingRecord> rec(nv);
+  const std::size_t tile = 1 << 14;
+  std::vector<MappingStats> st((nv + tile - 1) / tile);
+  t = Clock::now();
+  tbb::parallel_for(std::size_t(0), st.size(), [&](std::size_t k) {
+    const std::size_t b = k * tile, n = std::min(tile, nv - b);
+    mapper.map(scan.xyz.data() + 3 * b, n, rec.data() + b, &st[k]);
+  });
+  j["map"] = since(t);
+  MappingStats all;
+  for (const auto& s : st) all.merge(s);
+  t = Clock::now();
+  {
+    SkinHeader h;
+    h.control = control.fingerprint;
+    h.scan_vertices = nv;
+    h.scan_triangles = scan.triangle_count();
+    h.mapped_vertices = all.mapped;
+    std::vector<EncodedChunk> chunks((nv + tile - 1) / tile);
+    tbb::parallel_for(std::size_t(0), chunks.size(), [&](std::size_t k) {
+      const std::size_t b = k * tile, n = std::min(tile, nv - b);
+      chunks[k] = encode_vertex_chunk(b, Span<const MappingRecord>(rec.data() + b, n));
+    });
+    SkinWriter w(skin_path, h);
+    for (const auto& c : chunks) w.write(c);
+    std::uint64_t kept = 0;
+    for (std::size_t f = 0; f < scan.triangle_count(); ++f) {
+      const VertexIndex* v = &scan.triangles[3 * f];
+      kept += rec[v[0]].triangle != kNoTriangle && rec[v[1]].triangle != kNoTriangle && rec[v[2]].triangle != kNoTriangle;
+    }
+    for (std::size_t b = 0; b < scan.triangle_count(); b += tile) {
+      const std::size_t n = std::min(tile, scan.triangle_count() - b);
+      w.write(encode_triangle_chunk(b, Span<const VertexIndex>(scan.triangles.data() + 3 * b, 3 * n)));
+    }
+    h.kept_triangles = kept;
+    w.finish(h);
+  }
+  j["write"] = since(t);
+  std::vector<float> out(3 * nv);
+  t = Clock::now();
+  reconstruct_all(control, rec, Direction::kThesis, out);
+  j["reconstruct_compute"] = since(t);
+  double worst = 0;
+  for (std::size_t i = 0; i < nv; ++i)
+    if (rec[i].triangle != kNoTriangle) worst = std::max(worst, norm(load3(out.data(), i) - load3(scan.xyz.data(), i)));
+  const double diag = bounding_box(scan.xyz).diagonal();
+  j["coverage"] = double(all.mapped) / double(nv);
+  j["unmapped"] = nv - all.mapped;
+  j["roundtrip_max_rel"] = worst / diag;
+  j["exact_max_rel"] = all.max_error_exact / diag;
+  j["candidates_per_vertex"] = double(all.candidates) / double(nv);
+  j["vertices"] = nv;
+  j["triangles"] = scan.triangle_count();
+  j["control_triangles"] = control.mesh.triangle_count();
+  j["mapper_mb"] = double(mapper.memory_bytes()) / 1048576.0;
+  return j;
+}
+
+// Child: the streaming commands, as `dermis parameterize` / `dermis reconstruct` run them.
+json child_command(const std::string& what, const std::string& scan_path, const std::string& control_path, int levels,
+                   const std::string& skin_path, const std::string& out_path) {
+  json j;
+  const auto t = Clock::now();
+  if (what == "parameterize") {
+    ParameterizeSettings ps;
+    ps.scan_path = scan_path;
+    ps.control_path = control_path;
+    ps.output_path = skin_path;
+    ps.subdivide_levels = levels;
+    const ParameterizeReport r = parameterize(ps);
+    j["seconds"] = since(t);
+    j["stream"] = r.seconds_stream;
+    j["map_cpu"] = r.map_cpu_seconds;
+    j["skin_mb"] = double(r.skin_bytes) / 1048576.0;
+  } else if (what == "reconstruct") {
+    ReconstructSettings rs;
+    rs.skin_path = skin_path;
+    rs.control_path = control_path;
+    rs.output_path = out_path;
+    const ReconstructReport r = reconstruct(rs);
+    j["seconds"] = since(t);
+    j["compute"] = r.compute_seconds;
+  } else {  // the control alone: the RSS baseline
+    const Control control = prepare_control(read_mesh(control_path), levels, NormalWeighting::kEqual);
+    ParameterizeSettings ps;
+    const Mapper mapper(control, mapping_settings(ps, control));
+    j["seconds"] = since(t);
+  }
+  j["rss_mb"] = peak_rss_mb();
+  return j;
+}
+
+// Runs this program as a child with the given arguments; returns the JSON it prints last.
+json run_child(const std::string& self, const std::vector<std::string>& args) {
+  std::string cmd = "'" + self + "'";
+  for (const auto& a : args) cmd += " '" + a + "'";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) throw std::runtime_error("cannot run " + cmd);
+  std::string out;
+  char buf[4096];
+  while (std::size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  const int rc = ::pclose(p);
+  if (rc != 0) throw std::runtime_error("child failed: " + cmd);
+  const std::size_t end = out.find_last_not_of('\n');
+  const std::size_t start = out.rfind('\n', end);
+  return json::parse(out.substr(start == std::string::npos ? 0 : start + 1));
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : (v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]));
+}
+
+std::string shared_data() {
+  const std::filesystem::path here = std::filesystem::canonical("/proc/self/exe").parent_path();
+  for (std::filesystem::path p = here; !p.empty() && p != p.root_path(); p = p.parent_path())
+    if (std::filesystem::exists(p / ".." / "shared" / "data" / "scans")) return (p / ".." / "shared" / "data").lexically_normal().string();
+  return "../shared/data";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::vector<std::string> a(argv + 1, argv + argc);
+  if (!a.empty() && a[0] == "--child") {
+    // --child MODE THREADS SCAN CONTROL LEVELS SKIN OUT
+    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::stoi(a[2]));
+    const json j = a[1] == "stages" ? child_stages(a[3], a[4], std::stoi(a[5]), a[6])
+                                    : child_command(a[1], a[3], a[4], std::stoi(a[5]), a[6], a[7]);
+    std::cout << j.dump() << std::endl;
+    return 0;
+  }
+  bool quick = false;
+  int repeat = 3;
+  std::string json_path, cache = "out/bench", only;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (a[i] == "--quick") quick = true;
+    else if (a[i] == "--repeat" && i + 1 < a.size()) repeat = std::stoi(a[++i]);
+    else if (a[i] == "--json" && i + 1 < a.size()) json_path = a[++i];
+    else if (a[i] == "--cache" && i + 1 < a.size()) cache = a[++i];
+    else if (a[i] == "--datasets" && i + 1 < a.size()) only = "," + a[++i] + ",";
+    else {
+      std::cerr << "usage: dermis_bench [--quick] [--repeat N] [--json FILE] [--cache DIR] [--datasets a,b]\n";
+      return 2;
+    }
+  }
+  const std::string self = std::filesystem::canonical("/proc/self/exe").string();
+  const std::string data = shared_data();
+  std::filesystem::create_directories(cache);
+  std::vector<Dataset> sets = {
+      {"igea", data + "/scans/igea.ply", "real"},
+      {"stanford_dragon_vrip", data + "/scans/stanford_dragon_vrip.ply", "real"},
+      {"facefuns_hires_avg_f18", data + "/scans/facefuns_hires_avg_f18.ply", "real"},
+      {"ict_face_identity000", data + "/scans/ict_face_identity000.ply", "real"},
+      {"rvcg_humface", data + "/scans/rvcg_humface.ply", "real"},
+  };
+  if (!quick) {
+    // Derived: the dragon Loop-subdivided once (3.5M triangles); a generated scan-like surface of
+    // 1.1M vertices / 2.2M triangles (the thesis's Person B size).
+    const std::string dragon2 = cache + "/dragon_loop1.ply", gen = cache + "/generated_2m.ply";
+    if (!std::filesystem::exists(dragon2))
+      write_ply(dragon2, loop_subdivide(read_mesh(data + "/scans/stanford_dragon_vrip.ply")), false, "derived: dragon, Loop x1");
+    if (!std::filesystem::exists(gen)) write_ply(gen, generate_scan_like(2200000, 1), false, "derived: dermis generate 2.2M");
+    sets.push_back({"dragon_loop1", dragon2, "derived: stanford_dragon_vrip Loop-subdivided once"});
+    sets.push_back({"generated_2m", gen, "derived: dermis generate --triangles 2200000 (procedural scan-like)"});
+  }
+  json rows = json::array();
+  std::printf("%-22s %-16s %3s %9s %7s %7s %7s %7s %8s %9s %8s %8s %7s %9s %9s\n", "dataset", "control", "thr", "vertices",
+              "read", "build", "map", "write", "Mvert/s", "param_cmd", "recon_ms", "rss_MB", "B/vert", "coverage", "max_err");
+  for (const Dataset& d : sets) {
+    if (!only.empty() && only.find("," + d.name + ",") == std::string::npos) continue;
+    const TriangleMesh scan = read_mesh(d.path);
+    std::vector<ControlSpec> controls = {{"2%x4^2", std::max<std::size_t>(64, scan.triangle_count() / 50), 2}};
+    if (d.name == "generated_2m") controls = {{"3.45K x16=55K", 3452, 2}, {"55K x16=880K", 55232, 2}, {"880K as is", 883712, 0}};
+    for (const ControlSpec& cs : controls) {
+      const std::string control = cache + "/" + d.name + "_" + std::to_string(cs.base_triangles) + "_control.ply";
+      if (!std::filesystem::exists(control)) {
+        SimplifySettings ss;
+        ss.target_triangles = cs.base_triangles;
+        write_ply(control, simplify_mesh(scan, ss));
+      }
+      const std::string skin = cache + "/bench.skin", out = cache + "/bench_rebuilt.ply";
+      for (int threads : {1, 2}) {
+        const std::string th = std::to_string(threads), lv = std::to_string(cs.levels);
+        std::map<std::string, std::vector<double>> m;
+        json last;
+        for (int r = 0; r < repeat; ++r) {
+          last = run_child(self, {"--child", "stages", th, d.path, control, lv, skin, out});
+          for (const char* k : {"read", "build", "map", "write", "reconstruct_compute"}) m[k].push_back(last[k]);
+          const json p = run_child(self, {"--child", "parameterize", th, d.path, control, lv, skin, out});
+          m["param_cmd"].push_back(p["seconds"]);
+          m["param_rss"].push_back(p["rss_mb"]);
+          const json rc = run_child(self, {"--child", "reconstruct", th, d.path, control, lv, skin, out});
+          m["recon_cmd"].push_back(rc["seconds"]);
+          m["recon_rss"].push_back(rc["rss_mb"]);
+          const json c = run_child(self, {"--child", "control", th, d.path, control, lv, skin, out});
+          m["control_rss"].push_back(c["rss_mb"]);
+        }
+        const double nv = last["vertices"];
+        const double per_vertex = (median(m["param_rss"]) - median(m["control_rss"])) * 1048576.0 / nv;
+        json row = {{"dataset", d.name}, {"origin", d.origin}, {"control", cs.label},
+                    {"control_triangles", last["control_triangles"]}, {"threads", threads},
+                    {"vertices", last["vertices"]}, {"triangles", last["triangles"]},
+                    {"seconds", {{"read", median(m["read"])}, {"build", median(m["build"])}, {"map", median(m["map"])},
+                                 {"write", median(m["write"])}, {"parameterize_command", median(m["param_cmd"])},
+                                 {"reconstruct_compute", median(m["reconstruct_compute"])},
+                                 {"reconstruct_command", median(m["recon_cmd"])}}},
+                    {"map_vertices_per_second", nv / median(m["map"])},
+                    {"peak_rss_mb", {{"parameterize", median(m["param_rss"])}, {"reconstruct", median(m["recon_rss"])},
+                                     {"control_only", median(m["control_rss"])}}},
+                    {"rss_bytes_per_vertex_beyond_control", per_vertex},
+                    {"coverage", last["coverage"]}, {"unmapped", last["unmapped"]},
+                    {"roundtrip_max_rel", last["roundtrip_max_rel"]}, {"exact_max_rel", last["exact_max_rel"]},
+                    {"candidates_per_vertex", last["candidates_per_vertex"]}, {"repeat", repeat}};
+        rows.push_back(row);
+        std::printf("%-22s %-16s %3d %9.0f %7.3f %7.3f %7.3f %7.3f %8.2f %9.3f %8.1f %8.0f %7.1f %8.4f%% %9.2e\n", d.name.c_str(),
+                    cs.label.c_str(), threads, nv, median(m["read"]), median(m["build"]), median(m["map"]), median(m["write"]),
+                    nv / median(m["map"]) / 1e6, median(m["param_cmd"]), 1000 * median(m["reconstruct_compute"]),
+                    median(m["param_rss"]), per_vertex, 100 * double(last["coverage"]), double(last["roundtrip_max_rel"]));
+        std::fflush(stdout);
+      }
+    }
+  }
+  char host[256] = {};
+  gethostname(host, sizeof host);
+  json result = {{"schema", "dermis.bench/1"}, {"machine", {{"cores", std::thread::hardware_concurrency()}, {"host", host}}},
+                 {"rows", rows}};
+  if (!json_path.empty()) {
+    std::ofstream f(json_path);
+    f << result.dump(2) << "\n";
+  }
+  std::cout << result.dump() << std::endl;
+  return 0;
+}

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The main job on a built-in default: a generated scan-like surface (no external data) is
+# simplified into a control, captured as a 3D skin, rebuilt on the control and on an edited
+# (scaled, moved) control, and compared with the original. Outputs go to ./out/demo.
+# Usage: scripts/demo.sh [TRIANGLES]
+set -euo pipefail
+here=$(cd "$(dirname "$0")/.." && pwd)
+triangles=${1:-2000000}
+"$here/scripts/setup.sh" >/dev/null
+d="$here/build/dermis"
+out="$here/out/demo"
+mkdir -p "$out"
+"$d" generate --triangles "$triangles" -o "$out/scan.ply"
+"$d" simplify "$out/scan.ply" --fraction 0.01 -o "$out/control.ply"
+"$d" parameterize "$out/scan.ply" --control "$out/control.ply" --subdivide-control 2 -o "$out/scan.skin"
+"$d" info "$out/scan.skin" -q --json | tail -n 1
+"$d" reconstruct "$out/scan.skin" --control "$out/control.ply" -o "$out/rebuilt.ply"
+"$d" compare "$out/rebuilt.ply" "$out/scan.ply"
+"$d" reconstruct "$out/scan.skin" --control "$out/control.ply" --direction exact -o "$out/rebuilt_exact.ply"
+"$d" compare "$out/rebuilt_exact.ply" "$out/scan.ply"
+echo "outputs in $out"

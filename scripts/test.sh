@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Builds dermis and runs the whole test suite with ctest (Release build, then an ASan+UBSan build
+# of the fast tests unless DERMIS_NO_SANITIZE=1).
+# Usage: scripts/test.sh
+set -euo pipefail
+here=$(cd "$(dirname "$0")/.." && pwd)
+"$here/scripts/setup.sh" --deps-only
+jobs=$(nproc)
+cmake -S "$here" -B "$here/build" -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake --build "$here/build" -j"$jobs"
+(cd "$here/build" && ctest --output-on-failure -j"$jobs")
+if [ "${DERMIS_NO_SANITIZE:-0}" != 1 ]; then
+  cmake -S "$here" -B "$here/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDERMIS_SANITIZE=ON -DDERMIS_BUILD_BENCH=OFF >/dev/null
+  cmake --build "$here/build-asan" -j"$jobs"
+  # The sanitized run skips the real-scan round trips ([slow]); everything else runs under ASan+UBSan.
+  (cd "$here/build-asan" && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+     ctest --output-on-failure -j"$jobs" -E "round trips on real scans")
+fi
