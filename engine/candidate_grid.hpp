@@ -26,18 +26,25 @@ class CandidateGrid {
   // search[search_offsets[t] .. search_offsets[t + 1]) (none: never a candidate).
   // `cells_per_entry`: grid resolution target, in cells per search box.
   static CandidateGrid build(std::vector<Box3> expanded, const std::vector<Box3>& search,
-                             const std::vector<std::uint32_t>& search_offsets, double cells_per_entry = 2.0);
+                             const std::vector<std::uint32_t>& search_offsets, double cells_per_entry = 8.0);
 
   // Calls fn(triangle) for the candidates of p, in ascending triangle order.
-  template <class F>
-  void for_each_candidate(const float p[3], F&& fn) const {
-    if (!all_.contains(p)) return;
+  // The cell of p, or cell_count() when p is outside the grid.
+  std::size_t cell_of(const float p[3]) const {
+    if (!all_.contains(p)) return cell_count();
     int c[3];
     for (int k = 0; k < 3; ++k) {
       const double x = (double(p[k]) - origin_[k]) * inv_cell_;
       c[k] = x <= 0 ? 0 : (x >= dims_[k] - 1 ? dims_[k] - 1 : static_cast<int>(x));
     }
-    const std::size_t cell = (std::size_t(c[2]) * dims_[1] + c[1]) * dims_[0] + c[0];
+    return (std::size_t(c[2]) * dims_[1] + c[1]) * dims_[0] + c[0];
+  }
+
+  // Returns the number of list entries visited.
+  template <class F>
+  std::size_t for_each_candidate(const float p[3], F&& fn) const {
+    const std::size_t cell = cell_of(p);
+    if (cell == cell_count()) return 0;
     TriangleIndex last = kNoTriangle;
     for (std::uint32_t i = offsets_[cell], e = offsets_[cell + 1]; i < e; ++i) {
       const std::uint32_t s = items_[i];
@@ -47,6 +54,7 @@ class CandidateGrid {
       last = t;  // a triangle's search boxes are adjacent in a cell's list
       fn(t);
     }
+    return offsets_[cell + 1] - offsets_[cell];
   }
 
   const Box3& box(TriangleIndex t) const { return boxes_[t]; }
@@ -67,6 +75,17 @@ class CandidateGrid {
   std::vector<Box3> search_;
   std::vector<TriangleIndex> owner_;   // triangle of each search box
 };
+
+// The expanded bounding box (each side moved out by e, in float) of one triangle.
+inline Box3 expanded_triangle_box(const float* xyz, const VertexIndex* tri, float e) {
+  Box3 b;
+  for (int k = 0; k < 3; ++k) b.extend(xyz + 3 * std::size_t(tri[k]));
+  for (int k = 0; k < 3; ++k) {
+    b.lo[k] -= e;
+    b.hi[k] += e;
+  }
+  return b;
+}
 
 // Expanded bounding boxes (each side moved out by e) of the triangles of a mesh.
 std::vector<Box3> expanded_triangle_boxes(Span<const float> xyz, Span<const VertexIndex> triangles, double e);

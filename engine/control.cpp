@@ -1,5 +1,6 @@
 #include "engine/control.hpp"
 
+#include <embree3/rtcore.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -61,6 +62,7 @@ void MappingStats::merge(const MappingStats& o) {
   inside += o.inside;
   candidates += o.candidates;
   retried += o.retried;
+  visited += o.visited;
   max_error = std::max(max_error, o.max_error);
   sum_error += o.sum_error;
   max_error_thesis = std::max(max_error_thesis, o.max_error_thesis);
@@ -116,37 +118,90 @@ CandidateGrid build_candidate_grid(const Control& control, const std::vector<Map
   return CandidateGrid::build(std::move(expanded), search, offsets);
 }
 
-struct Mapper::Level {
-  double expansion = 0;
-  mutable std::once_flag once;
-  mutable std::unique_ptr<CandidateGrid> grid;
+// The retries are rare (vertices far from the control), so they do without a grid: an Embree BVH
+// over the control's triangles, built on first use, answers "which triangles lie within L-inf
+// distance e of V" through a point query of radius e * sqrt(3), whose callback applies the exact
+// expanded-box test; the triangles found are then visited in ascending order, as the bins would.
+struct Mapper::Retry {
+  std::once_flag once;
+  RTCDevice device = nullptr;
+  RTCScene scene = nullptr;
+  std::vector<float> padded;
+  ~Retry() {
+    if (scene) rtcReleaseScene(scene);
+    if (device) rtcReleaseDevice(device);
+  }
 };
 
-Mapper::Mapper(const Control& control, const MappingSettings& settings)
-    : control_(control), settings_(settings), triangles_(mapping_triangles(control)) {
-  for (int k = 0; k <= std::max(0, settings.expansion_retries); ++k) {
-    levels_.push_back(std::make_unique<Level>());
-    levels_.back()->expansion = settings.expansion * double(1 << k);
-  }
-  grid(0);
+namespace {
+struct RetryQuery {
+  const float* xyz;
+  const VertexIndex* triangles;
+  const float* p;
+  float e;
+  std::vector<TriangleIndex>* found;
+};
+bool retry_callback(RTCPointQueryFunctionArguments* args) {
+  const RetryQuery* q = static_cast<const RetryQuery*>(args->userPtr);
+  if (expanded_triangle_box(q->xyz, q->triangles + 3 * std::size_t(args->primID), q->e).contains(q->p))
+    q->found->push_back(args->primID);
+  return false;
 }
+}  // namespace
+
+Mapper::Mapper(const Control& control, const MappingSettings& settings)
+    : control_(control),
+      settings_(settings),
+      triangles_(mapping_triangles(control)),
+      grid_(build_candidate_grid(control, triangles_, settings.expansion, settings.heuristics)),
+      retry_(std::make_unique<Retry>()) {}
 
 Mapper::~Mapper() = default;
 
-const CandidateGrid& Mapper::grid(int level) const {
-  const Level& l = *levels_[static_cast<std::size_t>(level)];
-  std::call_once(l.once, [&] {
-    l.grid = std::make_unique<CandidateGrid>(build_candidate_grid(control_, triangles_, l.expansion, settings_.heuristics));
+bool Mapper::map_with_retry(const float* p, double expansion, Candidate* best, MappingStats* s) const {
+  Retry& r = *retry_;
+  std::call_once(r.once, [&] {
+    r.device = rtcNewDevice("verbose=0");
+    r.scene = rtcNewScene(r.device);
+    r.padded.assign(control_.mesh.xyz.begin(), control_.mesh.xyz.end());
+    r.padded.push_back(0);
+    RTCGeometry g = rtcNewGeometry(r.device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, r.padded.data(), 0, 12, control_.mesh.vertex_count());
+    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, control_.mesh.triangles.data(), 0, 12,
+                               control_.mesh.triangle_count());
+    rtcCommitGeometry(g);
+    rtcAttachGeometry(r.scene, g);
+    rtcReleaseGeometry(g);
+    rtcCommitScene(r.scene);
   });
-  return *l.grid;
+  std::vector<TriangleIndex> found;
+  RetryQuery q{control_.mesh.xyz.data(), control_.mesh.triangles.data(), p, static_cast<float>(expansion), &found};
+  RTCPointQuery pq;
+  pq.x = p[0];
+  pq.y = p[1];
+  pq.z = p[2];
+  pq.time = 0;
+  pq.radius = static_cast<float>(expansion * 1.7320508075688772 * (1 + 1e-5)) + 1e-30f;
+  RTCPointQueryContext ctx;
+  rtcInitPointQueryContext(&ctx);
+  rtcPointQuery(r.scene, &pq, &ctx, retry_callback, &q);
+  std::sort(found.begin(), found.end());
+  found.erase(std::unique(found.begin(), found.end()), found.end());
+  const Vec3 V = load3(p);
+  Candidate cand;
+  bool have = false;
+  for (TriangleIndex t : found) {
+    ++s->candidates;
+    if (!map_point(triangles_[t], t, V, settings_.direction, &cand, &settings_.heuristics)) continue;
+    if (heuristics_accept(settings_.heuristics, have ? best : nullptr, cand)) {
+      *best = cand;
+      have = true;
+    }
+  }
+  return have;
 }
 
-std::size_t Mapper::memory_bytes() const {
-  std::size_t b = triangles_.size() * sizeof(MappingTriangle);
-  for (const auto& l : levels_)
-    if (l->grid) b += l->grid->memory_bytes();
-  return b;
-}
+std::size_t Mapper::memory_bytes() const { return triangles_.size() * sizeof(MappingTriangle) + grid_.memory_bytes(); }
 
 namespace {
 
@@ -169,11 +224,11 @@ inline MappingRecord to_record(const Candidate* best) {
 
 }  // namespace
 
-bool Mapper::map_one(const float* p, int level, Candidate* best, MappingStats* s) const {
+bool Mapper::map_with_grid(const float* p, Candidate* best, MappingStats* s) const {
   const Vec3 V = load3(p);
   Candidate cand;
   bool have = false;
-  grid(level).for_each_candidate(p, [&](TriangleIndex t) {
+  s->visited += grid_.for_each_candidate(p, [&](TriangleIndex t) {
     ++s->candidates;
     if (!map_point(triangles_[t], t, V, settings_.direction, &cand, &settings_.heuristics)) return;
     if (heuristics_accept(settings_.heuristics, have ? best : nullptr, cand)) {
@@ -186,18 +241,28 @@ bool Mapper::map_one(const float* p, int level, Candidate* best, MappingStats* s
 
 void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingStats* stats) const {
   MappingStats s;
-  const int levels = static_cast<int>(levels_.size());
-  for (std::size_t i = 0; i < n; ++i) {
+  // Vertices are visited cell by cell, so each cell's list is read from cache by all the vertices
+  // in it; every vertex is mapped on its own, so the order changes no result.
+  std::vector<std::uint64_t> order(n);
+  for (std::size_t i = 0; i < n; ++i) order[i] = (std::uint64_t(grid_.cell_of(xyz + 3 * i)) << 24) | i;
+  if (n < (std::size_t(1) << 24)) {
+    std::sort(order.begin(), order.end());
+  } else {
+    for (std::size_t i = 0; i < n; ++i) order[i] = i;  // tiles this large keep file order
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t i = n < (std::size_t(1) << 24) ? static_cast<std::size_t>(order[k] & 0xffffff) : k;
     const float* p = xyz + 3 * i;
     Candidate best;
-    bool have = false;
-    int level = 0;
-    for (; level < levels && !have; ++level) have = map_one(p, level, &best, &s);
+    bool have = map_with_grid(p, &best, &s);
+    int level = 1;
+    for (; level <= settings_.expansion_retries && !have; ++level)
+      have = map_with_retry(p, settings_.expansion * double(1 << level), &best, &s);
     out[i] = to_record(have ? &best : nullptr);
     ++s.vertices;
     if (have) {
       ++s.mapped;
-      s.retried += level > 1;
+      s.retried += level > 1;  // level is one past the search that mapped it
       s.inside += best.inside;
       s.max_error = std::max(s.max_error, best.error);
       s.sum_error += best.error;

@@ -41,7 +41,7 @@ struct MappingSettings {
   // A vertex left without a mapping by the search with e is searched again, from scratch, with
   // 2e, then 4e, ... (`expansion_retries` times): each search is the thesis's exhaustive
   // expanded-box search at that e, and the first that maps the vertex decides.
-  int expansion_retries = 3;
+  int expansion_retries = 3;  // (searches with 2e, 4e, 8e)
   HeuristicSettings heuristics;
   Direction direction = Direction::kThesis;
 };
@@ -50,7 +50,8 @@ struct MappingSettings {
 struct MappingStats {
   std::uint64_t vertices = 0, mapped = 0, inside = 0;
   std::uint64_t candidates = 0;  // (vertex, triangle) pairs in expanded boxes
-  std::uint64_t retried = 0;     // vertices mapped only by a search with a larger e
+  std::uint64_t retried = 0;
+  std::uint64_t visited = 0;     // grid list entries visited     // vertices mapped only by a search with a larger e
   double max_error = 0, sum_error = 0;              // with the chosen direction
   double max_error_thesis = 0, max_error_exact = 0;  // both reconstructions of the chosen mapping
   double sum_error_thesis = 0;
@@ -69,17 +70,19 @@ class Mapper {
   Mapper(const Mapper&) = delete;
   Mapper& operator=(const Mapper&) = delete;
   ~Mapper();
-  // The grid of expansion level k (e * 2^k), built on first use.
-  const CandidateGrid& grid(int level = 0) const;
+  // The search grid of expansion e.
+  const CandidateGrid& grid() const { return grid_; }
   std::size_t memory_bytes() const;
 
  private:
-  bool map_one(const float* p, int level, Candidate* best, MappingStats* s) const;
-  struct Level;
+  bool map_with_grid(const float* p, Candidate* best, MappingStats* s) const;
+  bool map_with_retry(const float* p, double expansion, Candidate* best, MappingStats* s) const;
+  struct Retry;
   const Control& control_;
   MappingSettings settings_;
   std::vector<MappingTriangle> triangles_;
-  std::vector<std::unique_ptr<Level>> levels_;
+  CandidateGrid grid_;
+  std::unique_ptr<Retry> retry_;  // Embree BVH over the control for the searches with 2e, 4e, ...
 };
 
 // The search grid of one expansion (exposed for tests and benchmarks).

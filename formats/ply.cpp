@@ -269,11 +269,12 @@ std::size_t PlyReader::read_vertex_element(const PlyElement& e, std::size_t max_
   const std::uint64_t begin = record_;
   const std::uint64_t stop = std::min<std::uint64_t>(e.count, record_ + max_records);
   record_ = stop;
-  const auto store = [&](const double v[3], std::uint64_t i, const std::string& where) {
+  // `where` is only formatted when there is an error to report.
+  const auto store = [&](const double v[3], std::uint64_t i, auto&& where) {
     for (int k = 0; k < 3; ++k) {
       const float f = static_cast<float>(v[k]);
       if (!std::isfinite(f))
-        throw InputError(file, where,
+        throw InputError(file, where(),
                          "vertex " + std::to_string(i) + " has a non-finite coordinate (" + std::to_string(v[k]) + ")");
       out.push_back(f);
     }
@@ -310,7 +311,7 @@ std::size_t PlyReader::read_vertex_element(const PlyElement& e, std::size_t max_
       }
       if (t != tok.size())
         throw InputError(file, at_line(line_), "too many values: expected " + std::to_string(t) + ", got " + std::to_string(tok.size()));
-      store(v, i, at_line(line_));
+      store(v, i, [&] { return at_line(line_); });
     }
     return out.size() / 3;
   }
@@ -340,7 +341,7 @@ std::size_t PlyReader::read_vertex_element(const PlyElement& e, std::size_t max_
         } else {
           for (int c = 0; c < 3; ++c) v[c] = decode(r + off[c], types[c], swap);
         }
-        store(v, i, at_byte(base_offset + k * record));
+        store(v, i, [&] { return at_byte(base_offset + k * record); });
       }
       src_.consume(n * record);
     }
@@ -367,7 +368,7 @@ std::size_t PlyReader::read_vertex_element(const PlyElement& e, std::size_t max_
         src_.consume(s);
       }
     }
-    store(v, i, at_byte(rec_offset));
+    store(v, i, [&] { return at_byte(rec_offset); });
   }
   return out.size() / 3;
 }
@@ -385,17 +386,17 @@ std::size_t PlyReader::read_face_element(const PlyElement& e, bool strips, std::
   const std::uint64_t begin = record_;
   const std::uint64_t stop = std::min<std::uint64_t>(e.count, record_ + max_records);
   record_ = stop;
-  const auto emit = [&](std::uint64_t rec, const std::string& where) {
+  const auto emit = [&](std::uint64_t rec, auto&& where) {
     for (std::int64_t x : poly) {
       if (strips && x == -1) continue;
       if (x < 0 || std::uint64_t(x) >= vertex_count_)
-        throw InputError(file, where,
+        throw InputError(file, where(),
                          e.name + " " + std::to_string(rec) + " has vertex index " + std::to_string(x) +
                              (x < 0 ? " (negative)" : " (out of range: " + std::to_string(vertex_count_) + " vertices)"));
     }
     if (!strips) {
       if (poly.size() < 3)
-        throw InputError(file, where,
+        throw InputError(file, where(),
                          "face " + std::to_string(rec) + " has " + std::to_string(poly.size()) + " vertices (at least 3 needed)");
       for (std::size_t k = 1; k + 1 < poly.size(); ++k) {
         out.push_back(static_cast<VertexIndex>(poly[0]));
@@ -449,7 +450,7 @@ std::size_t PlyReader::read_face_element(const PlyElement& e, bool strips, std::
       }
       if (t != tok.size())
         throw InputError(file, at_line(line_), "too many values: expected " + std::to_string(t) + ", got " + std::to_string(tok.size()));
-      emit(i, at_line(line_));
+      emit(i, [&] { return at_line(line_); });
     }
     return stop - begin;
   }
@@ -489,7 +490,7 @@ std::size_t PlyReader::read_face_element(const PlyElement& e, bool strips, std::
         while (left) { const std::size_t step = static_cast<std::size_t>(std::min<std::uint64_t>(left, src_.window() / 2)); src_.need(step, "list"); src_.consume(step); left -= step; }
       }
     }
-    emit(i, at_byte(rec_offset));
+    emit(i, [&] { return at_byte(rec_offset); });
   }
   return stop - begin;
 }
@@ -524,8 +525,12 @@ void PlyReader::skip_element(const PlyElement& e) {
 TriangleMesh read_ply(ByteSource source) {
   PlyReader r(std::move(source));
   TriangleMesh m;
-  m.xyz.reserve(3 * r.vertex_count());
-  m.triangles.reserve(3 * r.face_records());
+  // Reservations stay below the file's own size: a vertex takes at least 12 bytes in binary and
+  // 6 in ascii, a triangle at least 13 and 8.
+  const std::uint64_t body = r.file_size() - r.header().body_offset;
+  const bool ascii = r.header().format == PlyFormat::kAscii;
+  m.xyz.reserve(3 * std::min<std::uint64_t>(r.vertex_count(), body / (ascii ? 6 : 12)));
+  m.triangles.reserve(3 * std::min<std::uint64_t>(r.face_records(), body / (ascii ? 8 : 13)));
   PlyReader::Sink sink;
   sink.vertices = [&](const float* p, std::size_t n, std::uint64_t) { m.xyz.insert(m.xyz.end(), p, p + 3 * n); };
   sink.triangles = [&](const VertexIndex* t, std::size_t n) { m.triangles.insert(m.triangles.end(), t, t + 3 * n); };

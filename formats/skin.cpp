@@ -303,6 +303,19 @@ bool SkinReader::next(SkinChunk* chunk) {
     return false;
   }
   if (encoding != kSkinEncodingFloat32) m.fail(at, "unknown chunk encoding " + std::to_string(encoding));
+  // Sizes and counts are checked before anything is allocated for the chunk.
+  if (chunk_tag == kTagVertices) {
+    if (first != m.next_vertex) m.fail(at, "vertex chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_vertex));
+    if (count == 0 || std::uint64_t(count) > h.scan_vertices - first) m.fail(at, "vertex chunk count " + std::to_string(count) + " out of range");
+    if (raw_size != std::uint64_t(count) * kRecordBytes) m.fail(at, "vertex chunk raw size disagrees with its count");
+  } else if (chunk_tag == kTagTriangles) {
+    if (m.next_vertex != h.scan_vertices) m.fail(at, "triangle chunk before all vertex chunks");
+    if (first != m.next_triangle) m.fail(at, "triangle chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_triangle));
+    if (count == 0 || std::uint64_t(count) > h.scan_triangles - first) m.fail(at, "triangle chunk count " + std::to_string(count) + " out of range");
+    if (raw_size != std::uint64_t(count) * 12) m.fail(at, "triangle chunk raw size disagrees with its count");
+  } else {
+    m.fail(at, "unknown chunk tag");
+  }
   m.raw.resize(raw_size);
   const std::size_t got = ZSTD_decompress(m.raw.data(), m.raw.size(), p, stored_size);
   if (ZSTD_isError(got)) m.fail(payload_at, std::string("zstd: ") + ZSTD_getErrorName(got));
@@ -310,9 +323,6 @@ bool SkinReader::next(SkinChunk* chunk) {
   m.src.consume(stored_size);
   chunk->first = first;
   if (chunk_tag == kTagVertices) {
-    if (first != m.next_vertex) m.fail(at, "vertex chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_vertex));
-    if (count == 0 || std::uint64_t(count) > h.scan_vertices - first) m.fail(at, "vertex chunk count " + std::to_string(count) + " out of range");
-    if (raw_size != std::uint64_t(count) * kRecordBytes) m.fail(at, "vertex chunk raw size disagrees with its count");
     const std::size_t n = count;
     chunk->type = SkinChunk::Type::kVertices;
     chunk->records.resize(n);
@@ -349,10 +359,6 @@ bool SkinReader::next(SkinChunk* chunk) {
     return true;
   }
   if (chunk_tag == kTagTriangles) {
-    if (m.next_vertex != h.scan_vertices) m.fail(at, "triangle chunk before all vertex chunks");
-    if (first != m.next_triangle) m.fail(at, "triangle chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_triangle));
-    if (count == 0 || std::uint64_t(count) > h.scan_triangles - first) m.fail(at, "triangle chunk count " + std::to_string(count) + " out of range");
-    if (raw_size != std::uint64_t(count) * 12) m.fail(at, "triangle chunk raw size disagrees with its count");
     chunk->type = SkinChunk::Type::kTriangles;
     chunk->triangles.resize(3 * std::size_t(count));
     from_planes(m.raw.data(), 3 * std::size_t(count), reinterpret_cast<unsigned char*>(chunk->triangles.data()));
@@ -370,7 +376,7 @@ bool SkinReader::next(SkinChunk* chunk) {
     m.next_triangle += count;
     return true;
   }
-  m.fail(at, "unknown chunk tag");
+  return false;  // unreachable: the tag was checked above
 }
 
 }  // namespace dermis

@@ -285,7 +285,7 @@ int main(int argc, char** argv) {
                 {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
                 {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
                 {"output_triangles", h.kept_triangles}, {"coverage", cov},
-                {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"candidate_pairs", r.stats.candidates},
+                {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
                 {"control_vertices", r.control_base_vertices}, {"control_triangles", r.control_base_triangles},
                 {"subdivided_control_vertices", h.control.vertices}, {"subdivided_control_triangles", h.control.triangles},
                 {"roundtrip_error", {{"direction", to_string(h.params.direction)}, {"max", r.stats.max_error},
