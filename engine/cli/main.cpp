@@ -209,6 +209,18 @@ int main(int argc, char** argv) {
   info->add_option("file", i_in, "A .skin or a mesh")->required();
   add_common(info, common);
 
+  // transform
+  std::string x_in, x_out;
+  double x_scale = 1.0;
+  std::vector<double> x_translate, x_rotate;
+  CLI::App* transform = app.add_subcommand("transform", "Scale, then rotate (degrees about x, y, z), both about the origin, then translate a mesh: an edited control");
+  transform->add_option("input", x_in, "Mesh")->required();
+  transform->add_option("--scale", x_scale, "Uniform scale about the origin")->capture_default_str();
+  transform->add_option("--rotate", x_rotate, "Rotation in degrees about x, then y, then z")->expected(3);
+  transform->add_option("--translate", x_translate, "Translation x y z")->expected(3);
+  transform->add_option("-o,--output", x_out, "Output mesh")->required();
+  add_common(transform, common);
+
   // generate
   std::string g_out;
   std::size_t g_triangles = 500000;
@@ -383,6 +395,27 @@ int main(int argc, char** argv) {
                 {"subject_triangles", s.triangles}, {"stats", mesh_stats_json(s)}, {"seconds", {{"total", since(t0)}}},
                 {"threads", thread_count()}};
       emit(common, j, mesh_stats_json(s).dump(2) + "\n");
+      return 0;
+    }
+    if (transform->parsed()) {
+      check_output(x_out, {x_in});
+      TriangleMesh m = read_mesh(x_in);
+      validate_mesh(m, x_in);
+      const double deg = M_PI / 180.0;
+      const double ax = x_rotate.empty() ? 0 : x_rotate[0] * deg, ay = x_rotate.empty() ? 0 : x_rotate[1] * deg,
+                   az = x_rotate.empty() ? 0 : x_rotate[2] * deg;
+      const Vec3 t = x_translate.empty() ? Vec3{} : Vec3{x_translate[0], x_translate[1], x_translate[2]};
+      for (std::size_t i = 0; i < m.vertex_count(); ++i) {
+        Vec3 p = load3(m.xyz.data(), i) * x_scale;
+        p = {p.x, std::cos(ax) * p.y - std::sin(ax) * p.z, std::sin(ax) * p.y + std::cos(ax) * p.z};
+        p = {std::cos(ay) * p.x + std::sin(ay) * p.z, p.y, -std::sin(ay) * p.x + std::cos(ay) * p.z};
+        p = {std::cos(az) * p.x - std::sin(az) * p.y, std::sin(az) * p.x + std::cos(az) * p.y, p.z};
+        store3(m.xyz.data() + 3 * i, p + t);
+      }
+      write_mesh(x_out, m, "dermis transform");
+      json j = {{"schema", "dermis.transform/1"}, {"subject_vertices", m.vertex_count()}, {"subject_triangles", m.triangle_count()},
+                {"output_triangles", m.triangle_count()}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
+      emit(common, j, "transformed " + std::to_string(m.vertex_count()) + " vertices\n");
       return 0;
     }
     if (gen->parsed()) {
