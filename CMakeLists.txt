@@ -61,6 +61,7 @@ add_library(dermis_engine
   engine/parameterize.cpp
   engine/reconstruct.cpp
   engine/compare.cpp
+  engine/embree_scene.cpp
   engine/simplify.cpp
   engine/interrupt.cpp
   engine/generate.cpp)

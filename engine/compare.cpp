@@ -1,24 +1,18 @@
 #include "engine/compare.hpp"
 
-#include <embree3/rtcore.h>
 #include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
 
 #include <chrono>
-#include <stdexcept>
+
+#include "engine/embree_scene.hpp"
 
 namespace dermis {
 
 struct SurfaceQuery::Impl {
   const TriangleMesh& mesh;
-  std::vector<float> padded;  // Embree reads 16 bytes at the last vertex
-  RTCDevice device = nullptr;
-  RTCScene scene = nullptr;
-  explicit Impl(const TriangleMesh& m) : mesh(m) {}
-  ~Impl() {
-    if (scene) rtcReleaseScene(scene);
-    if (device) rtcReleaseDevice(device);
-  }
+  TriangleScene scene;
+  explicit Impl(const TriangleMesh& m) : mesh(m), scene(m) {}
 };
 
 namespace {
@@ -45,24 +39,7 @@ bool closest_point_callback(RTCPointQueryFunctionArguments* args) {
 }
 }  // namespace
 
-SurfaceQuery::SurfaceQuery(const TriangleMesh& mesh) : impl_(new Impl(mesh)) {
-  Impl& m = *impl_;
-  m.device = rtcNewDevice("verbose=0");
-  if (!m.device) throw std::runtime_error("Embree: cannot create a device");
-  m.scene = rtcNewScene(m.device);
-  rtcSetSceneBuildQuality(m.scene, RTC_BUILD_QUALITY_MEDIUM);
-  if (mesh.triangle_count() > 0) {
-    m.padded.assign(mesh.xyz.begin(), mesh.xyz.end());
-    m.padded.push_back(0);
-    RTCGeometry g = rtcNewGeometry(m.device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, m.padded.data(), 0, 12, mesh.vertex_count());
-    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, mesh.triangles.data(), 0, 12, mesh.triangle_count());
-    rtcCommitGeometry(g);
-    rtcAttachGeometry(m.scene, g);
-    rtcReleaseGeometry(g);
-  }
-  rtcCommitScene(m.scene);
-}
+SurfaceQuery::SurfaceQuery(const TriangleMesh& mesh) : impl_(new Impl(mesh)) {}
 
 SurfaceQuery::~SurfaceQuery() = default;
 
@@ -76,7 +53,7 @@ double SurfaceQuery::distance(const Vec3& p, TriangleIndex* triangle) const {
   q.radius = std::numeric_limits<float>::infinity();
   RTCPointQueryContext ctx;
   rtcInitPointQueryContext(&ctx);
-  rtcPointQuery(impl_->scene, &q, &ctx, closest_point_callback, &st);
+  rtcPointQuery(impl_->scene.get(), &q, &ctx, closest_point_callback, &st);
   if (triangle) *triangle = st.triangle;
   return st.best;
 }

@@ -1,10 +1,12 @@
 #include "engine/control.hpp"
 
-#include <embree3/rtcore.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <exception>
+#include <thread>
 
+#include "engine/embree_scene.hpp"
 #include "formats/checksum.hpp"
 #include "formats/error.hpp"
 #include "kernels/mesh_stats.hpp"
@@ -101,20 +103,27 @@ CandidateGrid build_candidate_grid(const Control& control, const std::vector<Map
     const int k = std::clamp(static_cast<int>(std::ceil(tall / (kSliceHeight * width))), 1, kMaxSlices);
     return accepted_region_boxes(t, b, heuristics.alpha, heuristics.beta, k, out);
   };
+  // Slices are computed once, block by block, then joined in triangle order.
+  constexpr std::size_t kBlock = 8192;
+  const std::size_t blocks = (nt + kBlock - 1) / kBlock;
+  std::vector<std::vector<Box3>> block_boxes(blocks);
   std::vector<std::uint32_t> offsets(nt + 1, 0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nt, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+  tbb::parallel_for(std::size_t(0), blocks, [&](std::size_t k) {
     Box3 tmp[kMaxSlices];
-    for (std::size_t i = r.begin(); i < r.end(); ++i) offsets[i + 1] = static_cast<std::uint32_t>(slices_of(i, tmp));
-  });
-  for (std::size_t i = 0; i < nt; ++i) offsets[i + 1] += offsets[i];
-  std::vector<Box3> search(offsets[nt]);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nt, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-    Box3 tmp[kMaxSlices];
-    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+    std::vector<Box3>& out = block_boxes[k];
+    for (std::size_t i = k * kBlock; i < std::min(nt, (k + 1) * kBlock); ++i) {
       const int n = slices_of(i, tmp);
-      std::copy(tmp, tmp + n, search.begin() + offsets[i]);
+      offsets[i + 1] = static_cast<std::uint32_t>(n);
+      out.insert(out.end(), tmp, tmp + n);
     }
   });
+  for (std::size_t i = 0; i < nt; ++i) offsets[i + 1] += offsets[i];
+  std::vector<Box3> search;
+  search.reserve(offsets[nt]);
+  for (auto& b : block_boxes) {
+    search.insert(search.end(), b.begin(), b.end());
+    std::vector<Box3>().swap(b);
+  }
   return CandidateGrid::build(std::move(expanded), search, offsets);
 }
 
@@ -124,13 +133,7 @@ CandidateGrid build_candidate_grid(const Control& control, const std::vector<Map
 // expanded-box test; the triangles found are then visited in ascending order, as the bins would.
 struct Mapper::Retry {
   std::once_flag once;
-  RTCDevice device = nullptr;
-  RTCScene scene = nullptr;
-  std::vector<float> padded;
-  ~Retry() {
-    if (scene) rtcReleaseScene(scene);
-    if (device) rtcReleaseDevice(device);
-  }
+  std::unique_ptr<TriangleScene> scene;
 };
 
 namespace {
@@ -160,19 +163,20 @@ Mapper::~Mapper() = default;
 
 bool Mapper::map_with_retry(const float* p, double expansion, Candidate* best, MappingStats* s) const {
   Retry& r = *retry_;
+  // Built from inside a task of the mapping pipeline. Embree commits with TBB tasks that would
+  // belong to the pipeline's task group: if the pipeline were cancelled (bad input further on)
+  // the build would stop half done and a query abort. A thread of its own has no task group.
   std::call_once(r.once, [&] {
-    r.device = rtcNewDevice("verbose=0");
-    r.scene = rtcNewScene(r.device);
-    r.padded.assign(control_.mesh.xyz.begin(), control_.mesh.xyz.end());
-    r.padded.push_back(0);
-    RTCGeometry g = rtcNewGeometry(r.device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, r.padded.data(), 0, 12, control_.mesh.vertex_count());
-    rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, control_.mesh.triangles.data(), 0, 12,
-                               control_.mesh.triangle_count());
-    rtcCommitGeometry(g);
-    rtcAttachGeometry(r.scene, g);
-    rtcReleaseGeometry(g);
-    rtcCommitScene(r.scene);
+    std::exception_ptr failure;
+    std::thread builder([&] {
+      try {
+        r.scene = std::make_unique<TriangleScene>(control_.mesh);
+      } catch (...) {
+        failure = std::current_exception();
+      }
+    });
+    builder.join();
+    if (failure) std::rethrow_exception(failure);
   });
   std::vector<TriangleIndex> found;
   RetryQuery q{control_.mesh.xyz.data(), control_.mesh.triangles.data(), p, static_cast<float>(expansion), &found};
@@ -184,7 +188,7 @@ bool Mapper::map_with_retry(const float* p, double expansion, Candidate* best, M
   pq.radius = static_cast<float>(expansion * 1.7320508075688772 * (1 + 1e-5)) + 1e-30f;
   RTCPointQueryContext ctx;
   rtcInitPointQueryContext(&ctx);
-  rtcPointQuery(r.scene, &pq, &ctx, retry_callback, &q);
+  rtcPointQuery(r.scene->get(), &pq, &ctx, retry_callback, &q);
   std::sort(found.begin(), found.end());
   found.erase(std::unique(found.begin(), found.end()), found.end());
   const Vec3 V = load3(p);

@@ -41,7 +41,7 @@ struct MappingSettings {
   // A vertex left without a mapping by the search with e is searched again, from scratch, with
   // 2e, then 4e, ... (`expansion_retries` times): each search is the thesis's exhaustive
   // expanded-box search at that e, and the first that maps the vertex decides.
-  int expansion_retries = 3;  // (searches with 2e, 4e, 8e)
+  int expansion_retries = 4;  // (searches with 2e, 4e, 8e, 16e)
   HeuristicSettings heuristics;
   Direction direction = Direction::kThesis;
 };

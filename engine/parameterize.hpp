@@ -17,8 +17,8 @@ struct ParameterizeSettings {
   double expansion = 0;           // absolute e; <= 0: expansion_edges * mean control edge length
   // e relative to the mean edge length of the control as given (before subdivision): the scale
   // of how far a scan strays from a coarse control, which subdivision does not reduce.
-  double expansion_edges = 0.5;
-  int expansion_retries = 3;  // searches with 2e, 4e, 8e for vertices the search with e leaves out
+  double expansion_edges = 0.25;
+  int expansion_retries = 4;  // searches with 2e, 4e, 8e, 16e for vertices the search with e leaves out
   double alpha = -0.1, beta = 1.1;
   double max_abs_d = std::numeric_limits<double>::infinity();  // absolute; infinity = no |d| threshold
   double max_error_relative = 0.01;  // relative to the control's bbox diagonal (Table 4.2)

@@ -5,20 +5,10 @@
 
 #include "formats/atomic_file.hpp"
 #include "formats/error.hpp"
+#include "formats/text.hpp"
 
 namespace dermis {
 
-namespace {
-std::string_view next_token(std::string_view& s) {
-  std::size_t i = 0;
-  while (i < s.size() && (s[i] == ' ' || s[i] == '\t')) ++i;
-  std::size_t j = i;
-  while (j < s.size() && s[j] != ' ' && s[j] != '\t') ++j;
-  const std::string_view t = s.substr(i, j - i);
-  s = s.substr(j);
-  return t;
-}
-}  // namespace
 
 TriangleMesh read_obj(ByteSource source) {
   const std::string file = source.name();

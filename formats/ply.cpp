@@ -5,6 +5,7 @@
 
 #include "formats/atomic_file.hpp"
 #include "formats/error.hpp"
+#include "formats/text.hpp"
 
 namespace dermis {
 
@@ -39,14 +40,7 @@ bool is_integer(PlyType t) { return t != PlyType::kFloat32 && t != PlyType::kFlo
 
 std::vector<std::string_view> split(std::string_view line) {
   std::vector<std::string_view> out;
-  std::size_t i = 0;
-  while (i < line.size()) {
-    while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == '\r')) ++i;
-    std::size_t j = i;
-    while (j < line.size() && line[j] != ' ' && line[j] != '\t' && line[j] != '\r') ++j;
-    if (j > i) out.push_back(line.substr(i, j - i));
-    i = j;
-  }
+  for (std::string_view t = next_token(line); !t.empty(); t = next_token(line)) out.push_back(t);
   return out;
 }
 

@@ -5,6 +5,7 @@
 #include <unordered_map>
 
 #include "formats/error.hpp"
+#include "formats/text.hpp"
 
 namespace dermis {
 
@@ -35,15 +36,6 @@ struct Welder {
   }
 };
 
-std::string_view token(std::string_view& s) {
-  std::size_t i = 0;
-  while (i < s.size() && (s[i] == ' ' || s[i] == '\t')) ++i;
-  std::size_t j = i;
-  while (j < s.size() && s[j] != ' ' && s[j] != '\t') ++j;
-  const std::string_view t = s.substr(i, j - i);
-  s = s.substr(j);
-  return t;
-}
 
 }  // namespace
 
@@ -89,7 +81,7 @@ TriangleMesh read_stl(ByteSource src) {
   while (src.read_line(&line)) {
     ++ln;
     std::string_view rest = line;
-    const std::string_view kw = token(rest);
+    const std::string_view kw = next_token(rest);
     if (kw.empty() || kw == "solid" || kw == "endsolid" || kw == "facet" || kw == "endfacet") continue;
     if (kw == "outer") { in_loop = true; corner = 0; continue; }
     if (kw == "endloop") {
@@ -101,7 +93,7 @@ TriangleMesh read_stl(ByteSource src) {
       if (!in_loop || corner >= 3) throw InputError(file, at_line(ln), "vertex outside a 3-vertex facet loop");
       float v[3];
       for (int k = 0; k < 3; ++k) {
-        const std::string_view t = token(rest);
+        const std::string_view t = next_token(rest);
         double d;
         const auto r = std::from_chars(t.data(), t.data() + t.size(), d);
         if (t.empty() || r.ec != std::errc() || r.ptr != t.data() + t.size())
@@ -109,7 +101,7 @@ TriangleMesh read_stl(ByteSource src) {
         v[k] = static_cast<float>(d);
         if (!std::isfinite(v[k])) throw InputError(file, at_line(ln), "non-finite vertex coordinate");
       }
-      if (!token(rest).empty()) throw InputError(file, at_line(ln), "too many values on a vertex line");
+      if (!next_token(rest).empty()) throw InputError(file, at_line(ln), "too many values on a vertex line");
       w.add(v);
       ++corner;
       continue;
