@@ -20,6 +20,7 @@ find_package(meshoptimizer REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 
 add_library(dermis_warnings INTERFACE)
 target_compile_options(dermis_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
@@ -35,9 +36,10 @@ add_library(dermis_kernels
   kernels/loop_subdivision.cpp
   kernels/metrics.cpp
   kernels/mesh_stats.cpp
-  kernels/border.cpp)
+  kernels/border.cpp
+  kernels/rbf.cpp)
 target_include_directories(dermis_kernels PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dermis_kernels PRIVATE dermis_warnings)
+target_link_libraries(dermis_kernels PRIVATE dermis_warnings Eigen3::Eigen)
 
 # formats: readers and writers on byte views, plus thin file wrappers.
 add_library(dermis_formats
@@ -50,7 +52,8 @@ add_library(dermis_formats
   formats/drc.cpp
   formats/mesh_io.cpp
   formats/skin.cpp
-  formats/checksum.cpp)
+  formats/checksum.cpp
+  formats/landmarks.cpp)
 target_include_directories(dermis_formats PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnings draco::draco zstd::libzstd_shared)
 
@@ -64,9 +67,10 @@ add_library(dermis_engine
   engine/embree_scene.cpp
   engine/simplify.cpp
   engine/interrupt.cpp
-  engine/generate.cpp)
+  engine/generate.cpp
+  engine/fit.cpp)
 target_include_directories(dermis_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dermis_engine PUBLIC dermis_formats dermis_kernels TBB::tbb PRIVATE dermis_warnings embree meshoptimizer::meshoptimizer)
+target_link_libraries(dermis_engine PUBLIC dermis_formats dermis_kernels TBB::tbb PRIVATE dermis_warnings embree meshoptimizer::meshoptimizer Eigen3::Eigen)
 
 add_executable(dermis engine/cli/main.cpp engine/cli/progress.cpp)
 target_link_libraries(dermis PRIVATE dermis_engine dermis_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)

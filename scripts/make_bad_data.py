@@ -77,6 +77,30 @@ zoo = {
         "3 0 1 2\n3 1 0 3\n3 0 1 4\n3 0 0 2\n3 0 5 1\n3 6 6 6\n").encode(),
 }
 
+# Feature-point inputs of `dermis fit` (tests/test_fit.cpp): each must be rejected.
+LM = os.path.join(HERE, "..", "tests", "data", "bad_landmarks")
+landmarks = {
+    "unknown_names_only.csv": b"name,x,y,z\nforehead_top,0,0,0\nchin_tip,1,1,1\nleft_ear,2,2,2\nright_ear,3,3,3\n",
+    "nan_value.csv": b"name,x,y,z\njaw00,-7.2,3.0,2.9\njaw01,nan,0.8,3.1\n",
+    "duplicate_names.csv": b"name,x,y,z\njaw00,-7.2,3.0,2.9\njaw00,-6.9,0.8,3.1\n",
+    "too_few_points.csv": b"name,x,y,z\njaw00,-7.212970,3.085580,2.982820\njaw01,-6.919800,0.818447,3.110650\n"
+                          b"jaw02,-6.5,-1.0,3.2\n",
+    "far_off_scan.csv": b"name,x,y,z\njaw00,-7.212970,3.085580,2.982820\njaw01,-6.919800,0.818447,3.110650\n"
+                        b"jaw02,-6.5,-1.0,3.2\nnose_bridge3,0,0,900\njaw04,-5,-4,4\n",
+    "wrong_field_count.csv": b"name,x,y,z\njaw00,-7.2,3.0\n",
+    "empty.csv": b"",
+    "pp_without_coordinates.pp": b"<!DOCTYPE PickedPoints>\n<PickedPoints>\n <point name=\"jaw00\" active=\"1\" x=\"1\" y=\"2\"/>\n</PickedPoints>\n",
+}
+features = {
+    "features_out_of_range.csv": b"name,vertex,kind\njaw00,127,major\njaw01,468,minor\n",
+    "features_bad_kind.csv": b"name,vertex,kind\njaw00,127,primary\n",
+    "features_negative.csv": b"name,vertex,kind\njaw00,-1,major\n",
+}
+os.makedirs(LM, exist_ok=True)
+for name, data in list(landmarks.items()) + list(features.items()):
+    with open(os.path.join(LM, name), "wb") as f:
+        f.write(data)
+
 os.makedirs(BAD, exist_ok=True)
 os.makedirs(ZOO, exist_ok=True)
 for name, data in files.items():

@@ -17,6 +17,7 @@
 #include "engine/cli/progress.hpp"
 #include "engine/compare.hpp"
 #include "engine/control.hpp"
+#include "engine/fit.hpp"
 #include "engine/generate.hpp"
 #include "engine/interrupt.hpp"
 #include "engine/parameterize.hpp"
@@ -209,6 +210,20 @@ int main(int argc, char** argv) {
   info->add_option("file", i_in, "A .skin or a mesh")->required();
   add_common(info, common);
 
+  // fit
+  FitSettings fs;
+  std::string f_mode = "positions";
+  CLI::App* fit = app.add_subcommand("fit", "Feature-based model: deform a generic model onto a scan's feature points (RBF, thesis 3.2)");
+  fit->add_option("scan", fs.scan_path, "Scan")->required();
+  fit->add_option("--landmarks", fs.landmarks_path, "Scan feature points: name,x,y,z CSV or MeshLab .pp")->required();
+  fit->add_option("--generic", fs.generic_path, "Generic model mesh")->required();
+  fit->add_option("--features", fs.features_path, "Generic model feature points: name,vertex,kind CSV")->required();
+  fit->add_option("-o,--output", fs.output_path, "Output feature-based model (.ply)")->required();
+  fit->add_option("--placed", fs.placed_path, "Also write the scan feature points used (given and placed) as CSV");
+  fit->add_option("--rbf", f_mode, "positions (thesis eq. 3.1) or displacements")->check(CLI::IsMember({"positions", "displacements"}))->capture_default_str();
+  fit->add_option("--max-off-surface", fs.max_off_surface, "Largest landmark distance to the scan, relative to its diagonal")->capture_default_str();
+  add_common(fit, common);
+
   // transform
   std::string x_in, x_out;
   double x_scale = 1.0;
@@ -395,6 +410,20 @@ int main(int argc, char** argv) {
                 {"subject_triangles", s.triangles}, {"stats", mesh_stats_json(s)}, {"seconds", {{"total", since(t0)}}},
                 {"threads", thread_count()}};
       emit(common, j, mesh_stats_json(s).dump(2) + "\n");
+      return 0;
+    }
+    if (fit->parsed()) {
+      check_output(fs.output_path, {fs.scan_path, fs.generic_path, fs.landmarks_path, fs.features_path});
+      fs.mode = f_mode == "displacements" ? RbfMode::kDisplacements : RbfMode::kPositions;
+      const FitReport r = fit_feature_model(fs);
+      json j = {{"schema", "dermis.fit/1"}, {"output", fs.output_path}, {"subject_vertices", r.generic_vertices},
+                {"subject_triangles", r.generic_triangles}, {"output_triangles", r.generic_triangles},
+                {"given", r.given}, {"placed", r.placed}, {"skipped_major", r.skipped_major}, {"unknown_names", r.unknown},
+                {"center_residual", r.center_residual}, {"max_landmark_distance", r.max_landmark_distance},
+                {"rbf", f_mode}, {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
+      emit(common, j, "feature-based model: " + std::to_string(r.given.size()) + " feature points given, " +
+                          std::to_string(r.placed.size()) + " placed, " + std::to_string(r.skipped_major.size()) +
+                          " major points skipped; RBF residual at the centers " + fmt("%.3g", r.center_residual) + "\n");
       return 0;
     }
     if (transform->parsed()) {

@@ -1,0 +1,41 @@
+// `dermis fit`: the feature-based model (thesis 3.2). The generic model is deformed by RBF
+// networks (kernels/rbf.hpp) whose centers are its feature vertices and whose targets are the
+// scan's feature points, matched by name.
+//
+// Scan feature points: those given in the landmark file are used as given; minor points the
+// scan lacks are placed (3.2.1): a similarity transform (Umeyama 1991) fitted from the generic
+// major points to the given major points (all given points when fewer than 3 majors are given)
+// carries the generic feature vertex over, and the result is snapped to the closest point of the
+// scan surface. Major points the scan lacks are skipped. Checks: at least 4 given usable points, no
+// given point farther from the scan surface than `max_off_surface` of the scan's diagonal.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "formats/landmarks.hpp"
+#include "kernels/loop_subdivision.hpp"
+#include "kernels/rbf.hpp"
+
+namespace dermis {
+
+struct FitSettings {
+  std::string generic_path, features_path, scan_path, landmarks_path, output_path;
+  std::string placed_path;  // optional: where to write the scan feature points used (given + placed)
+  RbfMode mode = RbfMode::kPositions;
+  double max_off_surface = 0.02;  // a given landmark farther than this x scan diagonal is an error
+};
+
+struct FitReport {
+  std::vector<std::string> given, placed, skipped_major, unknown;  // by name
+  std::vector<Landmark> targets;  // the scan feature points used, in feature order
+  std::size_t generic_vertices = 0, generic_triangles = 0;
+  double center_residual = 0;        // max |R(x_j) - X'_j|
+  double max_landmark_distance = 0;  // of the given points to the scan surface
+  double scan_diagonal = 0;
+  double seconds = 0;
+};
+
+FitReport fit_feature_model(const FitSettings& s);
+
+}  // namespace dermis
