@@ -68,7 +68,8 @@ add_library(dermis_engine
   engine/simplify.cpp
   engine/interrupt.cpp
   engine/generate.cpp
-  engine/fit.cpp)
+  engine/fit.cpp
+  engine/refine.cpp)
 target_include_directories(dermis_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dermis_engine PUBLIC dermis_formats dermis_kernels TBB::tbb PRIVATE dermis_warnings embree meshoptimizer::meshoptimizer Eigen3::Eigen)
 

@@ -190,8 +190,11 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
                   rep.stats.merge(tile->stats);
                   map_cpu += tile->map_seconds;
                 } else {
-                  for (std::size_t i = 0; i < b.triangles.size(); i += 3)
-                    kept += mapped[b.triangles[i]] && mapped[b.triangles[i + 1]] && mapped[b.triangles[i + 2]];
+                  for (std::size_t i = 0; i < b.triangles.size(); i += 3) {
+                    const VertexIndex x = b.triangles[i], y = b.triangles[i + 1], z = b.triangles[i + 2];
+                    kept += mapped[x] && mapped[y] && mapped[z];
+                    rep.scan_repeated_index_triangles += x == y || y == z || x == z;
+                  }
                 }
                 if (!tile->chunk.bytes.empty()) writer.write(tile->chunk);
                 write_s += since(t0);

@@ -35,6 +35,7 @@ struct ParameterizeReport {
   std::size_t mapper_bytes = 0;
   double seconds_read_control = 0, seconds_subdivide = 0, seconds_build = 0, seconds_stream = 0, seconds_total = 0;
   double map_cpu_seconds = 0, read_cpu_seconds = 0, write_seconds = 0;
+  std::uint64_t scan_repeated_index_triangles = 0;  // degenerate by index (valid input, kept)
   bool streamed = true;  // false when the scan had to be loaded whole (non-PLY, faces before vertices)
 };
 

@@ -85,6 +85,21 @@ std::vector<Landmark> read_pp(const std::string& path, ByteSource& src) {
   return out;
 }
 
+// Calls row(fields, line number) for each non-blank, non-comment line of a CSV file.
+template <class F>
+void for_each_csv_row(const std::string& path, ByteSource& src, std::size_t fields, const char* layout, F&& row) {
+  std::string_view line;
+  std::uint64_t ln = 0;
+  while (src.read_line(&line)) {
+    ++ln;
+    if (line.empty() || line[0] == '#') continue;
+    const auto f = split_csv(line);
+    if (f.size() != fields)
+      throw InputError(path, at_line(ln), "expected " + std::to_string(fields) + " fields " + layout + ", got " + std::to_string(f.size()));
+    row(f, ln);
+  }
+}
+
 void check_unique(const std::string& path, const std::vector<std::string>& names) {
   std::set<std::string> seen;
   for (const std::string& n : names)
@@ -101,24 +116,18 @@ std::vector<Landmark> read_landmarks(const std::string& path) {
   if (pp || src.peek(64).find("<?xml") == 0 || src.peek(64).find("<!DOCTYPE PickedPoints") == 0) {
     out = read_pp(path, src);
   } else {
-    std::string_view line;
-    std::uint64_t ln = 0;
-    while (src.read_line(&line)) {
-      ++ln;
-      if (line.empty() || line[0] == '#') continue;
-      const auto f = split_csv(line);
+    for_each_csv_row(path, src, 4, "name,x,y,z", [&](const std::vector<std::string_view>& f, std::uint64_t ln) {
       double c[3];
-      if (f.size() != 4) throw InputError(path, at_line(ln), "expected 4 fields name,x,y,z, got " + std::to_string(f.size()));
       const bool numeric = to_double(f[1], &c[0]) && to_double(f[2], &c[1]) && to_double(f[3], &c[2]);
       if (!numeric) {
-        if (ln == 1 || out.empty()) continue;  // the header row
+        if (ln == 1 || out.empty()) return;  // the header row
         throw InputError(path, at_line(ln), "coordinates of '" + std::string(f[0]) + "' are not numbers");
       }
       for (double v : c)
         if (!std::isfinite(v)) throw InputError(path, at_line(ln), "'" + std::string(f[0]) + "' has a non-finite coordinate");
       if (f[0].empty()) throw InputError(path, at_line(ln), "empty name");
       out.push_back({std::string(f[0]), {c[0], c[1], c[2]}});
-    }
+    });
   }
   if (out.empty()) throw InputError(path, "", "no landmarks");
   std::vector<std::string> names;
@@ -131,17 +140,11 @@ std::vector<FeaturePoint> read_features(const std::string& path, std::size_t ver
   ByteSource src = ByteSource::open_file(path);
   if (src.size() == 0) throw InputError(path, at_byte(0), "empty file");
   std::vector<FeaturePoint> out;
-  std::string_view line;
-  std::uint64_t ln = 0;
-  while (src.read_line(&line)) {
-    ++ln;
-    if (line.empty() || line[0] == '#') continue;
-    const auto f = split_csv(line);
-    if (f.size() != 3) throw InputError(path, at_line(ln), "expected 3 fields name,vertex,kind, got " + std::to_string(f.size()));
+  for_each_csv_row(path, src, 3, "name,vertex,kind", [&](const std::vector<std::string_view>& f, std::uint64_t ln) {
     std::int64_t v = 0;
     const auto r = std::from_chars(f[1].data(), f[1].data() + f[1].size(), v);
     if (r.ec != std::errc() || r.ptr != f[1].data() + f[1].size()) {
-      if (out.empty() && f[1] == "vertex") continue;  // header
+      if (out.empty() && f[1] == "vertex") return;  // header
       throw InputError(path, at_line(ln), "vertex '" + std::string(f[1]) + "' is not an integer");
     }
     if (v < 0 || std::uint64_t(v) >= vertex_count)
@@ -149,7 +152,7 @@ std::vector<FeaturePoint> read_features(const std::string& path, std::size_t ver
                                               " of a generic model with " + std::to_string(vertex_count) + " vertices");
     if (f[2] != "major" && f[2] != "minor") throw InputError(path, at_line(ln), "kind must be major or minor, not '" + std::string(f[2]) + "'");
     out.push_back({std::string(f[0]), static_cast<VertexIndex>(v), f[2] == "major"});
-  }
+  });
   if (out.empty()) throw InputError(path, "", "no feature points");
   std::vector<std::string> names;
   for (const auto& p : out) names.push_back(p.name);

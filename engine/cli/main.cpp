@@ -18,6 +18,7 @@
 #include "engine/compare.hpp"
 #include "engine/control.hpp"
 #include "engine/fit.hpp"
+#include "engine/refine.hpp"
 #include "engine/generate.hpp"
 #include "engine/interrupt.hpp"
 #include "engine/parameterize.hpp"
@@ -224,6 +225,22 @@ int main(int argc, char** argv) {
   fit->add_option("--max-off-surface", fs.max_off_surface, "Largest landmark distance to the scan, relative to its diagonal")->capture_default_str();
   add_common(fit, common);
 
+  // refine
+  RefineSettings rf;
+  std::string rf_mode = "cylindrical";
+  std::vector<double> rf_center, rf_up, rf_forward;
+  CLI::App* refine = app.add_subcommand("refine", "Shape refinement: project a preliminary model's vertices onto the scan (thesis 3.3.2)");
+  refine->add_option("preliminary", rf.preliminary_path, "Preliminary model (a subdivided feature-based or lower model)")->required();
+  refine->add_option("--scan", rf.scan_path, "Scan (or a simplified scan)")->required();
+  refine->add_option("-o,--output", rf.output_path, "Refined model (.ply)")->required();
+  refine->add_option("--projection", rf_mode, "cylindrical (thesis) or normal")->check(CLI::IsMember({"cylindrical", "normal"}))->capture_default_str();
+  refine->add_option("--center", rf_center, "A point of the center axis (default: the model's bbox center)")->expected(3);
+  refine->add_option("--up", rf_up, "Up axis of the model (default 0 1 0)")->expected(3);
+  refine->add_option("--forward", rf_forward, "Where the face looks (default 0 0 1)")->expected(3);
+  refine->add_option("--landmarks", rf.landmarks_path, "Scan feature points (nose_bridge3, nose_base0/4 give the nose axis, eq. 3.6)");
+  refine->add_option("--max-displacement", rf.max_displacement, "Displacement threshold, relative to the scan's diagonal")->capture_default_str();
+  add_common(refine, common);
+
   // transform
   std::string x_in, x_out;
   double x_scale = 1.0;
@@ -321,6 +338,7 @@ int main(int argc, char** argv) {
                                      {"thesis_max_rel", r.stats.max_error_thesis / diag},
                                      {"thesis_mean_rel", r.stats.mapped ? r.stats.sum_error_thesis / double(r.stats.mapped) / diag : 0},
                                      {"exact_max_rel", r.stats.max_error_exact / diag}}},
+                {"scan_repeated_index_triangles", r.scan_repeated_index_triangles},
                 {"settings", header_json(h)}, {"skin_bytes", r.skin_bytes}, {"streamed", r.streamed},
                 {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide}, {"build", r.seconds_build},
                              {"stream", r.seconds_stream}, {"map_cpu", r.map_cpu_seconds}, {"write", r.write_seconds},
@@ -424,6 +442,23 @@ int main(int argc, char** argv) {
       emit(common, j, "feature-based model: " + std::to_string(r.given.size()) + " feature points given, " +
                           std::to_string(r.placed.size()) + " placed, " + std::to_string(r.skipped_major.size()) +
                           " major points skipped; RBF residual at the centers " + fmt("%.3g", r.center_residual) + "\n");
+      return 0;
+    }
+    if (refine->parsed()) {
+      check_output(rf.output_path, {rf.preliminary_path, rf.scan_path});
+      rf.mode = rf_mode == "normal" ? ProjectionMode::kVertexNormal : ProjectionMode::kCylindrical;
+      if (!rf_center.empty()) rf.center = Vec3{rf_center[0], rf_center[1], rf_center[2]};
+      if (!rf_up.empty()) rf.up = {rf_up[0], rf_up[1], rf_up[2]};
+      if (!rf_forward.empty()) rf.forward = {rf_forward[0], rf_forward[1], rf_forward[2]};
+      const RefineReport r = refine_model(rf);
+      json j = {{"schema", "dermis.refine/1"}, {"output", rf.output_path}, {"subject_vertices", r.vertices},
+                {"moved_vertices", r.moved}, {"missed_vertices", r.missed}, {"over_threshold_vertices", r.over_threshold},
+                {"nose_region_vertices", r.nose_region}, {"nose_axis", r.nose_axis}, {"projection", rf_mode},
+                {"center", {r.center.x, r.center.y, r.center.z}}, {"max_move", r.max_move},
+                {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
+      emit(common, j, "refined: " + std::to_string(r.moved) + " of " + std::to_string(r.vertices) + " vertices moved onto the scan, " +
+                          std::to_string(r.missed) + " missed, " + std::to_string(r.over_threshold) + " over the threshold" +
+                          (r.nose_axis ? ", " + std::to_string(r.nose_region) + " in the nose region" : "") + "\n");
       return 0;
     }
     if (transform->parsed()) {

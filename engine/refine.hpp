@@ -1,0 +1,46 @@
+// `dermis refine`: shape refinement (thesis 3.3.2). Each vertex of a preliminary model is moved
+// to where its ray meets the scan, if the move is below a threshold; otherwise, or when the ray
+// misses, it keeps its preliminary position (counted).
+//
+// Rays. The model's frame is given by `up` (the thesis: +y) and `forward` (where the face looks,
+// +z); lateral = up x forward. Cylindrical projection (the default): the ray through vertex v is
+// perpendicular to the center axis (parallel to `up` through `center`), along the component of
+// v - center orthogonal to `up`; it is cast both ways and the nearer hit taken. Nose region:
+// vertices project about the nose projection axis instead, parallel to `up` through
+//   ( A_lat, A_up, 1.25 min(B_fwd, C_fwd) - 0.25 A_fwd )                 (eq. 3.6 / 3.7)
+// in (lateral, up, forward) coordinates, A the nose tip (nose_bridge3), B and C the alae
+// (nose_base0, nose_base4). The nose region, explicitly: with w = |B_lat - C_lat|, the vertices
+// with |v_lat - A_lat| <= 0.75 w, v_up within [min, max] of the nose feature points' up
+// coordinates (nose_bridge0-3, nose_base0-4) widened by 0.25 w each way, and v_fwd greater than
+// the nose axis's forward coordinate. Vertex-normal projection is the alternative mode.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "kernels/types.hpp"
+
+namespace dermis {
+
+enum class ProjectionMode : std::uint8_t { kCylindrical = 0, kVertexNormal = 1 };
+
+struct RefineSettings {
+  std::string preliminary_path, scan_path, output_path;
+  ProjectionMode mode = ProjectionMode::kCylindrical;
+  std::optional<Vec3> center;         // a point of the center axis; default: the model's bbox center
+  Vec3 up{0, 1, 0}, forward{0, 0, 1};
+  std::string landmarks_path;         // scan feature points (for the nose axis); empty: no nose axis
+  double max_displacement = 0.05;     // threshold, relative to the scan's bbox diagonal
+};
+
+struct RefineReport {
+  std::size_t vertices = 0, moved = 0, missed = 0, over_threshold = 0, nose_region = 0;
+  bool nose_axis = false;
+  Vec3 center, nose_point;
+  double max_move = 0;
+  double seconds = 0;
+};
+
+RefineReport refine_model(const RefineSettings& s);
+
+}  // namespace dermis

@@ -1,0 +1,94 @@
+// Shape refinement by cylindrical and vertex-normal projection (thesis 3.3.2).
+#include <catch2/catch.hpp>
+
+#include "engine/compare.hpp"
+#include "engine/fit.hpp"
+#include "engine/refine.hpp"
+#include "formats/mesh_io.hpp"
+#include "formats/ply.hpp"
+#include "kernels/loop_subdivision.hpp"
+#include "support.hpp"
+
+using namespace dermis;
+using namespace dermis::test;
+
+namespace {
+// A round closed mesh (a Loop-subdivided octahedron pushed onto the sphere), turned by `turn`
+// radians about the x and z axes so its vertices do not sit on the rays of another one.
+TriangleMesh round_mesh(double radius, int levels, double turn) {
+  TriangleMesh oct;
+  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  TriangleMesh m = loop_subdivide(oct, levels);
+  const double c = std::cos(turn), s = std::sin(turn);
+  for (std::size_t i = 0; i < m.vertex_count(); ++i) {
+    Vec3 p = normalized(load3(m.xyz.data(), i)) * radius;
+    p = {p.x, c * p.y - s * p.z, s * p.y + c * p.z};
+    p = {c * p.x - s * p.y, s * p.x + c * p.y, p.z};
+    store3(m.xyz.data() + 3 * i, p);
+  }
+  return m;
+}
+}  // namespace
+
+TEST_CASE("refine: every hit vertex lands on the scan; rays perpendicular to the axis", "[refine]") {
+  TempDir t;
+  const TriangleMesh scan = round_mesh(1.0, 5, 0.0);
+  const TriangleMesh pre = round_mesh(0.8, 3, 0.05);
+  write_ply(t.path("scan.ply"), scan);
+  write_ply(t.path("pre.ply"), pre);
+  for (ProjectionMode mode : {ProjectionMode::kCylindrical, ProjectionMode::kVertexNormal}) {
+    RefineSettings s;
+    s.preliminary_path = t.path("pre.ply");
+    s.scan_path = t.path("scan.ply");
+    s.output_path = t.path("out.ply");
+    s.mode = mode;
+    s.max_displacement = 0.5;
+    const RefineReport r = refine_model(s);
+    const TriangleMesh out = read_mesh(s.output_path);
+    const SurfaceQuery q(scan);
+    std::size_t on = 0;
+    for (std::size_t i = 0; i < out.vertex_count(); ++i) {
+      const Vec3 a = load3(pre.xyz.data(), i), b = load3(out.xyz.data(), i);
+      if (norm(a - b) == 0) continue;
+      ++on;
+      CHECK(q.distance(b) < 1e-5);
+      if (mode == ProjectionMode::kCylindrical) CHECK(std::fabs(b.y - a.y) < 1e-5);  // perpendicular to the y axis
+    }
+    CHECK(on == r.moved);
+    // Every ray meets the sphere within the threshold.
+    CHECK(r.moved == out.vertex_count());
+    // A threshold below the 0.2 gap keeps every vertex where it was (0.01 of the diagonal 3.46).
+    s.max_displacement = 0.01;
+    const RefineReport tight = refine_model(s);
+    CHECK(tight.over_threshold + tight.missed == out.vertex_count());
+  }
+}
+
+TEST_CASE("refine: a subdivided feature-based face moves onto the scan, nose region by the nose axis", "[refine]") {
+  TempDir t;
+  FitSettings f;
+  f.scan_path = shared_scan("ict_face_identity000");
+  f.landmarks_path = std::string(DERMIS_SHARED_DATA) + "/landmarks/ict_face_identity000.csv";
+  f.generic_path = std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.ply";
+  f.features_path = std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.features.csv";
+  f.output_path = t.path("fb.ply");
+  fit_feature_model(f);
+  write_ply(t.path("pre.ply"), loop_subdivide(read_mesh(f.output_path), 1));
+  RefineSettings s;
+  s.preliminary_path = t.path("pre.ply");
+  s.scan_path = f.scan_path;
+  s.output_path = t.path("low.ply");
+  s.landmarks_path = f.landmarks_path;
+  const RefineReport r = refine_model(s);
+  CHECK(r.nose_axis);
+  CHECK(r.nose_region > 0);
+  CHECK(r.moved > r.vertices * 9 / 10);
+  const TriangleMesh scan = read_mesh(s.scan_path), pre = read_mesh(s.preliminary_path), low = read_mesh(s.output_path);
+  const double diag = bounding_box(scan.xyz).diagonal();
+  const SurfaceQuery q(scan);
+  for (std::size_t i = 0; i < low.vertex_count(); ++i)
+    if (norm(load3(low.xyz.data(), i) - load3(pre.xyz.data(), i)) > 0) CHECK(q.distance(load3(low.xyz.data(), i)) < 1e-5 * diag);
+  CHECK(compare_meshes(low, scan).a_to_b.rms() < 0.5 * compare_meshes(pre, scan).a_to_b.rms());
+  CHECK(low.triangles == pre.triangles);
+}
