@@ -53,7 +53,8 @@ add_library(dermis_formats
   formats/mesh_io.cpp
   formats/skin.cpp
   formats/checksum.cpp
-  formats/landmarks.cpp)
+  formats/landmarks.cpp
+  formats/detail.cpp)
 target_include_directories(dermis_formats PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnings draco::draco zstd::libzstd_shared)
 

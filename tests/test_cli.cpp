@@ -92,7 +92,7 @@ TEST_CASE("CLI: simplify, parameterize, reconstruct on an edited control, compar
 }
 
 TEST_CASE("CLI: every verb has --help; usage errors exit 2", "[cli]") {
-  for (const char* verb : {"simplify", "subdivide", "parameterize", "reconstruct", "compare", "info", "generate", "transform", "fit", "refine"}) {
+  for (const char* verb : {"simplify", "subdivide", "parameterize", "reconstruct", "compare", "info", "generate", "transform", "fit", "refine", "detail", "recompose"}) {
     const RunResult r = run_dermis({verb, "--help"});
     INFO(verb);
     CHECK(r.exit_code == 0);

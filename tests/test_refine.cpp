@@ -2,6 +2,9 @@
 #include <catch2/catch.hpp>
 
 #include "engine/compare.hpp"
+#include "engine/control.hpp"
+#include "formats/detail.hpp"
+#include "formats/error.hpp"
 #include "engine/fit.hpp"
 #include "engine/refine.hpp"
 #include "formats/mesh_io.hpp"
@@ -91,4 +94,31 @@ TEST_CASE("refine: a subdivided feature-based face moves onto the scan, nose reg
     if (norm(load3(low.xyz.data(), i) - load3(pre.xyz.data(), i)) > 0) CHECK(q.distance(load3(low.xyz.data(), i)) < 1e-5 * diag);
   CHECK(compare_meshes(low, scan).a_to_b.rms() < 0.5 * compare_meshes(pre, scan).a_to_b.rms());
   CHECK(low.triangles == pre.triangles);
+}
+
+TEST_CASE("skin detail: recomposition gives the refined model back bit for bit (eq. 3.12)", "[detail]") {
+  TempDir t;
+  const TriangleMesh pre = round_mesh(0.8, 3, 0.05);
+  TriangleMesh refined = pre;
+  for (std::size_t i = 0; i < refined.vertex_count(); ++i)
+    store3(refined.xyz.data() + 3 * i, load3(pre.xyz.data(), i) * (1.0 + 0.01 * std::sin(double(i))) + Vec3{100, -50, 1e-3});
+  const ControlFingerprint f = fingerprint_of(pre);
+  write_detail(t.path("d.detail"), compute_detail(refined, pre, f, "refined"));
+  const Detail d = read_detail(t.path("d.detail"));
+  const TriangleMesh back = recompose(pre, f, d, "d.detail");
+  CHECK(back.xyz == refined.xyz);  // exact
+  CHECK(back.triangles == pre.triangles);
+  // Another structure is refused; a corrupted file is refused.
+  const TriangleMesh other = loop_subdivide(pre);
+  CHECK_THROWS_WITH(recompose(other, fingerprint_of(other), d, "d.detail"), Catch::Contains("another structure"));
+  CHECK_THROWS_WITH(compute_detail(other, pre, f, "other.ply"), Catch::Contains("not the same structure"));
+  std::string bytes = read_file(t.path("d.detail"));
+  for (std::size_t at : {std::size_t(0), std::size_t(20), bytes.size() / 2, bytes.size() - 2}) {
+    std::string b = bytes;
+    b[at] = static_cast<char>(b[at] ^ 1);
+    write_file(t.path("bad.detail"), b);
+    CHECK_THROWS_AS(read_detail(t.path("bad.detail")), InputError);
+  }
+  write_file(t.path("short.detail"), bytes.substr(0, bytes.size() - 9));
+  CHECK_THROWS_WITH(read_detail(t.path("short.detail")), Catch::Contains("truncated"));
 }

@@ -24,6 +24,7 @@
 #include "engine/parameterize.hpp"
 #include "engine/reconstruct.hpp"
 #include "engine/simplify.hpp"
+#include "formats/detail.hpp"
 #include "formats/error.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/skin.hpp"
@@ -240,6 +241,19 @@ int main(int argc, char** argv) {
   refine->add_option("--landmarks", rf.landmarks_path, "Scan feature points (nose_bridge3, nose_base0/4 give the nose axis, eq. 3.6)");
   refine->add_option("--max-displacement", rf.max_displacement, "Displacement threshold, relative to the scan's diagonal")->capture_default_str();
   add_common(refine, common);
+
+  // detail / recompose
+  std::string dt_refined, dt_pre, dt_out, rc_pre, rc_detail, rc_out;
+  CLI::App* detail = app.add_subcommand("detail", "Skin detail: offsets refined - preliminary (thesis eq. 3.10, 3.11)");
+  detail->add_option("refined", dt_refined, "Refined model")->required();
+  detail->add_option("preliminary", dt_pre, "Preliminary model of the same structure")->required();
+  detail->add_option("-o,--output", dt_out, "Output .detail")->required();
+  add_common(detail, common);
+  CLI::App* recomp = app.add_subcommand("recompose", "Preliminary model + skin detail (thesis eq. 3.12)");
+  recomp->add_option("preliminary", rc_pre, "Preliminary model")->required();
+  recomp->add_option("detail", rc_detail, "A .detail computed on the same structure")->required();
+  recomp->add_option("-o,--output", rc_out, "Output model (.ply)")->required();
+  add_common(recomp, common);
 
   // transform
   std::string x_in, x_out;
@@ -459,6 +473,34 @@ int main(int argc, char** argv) {
       emit(common, j, "refined: " + std::to_string(r.moved) + " of " + std::to_string(r.vertices) + " vertices moved onto the scan, " +
                           std::to_string(r.missed) + " missed, " + std::to_string(r.over_threshold) + " over the threshold" +
                           (r.nose_axis ? ", " + std::to_string(r.nose_region) + " in the nose region" : "") + "\n");
+      return 0;
+    }
+    if (detail->parsed()) {
+      check_output(dt_out, {dt_refined, dt_pre});
+      const TriangleMesh r = read_mesh(dt_refined), p = read_mesh(dt_pre);
+      validate_mesh(r, dt_refined);
+      validate_mesh(p, dt_pre);
+      const Detail d = compute_detail(r, p, fingerprint_of(p), dt_refined);
+      write_detail(dt_out, d);
+      double largest = 0;
+      for (std::size_t i = 0; i + 2 < d.offsets.size(); i += 3)
+        largest = std::max(largest, std::sqrt(d.offsets[i] * d.offsets[i] + d.offsets[i + 1] * d.offsets[i + 1] + d.offsets[i + 2] * d.offsets[i + 2]));
+      json j = {{"schema", "dermis.detail/1"}, {"output", dt_out}, {"subject_vertices", r.vertex_count()},
+                {"subject_triangles", r.triangle_count()}, {"largest_offset", largest}, {"seconds", {{"total", since(t0)}}},
+                {"threads", thread_count()}};
+      emit(common, j, "detail of " + std::to_string(r.vertex_count()) + " vertices, largest offset " + fmt("%.6g", largest) + "\n");
+      return 0;
+    }
+    if (recomp->parsed()) {
+      check_output(rc_out, {rc_pre, rc_detail});
+      const TriangleMesh p = read_mesh(rc_pre);
+      validate_mesh(p, rc_pre);
+      const TriangleMesh r = recompose(p, fingerprint_of(p), read_detail(rc_detail), rc_detail);
+      write_mesh(rc_out, r, "dermis recompose");
+      json j = {{"schema", "dermis.recompose/1"}, {"output", rc_out}, {"subject_vertices", p.vertex_count()},
+                {"subject_triangles", p.triangle_count()}, {"output_triangles", r.triangle_count()},
+                {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
+      emit(common, j, "recomposed " + std::to_string(r.vertex_count()) + " vertices\n");
       return 0;
     }
     if (transform->parsed()) {
