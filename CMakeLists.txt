@@ -70,9 +70,10 @@ add_library(dermis_engine
   engine/interrupt.cpp
   engine/generate.cpp
   engine/fit.cpp
-  engine/refine.cpp)
+  engine/refine.cpp
+  engine/hierarchy.cpp)
 target_include_directories(dermis_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dermis_engine PUBLIC dermis_formats dermis_kernels TBB::tbb PRIVATE dermis_warnings embree meshoptimizer::meshoptimizer Eigen3::Eigen)
+target_link_libraries(dermis_engine PUBLIC dermis_formats dermis_kernels TBB::tbb PRIVATE dermis_warnings embree meshoptimizer::meshoptimizer Eigen3::Eigen nlohmann_json::nlohmann_json)
 
 add_executable(dermis engine/cli/main.cpp engine/cli/progress.cpp)
 target_link_libraries(dermis PRIVATE dermis_engine dermis_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)

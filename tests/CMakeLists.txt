@@ -12,6 +12,7 @@ add_executable(dermis_tests
   test_cli.cpp
   test_fit.cpp
   test_refine.cpp
+  test_hierarchy.cpp
   support.cpp)
 target_link_libraries(dermis_tests PRIVATE dermis_engine dermis_warnings Catch2::Catch2WithMain nlohmann_json::nlohmann_json)
 target_compile_definitions(dermis_tests PRIVATE

@@ -11,6 +11,7 @@
 #include <unistd.h>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <memory>
 
@@ -18,6 +19,7 @@
 #include "engine/compare.hpp"
 #include "engine/control.hpp"
 #include "engine/fit.hpp"
+#include "engine/hierarchy.hpp"
 #include "engine/refine.hpp"
 #include "engine/generate.hpp"
 #include "engine/interrupt.hpp"
@@ -241,6 +243,20 @@ int main(int argc, char** argv) {
   refine->add_option("--landmarks", rf.landmarks_path, "Scan feature points (nose_bridge3, nose_base0/4 give the nose axis, eq. 3.6)");
   refine->add_option("--max-displacement", rf.max_displacement, "Displacement threshold, relative to the scan's diagonal")->capture_default_str();
   add_common(refine, common);
+
+  // hierarchy
+  HierarchySettings hs;
+  bool h_low4 = false, h_no_skins = false;
+  CLI::App* hier = app.add_subcommand("hierarchy", "The multi-resolution hierarchy: feature-based, low, medium, high, details, 3D skins (thesis ch. 3)");
+  hier->add_option("scan", hs.scan_path, "Scan")->required();
+  hier->add_option("--landmarks", hs.landmarks_path, "Scan feature points (CSV or .pp)")->required();
+  hier->add_option("--generic", hs.generic_path, "Generic model")->required();
+  hier->add_option("--features", hs.features_path, "Generic model feature points")->required();
+  hier->add_option("-o,--output", hs.out_dir, "Output folder")->required();
+  hier->add_flag("--high-from-low", h_low4, "High = refine(Loop^4(low)) instead of refine(Loop^2(medium))");
+  hier->add_flag("--no-skins", h_no_skins, "Skip the three 3D skins");
+  hier->add_option("--max-displacement", hs.max_displacement, "Refinement threshold, relative to the scan's diagonal")->capture_default_str();
+  add_common(hier, common);
 
   // detail / recompose
   std::string dt_refined, dt_pre, dt_out, rc_pre, rc_detail, rc_out;
@@ -473,6 +489,19 @@ int main(int argc, char** argv) {
       emit(common, j, "refined: " + std::to_string(r.moved) + " of " + std::to_string(r.vertices) + " vertices moved onto the scan, " +
                           std::to_string(r.missed) + " missed, " + std::to_string(r.over_threshold) + " over the threshold" +
                           (r.nose_axis ? ", " + std::to_string(r.nose_region) + " in the nose region" : "") + "\n");
+      return 0;
+    }
+    if (hier->parsed()) {
+      hs.high_from_low = h_low4;
+      hs.skins = !h_no_skins;
+      const HierarchyReport r = build_hierarchy(hs);
+      std::ifstream in(r.manifest_path);
+      json j = json::parse(in);
+      j["manifest"] = r.manifest_path;
+      emit(common, j, "hierarchy in " + hs.out_dir + ": level-to-scan RMS low " + fmt("%.3e", r.low_rms) + ", medium " +
+                          fmt("%.3e", r.medium_rms) + ", high " + fmt("%.3e", r.high_rms) + " of the diagonal; skins cover " +
+                          fmt("%.4f", 100 * r.skin_coverage[0]) + " / " + fmt("%.4f", 100 * r.skin_coverage[1]) + " / " +
+                          fmt("%.4f", 100 * r.skin_coverage[2]) + " %; " + fmt("%.2f", r.seconds) + " s\n");
       return 0;
     }
     if (detail->parsed()) {

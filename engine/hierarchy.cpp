@@ -1,0 +1,160 @@
+#include "engine/hierarchy.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <filesystem>
+
+#include "engine/compare.hpp"
+#include "engine/control.hpp"
+#include "engine/fit.hpp"
+#include "engine/parameterize.hpp"
+#include "formats/atomic_file.hpp"
+#include "formats/detail.hpp"
+#include "formats/error.hpp"
+#include "formats/mesh_io.hpp"
+#include "formats/ply.hpp"
+
+namespace dermis {
+
+namespace {
+using json = nlohmann::ordered_json;
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+std::string hex(std::uint64_t v) {
+  char b[24];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
+  return b;
+}
+json mesh_entry(const std::string& file, const TriangleMesh& m) {
+  const ControlFingerprint f = fingerprint_of(m);
+  return {{"file", file}, {"vertices", m.vertex_count()}, {"triangles", m.triangle_count()}, {"face_hash", hex(f.face_hash)}};
+}
+}  // namespace
+
+HierarchyReport build_hierarchy(const HierarchySettings& s) {
+  const auto t_start = Clock::now();
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(s.out_dir, ec);
+  if (ec) throw WriteError("cannot create " + s.out_dir + ": " + ec.message());
+  const auto path = [&](const std::string& name) { return (fs::path(s.out_dir) / name).string(); };
+  HierarchyReport rep;
+  json steps = json::object(), files = json::object(), levels = json::object();
+
+  auto t = Clock::now();
+  FitSettings f;
+  f.scan_path = s.scan_path;
+  f.landmarks_path = s.landmarks_path;
+  f.generic_path = s.generic_path;
+  f.features_path = s.features_path;
+  f.output_path = path("feature_based.ply");
+  f.placed_path = path("feature_points.csv");
+  f.mode = s.rbf;
+  const FitReport fr = fit_feature_model(f);
+  steps["fit"] = since(t);
+  const TriangleMesh scan = read_mesh(s.scan_path);
+  const double diag = bounding_box(scan.xyz).diagonal();
+  const TriangleMesh fb = read_mesh(f.output_path);
+  files["feature_based"] = mesh_entry("feature_based.ply", fb);
+  files["feature_points"] = {{"file", "feature_points.csv"}, {"given", fr.given}, {"placed", fr.placed},
+                             {"skipped_major", fr.skipped_major}, {"unknown_names", fr.unknown}};
+
+  // One level: subdivide the base, write the preliminary model, refine it.
+  json refine_reports = json::object();
+  const auto level = [&](const std::string& name, const TriangleMesh& base, int loops) {
+    auto t0 = Clock::now();
+    const TriangleMesh pre = loop_subdivide(base, loops);
+    write_ply(path("preliminary_" + name + ".ply"), pre, false, "dermis hierarchy: preliminary " + name);
+    steps["subdivide_" + name] = since(t0);
+    t0 = Clock::now();
+    RefineSettings r;
+    r.preliminary_path = path("preliminary_" + name + ".ply");
+    r.scan_path = s.scan_path;
+    r.output_path = path(name + ".ply");
+    r.mode = s.projection;
+    r.up = s.up;
+    r.forward = s.forward;
+    r.landmarks_path = path("feature_points.csv");
+    r.max_displacement = s.max_displacement;
+    const RefineReport rr = refine_model(r);
+    steps["refine_" + name] = since(t0);
+    refine_reports[name] = {{"moved", rr.moved}, {"missed", rr.missed}, {"over_threshold", rr.over_threshold},
+                            {"nose_region", rr.nose_region}, {"max_move", rr.max_move}};
+    files["preliminary_" + name] = mesh_entry("preliminary_" + name + ".ply", pre);
+    const TriangleMesh refined = read_mesh(r.output_path);
+    files[name] = mesh_entry(name + ".ply", refined);
+    return std::make_pair(pre, refined);
+  };
+  const auto [pre_low, low] = level("low", fb, 1);
+  const auto [pre_medium, medium] = level("medium", low, 2);
+  const auto [pre_high, high] = s.high_from_low ? level("high", low, 4) : level("high", medium, 2);
+
+  // Skin details (Table 3.2), each checked by recomposition.
+  t = Clock::now();
+  bool exact = true;
+  const auto detail = [&](const std::string& name, const TriangleMesh& refined, const TriangleMesh& pre) {
+    const ControlFingerprint fp = fingerprint_of(pre);
+    const Detail d = compute_detail(refined, pre, fp, name);
+    write_detail(path(name + ".detail"), d);
+    exact = exact && recompose(pre, fp, read_detail(path(name + ".detail")), name).xyz == refined.xyz;
+    files[name] = {{"file", name + ".detail"}, {"vertices", refined.vertex_count()}, {"on", "structure of " + std::to_string(pre.triangle_count()) + " triangles"}};
+  };
+  detail("D_M-L", medium, pre_medium);
+  detail("D_H-M", high, s.high_from_low ? loop_subdivide(medium, 2) : pre_high);
+  detail("D_H-L", high, s.high_from_low ? pre_high : loop_subdivide(low, 4));
+  steps["details"] = since(t);
+
+  // Distances from each level to the scan.
+  t = Clock::now();
+  json distances = json::object();
+  for (const auto& [name, m, out] : {std::tuple<const char*, const TriangleMesh*, double*>{"low", &low, &rep.low_rms},
+                                     {"medium", &medium, &rep.medium_rms}, {"high", &high, &rep.high_rms}}) {
+    const CompareReport c = compare_meshes(*m, scan);
+    *out = c.a_to_b.rms() / diag;
+    distances[name] = {{"level_to_scan_rms_rel", c.a_to_b.rms() / diag}, {"level_to_scan_max_rel", c.a_to_b.max / diag},
+                       {"scan_to_level_rms_rel", c.b_to_a.rms() / diag}, {"scan_to_level_max_rel", c.b_to_a.max / diag},
+                       {"hausdorff_rel", c.hausdorff() / diag}};
+  }
+  steps["distances"] = since(t);
+
+  // 3D skins (Table 3.3).
+  json skins = json::object();
+  if (s.skins) {
+    const struct { const char* name; const char* control; } kSkins[] = {{"D_O-L", "low.ply"}, {"D_O-M", "medium.ply"}, {"D_O-H", "high.ply"}};
+    for (int k = 0; k < 3; ++k) {
+      t = Clock::now();
+      ParameterizeSettings ps;
+      ps.scan_path = s.scan_path;
+      ps.control_path = path(kSkins[k].control);
+      ps.output_path = path(std::string(kSkins[k].name) + ".skin");
+      ps.subdivide_levels = 2;
+      const ParameterizeReport pr = parameterize(ps);
+      steps[std::string("skin_") + kSkins[k].name] = since(t);
+      rep.skin_coverage[k] = double(pr.header.mapped_vertices) / double(pr.header.scan_vertices);
+      skins[kSkins[k].name] = {{"file", std::string(kSkins[k].name) + ".skin"}, {"control", kSkins[k].control}, {"subdivide_control", 2},
+                               {"control_triangles", pr.header.control.triangles}, {"mapped_vertices", pr.header.mapped_vertices},
+                               {"unmapped_vertices", pr.header.scan_vertices - pr.header.mapped_vertices},
+                               {"coverage", rep.skin_coverage[k]}, {"bytes", pr.skin_bytes}};
+    }
+  }
+  for (const char* lv : {"feature_based", "low", "medium", "high"})
+    levels[lv] = {{"vertices", files[lv]["vertices"]}, {"triangles", files[lv]["triangles"]}, {"face_hash", files[lv]["face_hash"]}};
+  json manifest = {{"schema", "dermis.hierarchy/1"},
+                   {"scan", {{"file", s.scan_path}, {"vertices", scan.vertex_count()}, {"triangles", scan.triangle_count()}, {"bbox_diagonal", diag}}},
+                   {"settings", {{"generic", s.generic_path}, {"features", s.features_path}, {"landmarks", s.landmarks_path},
+                                 {"rbf", s.rbf == RbfMode::kPositions ? "positions" : "displacements"},
+                                 {"projection", s.projection == ProjectionMode::kCylindrical ? "cylindrical" : "normal"},
+                                 {"high_from", s.high_from_low ? "low x4" : "medium x2"}, {"max_displacement", s.max_displacement},
+                                 {"up", {s.up.x, s.up.y, s.up.z}}, {"forward", {s.forward.x, s.forward.y, s.forward.z}}}},
+                   {"files", files}, {"skins", skins}, {"levels", levels}, {"refine", refine_reports},
+                   {"recomposition_exact", exact}, {"distances", distances}, {"seconds", steps}};
+  rep.seconds = since(t_start);
+  manifest["seconds"]["total"] = rep.seconds;
+  rep.manifest_path = path("manifest.json");
+  write_file_atomic(rep.manifest_path, manifest.dump(2) + "\n");
+  return rep;
+}
+
+}  // namespace dermis

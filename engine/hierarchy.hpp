@@ -1,0 +1,41 @@
+// `dermis hierarchy`: the multi-resolution representation of a scan (thesis chapter 3).
+//
+//   feature-based = fit(generic, features, scan landmarks)                      (3.2)
+//   low    = refine(Loop^1(feature-based))                                      (Table 3.1)
+//   medium = refine(Loop^2(low))
+//   high   = refine(Loop^2(medium)), or refine(Loop^4(low)) with high_from_low
+//   D_M-L = medium - Loop^2(low), D_H-M = high - Loop^2(medium), D_H-L = high - Loop^4(low)  (Table 3.2)
+//   3D skins (Table 3.3): D_O-L on the preliminary medium (low, Loop x2), D_O-M on the preliminary
+//   high (medium, Loop x2), D_O-H on high Loop x2.
+// Every file goes to the output folder with a manifest.json naming each with its counts, the
+// settings, a structure fingerprint per level (two people's levels match), the distances from
+// each level to the scan, and the time of each step.
+#pragma once
+
+#include <string>
+
+#include "engine/refine.hpp"
+#include "kernels/rbf.hpp"
+
+namespace dermis {
+
+struct HierarchySettings {
+  std::string scan_path, landmarks_path, generic_path, features_path, out_dir;
+  bool high_from_low = false;
+  RbfMode rbf = RbfMode::kPositions;
+  ProjectionMode projection = ProjectionMode::kCylindrical;
+  Vec3 up{0, 1, 0}, forward{0, 0, 1};
+  double max_displacement = 0.05;  // refinement threshold, relative to the scan's diagonal
+  bool skins = true;               // compute the three 3D skins
+};
+
+struct HierarchyReport {
+  std::string manifest_path;
+  double seconds = 0;
+  double low_rms = 0, medium_rms = 0, high_rms = 0;  // level vertices to the scan, relative to its diagonal
+  double skin_coverage[3] = {0, 0, 0};               // D_O-L, D_O-M, D_O-H
+};
+
+HierarchyReport build_hierarchy(const HierarchySettings& s);
+
+}  // namespace dermis

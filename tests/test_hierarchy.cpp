@@ -1,0 +1,45 @@
+// The multi-resolution hierarchy (thesis chapter 3): structure, refinement, details.
+#include <catch2/catch.hpp>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "engine/hierarchy.hpp"
+#include "support.hpp"
+
+using namespace dermis;
+using namespace dermis::test;
+
+TEST_CASE("hierarchy: two people's levels share their structure; levels approach the scan; details recompose exactly",
+          "[hierarchy]") {
+  TempDir t;
+  nlohmann::json m[2];
+  const char* people[2] = {"ict_face_identity000", "ict_face_identity005"};
+  for (int k = 0; k < 2; ++k) {
+    HierarchySettings s;
+    s.scan_path = shared_scan(people[k]);
+    s.landmarks_path = std::string(DERMIS_SHARED_DATA) + "/landmarks/" + people[k] + ".csv";
+    s.generic_path = std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.ply";
+    s.features_path = std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.features.csv";
+    s.out_dir = t.path(people[k]);
+    s.skins = false;  // the three 3D skins (a 14.7M-triangle control for D_O-H) are exercised by the CLI run, not here
+    const HierarchyReport r = build_hierarchy(s);
+    std::ifstream in(r.manifest_path);
+    m[k] = nlohmann::json::parse(in);
+    INFO(people[k]);
+    // Table 3.1 counts from the 898-triangle generic model: x4, x16, x16.
+    CHECK(m[k]["levels"]["low"]["triangles"] == 898 * 4);
+    CHECK(m[k]["levels"]["medium"]["triangles"] == 898 * 64);
+    CHECK(m[k]["levels"]["high"]["triangles"] == 898 * 1024);
+    CHECK(m[k]["recomposition_exact"] == true);
+    const double low = m[k]["distances"]["low"]["level_to_scan_rms_rel"], medium = m[k]["distances"]["medium"]["level_to_scan_rms_rel"],
+                 high = m[k]["distances"]["high"]["level_to_scan_rms_rel"];
+    CHECK(medium < low);
+    CHECK(high < medium);
+    CHECK(m[k]["files"]["feature_points"]["given"].size() == 68);
+    for (const char* f : {"feature_based.ply", "low.ply", "medium.ply", "high.ply", "preliminary_medium.ply", "D_M-L.detail",
+                          "D_H-M.detail", "D_H-L.detail", "manifest.json"})
+      CHECK(exists(s.out_dir + "/" + f));
+  }
+  for (const char* lv : {"feature_based", "low", "medium", "high"}) CHECK(m[0]["levels"][lv] == m[1]["levels"][lv]);
+}
