@@ -9,6 +9,7 @@
 #include "engine/control.hpp"
 #include "engine/fit.hpp"
 #include "engine/parameterize.hpp"
+#include "engine/timing.hpp"
 #include "formats/atomic_file.hpp"
 #include "formats/detail.hpp"
 #include "formats/error.hpp"
@@ -19,17 +20,10 @@ namespace dermis {
 
 namespace {
 using json = nlohmann::ordered_json;
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-std::string hex(std::uint64_t v) {
-  char b[24];
-  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
-  return b;
-}
 json mesh_entry(const std::string& file, const TriangleMesh& m) {
   const ControlFingerprint f = fingerprint_of(m);
-  return {{"file", file}, {"vertices", m.vertex_count()}, {"triangles", m.triangle_count()}, {"face_hash", hex(f.face_hash)}};
+  return {{"file", file}, {"vertices", m.vertex_count()}, {"triangles", m.triangle_count()}, {"face_hash", hex64(f.face_hash)}};
 }
 }  // namespace
 

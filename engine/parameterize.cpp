@@ -8,6 +8,7 @@
 #include <mutex>
 
 #include "engine/interrupt.hpp"
+#include "engine/timing.hpp"
 #include "formats/error.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
@@ -16,8 +17,6 @@ namespace dermis {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
 // Batches of the scan in file order: streamed from a PLY, or cut from a mesh in memory.
 class ScanSource {

@@ -5,23 +5,13 @@
 #include <chrono>
 
 #include "engine/interrupt.hpp"
+#include "engine/timing.hpp"
 #include "formats/error.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
 #include "formats/skin.hpp"
 
 namespace dermis {
-
-namespace {
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
-
-std::string hex(std::uint64_t v) {
-  char b[24];
-  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
-  return b;
-}
-}  // namespace
 
 void reconstruct_all(const Control& control, Span<const MappingRecord> records, Direction direction, Span<float> out,
                      double offset_factor) {
@@ -51,9 +41,9 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
     throw InputError(s.control_path, "",
                      "control does not match the skin: after " + std::to_string(rep.subdivide_levels) + " subdivision level(s) it has " +
                          std::to_string(control.fingerprint.vertices) + " vertices, " + std::to_string(control.fingerprint.triangles) +
-                         " triangles, face hash " + hex(control.fingerprint.face_hash) + "; the skin was captured on " +
+                         " triangles, face hash " + hex64(control.fingerprint.face_hash) + "; the skin was captured on " +
                          std::to_string(h.control.vertices) + " vertices, " + std::to_string(h.control.triangles) +
-                         " triangles, face hash " + hex(h.control.face_hash));
+                         " triangles, face hash " + hex64(h.control.face_hash));
   if (s.offset_scale == ReconstructSettings::OffsetScale::kControlSize) {
     if (!(h.control_size > 0)) throw InputError(s.skin_path, "", "the skin records no control size to scale offsets by");
     rep.offset_factor = control.size / h.control_size;

@@ -21,6 +21,7 @@
 #include "engine/fit.hpp"
 #include "engine/hierarchy.hpp"
 #include "engine/refine.hpp"
+#include "engine/timing.hpp"
 #include "engine/generate.hpp"
 #include "engine/interrupt.hpp"
 #include "engine/parameterize.hpp"
@@ -45,9 +46,6 @@ struct Common {
   int threads = 0;
 };
 
-double since(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
 
 int thread_count() { return tbb::this_task_arena::max_concurrency(); }
 
@@ -72,11 +70,6 @@ std::string fmt(const char* f, double v) {
   return b;
 }
 
-std::string hex64(std::uint64_t v) {
-  char b[24];
-  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
-  return b;
-}
 
 json stats_json(const DistanceStats& s, double diag) {
   return {{"min", s.min}, {"max", s.max}, {"mean", s.mean()}, {"rms", s.rms()},
