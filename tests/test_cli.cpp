@@ -149,7 +149,7 @@ TEST_CASE("CLI: an interrupted parameterize exits 130 and leaves nothing under t
   REQUIRE(posix_spawn(&pid, DERMIS_BINARY, nullptr, nullptr, argv.data(), nullptr) == 0);
   // Wait until the temporary output exists (the stream has started), then interrupt.
   bool started = false;
-  for (int i = 0; i < 400 && !started; ++i) {
+  for (int i = 0; i < 3000 && !started; ++i) {  // up to 30 s (sanitizer builds are slow)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     started = !no_part_files(t.dir());
   }
