@@ -15,6 +15,7 @@
 #include "formats/error.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
+#include "kernels/border.hpp"
 
 namespace dermis {
 
@@ -50,7 +51,11 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   steps["fit"] = since(t);
   const TriangleMesh scan = read_mesh(s.scan_path);
   const double diag = bounding_box(scan.xyz).diagonal();
-  const TriangleMesh fb = read_mesh(f.output_path);
+  TriangleMesh fb = read_mesh(f.output_path);
+  if (s.border_rings > 0) {
+    fb = extend_border(fb, s.border_width, s.border_rings);
+    write_ply(f.output_path, fb, false, "dermis hierarchy: feature-based model, border extended");
+  }
   files["feature_based"] = mesh_entry("feature_based.ply", fb);
   files["feature_points"] = {{"file", "feature_points.csv"}, {"given", fr.given}, {"placed", fr.placed},
                              {"skipped_major", fr.skipped_major}, {"unknown_names", fr.unknown}};

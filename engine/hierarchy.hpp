@@ -27,6 +27,12 @@ struct HierarchySettings {
   Vec3 up{0, 1, 0}, forward{0, 0, 1};
   double max_displacement = 0.05;  // refinement threshold, relative to the scan's diagonal
   bool skins = true;               // compute the three 3D skins
+  // Rings of border extension (kernels/border.hpp) added to the feature-based model before
+  // subdivision, each `border_width` boundary-edge lengths wide: a face-only generic model then
+  // reaches past a scan's border (thesis 4.3.1). Deterministic in the face list, so every
+  // person's levels keep one structure.
+  int border_rings = 0;
+  double border_width = 1.0;
 };
 
 struct HierarchyReport {

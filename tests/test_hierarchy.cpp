@@ -43,3 +43,28 @@ TEST_CASE("hierarchy: two people's levels share their structure; levels approach
   }
   for (const char* lv : {"feature_based", "low", "medium", "high"}) CHECK(m[0]["levels"][lv] == m[1]["levels"][lv]);
 }
+
+TEST_CASE("hierarchy: border rings on the feature-based model reach further over the scan, one structure for all",
+          "[hierarchy]") {
+  TempDir t;
+  nlohmann::json m[2];
+  const char* people[2] = {"ict_face_identity000", "ict_face_identity005"};
+  for (int k = 0; k < 2; ++k) {
+    HierarchySettings s;
+    s.scan_path = shared_scan(people[k]);
+    s.landmarks_path = std::string(DERMIS_SHARED_DATA) + "/landmarks/" + people[k] + ".csv";
+    s.generic_path = std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.ply";
+    s.features_path = std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.features.csv";
+    s.out_dir = t.path(people[k]);
+    s.skins = false;
+    s.border_rings = 2;
+    s.max_displacement = 0.2;
+    std::ifstream in(build_hierarchy(s).manifest_path);
+    m[k] = nlohmann::json::parse(in);
+    CHECK(m[k]["levels"]["feature_based"]["triangles"].get<int>() > 898);
+    // Without rings the scan lies 6 % of its diagonal (RMS) from the levels; the rings roughly halve it.
+    CHECK(m[k]["distances"]["low"]["scan_to_level_rms_rel"].get<double>() < 0.04);
+    CHECK(m[k]["recomposition_exact"] == true);
+  }
+  for (const char* lv : {"feature_based", "low", "medium", "high"}) CHECK(m[0]["levels"][lv] == m[1]["levels"][lv]);
+}

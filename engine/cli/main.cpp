@@ -248,6 +248,8 @@ int main(int argc, char** argv) {
   hier->add_option("-o,--output", hs.out_dir, "Output folder")->required();
   hier->add_flag("--high-from-low", h_low4, "High = refine(Loop^4(low)) instead of refine(Loop^2(medium))");
   hier->add_flag("--no-skins", h_no_skins, "Skip the three 3D skins");
+  hier->add_option("--border-rings", hs.border_rings, "Border-extension rings added to the feature-based model")->check(CLI::Range(0, 8))->capture_default_str();
+  hier->add_option("--border-width", hs.border_width, "Width of each ring, in boundary-edge lengths")->capture_default_str();
   hier->add_option("--max-displacement", hs.max_displacement, "Refinement threshold, relative to the scan's diagonal")->capture_default_str();
   add_common(hier, common);
 
