@@ -27,12 +27,14 @@
 
 #include "engine/control.hpp"
 #include "engine/generate.hpp"
+#include "engine/hierarchy.hpp"
 #include "engine/parameterize.hpp"
 #include "engine/reconstruct.hpp"
 #include "engine/simplify.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
 #include "formats/skin.hpp"
+#include "kernels/normals.hpp"
 
 using json = nlohmann::ordered_json;
 using namespace dermis;
@@ -163,6 +165,20 @@ json child_command(const std::string& what, const std::string& scan_path, const 
   return j;
 }
 
+// Child: the whole face hierarchy on a derived face scan; the manifest's step times.
+json child_hierarchy(const std::string& scan, const std::string& data, const std::string& out_dir) {
+  HierarchySettings s;
+  s.scan_path = scan;
+  s.landmarks_path = data + "/landmarks/ict_face_identity000.csv";
+  s.generic_path = data + "/generic/mediapipe_canonical_face.ply";
+  s.features_path = data + "/generic/mediapipe_canonical_face.features.csv";
+  s.out_dir = out_dir;
+  const HierarchyReport r = build_hierarchy(s);
+  std::ifstream in(r.manifest_path);
+  json m = json::parse(in);
+  return {{"seconds", m["seconds"]}, {"rss_mb", peak_rss_mb()}, {"skins", m["skins"]}};
+}
+
 // Runs this program as a child with the given arguments; returns the JSON it prints last.
 json run_child(const std::string& self, const std::vector<std::string>& args) {
   std::string cmd = "'" + self + "'";
@@ -198,8 +214,9 @@ int main(int argc, char** argv) {
   if (!a.empty() && a[0] == "--child") {
     // --child MODE THREADS SCAN CONTROL LEVELS SKIN OUT
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::stoi(a[2]));
-    const json j = a[1] == "stages" ? child_stages(a[3], a[4], std::stoi(a[5]), a[6])
-                                    : child_command(a[1], a[3], a[4], std::stoi(a[5]), a[6], a[7]);
+    const json j = a[1] == "stages"      ? child_stages(a[3], a[4], std::stoi(a[5]), a[6])
+                   : a[1] == "hierarchy" ? child_hierarchy(a[3], a[4], a[6])
+                                         : child_command(a[1], a[3], a[4], std::stoi(a[5]), a[6], a[7]);
     std::cout << j.dump() << std::endl;
     return 0;
   }
@@ -294,10 +311,44 @@ int main(int argc, char** argv) {
       }
     }
   }
+  // The face hierarchy (issue 3) on a derived face scan: ict_face_identity000 Loop-subdivided three
+  // times (1.18M triangles) with synthetic skin detail (two sine octaves along the normals).
+  json hierarchy_rows = json::array();
+  if (!quick && (only.empty() || only.find(",hierarchy,") != std::string::npos)) {
+    const std::string face = cache + "/ict000_loop3_detail.ply";
+    if (!std::filesystem::exists(face)) {
+      TriangleMesh m = loop_subdivide(read_mesh(data + "/scans/ict_face_identity000.ply"), 3);
+      std::vector<float> n(m.xyz.size());
+      vertex_normals(m.xyz, m.triangles, NormalWeighting::kEqual, n);
+      for (std::size_t i = 0; i < m.vertex_count(); ++i) {
+        const Vec3 p = load3(m.xyz.data(), i);
+        const double h = 0.01 * std::sin(9.0 * p.x) * std::sin(11.0 * p.y) + 0.004 * std::sin(37.0 * p.x + 29.0 * p.y);
+        store3(m.xyz.data() + 3 * i, p + load3(n.data(), i) * h);
+      }
+      write_ply(face, m, false, "derived: ict_face_identity000 Loop x3 + synthetic detail");
+    }
+    for (int threads : {2}) {
+      std::map<std::string, std::vector<double>> m;
+      json last;
+      for (int r = 0; r < repeat; ++r) {
+        last = run_child(self, {"--child", "hierarchy", std::to_string(threads), face, data, "0", cache + "/hierarchy", ""});
+        for (auto it = last["seconds"].begin(); it != last["seconds"].end(); ++it) m[it.key()].push_back(it.value());
+        m["rss_mb"].push_back(last["rss_mb"]);
+      }
+      json row = {{"dataset", "ict000_loop3_detail"}, {"origin", "derived: ict_face_identity000 Loop x3 + synthetic detail"},
+                  {"threads", threads}, {"skins", last["skins"]}};
+      std::printf("\nhierarchy on ict000_loop3_detail (derived, 1.18M triangles), %d threads, median of %d:\n", threads, repeat);
+      for (auto& [k, v] : m) {
+        row["seconds"][k] = median(v);
+        std::printf("  %-20s %9.3f\n", k.c_str(), median(v));
+      }
+      hierarchy_rows.push_back(row);
+    }
+  }
   char host[256] = {};
   gethostname(host, sizeof host);
   json result = {{"schema", "dermis.bench/1"}, {"machine", {{"cores", std::thread::hardware_concurrency()}, {"host", host}}},
-                 {"rows", rows}};
+                 {"rows", rows}, {"hierarchy", hierarchy_rows}};
   if (!json_path.empty()) {
     std::ofstream f(json_path);
     f << result.dump(2) << "\n";
