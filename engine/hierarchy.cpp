@@ -13,6 +13,7 @@
 #include "formats/atomic_file.hpp"
 #include "formats/detail.hpp"
 #include "formats/error.hpp"
+#include "formats/landmarks.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
 #include "kernels/border.hpp"
@@ -57,6 +58,16 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
     write_ply(f.output_path, fb, false, "dermis hierarchy: feature-based model, border extended");
   }
   files["feature_based"] = mesh_entry("feature_based.ply", fb);
+  // Every feature point as it lies on the feature-based model: the given and placed ones exactly
+  // (the RBF interpolates them), the majors the scan lacks where the RBF carried them. The nose
+  // projection axis (eq. 3.6) reads its three points from here, so a scan with few landmarks
+  // still gets one.
+  {
+    std::vector<Landmark> on_model;
+    for (const FeaturePoint& p : read_features(s.features_path, fb.vertex_count()))
+      on_model.push_back({p.name, load3(fb.xyz.data(), p.vertex)});
+    write_landmarks(path("feature_points_on_model.csv"), on_model);
+  }
   files["feature_points"] = {{"file", "feature_points.csv"}, {"given", fr.given}, {"placed", fr.placed},
                              {"skipped_major", fr.skipped_major}, {"unknown_names", fr.unknown}};
 
@@ -75,7 +86,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
     r.mode = s.projection;
     r.up = s.up;
     r.forward = s.forward;
-    r.landmarks_path = path("feature_points.csv");
+    r.landmarks_path = path("feature_points_on_model.csv");
     r.max_displacement = s.max_displacement;
     const RefineReport rr = refine_model(r);
     steps["refine_" + name] = since(t0);

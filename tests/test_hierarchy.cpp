@@ -68,3 +68,25 @@ TEST_CASE("hierarchy: border rings on the feature-based model reach further over
   }
   for (const char* lv : {"feature_based", "low", "medium", "high"}) CHECK(m[0]["levels"][lv] == m[1]["levels"][lv]);
 }
+
+TEST_CASE("hierarchy: a real scan with 7 landmarks gets every level, the nose axis from the fitted model", "[hierarchy]") {
+  TempDir t;
+  HierarchySettings s;
+  s.scan_path = shared_scan("rvcg_humface");
+  s.landmarks_path = std::string(DERMIS_SHARED_DATA) + "/landmarks/rvcg_humface.csv";
+  s.generic_path = std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.ply";
+  s.features_path = std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.features.csv";
+  s.out_dir = t.path("rvcg");
+  s.skins = false;
+  std::ifstream in(build_hierarchy(s).manifest_path);
+  const nlohmann::json m = nlohmann::json::parse(in);
+  CHECK(m["files"]["feature_points"]["given"].size() == 7);
+  CHECK(m["files"]["feature_points"]["placed"].size() == 44);
+  CHECK(m["recomposition_exact"] == true);
+  for (const char* lv : {"low", "medium", "high"}) {
+    INFO(lv);
+    CHECK(m["refine"][lv]["nose_region"].get<int>() > 0);
+    CHECK(m["refine"][lv]["moved"].get<double>() > 0.95 * m["levels"][lv]["vertices"].get<double>());
+    CHECK(m["distances"][lv]["level_to_scan_max_rel"].get<double>() < 0.05);
+  }
+}
