@@ -20,6 +20,9 @@ namespace dermis::test {
 
 std::string shared_scan(const std::string& name) { return std::string(DERMIS_SHARED_DATA) + "/scans/" + name + ".ply"; }
 std::string test_data(const std::string& rel) { return std::string(DERMIS_TEST_DATA) + "/" + rel; }
+std::string shared_landmarks(const std::string& scan) { return std::string(DERMIS_SHARED_DATA) + "/landmarks/" + scan + ".csv"; }
+std::string generic_mesh() { return std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.ply"; }
+std::string generic_features() { return std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.features.csv"; }
 
 TempDir::TempDir() {
   std::string tmpl = (std::filesystem::temp_directory_path() / "dermis-test-XXXXXX").string();

@@ -10,6 +10,9 @@ namespace dermis::test {
 
 std::string shared_scan(const std::string& name);  // ../shared/data/scans/<name>.ply
 std::string test_data(const std::string& rel);     // tests/data/<rel>
+std::string shared_landmarks(const std::string& scan);  // ../shared/data/landmarks/<scan>.csv
+std::string generic_mesh();                         // the MediaPipe canonical face
+std::string generic_features();                     // its 68 feature points
 
 // A fresh directory under the system temp dir, removed when the object dies.
 class TempDir {

@@ -16,9 +16,6 @@ using namespace dermis;
 using namespace dermis::test;
 
 namespace {
-std::string generic_mesh() { return std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.ply"; }
-std::string generic_features() { return std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.features.csv"; }
-std::string landmarks_of(const std::string& scan) { return std::string(DERMIS_SHARED_DATA) + "/landmarks/" + scan + ".csv"; }
 Vec3 smooth(const Vec3& p) {  // a smooth, non-affine deformation
   return Vec3{1.1 * p.x + 0.2 * p.y, 0.9 * p.y + 0.1 * std::sin(p.x), p.z + 0.15 * p.x * p.y} + Vec3{0.3, -0.2, 0.1};
 }
@@ -73,7 +70,7 @@ TEST_CASE("feature and landmark files: CSV and MeshLab .pp, and every bad one re
   const auto f = read_features(generic_features(), 468);
   CHECK(f.size() == 68);
   CHECK(std::count_if(f.begin(), f.end(), [](const FeaturePoint& p) { return p.major; }) == 24);
-  const auto l = read_landmarks(landmarks_of("rvcg_humface"));
+  const auto l = read_landmarks(shared_landmarks("rvcg_humface"));
   REQUIRE(l.size() == 7);
   CHECK(l[0].name == "eye_r0");
   CHECK(l[0].position.x == Approx(-32.9616));
@@ -104,7 +101,7 @@ TEST_CASE("fit: the feature-based model puts every feature vertex exactly on the
   for (const char* scan : {"ict_face_identity000", "ict_face_identity007"}) {
     FitSettings s;
     s.scan_path = shared_scan(scan);
-    s.landmarks_path = landmarks_of(scan);
+    s.landmarks_path = shared_landmarks(scan);
     s.generic_path = generic_mesh();
     s.features_path = generic_features();
     s.output_path = t.path("fb.ply");
@@ -128,7 +125,7 @@ TEST_CASE("fit: seven landmarks on a real scan, the minor points placed on its s
   TempDir t;
   FitSettings s;
   s.scan_path = shared_scan("rvcg_humface");
-  s.landmarks_path = landmarks_of("rvcg_humface");
+  s.landmarks_path = shared_landmarks("rvcg_humface");
   s.generic_path = generic_mesh();
   s.features_path = generic_features();
   s.output_path = t.path("fb.ply");
@@ -163,7 +160,7 @@ TEST_CASE("fit: bad feature-point inputs are clear errors", "[fit][bad]") {
   CHECK_THROWS_WITH(fit_feature_model(s), Catch::Contains("only 3 usable feature points"));
   s.landmarks_path = dir + "/far_off_scan.csv";
   CHECK_THROWS_WITH(fit_feature_model(s), Catch::Contains("'nose_bridge3'") && Catch::Contains("from the scan surface"));
-  s.landmarks_path = landmarks_of("ict_face_identity000");
+  s.landmarks_path = shared_landmarks("ict_face_identity000");
   s.features_path = dir + "/features_out_of_range.csv";
   CHECK_THROWS_AS(fit_feature_model(s), InputError);
   CHECK_FALSE(exists(s.output_path));

@@ -72,9 +72,9 @@ TEST_CASE("refine: a subdivided feature-based face moves onto the scan, nose reg
   TempDir t;
   FitSettings f;
   f.scan_path = shared_scan("ict_face_identity000");
-  f.landmarks_path = std::string(DERMIS_SHARED_DATA) + "/landmarks/ict_face_identity000.csv";
-  f.generic_path = std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.ply";
-  f.features_path = std::string(DERMIS_SHARED_DATA) + "/generic/mediapipe_canonical_face.features.csv";
+  f.landmarks_path = shared_landmarks("ict_face_identity000");
+  f.generic_path = generic_mesh();
+  f.features_path = generic_features();
   f.output_path = t.path("fb.ply");
   fit_feature_model(f);
   write_ply(t.path("pre.ply"), loop_subdivide(read_mesh(f.output_path), 1));
