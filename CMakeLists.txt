@@ -62,6 +62,7 @@ target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnin
 add_library(dermis_engine
   engine/candidate_grid.cpp
   engine/control.cpp
+  engine/sweep.cpp
   engine/parameterize.cpp
   engine/reconstruct.cpp
   engine/compare.cpp

@@ -86,6 +86,14 @@ std::vector<MappingTriangle> mapping_triangles(const Control& control) {
   return t;
 }
 
+int search_slices(const MappingTriangle& t, const Box3& expanded, const HeuristicSettings& heuristics, Box3* out) {
+  const double width = std::max({norm(load3(t.e1)), norm(load3(t.e2)), 1e-30});
+  const Box3& b = expanded;
+  const double tall = std::max({double(b.hi[0]) - b.lo[0], double(b.hi[1]) - b.lo[1], double(b.hi[2]) - b.lo[2]});
+  const int k = std::clamp(static_cast<int>(std::ceil(tall / (kSliceHeight * width))), 1, kMaxSearchSlices);
+  return accepted_region_boxes(t, b, heuristics.alpha, heuristics.beta, k, out);
+}
+
 CandidateGrid build_candidate_grid(const Control& control, const std::vector<MappingTriangle>& triangles_,
                                    double expansion, const HeuristicSettings& heuristics) {
   // The grid lists each triangle under the cells of its search boxes: its expanded box clipped
@@ -94,22 +102,14 @@ CandidateGrid build_candidate_grid(const Control& control, const std::vector<Map
   // expanded box, so the chosen mapping is the exhaustive search's.
   std::vector<Box3> expanded = expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, expansion);
   const std::size_t nt = expanded.size();
-  constexpr int kMaxSlices = 8;
-  const auto slices_of = [&](std::size_t i, Box3* out) {
-    const MappingTriangle& t = triangles_[i];
-    const double width = std::max({norm(load3(t.e1)), norm(load3(t.e2)), 1e-30});
-    const Box3& b = expanded[i];
-    const double tall = std::max({double(b.hi[0]) - b.lo[0], double(b.hi[1]) - b.lo[1], double(b.hi[2]) - b.lo[2]});
-    const int k = std::clamp(static_cast<int>(std::ceil(tall / (kSliceHeight * width))), 1, kMaxSlices);
-    return accepted_region_boxes(t, b, heuristics.alpha, heuristics.beta, k, out);
-  };
+  const auto slices_of = [&](std::size_t i, Box3* out) { return search_slices(triangles_[i], expanded[i], heuristics, out); };
   // Slices are computed once, block by block, then joined in triangle order.
   constexpr std::size_t kBlock = 8192;
   const std::size_t blocks = (nt + kBlock - 1) / kBlock;
   std::vector<std::vector<Box3>> block_boxes(blocks);
   std::vector<std::uint32_t> offsets(nt + 1, 0);
   tbb::parallel_for(std::size_t(0), blocks, [&](std::size_t k) {
-    Box3 tmp[kMaxSlices];
+    Box3 tmp[kMaxSearchSlices];
     std::vector<Box3>& out = block_boxes[k];
     for (std::size_t i = k * kBlock; i < std::min(nt, (k + 1) * kBlock); ++i) {
       const int n = slices_of(i, tmp);
@@ -207,26 +207,30 @@ bool Mapper::map_with_retry(const float* p, double expansion, Candidate* best, M
 
 std::size_t Mapper::memory_bytes() const { return triangles_.size() * sizeof(MappingTriangle) + grid_.memory_bytes(); }
 
-namespace {
-
 // Reconstruction error of a chosen mapping with the other direction, for the report.
-void account(const Candidate& c, const MappingTriangle& t, const Vec3& V, Direction chosen, MappingStats* s) {
+void record_mapping(const Candidate* best, const MappingTriangle* t, const float* p, Direction chosen, bool retried,
+                    MappingStats* s, MappingRecord* out) {
+  ++s->vertices;
+  if (!best) {
+    *out = {kNoTriangle, 0, 0, 0};
+    return;
+  }
+  *out = {best->triangle, static_cast<float>(best->u), static_cast<float>(best->v), static_cast<float>(best->d)};
+  ++s->mapped;
+  s->retried += retried;
+  s->inside += best->inside;
+  s->max_error = std::max(s->max_error, best->error);
+  s->sum_error += best->error;
+  const Vec3 V = load3(p);
   Candidate other;
   const Direction o = chosen == Direction::kExact ? Direction::kThesis : Direction::kExact;
-  const double e_other = map_point(t, c.triangle, V, o, &other) ? other.error : 0;
-  const double e_thesis = chosen == Direction::kThesis ? c.error : e_other;
-  const double e_exact = chosen == Direction::kExact ? c.error : e_other;
+  const double e_other = map_point(*t, best->triangle, V, o, &other) ? other.error : 0;
+  const double e_thesis = chosen == Direction::kThesis ? best->error : e_other;
+  const double e_exact = chosen == Direction::kExact ? best->error : e_other;
   s->max_error_thesis = std::max(s->max_error_thesis, e_thesis);
   s->max_error_exact = std::max(s->max_error_exact, e_exact);
   s->sum_error_thesis += e_thesis;
 }
-
-inline MappingRecord to_record(const Candidate* best) {
-  if (!best) return {kNoTriangle, 0, 0, 0};
-  return {best->triangle, static_cast<float>(best->u), static_cast<float>(best->v), static_cast<float>(best->d)};
-}
-
-}  // namespace
 
 bool Mapper::map_with_grid(const float* p, Candidate* best, MappingStats* s) const {
   const Vec3 V = load3(p);
@@ -262,16 +266,8 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
     int level = 1;
     for (; level <= settings_.expansion_retries && !have; ++level)
       have = map_with_retry(p, settings_.expansion * double(1 << level), &best, &s);
-    out[i] = to_record(have ? &best : nullptr);
-    ++s.vertices;
-    if (have) {
-      ++s.mapped;
-      s.retried += level > 1;  // level is one past the search that mapped it
-      s.inside += best.inside;
-      s.max_error = std::max(s.max_error, best.error);
-      s.sum_error += best.error;
-      account(best, triangles_[best.triangle], load3(p), settings_.direction, &s);
-    }
+    record_mapping(have ? &best : nullptr, have ? &triangles_[best.triangle] : nullptr, p, settings_.direction,
+                   level > 1, &s, out + i);  // level is one past the search that mapped it
   }
   stats->merge(s);
 }
@@ -301,7 +297,10 @@ void Mapper::map_brute_force(const Control& control, const MappingSettings& sett
     }
   }
   }
-  for (std::size_t i = 0; i < n; ++i) out[i] = to_record(have[i] ? &incumbent[i] : nullptr);
+  for (std::size_t i = 0; i < n; ++i)
+    out[i] = have[i] ? MappingRecord{incumbent[i].triangle, static_cast<float>(incumbent[i].u), static_cast<float>(incumbent[i].v),
+                                     static_cast<float>(incumbent[i].d)}
+                     : MappingRecord{kNoTriangle, 0, 0, 0};
 }
 
 }  // namespace dermis

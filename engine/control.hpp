@@ -85,6 +85,17 @@ class Mapper {
   std::unique_ptr<Retry> retry_;  // Embree BVH over the control for the searches with 2e, 4e, ...
 };
 
+// Writes the record of one vertex (best: null when unmapped; t: best's mapping data) and adds it
+// to the statistics, with the reconstruction error of the other direction.
+void record_mapping(const Candidate* best, const MappingTriangle* t, const float* p, Direction chosen, bool retried,
+                    MappingStats* s, MappingRecord* out);
+
+// The search boxes of one triangle (at most kMaxSearchSlices): its expanded box clipped to where
+// heuristic 2 can pass, in height slices (kernels/mapping.hpp: accepted_region_boxes). A point
+// outside all of them is rejected by heuristic 2 whatever the incumbent.
+constexpr int kMaxSearchSlices = 8;
+int search_slices(const MappingTriangle& t, const Box3& expanded, const HeuristicSettings& heuristics, Box3* out);
+
 // The search grid of one expansion (exposed for tests and benchmarks).
 CandidateGrid build_candidate_grid(const Control& control, const std::vector<MappingTriangle>& triangles,
                                    double expansion, const HeuristicSettings& heuristics);

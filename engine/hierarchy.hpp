@@ -31,8 +31,11 @@ struct HierarchySettings {
   // subdivision, each `border_width` boundary-edge lengths wide: a face-only generic model then
   // reaches past a scan's border (thesis 4.3.1). Deterministic in the face list, so every
   // person's levels keep one structure.
-  int border_rings = 0;
+  int border_rings = 4;
   double border_width = 1.0;
+  // Expansion retries of the 3D skins (engine/control.hpp): 8, up to 256e, so that scan vertices
+  // deep in cavities the face model spans (nostrils) are still captured (measured on ICT faces).
+  int skin_retries = 8;
 };
 
 struct HierarchyReport {

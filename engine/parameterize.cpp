@@ -8,6 +8,7 @@
 #include <mutex>
 
 #include "engine/interrupt.hpp"
+#include "engine/sweep.hpp"
 #include "engine/timing.hpp"
 #include "formats/error.hpp"
 #include "formats/mesh_io.hpp"
@@ -79,6 +80,14 @@ struct Tile {
 
 }  // namespace
 
+const char* to_string(SearchMode m) {
+  switch (m) {
+    case SearchMode::kGrid: return "grid";
+    case SearchMode::kSweep: return "sweep";
+    default: return "auto";
+  }
+}
+
 MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c) {
   MappingSettings m;
   m.expansion = s.expansion > 0 ? s.expansion : s.expansion_edges * c.base_mean_edge;
@@ -109,15 +118,35 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
+  ScanSource scan(s.scan_path);
+  rep.streamed = scan.streamed();
+  rep.seconds_open_scan = since(t);
+  const std::uint64_t nv = scan.vertices();
+  rep.search = s.search != SearchMode::kAuto ? s.search
+               : control.mesh.triangle_count() > nv ? SearchMode::kSweep : SearchMode::kGrid;
+  std::size_t tile_n = s.tile_vertices;
+  if (tile_n == 0 && rep.search == SearchMode::kGrid) tile_n = std::size_t(1) << 16;
+  if (tile_n == 0) {
+    constexpr std::uint64_t kMaxSweepTile = std::uint64_t(1) << 21;
+    const std::uint64_t tiles = std::max<std::uint64_t>(1, (nv + kMaxSweepTile - 1) / kMaxSweepTile);
+    tile_n = static_cast<std::size_t>(std::max<std::uint64_t>(4096, ((nv + tiles - 1) / tiles + 4095) / 4096 * 4096));
+  }
+  rep.tile_vertices = tile_n;
+
+  t = Clock::now();
   const MappingSettings ms = mapping_settings(s, control);
-  const Mapper mapper(control, ms);
-  rep.mapper_bytes = mapper.memory_bytes();
+  std::unique_ptr<Mapper> grid_mapper;
+  std::unique_ptr<SweepMapper> sweep_mapper;
+  if (rep.search == SearchMode::kGrid) {
+    grid_mapper = std::make_unique<Mapper>(control, ms);
+    rep.mapper_bytes = grid_mapper->memory_bytes();
+  } else {
+    sweep_mapper = std::make_unique<SweepMapper>(control, ms);
+  }
   rep.seconds_build = since(t);
   throw_if_interrupted();
 
   t = Clock::now();
-  ScanSource scan(s.scan_path);
-  rep.streamed = scan.streamed();
   SkinHeader h;
   h.params.subdivide_levels = static_cast<std::uint32_t>(s.subdivide_levels);
   h.params.normals = s.normals;
@@ -134,7 +163,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   h.control_diagonal = control.diagonal;
   h.control_size = control.size;
   h.scan_vertices = scan.vertices();
-  h.chunk_vertices = static_cast<std::uint32_t>(s.tile_vertices);
+  h.chunk_vertices = static_cast<std::uint32_t>(tile_n);
   SkinWriter writer(s.output_path, h);
 
   std::vector<std::uint8_t> mapped(scan.vertices(), 0);
@@ -150,7 +179,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
           [&](tbb::flow_control& fc) -> std::shared_ptr<Tile> {
             if (interrupt_requested()) throw Interrupted();
             auto tile = std::make_shared<Tile>();
-            if (!scan.next(&tile->batch, s.tile_vertices)) {
+            if (!scan.next(&tile->batch, rep.tile_vertices)) {
               fc.stop();
               return nullptr;
             }
@@ -169,7 +198,10 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
                 if (b.kind == PlyReader::Batch::Kind::kVertices) {
                   const std::size_t n = b.xyz.size() / 3;
                   tile->records.resize(n);
-                  mapper.map(b.xyz.data(), n, tile->records.data(), &tile->stats);
+                  if (grid_mapper)
+                    grid_mapper->map(b.xyz.data(), n, tile->records.data(), &tile->stats);
+                  else
+                    sweep_mapper->map(b.xyz.data(), n, tile->records.data(), &tile->stats);
                   tile->map_seconds = since(t0);
                   tile->chunk = encode_vertex_chunk(b.first, tile->records, level);
                 } else if (!b.triangles.empty()) {

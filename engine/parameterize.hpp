@@ -9,6 +9,10 @@
 
 namespace dermis {
 
+// How candidates are found; both give the literal search's result (engine/sweep.hpp).
+enum class SearchMode : std::uint8_t { kAuto = 0, kGrid = 1, kSweep = 2 };
+const char* to_string(SearchMode m);
+
 struct ParameterizeSettings {
   std::string scan_path, control_path, output_path;
   int subdivide_levels = 0;
@@ -22,7 +26,12 @@ struct ParameterizeSettings {
   double alpha = -0.1, beta = 1.1;
   double max_abs_d = std::numeric_limits<double>::infinity();  // absolute; infinity = no |d| threshold
   double max_error_relative = 0.01;  // relative to the control's bbox diagonal (Table 4.2)
-  std::size_t tile_vertices = 1 << 16;
+  // Vertices per streamed tile and skin chunk; 0: 65,536 for the grid search, and for the sweep
+  // (which visits the whole control once per tile) the scan in equal tiles of at most 2^21.
+  std::size_t tile_vertices = 0;
+  // kAuto: the sweep when the control (after subdivision) has more triangles than the scan has
+  // vertices, else the grid.
+  SearchMode search = SearchMode::kAuto;
   int zstd_level = 1;
   std::function<void(double)> progress;  // fraction of the scan file read
 };
@@ -33,9 +42,11 @@ struct ParameterizeReport {
   std::uint64_t skin_bytes = 0;
   std::size_t control_base_vertices = 0, control_base_triangles = 0;
   std::size_t mapper_bytes = 0;
-  double seconds_read_control = 0, seconds_subdivide = 0, seconds_build = 0, seconds_stream = 0, seconds_total = 0;
+  double seconds_read_control = 0, seconds_open_scan = 0, seconds_subdivide = 0, seconds_build = 0, seconds_stream = 0, seconds_total = 0;
   double map_cpu_seconds = 0, read_cpu_seconds = 0, write_seconds = 0;
   std::uint64_t scan_repeated_index_triangles = 0;  // degenerate by index (valid input, kept)
+  SearchMode search = SearchMode::kGrid;  // the one used
+  std::size_t tile_vertices = 0;           // the one used
   bool streamed = true;  // false when the scan had to be loaded whole (non-PLY, faces before vertices)
 };
 

@@ -6,29 +6,54 @@
 namespace dermis {
 
 EdgeTable build_edge_table(Span<const VertexIndex> triangles) {
-  const std::size_t corners = triangles.size();
-  std::vector<std::uint64_t> corner_key(corners);
-  for (std::size_t t = 0; t + 2 < corners; t += 3) {
-    for (int k = 0; k < 3; ++k) {
-      const std::uint64_t a = triangles[t + k], b = triangles[t + (k + 1) % 3];
-      corner_key[t + k] = a < b ? (a << 32 | b) : (b << 32 | a);
+  // Corners bucketed by their edge's smaller end (a counting sort, linear), then each bucket
+  // sorted by (larger end, corner): the (min, max) order of a full sort, at a fraction of its cost.
+  const std::size_t corners = triangles.size() - triangles.size() % 3;
+  VertexIndex nv = 0;
+  for (std::size_t i = 0; i < corners; ++i) nv = std::max(nv, static_cast<VertexIndex>(triangles[i] + 1));
+  const auto ends = [&](std::size_t c) {
+    const std::size_t t = c - c % 3;
+    const VertexIndex a = triangles[c], b = triangles[t + (c - t + 1) % 3];
+    return a < b ? std::make_pair(a, b) : std::make_pair(b, a);
+  };
+  std::vector<std::uint32_t> start(std::size_t(nv) + 1, 0);
+  for (std::size_t c = 0; c < corners; ++c) ++start[ends(c).first + 1];
+  for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+  std::vector<std::uint32_t> order(corners);
+  {
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (std::size_t c = 0; c < corners; ++c) order[fill[ends(c).first]++] = static_cast<std::uint32_t>(c);
+  }
+  std::vector<VertexIndex> other(corners);
+  for (std::size_t i = 0; i < corners; ++i) other[i] = ends(order[i]).second;
+  for (std::size_t v = 0; v < nv; ++v) {
+    // Insertion sort by the larger end; equal ends keep corner order (the bucket is filled in it).
+    for (std::uint32_t i = start[v] + 1; i < start[v + 1]; ++i) {
+      const VertexIndex key = other[i];
+      const std::uint32_t c = order[i];
+      std::uint32_t j = i;
+      for (; j > start[v] && other[j - 1] > key; --j) {
+        other[j] = other[j - 1];
+        order[j] = order[j - 1];
+      }
+      other[j] = key;
+      order[j] = c;
     }
   }
-  std::vector<std::uint32_t> order(corners);
-  std::iota(order.begin(), order.end(), 0u);
-  std::sort(order.begin(), order.end(), [&](std::uint32_t x, std::uint32_t y) {
-    return corner_key[x] < corner_key[y] || (corner_key[x] == corner_key[y] && x < y);
-  });
   EdgeTable e;
   e.of_corner.resize(corners);
-  for (std::size_t i = 0; i < corners; ++i) {
-    const std::uint64_t k = corner_key[order[i]];
-    if (e.keys.empty() || e.keys.back() != k) {
-      e.keys.push_back(k);
-      e.faces.push_back(0);
+  e.keys.reserve(corners / 2 + 16);
+  e.faces.reserve(corners / 2 + 16);
+  for (std::size_t v = 0; v < nv; ++v) {
+    for (std::uint32_t i = start[v]; i < start[v + 1]; ++i) {
+      const std::uint64_t k = std::uint64_t(v) << 32 | other[i];
+      if (e.keys.empty() || e.keys.back() != k) {
+        e.keys.push_back(k);
+        e.faces.push_back(0);
+      }
+      e.faces.back() += 1;
+      e.of_corner[order[i]] = static_cast<std::uint32_t>(e.keys.size() - 1);
     }
-    e.faces.back() += 1;
-    e.of_corner[order[i]] = static_cast<std::uint32_t>(e.keys.size() - 1);
   }
   return e;
 }

@@ -177,7 +177,9 @@ int main(int argc, char** argv) {
   param->add_option("--beta", ps.beta, "Upper bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
   param->add_option("--max-d", ps.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)");
   param->add_option("--max-error", ps.max_error_relative, "Reconstruction-error threshold relative to the control's bbox diagonal")->capture_default_str();
-  param->add_option("--tile-vertices", ps.tile_vertices, "Vertices per streamed tile / skin chunk")->check(CLI::Range(1, 1 << 21))->capture_default_str();
+  std::string p_search = "auto";
+  param->add_option("--search", p_search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();
+  param->add_option("--tile-vertices", ps.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
   param->add_option("--zstd-level", ps.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
   add_common(param, common);
 
@@ -240,6 +242,8 @@ int main(int argc, char** argv) {
   // hierarchy
   HierarchySettings hs;
   bool h_low4 = false, h_no_skins = false;
+  std::string h_projection = "cylindrical", h_rbf = "positions";
+  std::vector<double> h_up, h_forward;
   CLI::App* hier = app.add_subcommand("hierarchy", "The multi-resolution hierarchy: feature-based, low, medium, high, details, 3D skins (thesis ch. 3)");
   hier->add_option("scan", hs.scan_path, "Scan")->required();
   hier->add_option("--landmarks", hs.landmarks_path, "Scan feature points (CSV or .pp)")->required();
@@ -251,6 +255,11 @@ int main(int argc, char** argv) {
   hier->add_option("--border-rings", hs.border_rings, "Border-extension rings added to the feature-based model")->check(CLI::Range(0, 8))->capture_default_str();
   hier->add_option("--border-width", hs.border_width, "Width of each ring, in boundary-edge lengths")->capture_default_str();
   hier->add_option("--max-displacement", hs.max_displacement, "Refinement threshold, relative to the scan's diagonal")->capture_default_str();
+  hier->add_option("--projection", h_projection, "Shape refinement: cylindrical (thesis 3.3.2) or normal")->check(CLI::IsMember({"cylindrical", "normal"}))->capture_default_str();
+  hier->add_option("--rbf", h_rbf, "RBF fit: positions (thesis eq. 3.1) or displacements")->check(CLI::IsMember({"positions", "displacements"}))->capture_default_str();
+  hier->add_option("--up", h_up, "Up axis of the model (default 0 1 0)")->expected(3);
+  hier->add_option("--forward", h_forward, "Where the face looks (default 0 0 1)")->expected(3);
+  hier->add_option("--skin-retries", hs.skin_retries, "Expansion retries of the 3D skins (2e ... 2^N e)")->check(CLI::Range(0, 8))->capture_default_str();
   add_common(hier, common);
 
   // detail / recompose
@@ -343,6 +352,7 @@ int main(int argc, char** argv) {
       check_output(ps.output_path, {ps.scan_path, ps.control_path});
       ps.normals = parse_normals(p_normals);
       ps.direction = parse_direction(p_direction);
+      ps.search = p_search == "grid" ? SearchMode::kGrid : p_search == "sweep" ? SearchMode::kSweep : SearchMode::kAuto;
       ProgressBar bar("parameterize", !common.quiet);
       ps.progress = [&](double f) { bar.update(f); };
       const ParameterizeReport r = parameterize(ps);
@@ -365,7 +375,8 @@ int main(int argc, char** argv) {
                                      {"exact_max_rel", r.stats.max_error_exact / diag}}},
                 {"scan_repeated_index_triangles", r.scan_repeated_index_triangles},
                 {"settings", header_json(h)}, {"skin_bytes", r.skin_bytes}, {"streamed", r.streamed},
-                {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide}, {"build", r.seconds_build},
+                {"search", to_string(r.search)}, {"tile_vertices", r.tile_vertices},
+                {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide}, {"open_scan", r.seconds_open_scan}, {"build", r.seconds_build},
                              {"stream", r.seconds_stream}, {"map_cpu", r.map_cpu_seconds}, {"write", r.write_seconds},
                              {"total", r.seconds_total}}},
                 {"threads", thread_count()}};
@@ -488,6 +499,10 @@ int main(int argc, char** argv) {
     }
     if (hier->parsed()) {
       hs.high_from_low = h_low4;
+      hs.projection = h_projection == "normal" ? ProjectionMode::kVertexNormal : ProjectionMode::kCylindrical;
+      hs.rbf = h_rbf == "displacements" ? RbfMode::kDisplacements : RbfMode::kPositions;
+      if (!h_up.empty()) hs.up = {h_up[0], h_up[1], h_up[2]};
+      if (!h_forward.empty()) hs.forward = {h_forward[0], h_forward[1], h_forward[2]};
       hs.skins = !h_no_skins;
       const HierarchyReport r = build_hierarchy(hs);
       std::ifstream in(r.manifest_path);

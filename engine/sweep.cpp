@@ -1,0 +1,250 @@
+#include "engine/sweep.hpp"
+
+#include <tbb/combinable.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+namespace dermis {
+
+namespace {
+
+MappingTriangle mapping_triangle_of(const Control& c, TriangleIndex t) {
+  const VertexIndex* f = c.mesh.triangles.data() + 3 * std::size_t(t);
+  const float* X = c.mesh.xyz.data();
+  const float* N = c.normals.data();
+  return make_mapping_triangle(load3(X, f[0]), load3(X, f[1]), load3(X, f[2]), load3(N, f[0]), load3(N, f[1]), load3(N, f[2]));
+}
+
+// A uniform grid over a set of points, points stored cell by cell.
+struct PointGrid {
+  Box3 all;
+  double origin[3] = {0, 0, 0};
+  double inv_cell = 1;
+  int dims[3] = {1, 1, 1};
+  std::vector<std::uint32_t> offsets;  // per cell, into pts / slots
+  std::vector<float> pts;              // xyz, cell by cell
+  std::vector<std::uint32_t> slots;    // index into the pass's id list
+
+  PointGrid(const float* xyz, const std::vector<std::uint32_t>& ids, double cell) {
+    for (std::uint32_t i : ids) all.extend(xyz + 3 * std::size_t(i));
+    double size[3];
+    for (int k = 0; k < 3; ++k) {
+      origin[k] = all.lo[k];
+      size[k] = std::max(double(all.hi[k]) - all.lo[k], 0.0);
+    }
+    // Cells about as large as an expanded triangle box; at most 4 per point plus 2^21 (dense
+    // offsets: 8 MB at most beyond the points), so a sparse set of points (the retries) still
+    // gets small cells.
+    cell = std::max(cell, 1e-30);
+    const double max_cells = 4.0 * double(ids.size()) + double(1 << 21);
+    for (;;) {
+      double n = 1;
+      for (int k = 0; k < 3; ++k) n *= std::floor(size[k] / cell) + 1;
+      if (n <= max_cells) break;
+      cell *= 1.25;
+    }
+    for (int k = 0; k < 3; ++k) dims[k] = static_cast<int>(std::floor(size[k] / cell)) + 1;
+    inv_cell = 1.0 / cell;
+    const std::size_t ncell = std::size_t(dims[0]) * dims[1] * dims[2];
+    std::vector<std::uint32_t> cell_of(ids.size());
+    offsets.assign(ncell + 1, 0);
+    for (std::size_t s = 0; s < ids.size(); ++s) {
+      const float* p = xyz + 3 * std::size_t(ids[s]);
+      std::size_t c[3];
+      for (int k = 0; k < 3; ++k) c[k] = index(k, p[k]);
+      cell_of[s] = static_cast<std::uint32_t>((c[2] * dims[1] + c[1]) * dims[0] + c[0]);
+      ++offsets[cell_of[s] + 1];
+    }
+    for (std::size_t c = 0; c < ncell; ++c) offsets[c + 1] += offsets[c];
+    pts.resize(3 * ids.size());
+    slots.resize(ids.size());
+    std::vector<std::uint32_t> fill(offsets.begin(), offsets.end() - 1);
+    for (std::size_t s = 0; s < ids.size(); ++s) {
+      const std::uint32_t at = fill[cell_of[s]]++;
+      std::copy(xyz + 3 * std::size_t(ids[s]), xyz + 3 * std::size_t(ids[s]) + 3, pts.begin() + 3 * std::size_t(at));
+      slots[at] = static_cast<std::uint32_t>(s);
+    }
+  }
+  std::size_t index(int k, double x) const {
+    const double c = (x - origin[k]) * inv_cell;
+    return c <= 0 ? 0 : (c >= dims[k] - 1 ? std::size_t(dims[k] - 1) : static_cast<std::size_t>(c));
+  }
+  // Whether any point lies in b.
+  bool any_in(const Box3& b) const {
+    if (!overlaps(b)) return false;
+    std::size_t lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = index(k, b.lo[k]);
+      hi[k] = index(k, b.hi[k]);
+    }
+    for (std::size_t z = lo[2]; z <= hi[2]; ++z)
+      for (std::size_t y = lo[1]; y <= hi[1]; ++y) {
+        const std::size_t row = (z * dims[1] + y) * dims[0];
+        for (std::uint32_t i = offsets[row + lo[0]], end = offsets[row + hi[0] + 1]; i < end; ++i)
+          if (b.contains(pts.data() + 3 * std::size_t(i))) return true;
+      }
+    return false;
+  }
+  bool overlaps(const Box3& b) const {
+    for (int k = 0; k < 3; ++k)
+      if (b.hi[k] < all.lo[k] || b.lo[k] > all.hi[k]) return false;
+    return true;
+  }
+};
+
+struct Pair {
+  std::uint32_t slot;
+  Candidate c;
+};
+
+}  // namespace
+
+SweepMapper::SweepMapper(const Control& control, const MappingSettings& settings) : control_(control), settings_(settings) {
+  const TriangleMesh& m = control.mesh;
+  const std::size_t nt = m.triangle_count();
+  clusters_.resize((nt + kCluster - 1) / kCluster);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, clusters_.size(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t c = r.begin(); c < r.end(); ++c) {
+      Box3 b;
+      for (std::size_t t = c * kCluster; t < std::min(nt, (c + 1) * kCluster); ++t)
+        for (int k = 0; k < 3; ++k) b.extend(m.xyz.data() + 3 * std::size_t(m.triangles[3 * t + k]));
+      clusters_[c] = b;
+    }
+  });
+}
+
+void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, double e, std::vector<Candidate>* best,
+                       std::vector<char>* have, MappingStats* s) const {
+  if (ids.empty()) return;
+  const PointGrid grid(xyz, ids, control_.mean_edge + 2 * e);
+  const TriangleMesh& m = control_.mesh;
+  const std::size_t nt = m.triangle_count();
+  constexpr std::size_t kBlock = 1 << 15;
+  const std::size_t blocks = (nt + kBlock - 1) / kBlock;
+  std::vector<std::vector<Pair>> pairs(blocks);
+  std::atomic<std::uint64_t> box_pairs{0}, tested{0};
+  const float ef = static_cast<float>(e);
+  const HeuristicSettings& h = settings_.heuristics;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+    std::uint64_t in_box = 0, seen = 0;
+    std::vector<std::uint32_t> in_box_ids;
+    for (std::size_t b = r.begin(); b < r.end(); ++b) {
+      std::vector<Pair>& out = pairs[b];
+      for (std::size_t t = b * kBlock; t < std::min(nt, (b + 1) * kBlock); ++t) {
+        if (t % kCluster == 0) {
+          // Expanding the run's box by e in float bounds every member's expanded box (rounding
+          // is monotonic), so a skipped run has no pair.
+          Box3 cb = clusters_[t / kCluster];
+          for (int k = 0; k < 3; ++k) {
+            cb.lo[k] -= ef;
+            cb.hi[k] += ef;
+          }
+          if (!grid.any_in(cb)) {
+            t += kCluster - 1;
+            continue;
+          }
+        }
+        const Box3 box = expanded_triangle_box(m.xyz.data(), m.triangles.data() + 3 * t, ef);
+        if (!grid.overlaps(box)) continue;
+        std::size_t lo[3], hi[3];
+        for (int k = 0; k < 3; ++k) {
+          lo[k] = grid.index(k, box.lo[k]);
+          hi[k] = grid.index(k, box.hi[k]);
+        }
+        in_box_ids.clear();
+        for (std::size_t z = lo[2]; z <= hi[2]; ++z)
+          for (std::size_t y = lo[1]; y <= hi[1]; ++y) {
+            const std::size_t row = (z * grid.dims[1] + y) * grid.dims[0];
+            for (std::uint32_t i = grid.offsets[row + lo[0]], end = grid.offsets[row + hi[0] + 1]; i < end; ++i) {
+              ++seen;
+              if (box.contains(grid.pts.data() + 3 * std::size_t(i))) in_box_ids.push_back(i);
+            }
+          }
+        if (in_box_ids.empty()) continue;
+        in_box += in_box_ids.size();
+        const MappingTriangle mt = mapping_triangle_of(control_, static_cast<TriangleIndex>(t));
+        // Many points in the box: the heuristic-2 slices reject most of them for less than
+        // map_point would cost (measured: not worth it below about 32 points).
+        Box3 slices[kMaxSearchSlices];
+        const int ns = in_box_ids.size() >= 32 ? search_slices(mt, box, h, slices) : -1;
+        for (std::uint32_t i : in_box_ids) {
+          const float* p = grid.pts.data() + 3 * std::size_t(i);
+          if (ns >= 0) {
+            bool in_slice = false;
+            for (int k = 0; k < ns && !in_slice; ++k) in_slice = slices[k].contains(p);
+            if (!in_slice) continue;
+          }
+          Pair pr;
+          if (!map_point(mt, static_cast<TriangleIndex>(t), load3(p), settings_.direction, &pr.c, &h)) continue;
+          pr.slot = grid.slots[i];
+          out.push_back(pr);
+        }
+      }
+    }
+    box_pairs += in_box;
+    tested += seen;
+  });
+  s->candidates += box_pairs;
+  s->visited += tested;
+
+  // Each vertex's pairs in ascending triangle order (blocks in order, each in triangle order).
+  std::vector<std::uint32_t> start(ids.size() + 1, 0);
+  for (const auto& b : pairs)
+    for (const Pair& p : b) ++start[p.slot + 1];
+  for (std::size_t k = 0; k < ids.size(); ++k) start[k + 1] += start[k];
+  std::vector<Candidate> list(start.back());
+  {
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (auto& b : pairs) {
+      for (const Pair& p : b) list[fill[p.slot]++] = p.c;
+      std::vector<Pair>().swap(b);
+    }
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ids.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t k = r.begin(); k < r.end(); ++k) {
+      const std::uint32_t v = ids[k];
+      for (std::uint32_t i = start[k]; i < start[k + 1]; ++i) {
+        if (heuristics_accept(h, (*have)[v] ? &(*best)[v] : nullptr, list[i])) {
+          (*best)[v] = list[i];
+          (*have)[v] = 1;
+        }
+      }
+    }
+  });
+}
+
+void SweepMapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingStats* stats) const {
+  std::vector<Candidate> best(n);
+  std::vector<char> have(n, 0), retried(n, 0);
+  std::vector<std::uint32_t> ids(n);
+  for (std::size_t i = 0; i < n; ++i) ids[i] = static_cast<std::uint32_t>(i);
+  MappingStats s;
+  pass(xyz, ids, settings_.expansion, &best, &have, &s);
+  for (int level = 1; level <= settings_.expansion_retries; ++level) {
+    ids.clear();
+    for (std::size_t i = 0; i < n; ++i)
+      if (!have[i]) ids.push_back(static_cast<std::uint32_t>(i));
+    if (ids.empty()) break;
+    pass(xyz, ids, settings_.expansion * double(1 << level), &best, &have, &s);
+    for (std::uint32_t i : ids) retried[i] = have[i];
+  }
+  tbb::combinable<MappingStats> part;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
+    MappingStats& ps = part.local();
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      if (!have[i]) {
+        record_mapping(nullptr, nullptr, xyz + 3 * i, settings_.direction, false, &ps, out + i);
+        continue;
+      }
+      const MappingTriangle mt = mapping_triangle_of(control_, best[i].triangle);
+      record_mapping(&best[i], &mt, xyz + 3 * i, settings_.direction, retried[i] != 0, &ps, out + i);
+    }
+  });
+  part.combine_each([&](const MappingStats& ps) { s.merge(ps); });
+  stats->merge(s);
+}
+
+}  // namespace dermis
