@@ -71,6 +71,7 @@ add_library(dermis_engine
   engine/interrupt.cpp
   engine/generate.cpp
   engine/fit.cpp
+  engine/align.cpp
   engine/refine.cpp
   engine/hierarchy.cpp)
 target_include_directories(dermis_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -4,7 +4,11 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "engine/align.hpp"
 #include "engine/hierarchy.hpp"
+#include "engine/reconstruct.hpp"
+#include "formats/mesh_io.hpp"
+#include "formats/skin.hpp"
 #include "support.hpp"
 
 using namespace dermis;
@@ -26,6 +30,55 @@ nlohmann::json run_hierarchy(const std::string& scan, const std::string& out_dir
   s.max_displacement = max_displacement;
   std::ifstream in(build_hierarchy(s).manifest_path);
   return nlohmann::json::parse(in);
+}
+
+// The whole hierarchy with its default settings, 3D skins included.
+nlohmann::json run_full_hierarchy(const std::string& scan_path, const std::string& landmarks_path, const std::string& out_dir) {
+  HierarchySettings s;
+  s.scan_path = scan_path;
+  s.landmarks_path = landmarks_path;
+  s.generic_path = generic_mesh();
+  s.features_path = generic_features();
+  s.out_dir = out_dir;
+  std::ifstream in(build_hierarchy(s).manifest_path);
+  return nlohmann::json::parse(in);
+}
+
+// Each 3D skin of a hierarchy folder, rebuilt (exact inverse) on its unmodified level: covers
+// >= 99.5 % of the scan's vertices and puts every mapped one back within 1e-5 of the diagonal.
+void check_skins_rebuild_scan(const nlohmann::json& m, const std::string& scan_path, const std::string& out_dir) {
+  const TriangleMesh scan = read_mesh(scan_path);
+  const double diag = bounding_box(scan.xyz).diagonal();
+  for (const char* name : {"D_O-L", "D_O-M", "D_O-H"}) {
+    INFO(name);
+    const nlohmann::json& k = m["skins"][name];
+    const double coverage = k["coverage"];
+    CHECK(coverage >= 0.995);
+    ReconstructSettings r;
+    r.skin_path = out_dir + "/" + name + ".skin";
+    r.control_path = out_dir + "/" + k["control"].get<std::string>();
+    r.output_path = out_dir + "/" + name + "_rebuilt.ply";
+    r.direction = Direction::kExact;
+    const ReconstructReport rr = reconstruct(r);
+    CHECK(rr.output_vertices == k["mapped_vertices"].get<std::uint64_t>());
+    // The rebuilt vertices are the mapped ones in scan order: walk both.
+    SkinReader reader(ByteSource::open_file(r.skin_path));
+    std::vector<char> mapped(scan.vertex_count(), 0);
+    SkinChunk c;
+    while (reader.next(&c))
+      if (c.type == SkinChunk::Type::kVertices)
+        for (std::size_t i = 0; i < c.records.size(); ++i) mapped[c.first + i] = c.records[i].triangle != kNoTriangle;
+    const TriangleMesh rebuilt = read_mesh(r.output_path);
+    REQUIRE(rebuilt.vertex_count() == rr.output_vertices);
+    double worst = 0;
+    for (std::size_t i = 0, j = 0; i < scan.vertex_count(); ++i) {
+      if (!mapped[i]) continue;
+      worst = std::max(worst, norm(load3(rebuilt.xyz.data(), j) - load3(scan.xyz.data(), i)));
+      ++j;
+    }
+    CHECK(worst <= 1e-5 * diag);
+    std::remove(r.output_path.c_str());
+  }
 }
 }  // namespace
 
@@ -82,4 +135,61 @@ TEST_CASE("hierarchy: a real scan with 7 landmarks gets every level, the nose ax
     CHECK(m["refine"][lv]["moved"].get<double>() > 0.95 * m["levels"][lv]["vertices"].get<double>());
     CHECK(m["distances"][lv]["level_to_scan_max_rel"].get<double>() < 0.05);
   }
+}
+
+TEST_CASE("hierarchy with 3D skins on ICT faces: every skin covers 99.5 % and rebuilds the scan; one structure for two people",
+          "[hierarchy][skins]") {
+  TempDir t;
+  nlohmann::json m[2];
+  const char* people[2] = {"ict_face_identity003", "ict_face_identity007"};
+  for (int k = 0; k < 2; ++k) {
+    INFO(people[k]);
+    const std::string out_dir = t.path(people[k]);
+    m[k] = run_full_hierarchy(shared_scan(people[k]), shared_landmarks(people[k]), out_dir);
+    CHECK(m[k]["recomposition_exact"] == true);
+    check_skins_rebuild_scan(m[k], shared_scan(people[k]), out_dir);
+    // Scan to level: each level lies closer to the scan than the one below it.
+    CHECK(m[k]["distances"]["medium"]["scan_to_level_rms_rel"].get<double>() < m[k]["distances"]["low"]["scan_to_level_rms_rel"].get<double>());
+    CHECK(m[k]["distances"]["high"]["scan_to_level_rms_rel"].get<double>() < m[k]["distances"]["medium"]["scan_to_level_rms_rel"].get<double>());
+  }
+  for (const char* lv : {"feature_based", "low", "medium", "high"}) CHECK(m[0]["levels"][lv] == m[1]["levels"][lv]);
+}
+
+TEST_CASE("hierarchy with 3D skins on rvcg_humface (7 landmarks, the rest placed)", "[hierarchy][skins]") {
+  TempDir t;
+  const nlohmann::json m = run_full_hierarchy(shared_scan("rvcg_humface"), shared_landmarks("rvcg_humface"), t.path("rvcg"));
+  CHECK(m["files"]["feature_points"]["placed"].size() == 44);
+  CHECK(m["recomposition_exact"] == true);
+  check_skins_rebuild_scan(m, shared_scan("rvcg_humface"), t.path("rvcg"));
+}
+
+TEST_CASE("hierarchy with 3D skins on facefuns composites, landmarks derived by `dermis landmarks` (tests/data/landmarks)",
+          "[hierarchy][skins]") {
+  TempDir t;
+  nlohmann::json m[2];
+  const char* people[2] = {"facefuns_hires_avg_m36", "facefuns_hires_avg_f36"};
+  for (int k = 0; k < 2; ++k) {
+    INFO(people[k]);
+    const std::string lm = test_data(std::string("landmarks/") + people[k] + ".csv");
+    // The stored landmarks are what the derivation gives today (to 1e-4 of the diagonal).
+    AlignSettings a;
+    a.scan_path = shared_scan(people[k]);
+    a.generic_path = generic_mesh();
+    a.features_path = generic_features();
+    const AlignReport ar = derive_landmarks(a);
+    const std::vector<Landmark> stored = read_landmarks(lm);
+    REQUIRE(stored.size() == ar.points.size());
+    const double diag = bounding_box(read_mesh(a.scan_path).xyz).diagonal();
+    for (std::size_t i = 0; i < stored.size(); ++i) {
+      CHECK(stored[i].name == ar.points[i].name);
+      CHECK(norm(stored[i].position - ar.points[i].position) < 1e-4 * diag);
+    }
+    CHECK(ar.rms < 0.01);
+    const std::string out_dir = t.path(people[k]);
+    m[k] = run_full_hierarchy(shared_scan(people[k]), lm, out_dir);
+    CHECK(m[k]["recomposition_exact"] == true);
+    CHECK(m[k]["files"]["feature_points"]["given"].size() == 68);
+    check_skins_rebuild_scan(m[k], shared_scan(people[k]), out_dir);
+  }
+  for (const char* lv : {"feature_based", "low", "medium", "high"}) CHECK(m[0]["levels"][lv] == m[1]["levels"][lv]);
 }

@@ -18,6 +18,7 @@
 #include "engine/cli/progress.hpp"
 #include "engine/compare.hpp"
 #include "engine/control.hpp"
+#include "engine/align.hpp"
 #include "engine/fit.hpp"
 #include "engine/hierarchy.hpp"
 #include "engine/refine.hpp"
@@ -238,6 +239,19 @@ int main(int argc, char** argv) {
   refine->add_option("--landmarks", rf.landmarks_path, "Scan feature points (nose_bridge3, nose_base0/4 give the nose axis, eq. 3.6)");
   refine->add_option("--max-displacement", rf.max_displacement, "Displacement threshold, relative to the scan's diagonal")->capture_default_str();
   add_common(refine, common);
+
+  // landmarks
+  AlignSettings al;
+  std::vector<double> al_up, al_forward;
+  CLI::App* lmk = app.add_subcommand("landmarks", "Derive a scan's feature points from the generic model (similarity ICP, then snapped to the scan)");
+  lmk->add_option("scan", al.scan_path, "Scan")->required();
+  lmk->add_option("--generic", al.generic_path, "Generic model")->required();
+  lmk->add_option("--features", al.features_path, "Generic model feature points (name,vertex,kind)")->required();
+  lmk->add_option("-o,--output", al.output_path, "Output landmarks (name,x,y,z)")->required();
+  lmk->add_option("--up", al_up, "Up axis of both models (default 0 1 0)")->expected(3);
+  lmk->add_option("--forward", al_forward, "Where the faces look (default 0 0 1)")->expected(3);
+  lmk->add_option("--trim", al.trim, "Drop ICP pairs farther than this many median distances")->check(CLI::Range(1.0, 100.0))->capture_default_str();
+  add_common(lmk, common);
 
   // hierarchy
   HierarchySettings hs;
@@ -464,6 +478,19 @@ int main(int argc, char** argv) {
                 {"subject_triangles", s.triangles}, {"stats", mesh_stats_json(s)}, {"seconds", {{"total", since(t0)}}},
                 {"threads", thread_count()}};
       emit(common, j, mesh_stats_json(s).dump(2) + "\n");
+      return 0;
+    }
+    if (lmk->parsed()) {
+      check_output(al.output_path, {al.scan_path, al.generic_path, al.features_path});
+      if (!al_up.empty()) al.up = {al_up[0], al_up[1], al_up[2]};
+      if (!al_forward.empty()) al.forward = {al_forward[0], al_forward[1], al_forward[2]};
+      const AlignReport r = derive_landmarks(al);
+      json j = {{"schema", "dermis.landmarks/1"}, {"output", al.output_path}, {"points", r.points.size()},
+                {"iterations", r.iterations}, {"scale", r.scale}, {"rms_rel", r.rms}, {"kept_fraction", r.kept_fraction},
+                {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
+      emit(common, j, "derived " + std::to_string(r.points.size()) + " feature points in " + std::to_string(r.iterations) +
+                          " ICP iterations (scale " + std::to_string(r.scale) + ", rms " + std::to_string(100 * r.rms) +
+                          " % of the diagonal, " + std::to_string(100 * r.kept_fraction) + " % of pairs kept) -> " + al.output_path + "\n");
       return 0;
     }
     if (fit->parsed()) {
