@@ -8,6 +8,7 @@
 #include "engine/compare.hpp"
 #include "engine/control.hpp"
 #include "engine/parameterize.hpp"
+#include "engine/sweep.hpp"
 #include "engine/reconstruct.hpp"
 #include "engine/simplify.hpp"
 #include "formats/mesh_io.hpp"
@@ -42,7 +43,7 @@ void check_same_records(const std::vector<MappingRecord>& a, const std::vector<M
 
 }  // namespace
 
-TEST_CASE("the grid search chooses exactly the mappings of the literal expanded-box bins", "[engine][search]") {
+TEST_CASE("the grid search and the sweep choose exactly the mappings of the literal expanded-box bins", "[engine][search]") {
   struct Case { const char* scan; double fraction; int levels; std::size_t stride; };
   for (const Case& k : {Case{"rvcg_humface", 0.05, 2, 1}, Case{"igea", 0.01, 2, 9}, Case{"facefuns_hires_avg_m36", 0.02, 1, 4},
                         Case{"ict_face_identity003", 0.05, 2, 1}}) {
@@ -62,6 +63,20 @@ TEST_CASE("the grid search chooses exactly the mappings of the literal expanded-
       Mapper::map_brute_force(control, ms, sample.data(), n, slow.data());
       check_same_records(fast, slow);
       CHECK(st.mapped > n * 99 / 100);
+      // The sweep (engine/sweep.hpp), with the default retries and, on the ICT face (deep
+      // nostrils), with eight.
+      for (int retries : {ms.expansion_retries, 8}) {
+        if (retries != ms.expansion_retries && std::string(k.scan) != "ict_face_identity003") continue;
+        INFO("sweep, retries " << retries);
+        MappingSettings mr = ms;
+        mr.expansion_retries = retries;
+        if (retries != ms.expansion_retries) Mapper::map_brute_force(control, mr, sample.data(), n, slow.data());
+        std::vector<MappingRecord> swept(n);
+        MappingStats ss;
+        SweepMapper(control, mr).map(sample.data(), n, swept.data(), &ss);
+        check_same_records(swept, slow);
+        if (retries == ms.expansion_retries) CHECK(ss.retried == st.retried);
+      }
     }
   }
 }
