@@ -21,6 +21,8 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)  # Debian's libstb-dev: stb_image(_write), stb_easy_font
 
 add_library(dermis_warnings INTERFACE)
 target_compile_options(dermis_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
@@ -72,10 +74,12 @@ add_library(dermis_engine
   engine/generate.cpp
   engine/fit.cpp
   engine/align.cpp
+  engine/render.cpp
+  engine/report.cpp
   engine/refine.cpp
   engine/hierarchy.cpp)
 target_include_directories(dermis_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dermis_engine PUBLIC dermis_formats dermis_kernels TBB::tbb PRIVATE dermis_warnings embree meshoptimizer::meshoptimizer Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_link_libraries(dermis_engine PUBLIC dermis_formats dermis_kernels TBB::tbb PRIVATE dermis_warnings embree meshoptimizer::meshoptimizer Eigen3::Eigen nlohmann_json::nlohmann_json PkgConfig::STB)
 
 add_executable(dermis engine/cli/main.cpp engine/cli/progress.cpp)
 target_link_libraries(dermis PRIVATE dermis_engine dermis_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)

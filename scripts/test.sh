@@ -13,7 +13,7 @@ if [ "${DERMIS_NO_SANITIZE:-0}" != 1 ]; then
   cmake -S "$here" -B "$here/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDERMIS_SANITIZE=ON -DDERMIS_BUILD_BENCH=OFF >/dev/null
   cmake --build "$here/build-asan" -j"$jobs"
   # The sanitized run skips the real-scan round trips ([slow]) and the full hierarchies with their
-  # 3D skins ([skins]); everything else runs under ASan+UBSan.
+  # 3D skins ([skins]) and the report built on one; everything else runs under ASan+UBSan.
   (cd "$here/build-asan" && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-     ctest --output-on-failure -j"$jobs" -E "round trips on real scans|hierarchy with 3D skins")
+     ctest --output-on-failure -j"$jobs" -E "round trips on real scans|hierarchy with 3D skins|report: a hierarchy folder")
 fi

@@ -14,11 +14,14 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <sstream>
 
 #include "engine/cli/progress.hpp"
 #include "engine/compare.hpp"
 #include "engine/control.hpp"
 #include "engine/align.hpp"
+#include "engine/render.hpp"
+#include "engine/report.hpp"
 #include "engine/fit.hpp"
 #include "engine/hierarchy.hpp"
 #include "engine/refine.hpp"
@@ -239,6 +242,33 @@ int main(int argc, char** argv) {
   refine->add_option("--landmarks", rf.landmarks_path, "Scan feature points (nose_bridge3, nose_base0/4 give the nose axis, eq. 3.6)");
   refine->add_option("--max-displacement", rf.max_displacement, "Displacement threshold, relative to the scan's diagonal")->capture_default_str();
   add_common(refine, common);
+
+  // preview
+  std::vector<std::string> pv_meshes, pv_views;
+  std::string pv_out, pv_against, pv_size = "1200x800", pv_range = "auto";
+  double pv_percentile = 0.99;
+  bool pv_compare = false;
+  std::vector<double> pv_camera, pv_up, pv_forward;
+  CLI::App* preview = app.add_subcommand("preview", "Render meshes headless to PNG (Embree ray casting); --against: heat map of the distance to a reference");
+  preview->add_option("meshes", pv_meshes, "Mesh(es), drawn side by side")->required();
+  preview->add_option("-o,--output", pv_out, "Output .png")->required();
+  preview->add_option("--view", pv_views, "front, side, iso, or AZ,EL in degrees; repeat for several rows (default front)");
+  preview->add_option("--size", pv_size, "Image size WxH, 1..16384 per side")->capture_default_str();
+  preview->add_option("--against", pv_against, "Reference mesh: colour each mesh by its distance to it (exact point queries, full resolution)");
+  preview->add_option("--range", pv_range, "Heat-map maximum: auto (a percentile), an absolute distance, or N% of the reference's diagonal")->capture_default_str();
+  preview->add_option("--percentile", pv_percentile, "Percentile of the distances for --range auto")->check(CLI::Range(0.5, 1.0))->capture_default_str();
+  preview->add_flag("--compare", pv_compare, "With --against: panels reference | mesh | error");
+  preview->add_option("--camera", pv_camera, "Eye position X Y Z (aimed at the bounding-box center; must lie outside the mesh's bounding box)")->expected(3);
+  preview->add_option("--up", pv_up, "Up axis of the model (default 0 1 0)")->expected(3);
+  preview->add_option("--forward", pv_forward, "Where the model looks (default 0 0 1)")->expected(3);
+  add_common(preview, common);
+
+  // report
+  std::string rp_dir, rp_out;
+  CLI::App* report = app.add_subcommand("report", "One self-contained HTML page for a hierarchy folder (or any folder of meshes)");
+  report->add_option("folder", rp_dir, "Folder with a manifest.json (dermis hierarchy) or meshes")->required();
+  report->add_option("-o,--output", rp_out, "Output .html (default FOLDER/report.html)");
+  add_common(report, common);
 
   // landmarks
   AlignSettings al;
@@ -478,6 +508,118 @@ int main(int argc, char** argv) {
                 {"subject_triangles", s.triangles}, {"stats", mesh_stats_json(s)}, {"seconds", {{"total", since(t0)}}},
                 {"threads", thread_count()}};
       emit(common, j, mesh_stats_json(s).dump(2) + "\n");
+      return 0;
+    }
+    if (preview->parsed()) {
+      int w = 0, h = 0;
+      {
+        char x = 0;
+        std::istringstream in(pv_size);
+        if (!(in >> w >> x >> h) || x != 'x' || !in.eof() || w < 1 || h < 1 || w > 16384 || h > 16384)
+          throw CLI::ValidationError("--size", "'" + pv_size + "' is not WxH with 1..16384 per side");
+      }
+      std::vector<std::string> ins = pv_meshes;
+      if (!pv_against.empty()) ins.push_back(pv_against);
+      for (const std::string& in : ins)
+        if (std::filesystem::exists(in) && std::filesystem::exists(pv_out) && std::filesystem::equivalent(in, pv_out))
+          throw WriteError("refusing to overwrite the input " + in);
+      Picture pic;
+      pic.width = w;
+      pic.height = h;
+      for (const std::string& v : pv_views.empty() ? std::vector<std::string>{"front"} : pv_views) {
+        try {
+          pic.views.push_back(parse_view(v));
+        } catch (const std::invalid_argument& e) {
+          throw CLI::ValidationError("--view", e.what());
+        }
+      }
+      if (!pv_up.empty()) pic.camera.up = {pv_up[0], pv_up[1], pv_up[2]};
+      if (!pv_forward.empty()) pic.camera.forward = {pv_forward[0], pv_forward[1], pv_forward[2]};
+      if (!pv_camera.empty()) pic.camera.eye = Vec3{pv_camera[0], pv_camera[1], pv_camera[2]};
+      std::vector<TriangleMesh> meshes;
+      for (const std::string& path : pv_meshes) {
+        meshes.push_back(read_mesh(path));
+        validate_mesh(meshes.back(), path);
+        if (meshes.back().triangle_count() == 0) throw InputError(path, "", "the mesh has no triangles to draw");
+      }
+      TriangleMesh ref;
+      std::vector<std::vector<float>> values(meshes.size());
+      double range = 0, ref_diag = 0;
+      json metro = json::array();
+      if (!pv_against.empty()) {
+        ref = read_mesh(pv_against);
+        validate_mesh(ref, pv_against);
+        if (ref.triangle_count() == 0) throw InputError(pv_against, "", "the reference has no triangles");
+        ref_diag = bounding_box(ref.xyz).diagonal();
+        const SurfaceQuery q(ref);
+        std::vector<float> all;
+        for (std::size_t k = 0; k < meshes.size(); ++k) {
+          std::vector<double> d(meshes[k].vertex_count());
+          q.distances(meshes[k].xyz.data(), d.size(), d.data());
+          values[k].assign(d.begin(), d.end());
+          all.insert(all.end(), values[k].begin(), values[k].end());
+          const CompareReport c = compare_meshes(meshes[k], ref);
+          const auto line = [&](const char* dir, const DistanceStats& st) {
+            char b[320];
+            std::snprintf(b, sizeof b, "%s %s: mean %.4g (%.4g%%)  RMS %.4g (%.4g%%)  max %.4g (%.4g%%)", pv_meshes[k].c_str(), dir,
+                          st.mean(), 100 * st.mean() / ref_diag, st.rms(), 100 * st.rms() / ref_diag, st.max, 100 * st.max / ref_diag);
+            return std::string(b);
+          };
+          pic.footer.push_back(line("-> reference", c.a_to_b));
+          pic.footer.push_back(line("<- reference", c.b_to_a));
+          metro.push_back({{"mesh", pv_meshes[k]}, {"to_reference", {{"mean", c.a_to_b.mean()}, {"rms", c.a_to_b.rms()}, {"max", c.a_to_b.max}}},
+                           {"from_reference", {{"mean", c.b_to_a.mean()}, {"rms", c.b_to_a.rms()}, {"max", c.b_to_a.max}}},
+                           {"hausdorff", c.hausdorff()}, {"reference_diagonal", ref_diag}});
+        }
+        if (pv_range == "auto") {
+          range = auto_range(all, pv_percentile);
+        } else {
+          try {
+            std::size_t used = 0;
+            const bool pct = !pv_range.empty() && pv_range.back() == '%';
+            const std::string num = pct ? pv_range.substr(0, pv_range.size() - 1) : pv_range;
+            range = std::stod(num, &used);
+            if (used != num.size() || !(range > 0) || !std::isfinite(range)) throw std::invalid_argument("");
+            if (pct) range *= ref_diag / 100;
+          } catch (const std::exception&) {
+            throw CLI::ValidationError("--range", "'" + pv_range + "' is not auto, a positive distance or N%");
+          }
+        }
+        pic.relative_to = ref_diag;
+        char hd[96];
+        std::snprintf(hd, sizeof hd, "colour scale 0 .. %.4g (%.3g%% of the reference diagonal)", range, 100 * range / ref_diag);
+        pic.footer.push_back(hd);
+      }
+      const auto base = [](const std::string& p) { return std::filesystem::path(p).filename().string(); };
+      if (!pv_against.empty() && pv_compare) pic.layers.push_back({&ref, nullptr, 1, base(pv_against)});
+      for (std::size_t k = 0; k < meshes.size(); ++k) {
+        if (pv_against.empty() || pv_compare) pic.layers.push_back({&meshes[k], nullptr, 1, base(pv_meshes[k])});
+        if (!pv_against.empty()) pic.layers.push_back({&meshes[k], &values[k], range, "distance of " + base(pv_meshes[k])});
+      }
+      Image img;
+      try {
+        img = render_picture(pic);
+      } catch (const std::invalid_argument& e) {
+        const std::string what = e.what();
+        if (what.find("size") != std::string::npos) throw CLI::ValidationError("--size", what);
+        throw InputError(pv_meshes.front(), "", what);
+      }
+      write_png(pv_out, img);
+      json j = {{"schema", "dermis.preview/1"}, {"output", pv_out}, {"width", img.width}, {"height", img.height},
+                {"panels", pic.layers.size()}, {"views", pv_views.empty() ? std::vector<std::string>{"front"} : pv_views},
+                {"subject_vertices", meshes.front().vertex_count()}, {"subject_triangles", meshes.front().triangle_count()},
+                {"range", range}, {"metro", metro}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
+      std::string human = "wrote " + pv_out + " (" + std::to_string(img.width) + "x" + std::to_string(img.height) + ")\n";
+      for (const std::string& l : pic.footer) human += "  " + l + "\n";
+      emit(common, j, human);
+      return 0;
+    }
+    if (report->parsed()) {
+      if (rp_out.empty()) rp_out = (std::filesystem::path(rp_dir) / "report.html").string();
+      const ReportSummary r = write_report(rp_dir, rp_out);
+      json j = {{"schema", "dermis.report/1"}, {"output", rp_out}, {"kind", r.kind}, {"images", r.images},
+                {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
+      emit(common, j, "wrote " + rp_out + " (" + r.kind + ", " + std::to_string(r.images) + " images)\n");
       return 0;
     }
     if (lmk->parsed()) {

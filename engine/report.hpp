@@ -1,0 +1,25 @@
+// `dermis report`: one self-contained HTML page for a folder (images embedded as PNG data URIs,
+// no script or style from outside, so it opens in any browser with nothing else installed).
+//
+// A hierarchy folder (manifest.json of schema dermis.hierarchy/1): the feature-based, low, medium
+// and high models side by side (front and three-quarter views); each 3D skin rebuilt on its level
+// next to the scan, with the heat map of the rebuild's distance to the scan and its Metro
+// numbers; tables of the levels, the refinement counts, the skins' coverage and the time of each
+// step, all from the manifest. Any other folder: a preview of every mesh in it, with its counts.
+// The page checks its own images when it loads and records the result on <body data-images>.
+#pragma once
+
+#include <string>
+
+namespace dermis {
+
+struct ReportSummary {
+  std::string kind;  // "hierarchy" or "meshes"
+  int images = 0;
+  double seconds = 0;
+};
+
+// Throws InputError when the folder has nothing to report or a file named in it is unreadable.
+ReportSummary write_report(const std::string& folder, const std::string& output_html);
+
+}  // namespace dermis

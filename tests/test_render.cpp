@@ -1,0 +1,158 @@
+// Pictures (issue 4): deterministic renders, heat maps, the HTML report in headless Chromium.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "engine/hierarchy.hpp"
+#include "engine/render.hpp"
+#include "engine/report.hpp"
+#include "formats/ply.hpp"
+#include "support.hpp"
+
+using namespace dermis;
+using namespace dermis::test;
+
+namespace {
+// The plane z = 0 over [-1, 1]^2 as an n x n grid, with an optional bump of height h at the center.
+TriangleMesh grid(int n, double h) {
+  TriangleMesh m;
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) {
+      const double x = -1 + 2.0 * i / n, y = -1 + 2.0 * j / n;
+      const double z = h * std::exp(-(x * x + y * y) / 0.02);
+      for (double c : {x, y, z}) m.xyz.push_back(static_cast<float>(c));
+    }
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const VertexIndex a = VertexIndex(j * (n + 1) + i), b = a + 1, c = a + VertexIndex(n + 1), d = c + 1;
+      for (VertexIndex v : {a, b, d, a, d, c}) m.triangles.push_back(v);
+    }
+  return m;
+}
+
+const char* kGolden = "golden/render_small_scan_iso.png";
+Image golden_render() {
+  static const TriangleMesh m = small_scan(2000);
+  return render_view({&m, nullptr, 1, ""}, parse_view("iso"), Camera{}, 160, 120).image;
+}
+}  // namespace
+
+TEST_CASE("a fixed camera renders the same pixels as the golden image", "[render]") {
+  const Image now = golden_render();
+  const Image want = read_png(test_data(kGolden));
+  REQUIRE(now.width == want.width);
+  REQUIRE(now.height == want.height);
+  std::size_t off = 0;
+  double sum = 0;
+  for (std::size_t i = 0; i < now.rgb.size(); ++i) {
+    const int d = std::abs(int(now.rgb[i]) - int(want.rgb[i]));
+    sum += d;
+    off += d > 8;
+  }
+  // Tolerance for another CPU's Embree build (BVH and SIMD width): a few edge pixels.
+  CHECK(off <= now.rgb.size() / 200);
+  CHECK(sum / double(now.rgb.size()) < 1.0);
+  // Not a blank picture: the surface covers a good part of it.
+  std::size_t surface = 0;
+  for (int y = 0; y < now.height; ++y)
+    for (int x = 0; x < now.width; ++x) surface += now.at(x, y)[0] != 246;
+  CHECK(surface > std::size_t(now.width * now.height / 5));
+}
+
+TEST_CASE("write the golden render", "[.generate-golden-images]") { write_png(test_data(kGolden), golden_render()); }
+
+TEST_CASE("the heat map is zero where the meshes coincide and at its maximum on a known bump", "[render]") {
+  const double h = 0.2;
+  const TriangleMesh flat = grid(120, 0), bumped = grid(120, h);
+  // Distance of every bumped vertex to the flat plane (exact: its height).
+  std::vector<float> values(bumped.vertex_count());
+  for (std::size_t i = 0; i < values.size(); ++i) values[i] = std::fabs(bumped.xyz[3 * i + 2]);
+  const RenderedView v = render_view({&bumped, &values, h, ""}, parse_view("front"), Camera{}, 200, 200);
+  const float center = v.value[100 * 200 + 100], corner = v.value[30 * 200 + 30];
+  CHECK(center == Approx(h).epsilon(0.03));
+  CHECK(corner < 1e-6);
+  std::uint8_t top[3], bottom[3];
+  viridis(1, top);
+  viridis(0, bottom);
+  // Colours: the bump's pixel is the top of the scale (yellow), flat ones the bottom (purple),
+  // up to the headlight's shading (the front view sees the plane head on).
+  const std::uint8_t* pc = v.image.at(100, 100);
+  const std::uint8_t* pf = v.image.at(30, 30);
+  for (int k = 0; k < 3; ++k) {
+    CHECK(std::abs(int(pc[k]) - int(top[k])) <= 12);
+    CHECK(std::abs(int(pf[k]) - int(bottom[k])) <= 3);
+  }
+  CHECK(auto_range(values, 1.0) == Approx(h).epsilon(1e-6));
+}
+
+TEST_CASE("preview: bad input gets a clear error and no output", "[render][cli]") {
+  TempDir t;
+  const std::string out = t.path("x.png");
+  // An empty mesh.
+  TriangleMesh empty;
+  empty.xyz = {0, 0, 0, 1, 0, 0};
+  write_ply(t.path("empty.ply"), empty, false, "no faces");
+  RunResult r = run_dermis({"preview", t.path("empty.ply"), "-o", out});
+  CHECK(r.exit_code == 3);
+  CHECK(r.err.find("empty.ply") != std::string::npos);
+  CHECK(r.err.find("no triangles") != std::string::npos);
+  // A camera inside the mesh's bounding box.
+  write_ply(t.path("grid.ply"), grid(20, 0.2), false, "grid");
+  r = run_dermis({"preview", t.path("grid.ply"), "-o", out, "--camera", "0", "0", "0.05"});
+  CHECK(r.exit_code == 3);
+  CHECK(r.err.find("inside the mesh's bounding box") != std::string::npos);
+  // Sizes of 0 and 100000 pixels.
+  for (const char* size : {"0x0", "100000x800", "1200x100000", "12x", "axb"}) {
+    INFO(size);
+    r = run_dermis({"preview", t.path("grid.ply"), "-o", out, "--size", size});
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("--size") != std::string::npos);
+  }
+  r = run_dermis({"preview", t.path("grid.ply"), "-o", out, "--view", "sideways"});
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("unknown view") != std::string::npos);
+  CHECK(!exists(out));
+  // And a good one: a PNG of the asked size.
+  r = run_dermis({"preview", t.path("grid.ply"), "-o", out, "--size", "320x200", "--view", "front", "--view", "30,10", "--json"});
+  CHECK(r.exit_code == 0);
+  const Image img = read_png(out);
+  CHECK(img.width == 320);
+  CHECK(img.height == 200);
+}
+
+TEST_CASE("report: a hierarchy folder becomes one HTML page that headless Chromium loads with every image", "[render][report]") {
+  TempDir t;
+  HierarchySettings s;
+  s.scan_path = shared_scan("ict_face_identity003");
+  s.landmarks_path = shared_landmarks("ict_face_identity003");
+  s.generic_path = generic_mesh();
+  s.features_path = generic_features();
+  s.out_dir = t.path("h");
+  build_hierarchy(s);
+  const RunResult r = run_dermis({"report", t.path("h"), "--json"});
+  REQUIRE(r.exit_code == 0);
+  const std::string html_path = t.path("h") + "/report.html";
+  const std::string html = read_file(html_path);
+  std::size_t images = 0;
+  for (std::size_t at = html.find("data:image/png;base64,"); at != std::string::npos; at = html.find("data:image/png;base64,", at + 1)) ++images;
+  CHECK(images == 4);  // the levels, and each of the three skins' rebuilds
+  CHECK(html.find("D_O-H") != std::string::npos);
+  CHECK(html.find("http") == std::string::npos);  // nothing to fetch
+
+  const char* chromium = "/usr/bin/chromium";
+  REQUIRE(exists(chromium));  // installed by scripts/setup.sh
+  const std::string flags = " --headless --no-sandbox --disable-gpu --hide-scrollbars --user-data-dir=" + t.path("profile") +
+                            " --virtual-time-budget=20000 ";
+  const std::string dom = t.path("dom.html"), shot = t.path("shot.png");
+  const std::string url = "file://" + html_path;
+  REQUIRE(std::system((std::string(chromium) + flags + "--dump-dom '" + url + "' > '" + dom + "' 2>/dev/null").c_str()) == 0);
+  CHECK(read_file(dom).find("data-images=\"4/4\"") != std::string::npos);
+  REQUIRE(std::system((std::string(chromium) + flags + "--window-size=1400,2400 --screenshot='" + shot + "' '" + url +
+                       "' > /dev/null 2>&1").c_str()) == 0);
+  const Image screenshot = read_png(shot);
+  CHECK(screenshot.width == 1400);
+  CHECK(screenshot.height == 2400);
+}
