@@ -28,6 +28,7 @@
 #include "engine/control.hpp"
 #include "engine/generate.hpp"
 #include "engine/hierarchy.hpp"
+#include "engine/render.hpp"
 #include "engine/parameterize.hpp"
 #include "engine/reconstruct.hpp"
 #include "engine/simplify.hpp"
@@ -179,6 +180,22 @@ json child_hierarchy(const std::string& scan, const std::string& data, const std
   return {{"seconds", m["seconds"]}, {"rss_mb", peak_rss_mb()}, {"skins", m["skins"]}};
 }
 
+// Child: render a large mesh at 1200x800 (issue 4's bound: 14M triangles in under 20 s),
+// reading included, as `dermis preview` does.
+json child_render(const std::string& mesh_path, const std::string& out_png) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const TriangleMesh m = read_mesh(mesh_path);
+  const double t_read = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  Picture pic;
+  pic.layers = {{&m, nullptr, 1, "large"}};
+  pic.views = {parse_view("iso")};
+  const Image img = render_picture(pic);
+  write_png(out_png, img);
+  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return {{"seconds", {{"read", t_read}, {"render", total - t_read}, {"total", total}}}, {"rss_mb", peak_rss_mb()},
+          {"triangles", m.triangle_count()}};
+}
+
 // Runs this program as a child with the given arguments; returns the JSON it prints last.
 json run_child(const std::string& self, const std::vector<std::string>& args) {
   std::string cmd = "'" + self + "'";
@@ -216,6 +233,7 @@ int main(int argc, char** argv) {
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::stoi(a[2]));
     const json j = a[1] == "stages"      ? child_stages(a[3], a[4], std::stoi(a[5]), a[6])
                    : a[1] == "hierarchy" ? child_hierarchy(a[3], a[4], a[6])
+                   : a[1] == "render"    ? child_render(a[3], a[6])
                                          : child_command(a[1], a[3], a[4], std::stoi(a[5]), a[6], a[7]);
     std::cout << j.dump() << std::endl;
     return 0;
@@ -345,10 +363,31 @@ int main(int argc, char** argv) {
       hierarchy_rows.push_back(row);
     }
   }
+  // Rendering a 14M-triangle mesh at 1200x800 (issue 4), generated and labelled as such.
+  json render_rows = json::array();
+  if (!quick && (only.empty() || only.find(",render,") != std::string::npos)) {
+    const std::string big = cache + "/generated_14m.ply";
+    if (!std::filesystem::exists(big)) write_ply(big, generate_scan_like(14000000, 3), false, "derived: dermis generate, 14M triangles");
+    std::map<std::string, std::vector<double>> m;
+    json last;
+    for (int r = 0; r < repeat; ++r) {
+      last = run_child(self, {"--child", "render", "2", big, "", "0", cache + "/render_14m.png", ""});
+      for (auto it = last["seconds"].begin(); it != last["seconds"].end(); ++it) m[it.key()].push_back(it.value());
+      m["rss_mb"].push_back(last["rss_mb"]);
+    }
+    json row = {{"dataset", "generated_14m"}, {"origin", "derived: dermis generate --triangles 14000000"}, {"threads", 2},
+                {"size", "1200x800"}, {"triangles", last["triangles"]}};
+    std::printf("\nrender of generated_14m (%s triangles) at 1200x800, 2 threads, median of %d:\n", last["triangles"].dump().c_str(), repeat);
+    for (auto& [k, v] : m) {
+      row["seconds"][k] = median(v);
+      std::printf("  %-20s %9.3f\n", k.c_str(), median(v));
+    }
+    render_rows.push_back(row);
+  }
   char host[256] = {};
   gethostname(host, sizeof host);
   json result = {{"schema", "dermis.bench/1"}, {"machine", {{"cores", std::thread::hardware_concurrency()}, {"host", host}}},
-                 {"rows", rows}, {"hierarchy", hierarchy_rows}};
+                 {"rows", rows}, {"hierarchy", hierarchy_rows}, {"render", render_rows}};
   if (!json_path.empty()) {
     std::ofstream f(json_path);
     f << result.dump(2) << "\n";
