@@ -153,8 +153,10 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   for (const char* lv : {"feature_based", "low", "medium", "high"})
     levels[lv] = {{"vertices", files[lv]["vertices"]}, {"triangles", files[lv]["triangles"]}, {"face_hash", files[lv]["face_hash"]}};
   json manifest = {{"schema", "dermis.hierarchy/1"},
-                   {"scan", {{"file", s.scan_path}, {"vertices", scan.vertex_count()}, {"triangles", scan.triangle_count()}, {"bbox_diagonal", diag}}},
-                   {"settings", {{"generic", s.generic_path}, {"features", s.features_path}, {"landmarks", s.landmarks_path},
+                   {"scan", {{"file", fs::absolute(s.scan_path).lexically_normal().string()}, {"vertices", scan.vertex_count()}, {"triangles", scan.triangle_count()}, {"bbox_diagonal", diag}}},
+                   {"settings", {{"generic", fs::absolute(s.generic_path).lexically_normal().string()},
+                                 {"features", fs::absolute(s.features_path).lexically_normal().string()},
+                                 {"landmarks", fs::absolute(s.landmarks_path).lexically_normal().string()},
                                  {"rbf", s.rbf == RbfMode::kPositions ? "positions" : "displacements"},
                                  {"projection", s.projection == ProjectionMode::kCylindrical ? "cylindrical" : "normal"},
                                  {"high_from", s.high_from_low ? "low x4" : "medium x2"}, {"max_displacement", s.max_displacement},

@@ -87,8 +87,9 @@ class Page {
     body_ += "</table>\n";
   }
   std::string html(const std::string& title) const {
-    return "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>" + esc(title) +
-           "</title>\n<style>body{font-family:sans-serif;margin:2em;color:#222;max-width:1600px}"
+    return "<!DOCTYPE html>\n<html lang=\"en\" data-errors=\"0\"><head><meta charset=\"utf-8\"><title>" + esc(title) +
+           "</title>\n<script>var dermisErrors=0;window.addEventListener('error',function(){dermisErrors++;"
+           "document.documentElement.setAttribute('data-errors',String(dermisErrors));},true);</script>\n<style>body{font-family:sans-serif;margin:2em;color:#222;max-width:1600px}"
            "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}"
            "th{background:#eee}figure{margin:1em 0}img{max-width:100%;height:auto;border:1px solid #ddd}"
            "figcaption{font-size:90%;color:#555}</style></head>\n<body data-images=\"pending\">\n<h1>" + esc(title) + "</h1>\n" +

@@ -6,7 +6,8 @@
 // next to the scan, with the heat map of the rebuild's distance to the scan and its Metro
 // numbers; tables of the levels, the refinement counts, the skins' coverage and the time of each
 // step, all from the manifest. Any other folder: a preview of every mesh in it, with its counts.
-// The page checks its own images when it loads and records the result on <body data-images>.
+// The page checks its own images when it loads and records the result on <body data-images>;
+// script and resource errors are counted on <html data-errors>.
 #pragma once
 
 #include <string>

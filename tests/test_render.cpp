@@ -149,7 +149,9 @@ TEST_CASE("report: a hierarchy folder becomes one HTML page that headless Chromi
   const std::string dom = t.path("dom.html"), shot = t.path("shot.png");
   const std::string url = "file://" + html_path;
   REQUIRE(std::system((std::string(chromium) + flags + "--dump-dom '" + url + "' > '" + dom + "' 2>/dev/null").c_str()) == 0);
-  CHECK(read_file(dom).find("data-images=\"4/4\"") != std::string::npos);
+  const std::string loaded = read_file(dom);
+  CHECK(loaded.find("data-images=\"4/4\"") != std::string::npos);
+  CHECK(loaded.find("data-errors=\"0\"") != std::string::npos);
   REQUIRE(std::system((std::string(chromium) + flags + "--window-size=1400,2400 --screenshot='" + shot + "' '" + url +
                        "' > /dev/null 2>&1").c_str()) == 0);
   const Image screenshot = read_png(shot);
