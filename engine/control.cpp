@@ -6,6 +6,7 @@
 #include <exception>
 #include <thread>
 
+#include "engine/compare.hpp"
 #include "engine/embree_scene.hpp"
 #include "formats/checksum.hpp"
 #include "formats/error.hpp"
@@ -40,6 +41,7 @@ ControlFingerprint fingerprint_of(const TriangleMesh& m) {
 Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting) {
   Control c;
   c.base_mean_edge = mean_edge_length(base.xyz, base.triangles);
+  c.base = base;
   c.mesh = loop_subdivide(base, levels);
   c.levels = levels;
   c.weighting = weighting;
@@ -64,6 +66,7 @@ void MappingStats::merge(const MappingStats& o) {
   inside += o.inside;
   candidates += o.candidates;
   retried += o.retried;
+  by_fallback += o.by_fallback;
   visited += o.visited;
   max_error = std::max(max_error, o.max_error);
   sum_error += o.sum_error;
@@ -157,7 +160,8 @@ Mapper::Mapper(const Control& control, const MappingSettings& settings)
       settings_(settings),
       triangles_(mapping_triangles(control)),
       grid_(build_candidate_grid(control, triangles_, settings.expansion, settings.heuristics)),
-      retry_(std::make_unique<Retry>()) {}
+      retry_(std::make_unique<Retry>()),
+      fallback_(control) {}
 
 Mapper::~Mapper() = default;
 
@@ -202,6 +206,81 @@ bool Mapper::map_with_retry(const float* p, double expansion, Candidate* best, M
       have = true;
     }
   }
+  return have;
+}
+
+// Rings of vertex-adjacent triangles around the nearest one (measured on ict_face_identity003's
+// D_O-H: 1 ring maps 736 of the 837 vertices the retries leave, 2 rings 2).
+constexpr int kFallbackRings = 2;
+
+struct NearestFallback::Impl {
+  std::once_flag once;
+  std::unique_ptr<SurfaceQuery> query;           // over the control as given
+  std::vector<std::uint32_t> ring_start, ring;  // triangles around each vertex of the base
+  std::uint64_t children = 1;                   // subdivided triangles per base triangle
+};
+
+NearestFallback::NearestFallback(const Control& control) : control_(control), impl_(std::make_unique<Impl>()) {}
+NearestFallback::~NearestFallback() = default;
+
+bool NearestFallback::map(const float* p, const MappingSettings& settings, Candidate* best, MappingStats* s) const {
+  Impl& im = *impl_;
+  const TriangleMesh& base = control_.base;
+  // Built on a thread of its own, for the reason given in map_with_retry.
+  std::call_once(im.once, [&] {
+    std::exception_ptr failure;
+    std::thread builder([&] {
+      try {
+        im.query = std::make_unique<SurfaceQuery>(base);
+        const std::size_t nv = base.vertex_count(), nt = base.triangle_count();
+        im.ring_start.assign(nv + 1, 0);
+        for (VertexIndex v : base.triangles) ++im.ring_start[v + 1];
+        for (std::size_t v = 0; v < nv; ++v) im.ring_start[v + 1] += im.ring_start[v];
+        im.ring.resize(base.triangles.size());
+        std::vector<std::uint32_t> fill(im.ring_start.begin(), im.ring_start.end() - 1);
+        for (std::size_t t = 0; t < nt; ++t)
+          for (int k = 0; k < 3; ++k) im.ring[fill[base.triangles[3 * t + k]]++] = static_cast<std::uint32_t>(t);
+        im.children = std::uint64_t(1) << (2 * control_.levels);
+      } catch (...) {
+        failure = std::current_exception();
+      }
+    });
+    builder.join();
+    if (failure) std::rethrow_exception(failure);
+  });
+  TriangleIndex nearest = kNoTriangle;
+  im.query->distance(load3(p), &nearest);
+  if (nearest == kNoTriangle) return false;
+  // The nearest triangle grown by kFallbackRings rings of vertex-adjacent triangles.
+  std::vector<std::uint32_t> coarse = {static_cast<std::uint32_t>(nearest)};
+  for (int ring = 0; ring < kFallbackRings; ++ring) {
+    const std::size_t before = coarse.size();
+    for (std::size_t i = 0; i < before; ++i)
+      for (int k = 0; k < 3; ++k) {
+        const VertexIndex v = base.triangles[3 * std::size_t(coarse[i]) + k];
+        coarse.insert(coarse.end(), im.ring.begin() + im.ring_start[v], im.ring.begin() + im.ring_start[v + 1]);
+      }
+    std::sort(coarse.begin(), coarse.end());
+    coarse.erase(std::unique(coarse.begin(), coarse.end()), coarse.end());
+  }
+  const Vec3 V = load3(p);
+  const TriangleMesh& m = control_.mesh;
+  const float* X = m.xyz.data();
+  const float* N = control_.normals.data();
+  Candidate cand;
+  bool have = false;
+  for (std::uint32_t ct : coarse)
+    for (std::uint64_t t = ct * im.children; t < (ct + 1) * im.children; ++t) {
+      ++s->candidates;
+      const VertexIndex* f = m.triangles.data() + 3 * t;
+      const MappingTriangle mt =
+          make_mapping_triangle(load3(X, f[0]), load3(X, f[1]), load3(X, f[2]), load3(N, f[0]), load3(N, f[1]), load3(N, f[2]));
+      if (!map_point(mt, static_cast<TriangleIndex>(t), V, settings.direction, &cand, &settings.heuristics)) continue;
+      if (heuristics_accept(settings.heuristics, have ? best : nullptr, cand)) {
+        *best = cand;
+        have = true;
+      }
+    }
   return have;
 }
 
@@ -264,8 +343,23 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
     Candidate best;
     bool have = map_with_grid(p, &best, &s);
     int level = 1;
-    for (; level <= settings_.expansion_retries && !have; ++level)
+    bool fell_back = false;
+    const auto try_fallback = [&] {
+      if (!settings_.nearest_fallback || fell_back) return;
+      fell_back = true;
+      if (fallback_.map(p, settings_, &best, &s)) {
+        have = true;
+        ++s.by_fallback;
+      }
+    };
+    for (; level <= settings_.expansion_retries && !have; ++level) {
+      if (level == kFallbackAfter + 1) {
+        try_fallback();
+        if (have) break;
+      }
       have = map_with_retry(p, settings_.expansion * double(1 << level), &best, &s);
+    }
+    if (!have) try_fallback();
     record_mapping(have ? &best : nullptr, have ? &triangles_[best.triangle] : nullptr, p, settings_.direction,
                    level > 1, &s, out + i);  // level is one past the search that mapped it
   }
@@ -277,7 +371,16 @@ void Mapper::map_brute_force(const Control& control, const MappingSettings& sett
   const std::vector<MappingTriangle> tris = mapping_triangles(control);
   std::vector<Candidate> incumbent(n);
   std::vector<char> have(n, 0);
+  std::unique_ptr<NearestFallback> fallback;
+  const auto run_fallback = [&] {
+    if (!settings.nearest_fallback || fallback) return;
+    fallback = std::make_unique<NearestFallback>(control);
+    MappingStats unused;
+    for (std::size_t i = 0; i < n; ++i)
+      if (!have[i]) have[i] = fallback->map(xyz + 3 * i, settings, &incumbent[i], &unused);
+  };
   for (int level = 0; level <= std::max(0, settings.expansion_retries); ++level) {
+  if (level == kFallbackAfter + 1) run_fallback();
   const std::vector<Box3> boxes =
       expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, settings.expansion * double(1 << level));
   std::vector<char> done(have);  // vertices mapped at an earlier level take no part
@@ -297,6 +400,7 @@ void Mapper::map_brute_force(const Control& control, const MappingSettings& sett
     }
   }
   }
+  run_fallback();
   for (std::size_t i = 0; i < n; ++i)
     out[i] = have[i] ? MappingRecord{incumbent[i].triangle, static_cast<float>(incumbent[i].u), static_cast<float>(incumbent[i].v),
                                      static_cast<float>(incumbent[i].d)}

@@ -16,6 +16,7 @@
 namespace dermis {
 
 struct Control {
+  TriangleMesh base;           // as given, before subdivision (the nearest fallback's index)
   TriangleMesh mesh;           // after subdivision
   std::vector<float> normals;  // unit vertex normals, 3 per vertex
   ControlFingerprint fingerprint;
@@ -44,6 +45,34 @@ struct MappingSettings {
   int expansion_retries = 4;  // (searches with 2e, 4e, 8e, 16e)
   HeuristicSettings heuristics;
   Direction direction = Direction::kThesis;
+  // Last course for a vertex still unmapped after the retries (an extension, not the thesis's):
+  // the candidates are the triangles of the subdivided control that descend from the control's
+  // own triangle nearest to the vertex and from every triangle sharing a vertex with it, visited
+  // in ascending order through the same heuristics. Cheap (one point query and ~200 candidates)
+  // where a literal search at a large e visits thousands of triangles per vertex.
+  // It runs after the retry with 2^kFallbackAfter e; retries beyond that run after it, for the
+  // few vertices it leaves.
+  bool nearest_fallback = false;
+};
+constexpr int kFallbackAfter = 4;
+
+struct MappingStats;
+
+// The nearest fallback's search (MappingSettings::nearest_fallback), shared by every search
+// path. Built on first use, thread-safe.
+class NearestFallback {
+ public:
+  explicit NearestFallback(const Control& control);
+  ~NearestFallback();
+  NearestFallback(const NearestFallback&) = delete;
+  NearestFallback& operator=(const NearestFallback&) = delete;
+  // Maps p through the heuristics over its fallback candidates; false when none is accepted.
+  bool map(const float* p, const MappingSettings& settings, Candidate* best, MappingStats* s) const;
+
+ private:
+  struct Impl;
+  const Control& control_;
+  std::unique_ptr<Impl> impl_;
 };
 
 // Per-vertex capture statistics, merged across tiles.
@@ -51,6 +80,7 @@ struct MappingStats {
   std::uint64_t vertices = 0, mapped = 0, inside = 0;
   std::uint64_t candidates = 0;  // (vertex, triangle) pairs in expanded boxes
   std::uint64_t retried = 0;
+  std::uint64_t by_fallback = 0;  // vertices mapped only by the nearest fallback
   std::uint64_t visited = 0;     // grid list entries visited     // vertices mapped only by a search with a larger e
   double max_error = 0, sum_error = 0;              // with the chosen direction
   double max_error_thesis = 0, max_error_exact = 0;  // both reconstructions of the chosen mapping
@@ -83,6 +113,7 @@ class Mapper {
   std::vector<MappingTriangle> triangles_;
   CandidateGrid grid_;
   std::unique_ptr<Retry> retry_;  // Embree BVH over the control for the searches with 2e, 4e, ...
+  NearestFallback fallback_;
 };
 
 // Writes the record of one vertex (best: null when unmapped; t: best's mapping data) and adds it

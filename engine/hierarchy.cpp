@@ -141,13 +141,15 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
       ps.output_path = path(std::string(kSkins[k].name) + ".skin");
       ps.subdivide_levels = 2;
       ps.expansion_retries = s.skin_retries;
+      ps.nearest_fallback = s.skin_fallback;
       const ParameterizeReport pr = parameterize(ps);
       steps[std::string("skin_") + kSkins[k].name] = since(t);
       rep.skin_coverage[k] = double(pr.header.mapped_vertices) / double(pr.header.scan_vertices);
       skins[kSkins[k].name] = {{"file", std::string(kSkins[k].name) + ".skin"}, {"control", kSkins[k].control}, {"subdivide_control", 2},
                                {"control_triangles", pr.header.control.triangles}, {"mapped_vertices", pr.header.mapped_vertices},
                                {"unmapped_vertices", pr.header.scan_vertices - pr.header.mapped_vertices},
-                               {"coverage", rep.skin_coverage[k]}, {"bytes", pr.skin_bytes}};
+                               {"coverage", rep.skin_coverage[k]}, {"mapped_by_retry", pr.stats.retried},
+                               {"mapped_by_fallback", pr.stats.by_fallback}, {"bytes", pr.skin_bytes}};
     }
   }
   for (const char* lv : {"feature_based", "low", "medium", "high"})
@@ -160,7 +162,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
                                  {"rbf", s.rbf == RbfMode::kPositions ? "positions" : "displacements"},
                                  {"projection", s.projection == ProjectionMode::kCylindrical ? "cylindrical" : "normal"},
                                  {"high_from", s.high_from_low ? "low x4" : "medium x2"}, {"max_displacement", s.max_displacement},
-                                 {"border_rings", s.border_rings}, {"border_width", s.border_width}, {"skin_retries", s.skin_retries},
+                                 {"border_rings", s.border_rings}, {"border_width", s.border_width}, {"skin_retries", s.skin_retries}, {"skin_fallback", s.skin_fallback ? "nearest" : "none"},
                                  {"up", {s.up.x, s.up.y, s.up.z}}, {"forward", {s.forward.x, s.forward.y, s.forward.z}}}},
                    {"files", files}, {"skins", skins}, {"levels", levels}, {"refine", refine_reports},
                    {"recomposition_exact", exact}, {"distances", distances}, {"seconds", steps}};

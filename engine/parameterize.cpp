@@ -93,6 +93,7 @@ MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c
   m.expansion = s.expansion > 0 ? s.expansion : s.expansion_edges * c.base_mean_edge;
   m.direction = s.direction;
   m.expansion_retries = s.expansion_retries;
+  m.nearest_fallback = s.nearest_fallback;
   m.heuristics.alpha = s.alpha;
   m.heuristics.beta = s.beta;
   m.heuristics.max_abs_d = s.max_abs_d;

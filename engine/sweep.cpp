@@ -102,7 +102,8 @@ struct Pair {
 
 }  // namespace
 
-SweepMapper::SweepMapper(const Control& control, const MappingSettings& settings) : control_(control), settings_(settings) {
+SweepMapper::SweepMapper(const Control& control, const MappingSettings& settings)
+    : control_(control), settings_(settings), fallback_(control) {
   const TriangleMesh& m = control.mesh;
   const std::size_t nt = m.triangle_count();
   clusters_.resize((nt + kCluster - 1) / kCluster);
@@ -222,8 +223,21 @@ void SweepMapper::map(const float* xyz, std::size_t n, MappingRecord* out, Mappi
   std::vector<std::uint32_t> ids(n);
   for (std::size_t i = 0; i < n; ++i) ids[i] = static_cast<std::uint32_t>(i);
   MappingStats s;
+  tbb::combinable<MappingStats> part;
+  std::vector<char> by_fallback(n, 0);
+  bool fell_back = false;
+  const auto run_fallback = [&] {
+    if (!settings_.nearest_fallback || fell_back) return;
+    fell_back = true;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+      MappingStats& ps = part.local();
+      for (std::size_t i = r.begin(); i < r.end(); ++i)
+        if (!have[i] && fallback_.map(xyz + 3 * i, settings_, &best[i], &ps)) have[i] = by_fallback[i] = 1;
+    });
+  };
   pass(xyz, ids, settings_.expansion, &best, &have, &s);
   for (int level = 1; level <= settings_.expansion_retries; ++level) {
+    if (level == kFallbackAfter + 1) run_fallback();
     ids.clear();
     for (std::size_t i = 0; i < n; ++i)
       if (!have[i]) ids.push_back(static_cast<std::uint32_t>(i));
@@ -231,16 +245,17 @@ void SweepMapper::map(const float* xyz, std::size_t n, MappingRecord* out, Mappi
     pass(xyz, ids, settings_.expansion * double(1 << level), &best, &have, &s);
     for (std::uint32_t i : ids) retried[i] = have[i];
   }
-  tbb::combinable<MappingStats> part;
+  run_fallback();
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096), [&](const tbb::blocked_range<std::size_t>& r) {
     MappingStats& ps = part.local();
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      ps.by_fallback += by_fallback[i];
       if (!have[i]) {
         record_mapping(nullptr, nullptr, xyz + 3 * i, settings_.direction, false, &ps, out + i);
         continue;
       }
       const MappingTriangle mt = mapping_triangle_of(control_, best[i].triangle);
-      record_mapping(&best[i], &mt, xyz + 3 * i, settings_.direction, retried[i] != 0, &ps, out + i);
+      record_mapping(&best[i], &mt, xyz + 3 * i, settings_.direction, retried[i] != 0 || by_fallback[i] != 0, &ps, out + i);
     }
   });
   part.combine_each([&](const MappingStats& ps) { s.merge(ps); });

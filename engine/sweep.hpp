@@ -36,6 +36,7 @@ class SweepMapper {
   // no point, which is most of the control when few points remain (the retries).
   static constexpr std::size_t kCluster = 16;
   std::vector<Box3> clusters_;
+  NearestFallback fallback_;
 };
 
 }  // namespace dermis

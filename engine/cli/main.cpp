@@ -181,7 +181,8 @@ int main(int argc, char** argv) {
   param->add_option("--beta", ps.beta, "Upper bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
   param->add_option("--max-d", ps.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)");
   param->add_option("--max-error", ps.max_error_relative, "Reconstruction-error threshold relative to the control's bbox diagonal")->capture_default_str();
-  std::string p_search = "auto";
+  std::string p_search = "auto", p_fallback = "none";
+  param->add_option("--fallback", p_fallback, "After the retries: none, or nearest (the subdivided triangles of the control's nearest triangle and its neighbours, through the same heuristics)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
   param->add_option("--search", p_search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();
   param->add_option("--tile-vertices", ps.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
   param->add_option("--zstd-level", ps.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
@@ -304,6 +305,8 @@ int main(int argc, char** argv) {
   hier->add_option("--up", h_up, "Up axis of the model (default 0 1 0)")->expected(3);
   hier->add_option("--forward", h_forward, "Where the face looks (default 0 0 1)")->expected(3);
   hier->add_option("--skin-retries", hs.skin_retries, "Expansion retries of the 3D skins (2e ... 2^N e)")->check(CLI::Range(0, 8))->capture_default_str();
+  std::string h_fallback = "nearest";
+  hier->add_option("--skin-fallback", h_fallback, "After the retries: nearest or none (parameterize --fallback)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
   add_common(hier, common);
 
   // detail / recompose
@@ -396,6 +399,7 @@ int main(int argc, char** argv) {
       check_output(ps.output_path, {ps.scan_path, ps.control_path});
       ps.normals = parse_normals(p_normals);
       ps.direction = parse_direction(p_direction);
+      ps.nearest_fallback = p_fallback == "nearest";
       ps.search = p_search == "grid" ? SearchMode::kGrid : p_search == "sweep" ? SearchMode::kSweep : SearchMode::kAuto;
       ProgressBar bar("parameterize", !common.quiet);
       ps.progress = [&](double f) { bar.update(f); };
@@ -408,7 +412,7 @@ int main(int argc, char** argv) {
                 {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
                 {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
                 {"output_triangles", h.kept_triangles}, {"coverage", cov},
-                {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
+                {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"mapped_by_fallback", r.stats.by_fallback}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
                 {"control_vertices", r.control_base_vertices}, {"control_triangles", r.control_base_triangles},
                 {"subdivided_control_vertices", h.control.vertices}, {"subdivided_control_triangles", h.control.triangles},
                 {"roundtrip_error", {{"direction", to_string(h.params.direction)}, {"max", r.stats.max_error},
@@ -668,6 +672,7 @@ int main(int argc, char** argv) {
     }
     if (hier->parsed()) {
       hs.high_from_low = h_low4;
+      hs.skin_fallback = h_fallback == "nearest";
       hs.projection = h_projection == "normal" ? ProjectionMode::kVertexNormal : ProjectionMode::kCylindrical;
       hs.rbf = h_rbf == "displacements" ? RbfMode::kDisplacements : RbfMode::kPositions;
       if (!h_up.empty()) hs.up = {h_up[0], h_up[1], h_up[2]};
