@@ -353,7 +353,7 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
       }
     };
     for (; level <= settings_.expansion_retries && !have; ++level) {
-      if (level == kFallbackAfter + 1) {
+      if (level == settings_.fallback_after + 1) {
         try_fallback();
         if (have) break;
       }
@@ -380,7 +380,7 @@ void Mapper::map_brute_force(const Control& control, const MappingSettings& sett
       if (!have[i]) have[i] = fallback->map(xyz + 3 * i, settings, &incumbent[i], &unused);
   };
   for (int level = 0; level <= std::max(0, settings.expansion_retries); ++level) {
-  if (level == kFallbackAfter + 1) run_fallback();
+  if (level == settings.fallback_after + 1) run_fallback();
   const std::vector<Box3> boxes =
       expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, settings.expansion * double(1 << level));
   std::vector<char> done(have);  // vertices mapped at an earlier level take no part

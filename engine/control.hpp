@@ -50,11 +50,11 @@ struct MappingSettings {
   // own triangle nearest to the vertex and from every triangle sharing a vertex with it, visited
   // in ascending order through the same heuristics. Cheap (one point query and ~200 candidates)
   // where a literal search at a large e visits thousands of triangles per vertex.
-  // It runs after the retry with 2^kFallbackAfter e; retries beyond that run after it, for the
-  // few vertices it leaves.
+  // It runs after the retry with 2^fallback_after e (0: right after the search with e); the
+  // retries beyond that run after it, for the few vertices it leaves.
   bool nearest_fallback = false;
+  int fallback_after = 4;
 };
-constexpr int kFallbackAfter = 4;
 
 struct MappingStats;
 

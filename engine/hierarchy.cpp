@@ -142,6 +142,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
       ps.subdivide_levels = 2;
       ps.expansion_retries = s.skin_retries;
       ps.nearest_fallback = s.skin_fallback;
+      ps.fallback_after = s.skin_fallback_after;
       const ParameterizeReport pr = parameterize(ps);
       steps[std::string("skin_") + kSkins[k].name] = since(t);
       rep.skin_coverage[k] = double(pr.header.mapped_vertices) / double(pr.header.scan_vertices);
@@ -162,7 +163,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
                                  {"rbf", s.rbf == RbfMode::kPositions ? "positions" : "displacements"},
                                  {"projection", s.projection == ProjectionMode::kCylindrical ? "cylindrical" : "normal"},
                                  {"high_from", s.high_from_low ? "low x4" : "medium x2"}, {"max_displacement", s.max_displacement},
-                                 {"border_rings", s.border_rings}, {"border_width", s.border_width}, {"skin_retries", s.skin_retries}, {"skin_fallback", s.skin_fallback ? "nearest" : "none"},
+                                 {"border_rings", s.border_rings}, {"border_width", s.border_width}, {"skin_retries", s.skin_retries}, {"skin_fallback", s.skin_fallback ? "nearest" : "none"}, {"skin_fallback_after", s.skin_fallback_after},
                                  {"up", {s.up.x, s.up.y, s.up.z}}, {"forward", {s.forward.x, s.forward.y, s.forward.z}}}},
                    {"files", files}, {"skins", skins}, {"levels", levels}, {"refine", refine_reports},
                    {"recomposition_exact", exact}, {"distances", distances}, {"seconds", steps}};

@@ -33,13 +33,14 @@ struct HierarchySettings {
   // person's levels keep one structure.
   int border_rings = 4;
   double border_width = 1.0;
-  // The 3D skins' search beyond e (engine/control.hpp): retries with 2e .. 16e, the nearest
-  // fallback, then retries with 32e .. 256e for what it leaves, so that scan vertices deep in
+  // The 3D skins' search beyond e (engine/control.hpp): retries with 2e and 4e, the nearest
+  // fallback, then retries with 8e .. 256e for what it leaves, so that scan vertices deep in
   // cavities the face model spans (nostrils) are still captured. Measured on ict_face_identity003's
-  // D_O-H: 91.1 % with 4 retries, 99.88 % with 8; the fallback first maps 745 of the 837 vertices
-  // the 16e search leaves, so the costly wide searches see a tenth of them.
+  // D_O-H: 91.1 % with 4 retries, 99.88 % with 8. On the bench face's D_O-H the fallback maps 83K
+  // of the 90K vertices the 4e search leaves, and the wide searches cost 2.9 s instead of 10.
   int skin_retries = 8;
   bool skin_fallback = true;
+  int skin_fallback_after = 2;
 };
 
 struct HierarchyReport {

@@ -94,6 +94,7 @@ MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c
   m.direction = s.direction;
   m.expansion_retries = s.expansion_retries;
   m.nearest_fallback = s.nearest_fallback;
+  m.fallback_after = s.fallback_after;
   m.heuristics.alpha = s.alpha;
   m.heuristics.beta = s.beta;
   m.heuristics.max_abs_d = s.max_abs_d;

@@ -23,7 +23,8 @@ struct ParameterizeSettings {
   // of how far a scan strays from a coarse control, which subdivision does not reduce.
   double expansion_edges = 0.25;
   int expansion_retries = 4;  // searches with 2e, 4e, 8e, 16e for vertices the search with e leaves out
-  bool nearest_fallback = false;  // MappingSettings::nearest_fallback, after the retries
+  bool nearest_fallback = false;  // MappingSettings::nearest_fallback
+  int fallback_after = 4;         // MappingSettings::fallback_after
   double alpha = -0.1, beta = 1.1;
   double max_abs_d = std::numeric_limits<double>::infinity();  // absolute; infinity = no |d| threshold
   double max_error_relative = 0.01;  // relative to the control's bbox diagonal (Table 4.2)

@@ -18,14 +18,17 @@ MappingTriangle mapping_triangle_of(const Control& c, TriangleIndex t) {
   return make_mapping_triangle(load3(X, f[0]), load3(X, f[1]), load3(X, f[2]), load3(N, f[0]), load3(N, f[1]), load3(N, f[2]));
 }
 
-// A uniform grid over a set of points, points stored cell by cell.
+// The points in columns: a uniform grid over (y, z), the points of each column sorted by x, so a
+// box visits its columns and, in each, only the points inside its x range (binary search).
+// Without x cells the grid is two-dimensional: fine cells fit in little memory.
 struct PointGrid {
   Box3 all;
   double origin[3] = {0, 0, 0};
   double inv_cell = 1;
-  int dims[3] = {1, 1, 1};
-  std::vector<std::uint32_t> offsets;  // per cell, into pts / slots
-  std::vector<float> pts;              // xyz, cell by cell
+  int dims[3] = {1, 1, 1};             // dims[0] = 1: x is sorted, not gridded
+  std::vector<std::uint32_t> offsets;  // per column, into pts / xs / slots
+  std::vector<float> pts;              // xyz, column by column, by x within a column
+  std::vector<float> xs;               // the same x, packed for the binary search
   std::vector<std::uint32_t> slots;    // index into the pass's id list
 
   PointGrid(const float* xyz, const std::vector<std::uint32_t>& ids, double cell) {
@@ -35,58 +38,73 @@ struct PointGrid {
       origin[k] = all.lo[k];
       size[k] = std::max(double(all.hi[k]) - all.lo[k], 0.0);
     }
-    // Cells about as large as an expanded triangle box; at most 4 per point plus 2^21 (dense
-    // offsets: 8 MB at most beyond the points), so a sparse set of points (the retries) still
-    // gets small cells.
+    // Columns about as wide as an expanded triangle box; at most 4 per point plus 2^21 (dense
+    // offsets: 8 MB at most beyond the points).
     cell = std::max(cell, 1e-30);
     const double max_cells = 4.0 * double(ids.size()) + double(1 << 21);
     for (;;) {
-      double n = 1;
-      for (int k = 0; k < 3; ++k) n *= std::floor(size[k] / cell) + 1;
+      const double n = (std::floor(size[1] / cell) + 1) * (std::floor(size[2] / cell) + 1);
       if (n <= max_cells) break;
       cell *= 1.25;
     }
-    for (int k = 0; k < 3; ++k) dims[k] = static_cast<int>(std::floor(size[k] / cell)) + 1;
+    for (int k = 1; k < 3; ++k) dims[k] = static_cast<int>(std::floor(size[k] / cell)) + 1;
     inv_cell = 1.0 / cell;
-    const std::size_t ncell = std::size_t(dims[0]) * dims[1] * dims[2];
+    const std::size_t ncell = std::size_t(dims[1]) * dims[2];
     std::vector<std::uint32_t> cell_of(ids.size());
     offsets.assign(ncell + 1, 0);
     for (std::size_t s = 0; s < ids.size(); ++s) {
       const float* p = xyz + 3 * std::size_t(ids[s]);
-      std::size_t c[3];
-      for (int k = 0; k < 3; ++k) c[k] = index(k, p[k]);
-      cell_of[s] = static_cast<std::uint32_t>((c[2] * dims[1] + c[1]) * dims[0] + c[0]);
+      cell_of[s] = static_cast<std::uint32_t>(index(2, p[2]) * dims[1] + index(1, p[1]));
       ++offsets[cell_of[s] + 1];
     }
     for (std::size_t c = 0; c < ncell; ++c) offsets[c + 1] += offsets[c];
+    std::vector<std::uint32_t> order(ids.size());
+    {
+      std::vector<std::uint32_t> fill(offsets.begin(), offsets.end() - 1);
+      for (std::size_t s = 0; s < ids.size(); ++s) order[fill[cell_of[s]]++] = static_cast<std::uint32_t>(s);
+    }
+    for (std::size_t c = 0; c < ncell; ++c)
+      std::sort(order.begin() + offsets[c], order.begin() + offsets[c + 1], [&](std::uint32_t a, std::uint32_t b) {
+        const float xa = xyz[3 * std::size_t(ids[a])], xb = xyz[3 * std::size_t(ids[b])];
+        return xa < xb || (xa == xb && a < b);
+      });
     pts.resize(3 * ids.size());
-    slots.resize(ids.size());
-    std::vector<std::uint32_t> fill(offsets.begin(), offsets.end() - 1);
-    for (std::size_t s = 0; s < ids.size(); ++s) {
-      const std::uint32_t at = fill[cell_of[s]]++;
-      std::copy(xyz + 3 * std::size_t(ids[s]), xyz + 3 * std::size_t(ids[s]) + 3, pts.begin() + 3 * std::size_t(at));
-      slots[at] = static_cast<std::uint32_t>(s);
+    xs.resize(ids.size());
+    slots = order;
+    for (std::size_t at = 0; at < order.size(); ++at) {
+      const float* p = xyz + 3 * std::size_t(ids[order[at]]);
+      std::copy(p, p + 3, pts.begin() + 3 * at);
+      xs[at] = p[0];
     }
   }
   std::size_t index(int k, double x) const {
     const double c = (x - origin[k]) * inv_cell;
     return c <= 0 ? 0 : (c >= dims[k] - 1 ? std::size_t(dims[k] - 1) : static_cast<std::size_t>(c));
   }
-  // Whether any point lies in b.
-  bool any_in(const Box3& b) const {
-    if (!overlaps(b)) return false;
-    std::size_t lo[3], hi[3];
-    for (int k = 0; k < 3; ++k) {
-      lo[k] = index(k, b.lo[k]);
-      hi[k] = index(k, b.hi[k]);
-    }
-    for (std::size_t z = lo[2]; z <= hi[2]; ++z)
-      for (std::size_t y = lo[1]; y <= hi[1]; ++y) {
-        const std::size_t row = (z * dims[1] + y) * dims[0];
-        for (std::uint32_t i = offsets[row + lo[0]], end = offsets[row + hi[0] + 1]; i < end; ++i)
-          if (b.contains(pts.data() + 3 * std::size_t(i))) return true;
+  // Calls fn(i) for every point i inside b (in column order); stops when fn returns true.
+  // Returns the number of points looked at.
+  template <class F>
+  std::uint64_t for_each_in(const Box3& b, F&& fn) const {
+    std::uint64_t seen = 0;
+    if (!overlaps(b)) return 0;
+    const std::size_t y0 = index(1, b.lo[1]), y1 = index(1, b.hi[1]), z0 = index(2, b.lo[2]), z1 = index(2, b.hi[2]);
+    for (std::size_t z = z0; z <= z1; ++z)
+      for (std::size_t y = y0; y <= y1; ++y) {
+        const std::size_t c = z * dims[1] + y;
+        const float* first = xs.data() + offsets[c];
+        const float* last = xs.data() + offsets[c + 1];
+        for (const float* x = std::lower_bound(first, last, b.lo[0]); x != last && *x <= b.hi[0]; ++x) {
+          ++seen;
+          const std::uint32_t i = static_cast<std::uint32_t>(x - xs.data());
+          if (b.contains(pts.data() + 3 * std::size_t(i)) && fn(i)) return seen;
+        }
       }
-    return false;
+    return seen;
+  }
+  bool any_in(const Box3& b) const {
+    bool found = false;
+    for_each_in(b, [&](std::uint32_t) { return found = true; });
+    return found;
   }
   bool overlaps(const Box3& b) const {
     for (int k = 0; k < 3; ++k)
@@ -149,21 +167,11 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
           }
         }
         const Box3 box = expanded_triangle_box(m.xyz.data(), m.triangles.data() + 3 * t, ef);
-        if (!grid.overlaps(box)) continue;
-        std::size_t lo[3], hi[3];
-        for (int k = 0; k < 3; ++k) {
-          lo[k] = grid.index(k, box.lo[k]);
-          hi[k] = grid.index(k, box.hi[k]);
-        }
         in_box_ids.clear();
-        for (std::size_t z = lo[2]; z <= hi[2]; ++z)
-          for (std::size_t y = lo[1]; y <= hi[1]; ++y) {
-            const std::size_t row = (z * grid.dims[1] + y) * grid.dims[0];
-            for (std::uint32_t i = grid.offsets[row + lo[0]], end = grid.offsets[row + hi[0] + 1]; i < end; ++i) {
-              ++seen;
-              if (box.contains(grid.pts.data() + 3 * std::size_t(i))) in_box_ids.push_back(i);
-            }
-          }
+        seen += grid.for_each_in(box, [&](std::uint32_t i) {
+          in_box_ids.push_back(i);
+          return false;
+        });
         if (in_box_ids.empty()) continue;
         in_box += in_box_ids.size();
         const MappingTriangle mt = mapping_triangle_of(control_, static_cast<TriangleIndex>(t));
@@ -237,7 +245,7 @@ void SweepMapper::map(const float* xyz, std::size_t n, MappingRecord* out, Mappi
   };
   pass(xyz, ids, settings_.expansion, &best, &have, &s);
   for (int level = 1; level <= settings_.expansion_retries; ++level) {
-    if (level == kFallbackAfter + 1) run_fallback();
+    if (level == settings_.fallback_after + 1) run_fallback();
     ids.clear();
     for (std::size_t i = 0; i < n; ++i)
       if (!have[i]) ids.push_back(static_cast<std::uint32_t>(i));

@@ -65,7 +65,7 @@ TEST_CASE("the grid search and the sweep choose exactly the mappings of the lite
       CHECK(st.mapped > n * 99 / 100);
       // The sweep (engine/sweep.hpp), with the default retries and, on the ICT face (deep
       // nostrils), with eight, and with eight and the nearest fallback (grid too).
-      for (int variant = 0; variant < 3; ++variant) {
+      for (int variant = 0; variant < 4; ++variant) {
         if (variant > 0 && std::string(k.scan) != "ict_face_identity003") continue;
         INFO("sweep, variant " << variant);
         MappingSettings mr = ms;
@@ -73,14 +73,15 @@ TEST_CASE("the grid search and the sweep choose exactly the mappings of the lite
           mr.expansion_retries = 8;
           mr.expansion *= 0.05;  // so that some vertices need more than 16e: the deep retries and the fallback run
         }
-        mr.nearest_fallback = variant == 2;
+        mr.nearest_fallback = variant >= 2;
+        if (variant == 3) mr.fallback_after = 0;
         if (variant > 0) Mapper::map_brute_force(control, mr, sample.data(), n, slow.data());
         std::vector<MappingRecord> swept(n);
         MappingStats ss;
         SweepMapper(control, mr).map(sample.data(), n, swept.data(), &ss);
         check_same_records(swept, slow);
         if (variant == 0) CHECK(ss.retried == st.retried);
-        if (variant == 2) {
+        if (variant >= 2) {
           std::vector<MappingRecord> gridded(n);
           MappingStats gs;
           Mapper(control, mr).map(sample.data(), n, gridded.data(), &gs);

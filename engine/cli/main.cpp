@@ -182,6 +182,7 @@ int main(int argc, char** argv) {
   param->add_option("--max-d", ps.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)");
   param->add_option("--max-error", ps.max_error_relative, "Reconstruction-error threshold relative to the control's bbox diagonal")->capture_default_str();
   std::string p_search = "auto", p_fallback = "none";
+  param->add_option("--fallback-after", ps.fallback_after, "The fallback runs after the retry with 2^N e (0: after the search with e); later retries follow it")->check(CLI::Range(0, 8))->capture_default_str();
   param->add_option("--fallback", p_fallback, "After the retries: none, or nearest (the subdivided triangles of the control's nearest triangle and its neighbours, through the same heuristics)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
   param->add_option("--search", p_search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();
   param->add_option("--tile-vertices", ps.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
