@@ -143,6 +143,9 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
       ps.expansion_retries = s.skin_retries;
       ps.nearest_fallback = s.skin_fallback;
       ps.fallback_after = s.skin_fallback_after;
+      // The sweep for all three: D_O-M and D_O-H have controls denser than most scans, and on
+      // D_O-L the wide retries cost the grid's Embree search more (bench face: 2.9 s against 1.9 s).
+      ps.search = SearchMode::kSweep;
       const ParameterizeReport pr = parameterize(ps);
       steps[std::string("skin_") + kSkins[k].name] = since(t);
       rep.skin_coverage[k] = double(pr.header.mapped_vertices) / double(pr.header.scan_vertices);
