@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job on a built-in default: a generated scan-like surface (no external data) is
 # simplified into a control, captured as a 3D skin, rebuilt on the control and on an edited
-# (scaled, moved) control, and compared with the original. Outputs go to ./out/demo.
+# (scaled, moved) control, and compared with the original, then drawn. Outputs go to ./out/demo.
 # Usage: scripts/demo.sh [TRIANGLES]
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -23,4 +23,7 @@ mkdir -p "$out"
 "$d" reconstruct "$out/scan.skin" --control "$out/control_edited.ply" --offset-scale control-size -o "$out/rebuilt_on_edited.ply"
 "$d" transform "$out/scan.ply" --scale 1.2 --rotate 0 30 0 --translate 0.5 0 0 -o "$out/scan_moved.ply"
 "$d" compare "$out/rebuilt_on_edited.ply" "$out/scan_moved.ply"
-echo "outputs in $out"
+# Pictures: the rebuild next to the scan with its heat map (eq. 4.5's error), and a report page.
+"$d" preview "$out/rebuilt.ply" --against "$out/scan.ply" --compare --view iso -o "$out/rebuilt_vs_scan.png" --size 1500x600
+"$d" report "$out" -o "$out/report.html"
+echo "outputs in $out (pictures: rebuilt_vs_scan.png, report.html)"
