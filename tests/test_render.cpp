@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -121,6 +122,34 @@ TEST_CASE("preview: bad input gets a clear error and no output", "[render][cli]"
   const Image img = read_png(out);
   CHECK(img.width == 320);
   CHECK(img.height == 200);
+}
+
+TEST_CASE("report: a folder with nothing to report, or a manifest of another kind, is a clear error", "[render][report][cli]") {
+  TempDir t;
+  std::filesystem::create_directories(t.path("empty"));
+  RunResult r = run_dermis({"report", t.path("empty")});
+  CHECK(r.exit_code == 3);
+  CHECK(r.err.find("neither a manifest.json nor meshes") != std::string::npos);
+  std::filesystem::create_directories(t.path("other"));
+  write_file(t.path("other/manifest.json"), "{\"schema\": \"something.else/1\"}");
+  r = run_dermis({"report", t.path("other")});
+  CHECK(r.exit_code == 3);
+  CHECK(r.err.find("manifest.json") != std::string::npos);
+  CHECK(r.err.find("something.else/1") != std::string::npos);
+  write_file(t.path("other/manifest.json"), "{\"schema\": \"dermis.hierarchy/1\", \"scan\": ");
+  r = run_dermis({"report", t.path("other")});
+  CHECK(r.exit_code == 3);
+  CHECK(r.err.find("not valid JSON") != std::string::npos);
+  CHECK(!exists(t.path("other/report.html")));
+  // A folder of meshes: a preview of each.
+  std::filesystem::create_directories(t.path("meshes"));
+  write_ply(t.path("meshes/a.ply"), grid(10, 0.1), false, "a");
+  write_ply(t.path("meshes/b.ply"), grid(12, -0.1), false, "b");
+  r = run_dermis({"report", t.path("meshes"), "--json"});
+  CHECK(r.exit_code == 0);
+  const std::string html = read_file(t.path("meshes/report.html"));
+  CHECK(html.find("a.ply") != std::string::npos);
+  CHECK(html.find("b.ply") != std::string::npos);
 }
 
 TEST_CASE("report: a hierarchy folder becomes one HTML page that headless Chromium loads with every image", "[render][report]") {
