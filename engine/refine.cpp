@@ -20,23 +20,7 @@ namespace {
 double nearest_hit(RTCScene scene, const Vec3& o, const Vec3& dir, double tfar, Vec3* hit) {
   double best = std::numeric_limits<double>::infinity();
   for (double sign : {1.0, -1.0}) {
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    RTCRayHit rh;
-    rh.ray.org_x = float(o.x);
-    rh.ray.org_y = float(o.y);
-    rh.ray.org_z = float(o.z);
-    rh.ray.dir_x = float(sign * dir.x);
-    rh.ray.dir_y = float(sign * dir.y);
-    rh.ray.dir_z = float(sign * dir.z);
-    rh.ray.tnear = 0;
-    rh.ray.tfar = float(tfar);
-    rh.ray.time = 0;
-    rh.ray.mask = 0xffffffffu;
-    rh.ray.id = 0;
-    rh.ray.flags = 0;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rtcIntersect1(scene, &ctx, &rh);
+    const RTCRayHit rh = intersect(scene, o, dir * sign, float(tfar));
     if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID && rh.ray.tfar < best) {
       best = rh.ray.tfar;
       *hit = o + dir * (sign * best);

@@ -125,23 +125,7 @@ RenderedView render_view(const Layer& layer, const View& view, const Camera& cam
     for (int x = 0; x < width; ++x) {
       const double px = (2 * (x + 0.5) / width - 1) * th * aspect, py = (1 - 2 * (y + 0.5) / height) * th;
       const Vec3 dir = normalized(w + right * px + vup * py);
-      RTCIntersectContext ctx;
-      rtcInitIntersectContext(&ctx);
-      RTCRayHit rh;
-      rh.ray.org_x = float(eye.x);
-      rh.ray.org_y = float(eye.y);
-      rh.ray.org_z = float(eye.z);
-      rh.ray.dir_x = float(dir.x);
-      rh.ray.dir_y = float(dir.y);
-      rh.ray.dir_z = float(dir.z);
-      rh.ray.tnear = 0;
-      rh.ray.tfar = std::numeric_limits<float>::infinity();
-      rh.ray.time = 0;
-      rh.ray.mask = 0xffffffffu;
-      rh.ray.id = 0;
-      rh.ray.flags = 0;
-      rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-      rtcIntersect1(scene.get(), &ctx, &rh);
+      const RTCRayHit rh = intersect(scene.get(), eye, dir, std::numeric_limits<float>::infinity());
       if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
       ++row_hits[y];
       const VertexIndex* f = m.triangles.data() + 3 * std::size_t(rh.hit.primID);
