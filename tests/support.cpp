@@ -71,6 +71,16 @@ RunResult run_dermis(const std::vector<std::string>& args) {
   return r;
 }
 
+HierarchySettings face_hierarchy(const std::string& scan_path, const std::string& landmarks_path, const std::string& out_dir) {
+  HierarchySettings s;
+  s.scan_path = scan_path;
+  s.landmarks_path = landmarks_path;
+  s.generic_path = generic_mesh();
+  s.features_path = generic_features();
+  s.out_dir = out_dir;
+  return s;
+}
+
 TriangleMesh small_scan(std::size_t triangles) { return generate_scan_like(triangles, 7); }
 
 }  // namespace dermis::test

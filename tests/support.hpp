@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/hierarchy.hpp"
 #include "kernels/loop_subdivision.hpp"
 
 namespace dermis::test {
@@ -36,6 +37,9 @@ RunResult run_dermis(const std::vector<std::string>& args);
 std::string read_file(const std::string& path);
 void write_file(const std::string& path, const std::string& bytes);
 bool exists(const std::string& path);
+
+// Hierarchy settings for a scan and its landmarks with the generic face (defaults otherwise).
+HierarchySettings face_hierarchy(const std::string& scan_path, const std::string& landmarks_path, const std::string& out_dir);
 
 // A small scan-like mesh: an open, curved height field with detail.
 TriangleMesh small_scan(std::size_t triangles);

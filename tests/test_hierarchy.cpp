@@ -19,12 +19,7 @@ namespace {
 // three 3D skins (a 14.7M-triangle control for D_O-H; the bench times them); returns its manifest.
 nlohmann::json run_hierarchy(const std::string& scan, const std::string& out_dir, int border_rings = 0,
                              double max_displacement = 0.05) {
-  HierarchySettings s;
-  s.scan_path = shared_scan(scan);
-  s.landmarks_path = shared_landmarks(scan);
-  s.generic_path = generic_mesh();
-  s.features_path = generic_features();
-  s.out_dir = out_dir;
+  HierarchySettings s = face_hierarchy(shared_scan(scan), shared_landmarks(scan), out_dir);
   s.skins = false;
   s.border_rings = border_rings;
   s.max_displacement = max_displacement;
@@ -34,13 +29,7 @@ nlohmann::json run_hierarchy(const std::string& scan, const std::string& out_dir
 
 // The whole hierarchy with its default settings, 3D skins included.
 nlohmann::json run_full_hierarchy(const std::string& scan_path, const std::string& landmarks_path, const std::string& out_dir) {
-  HierarchySettings s;
-  s.scan_path = scan_path;
-  s.landmarks_path = landmarks_path;
-  s.generic_path = generic_mesh();
-  s.features_path = generic_features();
-  s.out_dir = out_dir;
-  std::ifstream in(build_hierarchy(s).manifest_path);
+  std::ifstream in(build_hierarchy(face_hierarchy(scan_path, landmarks_path, out_dir)).manifest_path);
   return nlohmann::json::parse(in);
 }
 

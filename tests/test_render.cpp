@@ -154,13 +154,7 @@ TEST_CASE("report: a folder with nothing to report, or a manifest of another kin
 
 TEST_CASE("report: a hierarchy folder becomes one HTML page that headless Chromium loads with every image", "[render][report]") {
   TempDir t;
-  HierarchySettings s;
-  s.scan_path = shared_scan("ict_face_identity003");
-  s.landmarks_path = shared_landmarks("ict_face_identity003");
-  s.generic_path = generic_mesh();
-  s.features_path = generic_features();
-  s.out_dir = t.path("h");
-  build_hierarchy(s);
+  build_hierarchy(face_hierarchy(shared_scan("ict_face_identity003"), shared_landmarks("ict_face_identity003"), t.path("h")));
   const RunResult r = run_dermis({"report", t.path("h"), "--json"});
   REQUIRE(r.exit_code == 0);
   const std::string html_path = t.path("h") + "/report.html";
