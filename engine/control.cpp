@@ -1,13 +1,17 @@
 #include "engine/control.hpp"
 
+#include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <exception>
 #include <thread>
+#include <unordered_map>
 
 #include "engine/compare.hpp"
 #include "engine/embree_scene.hpp"
+#include "engine/parallel.hpp"
 #include "formats/checksum.hpp"
 #include "formats/error.hpp"
 #include "kernels/mesh_stats.hpp"
@@ -42,21 +46,26 @@ Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting we
   Control c;
   c.base_mean_edge = mean_edge_length(base.xyz, base.triangles);
   c.base = base;
-  c.mesh = loop_subdivide(base, levels);
+  c.mesh = loop_subdivide(base, levels, tbb_for);
   c.levels = levels;
   c.weighting = weighting;
   c.normals.resize(c.mesh.xyz.size());
-  vertex_normals(c.mesh.xyz, c.mesh.triangles, weighting, c.normals);
-  c.fingerprint = fingerprint_of(c.mesh);
-  c.diagonal = bounding_box(c.mesh.xyz).diagonal();
-  c.mean_edge = mean_edge_length(c.mesh.xyz, c.mesh.triangles);
-  double area = 0;
-  for (std::size_t t = 0; t < c.mesh.triangle_count(); ++t) {
-    const VertexIndex* f = &c.mesh.triangles[3 * t];
-    const Vec3 a = load3(c.mesh.xyz.data(), f[0]);
-    area += 0.5 * norm(cross(load3(c.mesh.xyz.data(), f[1]) - a, load3(c.mesh.xyz.data(), f[2]) - a));
-  }
-  c.size = std::sqrt(area);
+  // The normals (parallel inside) beside the statistics, which are serial sums.
+  tbb::parallel_invoke([&] { vertex_normals(c.mesh.xyz, c.mesh.triangles, weighting, c.normals, tbb_for); },
+                       [&] {
+                         c.fingerprint = fingerprint_of(c.mesh);
+                         c.diagonal = bounding_box(c.mesh.xyz).diagonal();
+                       },
+                       [&] {
+                         c.mean_edge = mean_edge_length(c.mesh.xyz, c.mesh.triangles);
+                         double area = 0;
+                         for (std::size_t t = 0; t < c.mesh.triangle_count(); ++t) {
+                           const VertexIndex* f = &c.mesh.triangles[3 * t];
+                           const Vec3 a = load3(c.mesh.xyz.data(), f[0]);
+                           area += 0.5 * norm(cross(load3(c.mesh.xyz.data(), f[1]) - a, load3(c.mesh.xyz.data(), f[2]) - a));
+                         }
+                         c.size = std::sqrt(area);
+                       });
   return c;
 }
 
@@ -218,12 +227,27 @@ struct NearestFallback::Impl {
   std::unique_ptr<SurfaceQuery> query;           // over the control as given
   std::vector<std::uint32_t> ring_start, ring;  // triangles around each vertex of the base
   std::uint64_t children = 1;                   // subdivided triangles per base triangle
+
+  // The nearest triangle grown by kFallbackRings rings of vertex-adjacent triangles, ascending.
+  void coarse_set(const TriangleMesh& base, TriangleIndex nearest, std::vector<std::uint32_t>* coarse) const {
+    coarse->assign(1, static_cast<std::uint32_t>(nearest));
+    for (int r = 0; r < kFallbackRings; ++r) {
+      const std::size_t before = coarse->size();
+      for (std::size_t i = 0; i < before; ++i)
+        for (int k = 0; k < 3; ++k) {
+          const VertexIndex v = base.triangles[3 * std::size_t((*coarse)[i]) + k];
+          coarse->insert(coarse->end(), ring.begin() + ring_start[v], ring.begin() + ring_start[v + 1]);
+        }
+      std::sort(coarse->begin(), coarse->end());
+      coarse->erase(std::unique(coarse->begin(), coarse->end()), coarse->end());
+    }
+  }
 };
 
 NearestFallback::NearestFallback(const Control& control) : control_(control), impl_(std::make_unique<Impl>()) {}
 NearestFallback::~NearestFallback() = default;
 
-bool NearestFallback::map(const float* p, const MappingSettings& settings, Candidate* best, MappingStats* s) const {
+const NearestFallback::Impl& NearestFallback::ready() const {
   Impl& im = *impl_;
   const TriangleMesh& base = control_.base;
   // Built on a thread of its own, for the reason given in map_with_retry.
@@ -248,33 +272,32 @@ bool NearestFallback::map(const float* p, const MappingSettings& settings, Candi
     builder.join();
     if (failure) std::rethrow_exception(failure);
   });
+  return im;
+}
+
+namespace {
+MappingTriangle subdivided_mapping_triangle(const Control& c, std::uint64_t t) {
+  const VertexIndex* f = c.mesh.triangles.data() + 3 * t;
+  const float* X = c.mesh.xyz.data();
+  const float* N = c.normals.data();
+  return make_mapping_triangle(load3(X, f[0]), load3(X, f[1]), load3(X, f[2]), load3(N, f[0]), load3(N, f[1]), load3(N, f[2]));
+}
+}  // namespace
+
+bool NearestFallback::map(const float* p, const MappingSettings& settings, Candidate* best, MappingStats* s) const {
+  const Impl& im = ready();
   TriangleIndex nearest = kNoTriangle;
   im.query->distance(load3(p), &nearest);
   if (nearest == kNoTriangle) return false;
-  // The nearest triangle grown by kFallbackRings rings of vertex-adjacent triangles.
-  std::vector<std::uint32_t> coarse = {static_cast<std::uint32_t>(nearest)};
-  for (int ring = 0; ring < kFallbackRings; ++ring) {
-    const std::size_t before = coarse.size();
-    for (std::size_t i = 0; i < before; ++i)
-      for (int k = 0; k < 3; ++k) {
-        const VertexIndex v = base.triangles[3 * std::size_t(coarse[i]) + k];
-        coarse.insert(coarse.end(), im.ring.begin() + im.ring_start[v], im.ring.begin() + im.ring_start[v + 1]);
-      }
-    std::sort(coarse.begin(), coarse.end());
-    coarse.erase(std::unique(coarse.begin(), coarse.end()), coarse.end());
-  }
+  std::vector<std::uint32_t> coarse;
+  im.coarse_set(control_.base, nearest, &coarse);
   const Vec3 V = load3(p);
-  const TriangleMesh& m = control_.mesh;
-  const float* X = m.xyz.data();
-  const float* N = control_.normals.data();
   Candidate cand;
   bool have = false;
   for (std::uint32_t ct : coarse)
     for (std::uint64_t t = ct * im.children; t < (ct + 1) * im.children; ++t) {
       ++s->candidates;
-      const VertexIndex* f = m.triangles.data() + 3 * t;
-      const MappingTriangle mt =
-          make_mapping_triangle(load3(X, f[0]), load3(X, f[1]), load3(X, f[2]), load3(N, f[0]), load3(N, f[1]), load3(N, f[2]));
+      const MappingTriangle mt = subdivided_mapping_triangle(control_, t);
       if (!map_point(mt, static_cast<TriangleIndex>(t), V, settings.direction, &cand, &settings.heuristics)) continue;
       if (heuristics_accept(settings.heuristics, have ? best : nullptr, cand)) {
         *best = cand;
@@ -282,6 +305,73 @@ bool NearestFallback::map(const float* p, const MappingSettings& settings, Candi
       }
     }
   return have;
+}
+
+void NearestFallback::map_many(const float* xyz, const std::vector<std::uint32_t>& ids, const MappingSettings& settings,
+                               Candidate* best, char* have, MappingStats* stats) const {
+  if (ids.empty()) return;
+  const Impl& im = ready();
+  // Each point's candidates depend only on its nearest base triangle: points are taken in the
+  // order of that triangle, and each worker keeps the mapping data of the subdivided triangles
+  // it has built, which its next points (the same or neighbouring triangles) mostly reuse.
+  std::vector<std::uint64_t> order(ids.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ids.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t k = r.begin(); k < r.end(); ++k) {
+      TriangleIndex nearest = kNoTriangle;
+      im.query->distance(load3(xyz + 3 * std::size_t(ids[k])), &nearest);
+      order[k] = std::uint64_t(nearest) << 32 | k;  // kNoTriangle sorts last
+    }
+  });
+  std::sort(order.begin(), order.end());
+  const std::size_t children = static_cast<std::size_t>(im.children);
+  tbb::combinable<MappingStats> part;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, order.size(), 512), [&](const tbb::blocked_range<std::size_t>& r) {
+    MappingStats& s = part.local();
+    std::unordered_map<std::uint32_t, std::size_t> slot_of;  // base triangle -> its children's data
+    std::vector<MappingTriangle> data;
+    std::vector<std::uint32_t> coarse;
+    std::vector<const MappingTriangle*> group;
+    TriangleIndex group_of = kNoTriangle;
+    for (std::size_t k = r.begin(); k < r.end(); ++k) {
+      const TriangleIndex nearest = static_cast<TriangleIndex>(order[k] >> 32);
+      if (nearest == kNoTriangle) break;
+      if (nearest != group_of) {
+        group_of = nearest;
+        im.coarse_set(control_.base, nearest, &coarse);
+        if (slot_of.size() + coarse.size() > 4096) {
+          slot_of.clear();
+          data.clear();
+        }
+        group.clear();
+        for (std::uint32_t ct : coarse) {
+          auto [it, added] = slot_of.try_emplace(ct, data.size());
+          if (added)
+            for (std::size_t c = 0; c < children; ++c) data.push_back(subdivided_mapping_triangle(control_, std::uint64_t(ct) * children + c));
+          group.push_back(nullptr);  // pointers are taken once data stops growing
+        }
+        for (std::size_t g = 0; g < coarse.size(); ++g) group[g] = data.data() + slot_of[coarse[g]];
+      }
+      const std::uint32_t id = ids[static_cast<std::uint32_t>(order[k])];
+      const Vec3 V = load3(xyz + 3 * std::size_t(id));
+      Candidate cand, incumbent;
+      bool mapped = false;
+      for (std::size_t g = 0; g < coarse.size(); ++g)
+        for (std::size_t c = 0; c < children; ++c) {
+          ++s.candidates;
+          const TriangleIndex t = static_cast<TriangleIndex>(std::uint64_t(coarse[g]) * children + c);
+          if (!map_point(group[g][c], t, V, settings.direction, &cand, &settings.heuristics)) continue;
+          if (heuristics_accept(settings.heuristics, mapped ? &incumbent : nullptr, cand)) {
+            incumbent = cand;
+            mapped = true;
+          }
+        }
+      if (mapped) {
+        best[id] = incumbent;
+        have[id] = 1;
+      }
+    }
+  });
+  part.combine_each([&](const MappingStats& s) { stats->merge(s); });
 }
 
 std::size_t Mapper::memory_bytes() const { return triangles_.size() * sizeof(MappingTriangle) + grid_.memory_bytes(); }

@@ -68,9 +68,14 @@ class NearestFallback {
   NearestFallback& operator=(const NearestFallback&) = delete;
   // Maps p through the heuristics over its fallback candidates; false when none is accepted.
   bool map(const float* p, const MappingSettings& settings, Candidate* best, MappingStats* s) const;
+  // map() for the points ids[k] (packed xyz), in parallel: best[ids[k]] and have[ids[k]] are set
+  // for each point accepted, to map()'s result.
+  void map_many(const float* xyz, const std::vector<std::uint32_t>& ids, const MappingSettings& settings, Candidate* best,
+                char* have, MappingStats* s) const;
 
  private:
   struct Impl;
+  const Impl& ready() const;
   const Control& control_;
   std::unique_ptr<Impl> impl_;
 };

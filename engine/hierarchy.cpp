@@ -8,6 +8,7 @@
 #include "engine/compare.hpp"
 #include "engine/control.hpp"
 #include "engine/fit.hpp"
+#include "engine/parallel.hpp"
 #include "engine/parameterize.hpp"
 #include "engine/timing.hpp"
 #include "formats/atomic_file.hpp"
@@ -75,7 +76,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   json refine_reports = json::object();
   const auto level = [&](const std::string& name, const TriangleMesh& base, int loops) {
     auto t0 = Clock::now();
-    const TriangleMesh pre = loop_subdivide(base, loops);
+    const TriangleMesh pre = loop_subdivide(base, loops, tbb_for);
     write_ply(path("preliminary_" + name + ".ply"), pre, false, "dermis hierarchy: preliminary " + name);
     steps["subdivide_" + name] = since(t0);
     t0 = Clock::now();
@@ -112,8 +113,8 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
     files[name] = {{"file", name + ".detail"}, {"vertices", refined.vertex_count()}, {"on", "structure of " + std::to_string(pre.triangle_count()) + " triangles"}};
   };
   detail("D_M-L", medium, pre_medium);
-  detail("D_H-M", high, s.high_from_low ? loop_subdivide(medium, 2) : pre_high);
-  detail("D_H-L", high, s.high_from_low ? pre_high : loop_subdivide(low, 4));
+  detail("D_H-M", high, s.high_from_low ? loop_subdivide(medium, 2, tbb_for) : pre_high);
+  detail("D_H-L", high, s.high_from_low ? pre_high : loop_subdivide(low, 4, tbb_for));
   steps["details"] = since(t);
 
   // Distances from each level to the scan.

@@ -1,3 +1,4 @@
+#include "engine/parallel.hpp"
 #include "engine/refine.hpp"
 
 #include <tbb/parallel_for.h>
@@ -72,7 +73,7 @@ RefineReport refine_model(const RefineSettings& s) {
   std::vector<float> normals;
   if (s.mode == ProjectionMode::kVertexNormal) {
     normals.resize(pre.xyz.size());
-    vertex_normals(pre.xyz, pre.triangles, NormalWeighting::kEqual, normals);
+    vertex_normals(pre.xyz, pre.triangles, NormalWeighting::kEqual, normals, tbb_for);
   }
   const TriangleScene scene(scan);
   const double limit = s.max_displacement * bounding_box(scan.xyz).diagonal();

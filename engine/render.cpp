@@ -1,3 +1,4 @@
+#include "engine/parallel.hpp"
 #include "engine/render.hpp"
 
 #include <tbb/parallel_for.h>
@@ -114,7 +115,7 @@ RenderedView render_view(const Layer& layer, const View& view, const Camera& cam
   right = normalized(right);
   const Vec3 vup = cross(right, w);
   std::vector<float> normals(m.xyz.size());
-  vertex_normals(m.xyz, m.triangles, NormalWeighting::kEqual, normals);
+  vertex_normals(m.xyz, m.triangles, NormalWeighting::kEqual, normals, tbb_for);
   const TriangleScene scene(m);
   RenderedView out;
   out.image = Image(width, height, kBackground);

@@ -141,7 +141,8 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
   const PointGrid grid(xyz, ids, control_.mean_edge + 2 * e);
   const TriangleMesh& m = control_.mesh;
   const std::size_t nt = m.triangle_count();
-  constexpr std::size_t kBlock = 1 << 15;
+  constexpr std::size_t kBlock = 1 << 15;  // a multiple of kCluster
+  constexpr std::size_t kBatch = 64;
   const std::size_t blocks = (nt + kBlock - 1) / kBlock;
   std::vector<std::vector<Pair>> pairs(blocks);
   std::atomic<std::uint64_t> box_pairs{0}, tested{0};
@@ -149,47 +150,73 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
   const HeuristicSettings& h = settings_.heuristics;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
     std::uint64_t in_box = 0, seen = 0;
-    std::vector<std::uint32_t> in_box_ids;
+    std::vector<std::uint32_t> near, in_box_ids;
+    near.reserve(kBatch);
+    Box3 slices[kMaxSearchSlices];
     for (std::size_t b = r.begin(); b < r.end(); ++b) {
       std::vector<Pair>& out = pairs[b];
-      for (std::size_t t = b * kBlock; t < std::min(nt, (b + 1) * kBlock); ++t) {
-        if (t % kCluster == 0) {
-          // Expanding the run's box by e in float bounds every member's expanded box (rounding
-          // is monotonic), so a skipped run has no pair.
-          Box3 cb = clusters_[t / kCluster];
-          for (int k = 0; k < 3; ++k) {
-            cb.lo[k] -= ef;
-            cb.hi[k] += ef;
-          }
-          if (!grid.any_in(cb)) {
-            t += kCluster - 1;
-            continue;
-          }
+      const auto try_pair = [&](const MappingTriangle& mt, std::size_t t, std::uint32_t i) {
+        Pair pr;
+        if (!map_point(mt, static_cast<TriangleIndex>(t), load3(grid.pts.data() + 3 * std::size_t(i)), settings_.direction, &pr.c, &h))
+          return;
+        pr.slot = grid.slots[i];
+        out.push_back(pr);
+      };
+      for (std::size_t t0 = b * kBlock; t0 < std::min(nt, (b + 1) * kBlock); t0 += kCluster) {
+        // The run's points: its box expanded by e in float bounds every member's expanded box
+        // (rounding is monotonic), so a run without points has no pair, and each member's points
+        // are among the run's. Up to kBatch of them are gathered once for the whole run.
+        Box3 cb = clusters_[t0 / kCluster];
+        for (int k = 0; k < 3; ++k) {
+          cb.lo[k] -= ef;
+          cb.hi[k] += ef;
         }
-        const Box3 box = expanded_triangle_box(m.xyz.data(), m.triangles.data() + 3 * t, ef);
-        in_box_ids.clear();
-        seen += grid.for_each_in(box, [&](std::uint32_t i) {
-          in_box_ids.push_back(i);
+        near.clear();
+        bool many = false;
+        seen += grid.for_each_in(cb, [&](std::uint32_t i) {
+          if (near.size() == kBatch) return many = true;
+          near.push_back(i);
           return false;
         });
-        if (in_box_ids.empty()) continue;
-        in_box += in_box_ids.size();
-        const MappingTriangle mt = mapping_triangle_of(control_, static_cast<TriangleIndex>(t));
-        // Many points in the box: the heuristic-2 slices reject most of them for less than
-        // map_point would cost (measured: not worth it below about 32 points).
-        Box3 slices[kMaxSearchSlices];
-        const int ns = in_box_ids.size() >= 32 ? search_slices(mt, box, h, slices) : -1;
-        for (std::uint32_t i : in_box_ids) {
-          const float* p = grid.pts.data() + 3 * std::size_t(i);
-          if (ns >= 0) {
-            bool in_slice = false;
-            for (int k = 0; k < ns && !in_slice; ++k) in_slice = slices[k].contains(p);
-            if (!in_slice) continue;
+        if (near.empty()) continue;
+        for (std::size_t t = t0; t < std::min(nt, t0 + kCluster); ++t) {
+          const Box3 box = expanded_triangle_box(m.xyz.data(), m.triangles.data() + 3 * t, ef);
+          if (many) {
+            // Crowded (the wide retries): only the heuristic-2 slices of the box can hold a
+            // pair, and they hold far fewer points than the box; a point in several slices is
+            // taken in the first.
+            if (!grid.any_in(box)) continue;
+            const MappingTriangle mt = mapping_triangle_of(control_, static_cast<TriangleIndex>(t));
+            const int ns = search_slices(mt, box, h, slices);
+            for (int k = 0; k < ns; ++k)
+              seen += grid.for_each_in(slices[k], [&](std::uint32_t i) {
+                const float* p = grid.pts.data() + 3 * std::size_t(i);
+                for (int j = 0; j < k; ++j)
+                  if (slices[j].contains(p)) return false;
+                ++in_box;
+                try_pair(mt, t, i);
+                return false;
+              });
+            continue;
           }
-          Pair pr;
-          if (!map_point(mt, static_cast<TriangleIndex>(t), load3(p), settings_.direction, &pr.c, &h)) continue;
-          pr.slot = grid.slots[i];
-          out.push_back(pr);
+          in_box_ids.clear();
+          for (std::uint32_t i : near)
+            if (box.contains(grid.pts.data() + 3 * std::size_t(i))) in_box_ids.push_back(i);
+          if (in_box_ids.empty()) continue;
+          in_box += in_box_ids.size();
+          const MappingTriangle mt = mapping_triangle_of(control_, static_cast<TriangleIndex>(t));
+          // Many points in the box: the heuristic-2 slices reject most of them for less than
+          // map_point would cost (measured: not worth it below about 32 points).
+          const int ns = in_box_ids.size() >= 32 ? search_slices(mt, box, h, slices) : -1;
+          for (std::uint32_t i : in_box_ids) {
+            if (ns >= 0) {
+              const float* p = grid.pts.data() + 3 * std::size_t(i);
+              bool in_slice = false;
+              for (int k = 0; k < ns && !in_slice; ++k) in_slice = slices[k].contains(p);
+              if (!in_slice) continue;
+            }
+            try_pair(mt, t, i);
+          }
         }
       }
     }
@@ -237,11 +264,11 @@ void SweepMapper::map(const float* xyz, std::size_t n, MappingRecord* out, Mappi
   const auto run_fallback = [&] {
     if (!settings_.nearest_fallback || fell_back) return;
     fell_back = true;
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
-      MappingStats& ps = part.local();
-      for (std::size_t i = r.begin(); i < r.end(); ++i)
-        if (!have[i] && fallback_.map(xyz + 3 * i, settings_, &best[i], &ps)) have[i] = by_fallback[i] = 1;
-    });
+    std::vector<std::uint32_t> left;
+    for (std::size_t i = 0; i < n; ++i)
+      if (!have[i]) left.push_back(static_cast<std::uint32_t>(i));
+    fallback_.map_many(xyz, left, settings_, best.data(), have.data(), &s);
+    for (std::uint32_t i : left) by_fallback[i] = have[i];
   };
   pass(xyz, ids, settings_.expansion, &best, &have, &s);
   for (int level = 1; level <= settings_.expansion_retries; ++level) {

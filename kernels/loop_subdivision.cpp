@@ -44,12 +44,17 @@ EdgeTable build_edge_table(Span<const VertexIndex> triangles) {
   e.of_corner.resize(corners);
   e.keys.reserve(corners / 2 + 16);
   e.faces.reserve(corners / 2 + 16);
+  e.corners.reserve(corners + 32);
   for (std::size_t v = 0; v < nv; ++v) {
     for (std::uint32_t i = start[v]; i < start[v + 1]; ++i) {
       const std::uint64_t k = std::uint64_t(v) << 32 | other[i];
       if (e.keys.empty() || e.keys.back() != k) {
         e.keys.push_back(k);
         e.faces.push_back(0);
+        e.corners.push_back(order[i]);
+        e.corners.push_back(EdgeTable::kNoCorner);
+      } else if (e.faces.back() == 1) {
+        e.corners.back() = order[i];
       }
       e.faces.back() += 1;
       e.of_corner[order[i]] = static_cast<std::uint32_t>(e.keys.size() - 1);
@@ -58,24 +63,37 @@ EdgeTable build_edge_table(Span<const VertexIndex> triangles) {
   return e;
 }
 
-TriangleMesh loop_subdivide(const TriangleMesh& mesh) {
+TriangleMesh loop_subdivide(const TriangleMesh& mesh, const ParallelFor& pf) {
   const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
   const EdgeTable edges = build_edge_table(mesh.triangles);
   const std::size_t ne = edges.keys.size();
   const float* X = mesh.xyz.data();
+  const VertexIndex* T = mesh.triangles.data();
 
   TriangleMesh out;
   out.xyz.resize(3 * (nv + ne));
 
-  // Edge points: accumulate the opposite vertices of each interior edge.
-  std::vector<Vec3> opposite(ne);
-  for (std::size_t t = 0; t < nt; ++t) {
-    for (int k = 0; k < 3; ++k) {
-      const std::uint32_t e = edges.of_corner[3 * t + k];
-      if (edges.faces[e] == 2) opposite[e] += load3(X, mesh.triangles[3 * t + (k + 2) % 3]);
+  // Edge points. An interior edge's opposite vertices are summed in corner order (its two
+  // corners, ascending).
+  pf(ne, 16384, [&](std::size_t b, std::size_t end) {
+    for (std::size_t e = b; e < end; ++e) {
+      const Vec3 pa = load3(X, static_cast<VertexIndex>(edges.keys[e] >> 32));
+      const Vec3 pb = load3(X, static_cast<VertexIndex>(edges.keys[e] & 0xffffffffu));
+      if (edges.faces[e] != 2) {
+        store3(out.xyz.data() + 3 * (nv + e), (pa + pb) * 0.5);
+        continue;
+      }
+      Vec3 opposite;
+      for (int k = 0; k < 2; ++k) {
+        const std::uint32_t c = edges.corners[2 * e + k];
+        const std::size_t t = c / 3;
+        opposite += load3(X, T[3 * t + (c - 3 * t + 2) % 3]);
+      }
+      store3(out.xyz.data() + 3 * (nv + e), (pa + pb) * 0.375 + opposite * 0.125);
     }
-  }
-  // Vertex rules: neighbour sums over all edges, boundary-neighbour sums over crease edges.
+  });
+  // Vertex rules: neighbour sums over all edges, boundary-neighbour sums over crease edges, in
+  // edge order.
   std::vector<Vec3> ring(nv), crease_ring(nv);
   std::vector<std::uint32_t> valence(nv, 0), crease_count(nv, 0);
   for (std::size_t e = 0; e < ne; ++e) {
@@ -87,39 +105,41 @@ TriangleMesh loop_subdivide(const TriangleMesh& mesh) {
     if (edges.faces[e] != 2) {
       crease_ring[a] += pb; crease_ring[b] += pa;
       ++crease_count[a]; ++crease_count[b];
-      store3(out.xyz.data() + 3 * (nv + e), (pa + pb) * 0.5);
-    } else {
-      store3(out.xyz.data() + 3 * (nv + e), (pa + pb) * 0.375 + opposite[e] * 0.125);
     }
   }
-  for (std::size_t i = 0; i < nv; ++i) {
-    const Vec3 p = load3(X, i);
-    Vec3 q = p;
-    if (crease_count[i] == 0 && valence[i] > 0) {
-      const double n = valence[i];
-      const double c = 0.375 + 0.25 * std::cos(2.0 * M_PI / n);
-      const double beta = (0.625 - c * c) / n;
-      q = p * (1.0 - n * beta) + ring[i] * beta;
-    } else if (crease_count[i] == 2) {
-      q = p * 0.75 + crease_ring[i] * 0.125;
+  pf(nv, 16384, [&](std::size_t b, std::size_t end) {
+    for (std::size_t i = b; i < end; ++i) {
+      const Vec3 p = load3(X, i);
+      Vec3 q = p;
+      if (crease_count[i] == 0 && valence[i] > 0) {
+        const double n = valence[i];
+        const double c = 0.375 + 0.25 * std::cos(2.0 * M_PI / n);
+        const double beta = (0.625 - c * c) / n;
+        q = p * (1.0 - n * beta) + ring[i] * beta;
+      } else if (crease_count[i] == 2) {
+        q = p * 0.75 + crease_ring[i] * 0.125;
+      }
+      store3(out.xyz.data() + 3 * i, q);
     }
-    store3(out.xyz.data() + 3 * i, q);
-  }
+  });
   out.triangles.resize(12 * nt);
-  for (std::size_t t = 0; t < nt; ++t) {
-    const VertexIndex a = mesh.triangles[3 * t], b = mesh.triangles[3 * t + 1], c = mesh.triangles[3 * t + 2];
-    const VertexIndex ab = static_cast<VertexIndex>(nv + edges.of_corner[3 * t]);
-    const VertexIndex bc = static_cast<VertexIndex>(nv + edges.of_corner[3 * t + 1]);
-    const VertexIndex ca = static_cast<VertexIndex>(nv + edges.of_corner[3 * t + 2]);
-    const VertexIndex quad[12] = {a, ab, ca, ab, b, bc, ca, bc, c, ab, bc, ca};
-    std::copy(quad, quad + 12, out.triangles.begin() + 12 * t);
-  }
+  pf(nt, 16384, [&](std::size_t b, std::size_t end) {
+    for (std::size_t t = b; t < end; ++t) {
+      const VertexIndex a = T[3 * t], bb = T[3 * t + 1], c = T[3 * t + 2];
+      const VertexIndex ab = static_cast<VertexIndex>(nv + edges.of_corner[3 * t]);
+      const VertexIndex bc = static_cast<VertexIndex>(nv + edges.of_corner[3 * t + 1]);
+      const VertexIndex ca = static_cast<VertexIndex>(nv + edges.of_corner[3 * t + 2]);
+      const VertexIndex quad[12] = {a, ab, ca, ab, bb, bc, ca, bc, c, ab, bc, ca};
+      std::copy(quad, quad + 12, out.triangles.begin() + 12 * t);
+    }
+  });
   return out;
 }
 
-TriangleMesh loop_subdivide(const TriangleMesh& mesh, int levels) {
-  TriangleMesh m = mesh;
-  for (int i = 0; i < levels; ++i) m = loop_subdivide(m);
+TriangleMesh loop_subdivide(const TriangleMesh& mesh, int levels, const ParallelFor& pf) {
+  if (levels <= 0) return mesh;
+  TriangleMesh m = loop_subdivide(mesh, pf);
+  for (int i = 1; i < levels; ++i) m = loop_subdivide(m, pf);
   return m;
 }
 

@@ -16,6 +16,7 @@
 
 #include <vector>
 
+#include "kernels/parallel.hpp"
 #include "kernels/types.hpp"
 
 namespace dermis {
@@ -32,13 +33,18 @@ struct EdgeTable {
   std::vector<std::uint64_t> keys;   // (min << 32) | max, ascending
   std::vector<std::uint32_t> faces;  // incident face count per edge
   std::vector<std::uint32_t> of_corner;  // edge id of each triangle corner's edge: 3 per triangle, edge (i, i+1)
+  // The first two corners of each edge, ascending (2 per edge; kNoCorner when it has one).
+  static constexpr std::uint32_t kNoCorner = 0xffffffffu;
+  std::vector<std::uint32_t> corners;
 };
 EdgeTable build_edge_table(Span<const VertexIndex> triangles);
 
 // One level of Loop subdivision. Indices must be < the vertex count (the caller validates).
-TriangleMesh loop_subdivide(const TriangleMesh& mesh);
+// `pf` may run the per-edge, per-vertex and per-triangle rules in parallel: each writes its own
+// outputs and every sum keeps its order, so the result is the same bits for any split.
+TriangleMesh loop_subdivide(const TriangleMesh& mesh, const ParallelFor& pf = serial_for);
 
 // `levels` levels of Loop subdivision (0 returns a copy).
-TriangleMesh loop_subdivide(const TriangleMesh& mesh, int levels);
+TriangleMesh loop_subdivide(const TriangleMesh& mesh, int levels, const ParallelFor& pf = serial_for);
 
 }  // namespace dermis

@@ -1,6 +1,7 @@
 // Vertex normals of a triangle mesh.
 #pragma once
 
+#include "kernels/parallel.hpp"
 #include "kernels/types.hpp"
 
 namespace dermis {
@@ -22,8 +23,9 @@ Vec3 face_normal(const Vec3& a, const Vec3& b, const Vec3& c);
 // `xyz`: 3 * vertex_count floats; `triangles`: 3 * triangle_count indices, each < vertex_count
 // (the caller validates). Degenerate faces contribute nothing; a vertex with no non-degenerate
 // adjacent face, or whose face normals cancel (|sum| <= 1e-6 of their count), gets the zero
-// vector, which the mapping treats as unusable.
+// vector, which the mapping treats as unusable. `pf` may run the per-face and per-vertex work in
+// parallel; the sums are taken in triangle order whatever it does, so the result is the same.
 void vertex_normals(Span<const float> xyz, Span<const VertexIndex> triangles, NormalWeighting weighting,
-                    Span<float> normals);
+                    Span<float> normals, const ParallelFor& pf = serial_for);
 
 }  // namespace dermis

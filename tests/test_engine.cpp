@@ -7,12 +7,14 @@
 
 #include "engine/compare.hpp"
 #include "engine/control.hpp"
+#include "engine/parallel.hpp"
 #include "engine/parameterize.hpp"
 #include "engine/sweep.hpp"
 #include "engine/reconstruct.hpp"
 #include "engine/simplify.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
+#include "kernels/normals.hpp"
 #include "support.hpp"
 
 using namespace dermis;
@@ -90,6 +92,29 @@ TEST_CASE("the grid search and the sweep choose exactly the mappings of the lite
           CHECK(ss.by_fallback > 0);  // the case exercises it
         }
       }
+    }
+  }
+}
+
+TEST_CASE("Loop subdivision and vertex normals give the serial bits when run in parallel", "[engine][parallel]") {
+  // rvcg_humface is open (boundary and corner rules); igea closed. Chunks of the parallel loops
+  // must neither race nor reorder a sum: the result must be the serial one, bit for bit.
+  for (const char* name : {"rvcg_humface", "igea"}) {
+    INFO(name);
+    const TriangleMesh scan = read_mesh(shared_scan(name));
+    const TriangleMesh serial = loop_subdivide(scan, 2);
+    const TriangleMesh parallel = loop_subdivide(scan, 2, tbb_for);
+    REQUIRE(parallel.triangles == serial.triangles);
+    REQUIRE(parallel.xyz.size() == serial.xyz.size());
+    CHECK(std::memcmp(parallel.xyz.data(), serial.xyz.data(), serial.xyz.size() * sizeof(float)) == 0);
+    for (NormalWeighting w : {NormalWeighting::kEqual, NormalWeighting::kAngle}) {
+      std::vector<float> a(serial.xyz.size()), b(serial.xyz.size());
+      vertex_normals(serial.xyz, serial.triangles, w, a);
+      vertex_normals(serial.xyz, serial.triangles, w, b, tbb_for);
+      CHECK(std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0);
+      double len = 0;
+      for (std::size_t i = 0; i < 3 * 1000; i += 3) len += std::sqrt(a[i] * a[i] + a[i + 1] * a[i + 1] + a[i + 2] * a[i + 2]);
+      CHECK(len == Approx(1000.0).epsilon(1e-3));  // unit normals, not an all-zero agreement
     }
   }
 }

@@ -24,6 +24,7 @@
 #include "engine/report.hpp"
 #include "engine/fit.hpp"
 #include "engine/hierarchy.hpp"
+#include "engine/parallel.hpp"
 #include "engine/refine.hpp"
 #include "engine/timing.hpp"
 #include "engine/generate.hpp"
@@ -387,7 +388,7 @@ int main(int argc, char** argv) {
       check_output(d_out, {d_in});
       TriangleMesh m = read_mesh(d_in);
       validate_mesh(m, d_in);
-      const TriangleMesh out = loop_subdivide(m, d_levels);
+      const TriangleMesh out = loop_subdivide(m, d_levels, tbb_for);
       write_mesh(d_out, out, "dermis subdivide --levels " + std::to_string(d_levels));
       json j = {{"schema", "dermis.subdivide/1"}, {"subject_vertices", m.vertex_count()}, {"subject_triangles", m.triangle_count()},
                 {"levels", d_levels}, {"output_vertices", out.vertex_count()}, {"output_triangles", out.triangle_count()},
