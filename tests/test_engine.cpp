@@ -112,9 +112,10 @@ TEST_CASE("Loop subdivision and vertex normals give the serial bits when run in 
       vertex_normals(serial.xyz, serial.triangles, w, a);
       vertex_normals(serial.xyz, serial.triangles, w, b, tbb_for);
       CHECK(std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0);
-      double len = 0;
-      for (std::size_t i = 0; i < 3 * 1000; i += 3) len += std::sqrt(a[i] * a[i] + a[i + 1] * a[i + 1] + a[i + 2] * a[i + 2]);
-      CHECK(len == Approx(1000.0).epsilon(1e-3));  // unit normals, not an all-zero agreement
+      std::size_t unit = 0;  // unit normals, not an all-zero agreement
+      for (std::size_t i = 0; i < a.size(); i += 3)
+        unit += std::fabs(std::sqrt(a[i] * a[i] + a[i + 1] * a[i + 1] + a[i + 2] * a[i + 2]) - 1.0) < 1e-5;
+      CHECK(unit >= a.size() / 3 * 99 / 100);
     }
   }
 }
