@@ -71,6 +71,7 @@ add_library(dermis_engine
   engine/embree_scene.cpp
   engine/simplify.cpp
   engine/interrupt.cpp
+  engine/huge_pages.cpp
   engine/generate.cpp
   engine/fit.cpp
   engine/align.cpp

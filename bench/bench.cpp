@@ -28,6 +28,7 @@
 #include "engine/control.hpp"
 #include "engine/generate.hpp"
 #include "engine/hierarchy.hpp"
+#include "engine/huge_pages.hpp"
 #include "engine/render.hpp"
 #include "engine/parameterize.hpp"
 #include "engine/reconstruct.hpp"
@@ -227,6 +228,7 @@ std::string shared_data() {
 }  // namespace
 
 int main(int argc, char** argv) {
+  reexec_with_huge_pages(argv);  // as the dermis CLI does, so children measure what users get
   std::vector<std::string> a(argv + 1, argv + argc);
   if (!a.empty() && a[0] == "--child") {
     // --child MODE THREADS SCAN CONTROL LEVELS SKIN OUT

@@ -24,6 +24,7 @@
 #include "engine/report.hpp"
 #include "engine/fit.hpp"
 #include "engine/hierarchy.hpp"
+#include "engine/huge_pages.hpp"
 #include "engine/parallel.hpp"
 #include "engine/refine.hpp"
 #include "engine/timing.hpp"
@@ -120,19 +121,6 @@ NormalWeighting parse_normals(const std::string& s) { return s == "angle" ? Norm
 Direction parse_direction(const std::string& s) { return s == "exact" ? Direction::kExact : Direction::kThesis; }
 
 }  // namespace
-
-// Large arrays (the control's search structures, tiles) are touched once each; with 4 KiB pages
-// the kernel's page faults cost a third of a run on this kind of machine. glibc's tunable
-// glibc.malloc.hugetlb=1 makes malloc advise transparent huge pages, and it is read only at
-// start-up, so the process re-executes itself once with it set (DERMIS_NO_REEXEC=1 disables).
-void reexec_with_huge_pages(char** argv) {
-  const char* t = std::getenv("GLIBC_TUNABLES");
-  if (std::getenv("DERMIS_NO_REEXEC") || (t && std::strstr(t, "glibc.malloc.hugetlb"))) return;
-  std::string v = t && *t ? std::string(t) + ":glibc.malloc.hugetlb=1" : "glibc.malloc.hugetlb=1";
-  ::setenv("GLIBC_TUNABLES", v.c_str(), 1);
-  ::setenv("DERMIS_NO_REEXEC", "1", 1);
-  ::execv("/proc/self/exe", argv);  // returns only on failure: carry on without
-}
 
 int main(int argc, char** argv) {
   reexec_with_huge_pages(argv);
