@@ -11,8 +11,10 @@ namespace dermis {
 
 struct SurfaceQuery::Impl {
   const TriangleMesh& mesh;
-  TriangleScene scene;
-  explicit Impl(const TriangleMesh& m) : mesh(m), scene(m) {}
+  std::unique_ptr<TriangleScene> own;
+  const TriangleScene* scene;
+  explicit Impl(const TriangleMesh& m) : mesh(m), own(std::make_unique<TriangleScene>(m)), scene(own.get()) {}
+  Impl(const TriangleMesh& m, const TriangleScene& s) : mesh(m), scene(&s) {}
 };
 
 namespace {
@@ -40,6 +42,7 @@ bool closest_point_callback(RTCPointQueryFunctionArguments* args) {
 }  // namespace
 
 SurfaceQuery::SurfaceQuery(const TriangleMesh& mesh) : impl_(new Impl(mesh)) {}
+SurfaceQuery::SurfaceQuery(const TriangleMesh& mesh, const TriangleScene& scene) : impl_(new Impl(mesh, scene)) {}
 
 SurfaceQuery::~SurfaceQuery() = default;
 
@@ -53,7 +56,7 @@ double SurfaceQuery::distance(const Vec3& p, TriangleIndex* triangle) const {
   q.radius = std::numeric_limits<float>::infinity();
   RTCPointQueryContext ctx;
   rtcInitPointQueryContext(&ctx);
-  rtcPointQuery(impl_->scene.get(), &q, &ctx, closest_point_callback, &st);
+  rtcPointQuery(impl_->scene->get(), &q, &ctx, closest_point_callback, &st);
   if (triangle) *triangle = st.triangle;
   return st.best;
 }
@@ -78,6 +81,11 @@ DistanceStats one_way(const TriangleMesh& from, const SurfaceQuery& to) {
 }  // namespace
 
 CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b) {
+  const SurfaceQuery qb(b);
+  return compare_meshes(a, b, qb);
+}
+
+CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const SurfaceQuery& qb) {
   const auto t0 = std::chrono::steady_clock::now();
   CompareReport r;
   r.a_vertices = a.vertex_count();
@@ -85,10 +93,7 @@ CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b) {
   r.b_vertices = b.vertex_count();
   r.b_triangles = b.triangle_count();
   r.diagonal = bounding_box(b.xyz).diagonal();
-  {
-    const SurfaceQuery qb(b);
-    r.a_to_b = one_way(a, qb);
-  }
+  r.a_to_b = one_way(a, qb);
   {
     const SurfaceQuery qa(a);
     r.b_to_a = one_way(b, qa);

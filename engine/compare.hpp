@@ -11,10 +11,14 @@
 
 namespace dermis {
 
+class TriangleScene;  // engine/embree_scene.hpp
+
 // An Embree scene over a triangle mesh for closest-point queries. Thread-safe queries.
 class SurfaceQuery {
  public:
   explicit SurfaceQuery(const TriangleMesh& mesh);  // the mesh must outlive the query
+  // Over a scene already built on `mesh` (both must outlive the query).
+  SurfaceQuery(const TriangleMesh& mesh, const TriangleScene& scene);
   ~SurfaceQuery();
   SurfaceQuery(const SurfaceQuery&) = delete;
   SurfaceQuery& operator=(const SurfaceQuery&) = delete;
@@ -37,5 +41,7 @@ struct CompareReport {
 };
 
 CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b);
+// The same with B's query given (one built once serves several comparisons with B).
+CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const SurfaceQuery& b_query);
 
 }  // namespace dermis

@@ -7,6 +7,7 @@
 
 #include "engine/compare.hpp"
 #include "engine/control.hpp"
+#include "engine/embree_scene.hpp"
 #include "engine/fit.hpp"
 #include "engine/parallel.hpp"
 #include "engine/parameterize.hpp"
@@ -52,7 +53,11 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   const FitReport fr = fit_feature_model(f);
   steps["fit"] = since(t);
   const TriangleMesh scan = read_mesh(s.scan_path);
+  validate_mesh(scan, s.scan_path);
   const double diag = bounding_box(scan.xyz).diagonal();
+  // One scene over the scan for every refinement (rays) and every distance (point queries).
+  const TriangleScene scan_scene(scan);
+  const SurfaceQuery scan_query(scan, scan_scene);
   TriangleMesh fb = read_mesh(f.output_path);
   if (s.border_rings > 0) {
     fb = extend_border(fb, s.border_width, s.border_rings);
@@ -89,12 +94,12 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
     r.forward = s.forward;
     r.landmarks_path = path("feature_points_on_model.csv");
     r.max_displacement = s.max_displacement;
-    const RefineReport rr = refine_model(r);
+    TriangleMesh refined;
+    const RefineReport rr = refine_model(r, pre, scan, scan_scene, &refined);
     steps["refine_" + name] = since(t0);
     refine_reports[name] = {{"moved", rr.moved}, {"missed", rr.missed}, {"over_threshold", rr.over_threshold},
                             {"nose_region", rr.nose_region}, {"max_move", rr.max_move}};
     files["preliminary_" + name] = mesh_entry("preliminary_" + name + ".ply", pre);
-    const TriangleMesh refined = read_mesh(r.output_path);
     files[name] = mesh_entry(name + ".ply", refined);
     return std::make_pair(pre, refined);
   };
@@ -122,7 +127,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   json distances = json::object();
   for (const auto& [name, m, out] : {std::tuple<const char*, const TriangleMesh*, double*>{"low", &low, &rep.low_rms},
                                      {"medium", &medium, &rep.medium_rms}, {"high", &high, &rep.high_rms}}) {
-    const CompareReport c = compare_meshes(*m, scan);
+    const CompareReport c = compare_meshes(*m, scan, scan_query);
     *out = c.a_to_b.rms() / diag;
     distances[name] = {{"level_to_scan_rms_rel", c.a_to_b.rms() / diag}, {"level_to_scan_max_rel", c.a_to_b.max / diag},
                        {"scan_to_level_rms_rel", c.b_to_a.rms() / diag}, {"scan_to_level_max_rel", c.b_to_a.max / diag},

@@ -33,11 +33,21 @@ double nearest_hit(RTCScene scene, const Vec3& o, const Vec3& dir, double tfar, 
 
 RefineReport refine_model(const RefineSettings& s) {
   const auto t0 = std::chrono::steady_clock::now();
-  RefineReport rep;
   const TriangleMesh pre = read_mesh(s.preliminary_path);
   validate_mesh(pre, s.preliminary_path);
   const TriangleMesh scan = read_mesh(s.scan_path);
   validate_mesh(scan, s.scan_path);
+  if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
+  const TriangleScene scene(scan);
+  RefineReport rep = refine_model(s, pre, scan, scene);
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, const TriangleMesh& scan,
+                          const TriangleScene& scene, TriangleMesh* refined) {
+  const auto t0 = std::chrono::steady_clock::now();
+  RefineReport rep;
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   const Vec3 up = normalized(s.up), fwd0 = s.forward - up * dot(s.forward, up);
   if (norm(fwd0) < 1e-9) throw InputError(s.preliminary_path, "", "--up and --forward must not be parallel");
@@ -75,7 +85,6 @@ RefineReport refine_model(const RefineSettings& s) {
     normals.resize(pre.xyz.size());
     vertex_normals(pre.xyz, pre.triangles, NormalWeighting::kEqual, normals, tbb_for);
   }
-  const TriangleScene scene(scan);
   const double limit = s.max_displacement * bounding_box(scan.xyz).diagonal();
   const std::size_t nv = pre.vertex_count();
   TriangleMesh out = pre;
@@ -126,6 +135,7 @@ RefineReport refine_model(const RefineSettings& s) {
   }
   write_ply(s.output_path, out, false, std::string("dermis refine: ") +
                                            (s.mode == ProjectionMode::kCylindrical ? "cylindrical" : "vertex-normal") + " projection");
+  if (refined) *refined = std::move(out);
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return rep;
 }

@@ -43,4 +43,13 @@ struct RefineReport {
 
 RefineReport refine_model(const RefineSettings& s);
 
+// The same on meshes already in memory (a pipeline refining several levels against one scan):
+// `scan_scene` is built on `scan`, and the preliminary_path and scan_path are used only to name
+// them in errors. The refined model is written to output_path and, when `refined` is given,
+// also returned there.
+class TriangleScene;
+struct TriangleMesh;
+RefineReport refine_model(const RefineSettings& s, const TriangleMesh& preliminary, const TriangleMesh& scan,
+                          const TriangleScene& scan_scene, TriangleMesh* refined = nullptr);
+
 }  // namespace dermis
