@@ -5,7 +5,7 @@
 
 namespace dermis {
 
-EdgeTable build_edge_table(Span<const VertexIndex> triangles) {
+EdgeTable build_edge_table(Span<const VertexIndex> triangles, const ParallelFor& pf) {
   // Corners bucketed by their edge's smaller end (a counting sort, linear), then each bucket
   // sorted by (larger end, corner): the (min, max) order of a full sort, at a fraction of its cost.
   const std::size_t corners = triangles.size() - triangles.size() % 3;
@@ -25,47 +25,56 @@ EdgeTable build_edge_table(Span<const VertexIndex> triangles) {
     for (std::size_t c = 0; c < corners; ++c) order[fill[ends(c).first]++] = static_cast<std::uint32_t>(c);
   }
   std::vector<VertexIndex> other(corners);
-  for (std::size_t i = 0; i < corners; ++i) other[i] = ends(order[i]).second;
-  for (std::size_t v = 0; v < nv; ++v) {
-    // Insertion sort by the larger end; equal ends keep corner order (the bucket is filled in it).
-    for (std::uint32_t i = start[v] + 1; i < start[v + 1]; ++i) {
-      const VertexIndex key = other[i];
-      const std::uint32_t c = order[i];
-      std::uint32_t j = i;
-      for (; j > start[v] && other[j - 1] > key; --j) {
-        other[j] = other[j - 1];
-        order[j] = order[j - 1];
+  // Per bucket: the larger ends, insertion-sorted (equal ends keep corner order, the order the
+  // bucket was filled in), and the number of distinct edges.
+  std::vector<std::uint32_t> edge_start(std::size_t(nv) + 1, 0);
+  pf(nv, 16384, [&](std::size_t v0, std::size_t v1) {
+    for (std::size_t v = v0; v < v1; ++v) {
+      for (std::uint32_t i = start[v]; i < start[v + 1]; ++i) other[i] = ends(order[i]).second;
+      for (std::uint32_t i = start[v] + 1; i < start[v + 1]; ++i) {
+        const VertexIndex key = other[i];
+        const std::uint32_t c = order[i];
+        std::uint32_t j = i;
+        for (; j > start[v] && other[j - 1] > key; --j) {
+          other[j] = other[j - 1];
+          order[j] = order[j - 1];
+        }
+        other[j] = key;
+        order[j] = c;
       }
-      other[j] = key;
-      order[j] = c;
+      std::uint32_t distinct = 0;
+      for (std::uint32_t i = start[v]; i < start[v + 1]; ++i) distinct += i == start[v] || other[i] != other[i - 1];
+      edge_start[v + 1] = distinct;
     }
-  }
+  });
+  for (std::size_t v = 0; v < nv; ++v) edge_start[v + 1] += edge_start[v];
+  const std::size_t ne = edge_start[nv];
   EdgeTable e;
   e.of_corner.resize(corners);
-  e.keys.reserve(corners / 2 + 16);
-  e.faces.reserve(corners / 2 + 16);
-  e.corners.reserve(corners + 32);
-  for (std::size_t v = 0; v < nv; ++v) {
-    for (std::uint32_t i = start[v]; i < start[v + 1]; ++i) {
-      const std::uint64_t k = std::uint64_t(v) << 32 | other[i];
-      if (e.keys.empty() || e.keys.back() != k) {
-        e.keys.push_back(k);
-        e.faces.push_back(0);
-        e.corners.push_back(order[i]);
-        e.corners.push_back(EdgeTable::kNoCorner);
-      } else if (e.faces.back() == 1) {
-        e.corners.back() = order[i];
+  e.keys.resize(ne);
+  e.faces.assign(ne, 0);
+  e.corners.assign(2 * ne, EdgeTable::kNoCorner);
+  pf(nv, 16384, [&](std::size_t v0, std::size_t v1) {
+    for (std::size_t v = v0; v < v1; ++v) {
+      std::size_t k = std::size_t(edge_start[v]) - 1;
+      for (std::uint32_t i = start[v]; i < start[v + 1]; ++i) {
+        if (i == start[v] || other[i] != other[i - 1]) {
+          e.keys[++k] = std::uint64_t(v) << 32 | other[i];
+          e.corners[2 * k] = order[i];
+        } else if (e.faces[k] == 1) {
+          e.corners[2 * k + 1] = order[i];
+        }
+        e.faces[k] += 1;
+        e.of_corner[order[i]] = static_cast<std::uint32_t>(k);
       }
-      e.faces.back() += 1;
-      e.of_corner[order[i]] = static_cast<std::uint32_t>(e.keys.size() - 1);
     }
-  }
+  });
   return e;
 }
 
 TriangleMesh loop_subdivide(const TriangleMesh& mesh, const ParallelFor& pf) {
   const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
-  const EdgeTable edges = build_edge_table(mesh.triangles);
+  const EdgeTable edges = build_edge_table(mesh.triangles, pf);
   const std::size_t ne = edges.keys.size();
   const float* X = mesh.xyz.data();
   const VertexIndex* T = mesh.triangles.data();

@@ -37,7 +37,8 @@ struct EdgeTable {
   static constexpr std::uint32_t kNoCorner = 0xffffffffu;
   std::vector<std::uint32_t> corners;
 };
-EdgeTable build_edge_table(Span<const VertexIndex> triangles);
+// `pf` may sort the buckets and write the table in parallel (same result for any split).
+EdgeTable build_edge_table(Span<const VertexIndex> triangles, const ParallelFor& pf = serial_for);
 
 // One level of Loop subdivision. Indices must be < the vertex count (the caller validates).
 // `pf` may run the per-edge, per-vertex and per-triangle rules in parallel: each writes its own
