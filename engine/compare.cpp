@@ -3,7 +3,9 @@
 #include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include "engine/embree_scene.hpp"
 
@@ -23,6 +25,7 @@ struct QueryState {
   Vec3 p;
   double best = std::numeric_limits<double>::infinity();
   TriangleIndex triangle = kNoTriangle;
+  Vec3 closest;
 };
 
 bool closest_point_callback(RTCPointQueryFunctionArguments* args) {
@@ -34,6 +37,7 @@ bool closest_point_callback(RTCPointQueryFunctionArguments* args) {
   if (d < q->best) {
     q->best = d;
     q->triangle = args->primID;
+    q->closest = c;
     args->query->radius = static_cast<float>(d);
     return true;
   }
@@ -47,7 +51,7 @@ SurfaceQuery::SurfaceQuery(const TriangleMesh& mesh, const TriangleScene& scene)
 SurfaceQuery::~SurfaceQuery() = default;
 
 double SurfaceQuery::distance(const Vec3& p, TriangleIndex* triangle) const {
-  QueryState st{&impl_->mesh, p};
+  QueryState st{&impl_->mesh, p, std::numeric_limits<double>::infinity(), kNoTriangle, Vec3{}};
   RTCPointQuery q;
   q.x = static_cast<float>(p.x);
   q.y = static_cast<float>(p.y);
@@ -58,6 +62,24 @@ double SurfaceQuery::distance(const Vec3& p, TriangleIndex* triangle) const {
   rtcInitPointQueryContext(&ctx);
   rtcPointQuery(impl_->scene->get(), &q, &ctx, closest_point_callback, &st);
   if (triangle) *triangle = st.triangle;
+  return st.best;
+}
+
+double SurfaceQuery::distance_within(const Vec3& p, double bound, Vec3* closest) const {
+  QueryState st{&impl_->mesh, p, std::numeric_limits<double>::infinity(), kNoTriangle, Vec3{}};
+  RTCPointQuery q;
+  q.x = static_cast<float>(p.x);
+  q.y = static_cast<float>(p.y);
+  q.z = static_cast<float>(p.z);
+  q.time = 0;
+  // Padded for the float rounding of the query point and of Embree's bounds.
+  const double scale = std::max({std::fabs(p.x), std::fabs(p.y), std::fabs(p.z), 1e-30});
+  q.radius = std::isfinite(bound) ? static_cast<float>(bound * (1 + 1e-5) + 1e-6 * scale) : std::numeric_limits<float>::infinity();
+  RTCPointQueryContext ctx;
+  rtcInitPointQueryContext(&ctx);
+  rtcPointQuery(impl_->scene->get(), &q, &ctx, closest_point_callback, &st);
+  if (st.triangle == kNoTriangle && std::isfinite(bound)) return distance_within(p, std::numeric_limits<double>::infinity(), closest);
+  *closest = st.closest;
   return st.best;
 }
 
@@ -72,7 +94,14 @@ DistanceStats one_way(const TriangleMesh& from, const SurfaceQuery& to) {
   tbb::combinable<DistanceStats> part;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, from.vertex_count(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
     DistanceStats& s = part.local();
-    for (std::size_t i = r.begin(); i < r.end(); ++i) s.add(to.distance(load3(from.xyz.data(), i)));
+    // Neighbouring vertices have neighbouring closest points: the last one bounds the search.
+    Vec3 last;
+    bool have = false;
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const Vec3 p = load3(from.xyz.data(), i);
+      s.add(to.distance_within(p, have ? norm(p - last) : std::numeric_limits<double>::infinity(), &last));
+      have = true;
+    }
   });
   DistanceStats all;
   part.combine_each([&](const DistanceStats& s) { all.merge(s); });

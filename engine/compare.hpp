@@ -24,6 +24,9 @@ class SurfaceQuery {
   SurfaceQuery& operator=(const SurfaceQuery&) = delete;
   // Distance from p to the closest point of the surface; `triangle` receives its triangle.
   double distance(const Vec3& p, TriangleIndex* triangle = nullptr) const;
+  // The same, given a bound: the surface has a point within `bound` of p (infinity: none known);
+  // a tight bound saves most of the search. `closest` receives the closest point.
+  double distance_within(const Vec3& p, double bound, Vec3* closest) const;
   // Distances of n points (packed xyz) in parallel.
   void distances(const float* xyz, std::size_t n, double* out) const;
 
