@@ -153,6 +153,7 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
     std::vector<std::uint32_t> near, in_box_ids;
     near.reserve(kBatch);
     Box3 slices[kMaxSearchSlices];
+    MappingTriangle run[kCluster];
     for (std::size_t b = r.begin(); b < r.end(); ++b) {
       std::vector<Pair>& out = pairs[b];
       const auto try_pair = [&](const MappingTriangle& mt, std::size_t t, std::uint32_t i) {
@@ -179,32 +180,28 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
           return false;
         });
         if (near.empty()) continue;
-        for (std::size_t t = t0; t < std::min(nt, t0 + kCluster); ++t) {
+        const std::size_t t1 = std::min(nt, t0 + kCluster);
+        if (many) {
+          // Crowded (the wide retries): the run's points that may lie in one of its triangles'
+          // heuristic-2 regions (kernels/mapping.hpp: region_cone), then each triangle's among
+          // them, with its heuristic-2 slices when there are many.
+          for (std::size_t t = t0; t < t1; ++t) run[t - t0] = mapping_triangle_of(control_, static_cast<TriangleIndex>(t));
+          const RegionCone cone = region_cone(run, t1 - t0, h.alpha, h.beta);
+          if (cone.none) continue;
+          near.clear();
+          seen += grid.for_each_in(cb, [&](std::uint32_t i) {
+            if (may_be_in_region(cone, grid.pts.data() + 3 * std::size_t(i))) near.push_back(i);
+            return false;
+          });
+        }
+        for (std::size_t t = t0; t < t1; ++t) {
           const Box3 box = expanded_triangle_box(m.xyz.data(), m.triangles.data() + 3 * t, ef);
-          if (many) {
-            // Crowded (the wide retries): only the heuristic-2 slices of the box can hold a
-            // pair, and they hold far fewer points than the box; a point in several slices is
-            // taken in the first.
-            if (!grid.any_in(box)) continue;
-            const MappingTriangle mt = mapping_triangle_of(control_, static_cast<TriangleIndex>(t));
-            const int ns = search_slices(mt, box, h, slices);
-            for (int k = 0; k < ns; ++k)
-              seen += grid.for_each_in(slices[k], [&](std::uint32_t i) {
-                const float* p = grid.pts.data() + 3 * std::size_t(i);
-                for (int j = 0; j < k; ++j)
-                  if (slices[j].contains(p)) return false;
-                ++in_box;
-                try_pair(mt, t, i);
-                return false;
-              });
-            continue;
-          }
           in_box_ids.clear();
           for (std::uint32_t i : near)
             if (box.contains(grid.pts.data() + 3 * std::size_t(i))) in_box_ids.push_back(i);
           if (in_box_ids.empty()) continue;
           in_box += in_box_ids.size();
-          const MappingTriangle mt = mapping_triangle_of(control_, static_cast<TriangleIndex>(t));
+          const MappingTriangle mt = many ? run[t - t0] : mapping_triangle_of(control_, static_cast<TriangleIndex>(t));
           // Many points in the box: the heuristic-2 slices reject most of them for less than
           // map_point would cost (measured: not worth it below about 32 points).
           const int ns = in_box_ids.size() >= 32 ? search_slices(mt, box, h, slices) : -1;
@@ -268,7 +265,7 @@ void SweepMapper::map(const float* xyz, std::size_t n, MappingRecord* out, Mappi
     for (std::size_t i = 0; i < n; ++i)
       if (!have[i]) left.push_back(static_cast<std::uint32_t>(i));
     fallback_.map_many(xyz, left, settings_, best.data(), have.data(), &s);
-    for (std::uint32_t i : left) by_fallback[i] = have[i];
+      for (std::uint32_t i : left) by_fallback[i] = have[i];
   };
   pass(xyz, ids, settings_.expansion, &best, &have, &s);
   for (int level = 1; level <= settings_.expansion_retries; ++level) {

@@ -1,6 +1,7 @@
 #include "kernels/mapping.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace dermis {
 
@@ -148,6 +149,70 @@ int accepted_region_boxes(const MappingTriangle& t, const Box3& box, double alph
     if (b.valid()) out[n++] = b;
   }
   return n;
+}
+
+RegionCone region_cone(const MappingTriangle* t, std::size_t n, double alpha, double beta) {
+  RegionCone cone;
+  const double uv[3][2] = {{alpha, alpha}, {beta - alpha, alpha}, {alpha, beta - alpha}};
+  double lo[3] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+                  std::numeric_limits<double>::infinity()};
+  double hi[3] = {-lo[0], -lo[0], -lo[0]};
+  Vec3 sum;
+  std::size_t usable = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!t[i].usable) continue;
+    ++usable;
+    for (const auto& c : uv) {
+      const Vec3 P = ld(t[i].a) + ld(t[i].e1) * c[0] + ld(t[i].e2) * c[1];
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], P[k]);
+        hi[k] = std::max(hi[k], P[k]);
+      }
+      const Vec3 M = ld(t[i].ma) + ld(t[i].db) * c[0] + ld(t[i].dc) * c[1];
+      const double len = norm(M);
+      if (!(len > 0) || !std::isfinite(len)) return cone;  // all
+      sum += M * (1.0 / len);
+    }
+  }
+  if (usable == 0) {
+    cone.none = true;
+    cone.all = false;
+    return cone;
+  }
+  const double sl = norm(sum);
+  if (!(sl > 0)) return cone;
+  const Vec3 axis = sum * (1.0 / sl);
+  double min_cos = 1;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!t[i].usable) continue;
+    for (const auto& c : uv) {
+      const Vec3 M = ld(t[i].ma) + ld(t[i].db) * c[0] + ld(t[i].dc) * c[1];
+      min_cos = std::min(min_cos, dot(M, axis) / norm(M));
+    }
+  }
+  // Wider than about 80 degrees bounds nothing useful; the margin covers rounding in the
+  // corner values and in map_point's own arithmetic.
+  const double theta = std::acos(std::clamp(min_cos, -1.0, 1.0)) + 1e-4;
+  if (theta > 1.4) return cone;
+  double scale = 0, r2 = 0;
+  const Vec3 center{0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])};
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!t[i].usable) continue;
+    for (const auto& c : uv) {
+      const Vec3 P = ld(t[i].a) + ld(t[i].e1) * c[0] + ld(t[i].e2) * c[1];
+      r2 = std::max(r2, dot(P - center, P - center));
+    }
+  }
+  for (int k = 0; k < 3; ++k) scale = std::max(scale, std::fabs(center[k]));
+  const double r = std::sqrt(r2);
+  for (int k = 0; k < 3; ++k) {
+    cone.center[k] = center[k];
+    cone.axis[k] = axis[k];
+  }
+  cone.radius = r * (1 + 1e-3) + 1e-5 * scale;
+  cone.tan_theta = std::tan(theta);
+  cone.all = false;
+  return cone;
 }
 
 Vec3 reconstruct_point(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb,

@@ -92,6 +92,34 @@ bool heuristics_accept(const HeuristicSettings& h, const Candidate* incumbent, c
 Box3 accepted_region_box(const MappingTriangle& t, const Box3& box, double alpha, double beta);
 int accepted_region_boxes(const MappingTriangle& t, const Box3& box, double alpha, double beta, int slices, Box3* out);
 
+// A bound of the heuristic-2 regions of a group of triangles (the children of one coarse
+// triangle), for skipping the whole group. A point V that maps to triangle t with u, v and u + v
+// in [alpha, beta] is V = P(u, v) + h M(u, v) (see accepted_region_box): P lies in t's triangle
+// stretched to [alpha, beta], and M, affine in (u, v), in the convex hull of its values at that
+// triangle's corners. So every such V, for every usable t of the group, lies in the double cone
+// swept by a ball holding all stretched triangles along the directions of a cone holding all
+// corner values of M: |perp| <= r + (|along| + r) tan(theta), with (along, perp) the components
+// of V - center along and across the axis. Padded for rounding; `all` when theta is too wide
+// to bound (the test then passes everything). A group without a usable triangle has none.
+struct RegionCone {
+  double center[3] = {0, 0, 0};
+  double axis[3] = {0, 0, 1};
+  double radius = 0, tan_theta = 0;
+  bool all = true;    // no bound: every point may be in a region
+  bool none = false;  // no usable triangle: no point is
+};
+RegionCone region_cone(const MappingTriangle* t, std::size_t n, double alpha, double beta);
+inline bool may_be_in_region(const RegionCone& c, const float* p) {
+  if (c.none) return false;
+  if (c.all) return true;
+  const double w[3] = {p[0] - c.center[0], p[1] - c.center[1], p[2] - c.center[2]};
+  const double along = w[0] * c.axis[0] + w[1] * c.axis[1] + w[2] * c.axis[2];
+  const double q[3] = {w[0] - along * c.axis[0], w[1] - along * c.axis[1], w[2] - along * c.axis[2]};
+  const double perp2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
+  const double lim = c.radius + (std::fabs(along) + c.radius) * c.tan_theta;
+  return perp2 <= lim * lim;
+}
+
 // Reconstructs one point from (u, v, d) on triangle (a, b, c) with vertex normals (na, nb, nc).
 Vec3 reconstruct_point(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb,
                        const Vec3& nc, double u, double v, double d, Direction direction);

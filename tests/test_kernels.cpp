@@ -215,6 +215,64 @@ TEST_CASE("accepted-region boxes hold every point that passes heuristic 2", "[ke
   }
 }
 
+TEST_CASE("a group's region cone holds every point that passes heuristic 2 on one of its triangles", "[kernels][mapping]") {
+  // The children of each triangle of a Loop-subdivided octahedron (sixteen per group, as in a
+  // control subdivided twice), with their vertex normals; points at all heights, near and far.
+  TriangleMesh oct;
+  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  const TriangleMesh coarse = loop_subdivide(oct, 2);
+  const TriangleMesh fine = loop_subdivide(coarse, 2);
+  std::vector<float> n(fine.xyz.size());
+  vertex_normals(fine.xyz, fine.triangles, NormalWeighting::kEqual, n);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> U(-0.1, 1.1), H(-3, 3), B(-2.5, 2.5);
+  HeuristicSettings h;
+  h.alpha = -0.1;
+  h.beta = 1.1;
+  std::size_t passed = 0, far_points = 0, pruned = 0;
+  for (std::size_t g = 0; g < coarse.triangle_count(); ++g) {
+    MappingTriangle group[16];
+    for (int c = 0; c < 16; ++c) {
+      const VertexIndex* f = fine.triangles.data() + 3 * (16 * g + c);
+      group[c] = make_mapping_triangle(load3(fine.xyz.data(), f[0]), load3(fine.xyz.data(), f[1]), load3(fine.xyz.data(), f[2]),
+                                       load3(n.data(), f[0]), load3(n.data(), f[1]), load3(n.data(), f[2]));
+    }
+    const RegionCone cone = region_cone(group, 16, h.alpha, h.beta);
+    REQUIRE_FALSE(cone.none);
+    REQUIRE_FALSE(cone.all);  // a smooth group is bounded
+    // Points built in a region: (u, v) in range on one triangle, any height.
+    for (int j = 0; j < 400; ++j) {
+      const MappingTriangle& t = group[j % 16];
+      const double u = U(rng), v = U(rng), ht = H(rng);
+      if (u + v > 1.1) continue;
+      const Vec3 P = load3(t.a) + load3(t.e1) * u + load3(t.e2) * v;
+      const Vec3 M = load3(t.ma) + load3(t.db) * u + load3(t.dc) * v;
+      const Vec3 V = P + M * ht;
+      const float f[3] = {float(V.x), float(V.y), float(V.z)};
+      Candidate c;
+      if (!map_point(t, 0, load3(f), Direction::kThesis, &c, &h)) continue;
+      ++passed;
+      CHECK(may_be_in_region(cone, f));
+    }
+    // Points anywhere: whatever passes heuristic 2 somewhere in the group is inside the cone,
+    // and most of the rest is pruned.
+    for (int j = 0; j < 400; ++j) {
+      const float f[3] = {float(B(rng)), float(B(rng)), float(B(rng))};
+      bool in_some = false;
+      for (const MappingTriangle& t : group) {
+        Candidate c;
+        in_some = in_some || map_point(t, 0, load3(f), Direction::kThesis, &c, &h);
+      }
+      if (in_some) CHECK(may_be_in_region(cone, f));
+      ++far_points;
+      pruned += !may_be_in_region(cone, f);
+    }
+  }
+  CHECK(passed > 10000);
+  CHECK(pruned > far_points / 2);
+}
+
 TEST_CASE("vertex normals: equal weighting averages unit face normals, angle weighting by corner angle", "[kernels][normals]") {
   // A corner of a cube: three unit squares' worth of triangles meeting at the origin, but the
   // x face split into two triangles at the corner, the others into one there.
