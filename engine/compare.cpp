@@ -115,6 +115,11 @@ CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b) {
 }
 
 CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const SurfaceQuery& qb) {
+  const SurfaceQuery qa(a);
+  return compare_meshes(a, b, qa, qb);
+}
+
+CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const SurfaceQuery& qa, const SurfaceQuery& qb) {
   const auto t0 = std::chrono::steady_clock::now();
   CompareReport r;
   r.a_vertices = a.vertex_count();
@@ -123,10 +128,7 @@ CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const
   r.b_triangles = b.triangle_count();
   r.diagonal = bounding_box(b.xyz).diagonal();
   r.a_to_b = one_way(a, qb);
-  {
-    const SurfaceQuery qa(a);
-    r.b_to_a = one_way(b, qa);
-  }
+  r.b_to_a = one_way(b, qa);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
 }

@@ -46,5 +46,6 @@ struct CompareReport {
 CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b);
 // The same with B's query given (one built once serves several comparisons with B).
 CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const SurfaceQuery& b_query);
+CompareReport compare_meshes(const TriangleMesh& a, const TriangleMesh& b, const SurfaceQuery& a_query, const SurfaceQuery& b_query);
 
 }  // namespace dermis

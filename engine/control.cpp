@@ -224,7 +224,8 @@ constexpr int kFallbackRings = 2;
 
 struct NearestFallback::Impl {
   std::once_flag once;
-  std::unique_ptr<SurfaceQuery> query;           // over the control as given
+  std::unique_ptr<SurfaceQuery> own;             // over the control as given, unless it has one
+  const SurfaceQuery* query = nullptr;
   std::vector<std::uint32_t> ring_start, ring;  // triangles around each vertex of the base
   std::uint64_t children = 1;                   // subdivided triangles per base triangle
 
@@ -255,7 +256,8 @@ const NearestFallback::Impl& NearestFallback::ready() const {
     std::exception_ptr failure;
     std::thread builder([&] {
       try {
-        im.query = std::make_unique<SurfaceQuery>(base);
+        if (!control_.base_query) im.own = std::make_unique<SurfaceQuery>(base);
+        im.query = control_.base_query ? control_.base_query : im.own.get();
         const std::size_t nv = base.vertex_count(), nt = base.triangle_count();
         im.ring_start.assign(nv + 1, 0);
         for (VertexIndex v : base.triangles) ++im.ring_start[v + 1];

@@ -15,6 +15,8 @@
 
 namespace dermis {
 
+class SurfaceQuery;  // engine/compare.hpp
+
 struct Control {
   TriangleMesh base;           // as given, before subdivision (the nearest fallback's index)
   TriangleMesh mesh;           // after subdivision
@@ -26,6 +28,9 @@ struct Control {
   double base_mean_edge = 0;  // of the control as given, before subdivision
   NormalWeighting weighting = NormalWeighting::kEqual;
   int levels = 0;
+  // A closest-point query over a mesh equal to `base` that the caller already has (it must
+  // outlive the control's mappers); null: the nearest fallback builds its own.
+  const SurfaceQuery* base_query = nullptr;
 };
 
 // Checks indices against the vertex count (a reader's job, repeated for meshes built in memory).

@@ -125,9 +125,11 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   // Distances from each level to the scan.
   t = Clock::now();
   json distances = json::object();
-  for (const auto& [name, m, out] : {std::tuple<const char*, const TriangleMesh*, double*>{"low", &low, &rep.low_rms},
-                                     {"medium", &medium, &rep.medium_rms}, {"high", &high, &rep.high_rms}}) {
-    const CompareReport c = compare_meshes(*m, scan, scan_query);
+  // A query over each level, kept for the nearest fallback of the skin on it.
+  const SurfaceQuery low_query(low), medium_query(medium), high_query(high);
+  for (const auto& [name, m, q, out] : {std::tuple<const char*, const TriangleMesh*, const SurfaceQuery*, double*>{"low", &low, &low_query, &rep.low_rms},
+                                        {"medium", &medium, &medium_query, &rep.medium_rms}, {"high", &high, &high_query, &rep.high_rms}}) {
+    const CompareReport c = compare_meshes(*m, scan, *q, scan_query);
     *out = c.a_to_b.rms() / diag;
     distances[name] = {{"level_to_scan_rms_rel", c.a_to_b.rms() / diag}, {"level_to_scan_max_rel", c.a_to_b.max / diag},
                        {"scan_to_level_rms_rel", c.b_to_a.rms() / diag}, {"scan_to_level_max_rel", c.b_to_a.max / diag},
@@ -138,12 +140,15 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   // 3D skins (Table 3.3).
   json skins = json::object();
   if (s.skins) {
-    const struct { const char* name; const char* control; } kSkins[] = {{"D_O-L", "low.ply"}, {"D_O-M", "medium.ply"}, {"D_O-H", "high.ply"}};
+    const struct { const char* name; const char* control; const TriangleMesh* mesh; const SurfaceQuery* query; } kSkins[] = {
+        {"D_O-L", "low.ply", &low, &low_query}, {"D_O-M", "medium.ply", &medium, &medium_query}, {"D_O-H", "high.ply", &high, &high_query}};
     for (int k = 0; k < 3; ++k) {
       t = Clock::now();
       ParameterizeSettings ps;
       ps.scan_path = s.scan_path;
       ps.control_path = path(kSkins[k].control);
+      ps.control_mesh = kSkins[k].mesh;  // the level as written
+      ps.control_query = kSkins[k].query;
       ps.output_path = path(std::string(kSkins[k].name) + ".skin");
       ps.subdivide_levels = 2;
       ps.expansion_retries = s.skin_retries;

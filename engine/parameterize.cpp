@@ -106,7 +106,9 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   const auto t_start = Clock::now();
   ParameterizeReport rep;
   auto t = Clock::now();
-  const TriangleMesh base = read_mesh(s.control_path);
+  TriangleMesh read;
+  if (!s.control_mesh) read = read_mesh(s.control_path);
+  const TriangleMesh& base = s.control_mesh ? *s.control_mesh : read;
   validate_mesh(base, s.control_path);
   if (base.triangle_count() == 0) throw InputError(s.control_path, "", "control has no triangles");
   rep.control_base_vertices = base.vertex_count();
@@ -115,7 +117,8 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
-  const Control control = prepare_control(base, s.subdivide_levels, s.normals);
+  Control control = prepare_control(base, s.subdivide_levels, s.normals);
+  control.base_query = s.control_query;
   rep.seconds_subdivide = since(t);
   throw_if_interrupted();
 

@@ -36,6 +36,11 @@ struct ParameterizeSettings {
   SearchMode search = SearchMode::kAuto;
   int zstd_level = 1;
   std::function<void(double)> progress;  // fraction of the scan file read
+  // A pipeline that has the control in memory: used instead of reading control_path (which
+  // still names it in errors), with a closest-point query over it for the nearest fallback
+  // (may be null). Both must outlive the call.
+  const TriangleMesh* control_mesh = nullptr;
+  const SurfaceQuery* control_query = nullptr;
 };
 
 struct ParameterizeReport {
