@@ -223,30 +223,18 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
   s->candidates += box_pairs;
   s->visited += tested;
 
-  // Each vertex's pairs in ascending triangle order (blocks in order, each in triangle order).
-  std::vector<std::uint64_t> start(ids.size() + 1, 0);  // kept pairs can pass 2^32 on deep retries
-  for (const auto& b : pairs)
-    for (const Pair& p : b) ++start[p.slot + 1];
-  for (std::size_t k = 0; k < ids.size(); ++k) start[k + 1] += start[k];
-  std::vector<Candidate> list(start.back());
-  {
-    std::vector<std::uint64_t> fill(start.begin(), start.end() - 1);
-    for (auto& b : pairs) {
-      for (const Pair& p : b) list[fill[p.slot]++] = p.c;
-      std::vector<Pair>().swap(b);
-    }
-  }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ids.size(), 4096), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t k = r.begin(); k < r.end(); ++k) {
-      const std::uint32_t v = ids[k];
-      for (std::uint64_t i = start[k]; i < start[k + 1]; ++i) {
-        if (heuristics_accept(h, (*have)[v] ? &(*best)[v] : nullptr, list[i])) {
-          (*best)[v] = list[i];
-          (*have)[v] = 1;
-        }
+  // The sequential heuristics: blocks in order, each in triangle order, give every vertex its
+  // pairs in ascending triangle order.
+  for (auto& blk : pairs) {
+    for (const Pair& p : blk) {
+      const std::uint32_t v = ids[p.slot];
+      if (heuristics_accept(h, (*have)[v] ? &(*best)[v] : nullptr, p.c)) {
+        (*best)[v] = p.c;
+        (*have)[v] = 1;
       }
     }
-  });
+    std::vector<Pair>().swap(blk);
+  }
 }
 
 void SweepMapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingStats* stats) const {
