@@ -57,13 +57,19 @@ Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting we
                          c.diagonal = bounding_box(c.mesh.xyz).diagonal();
                        },
                        [&] {
-                         c.mean_edge = mean_edge_length(c.mesh.xyz, c.mesh.triangles);
-                         double area = 0;
+                         // mean_edge_length and the area in one pass over the triangles (each
+                         // sum in its own order, as the separate loops take them).
+                         const float* X = c.mesh.xyz.data();
+                         double edges = 0, area = 0;
+                         std::size_t n = 0;
                          for (std::size_t t = 0; t < c.mesh.triangle_count(); ++t) {
                            const VertexIndex* f = &c.mesh.triangles[3 * t];
-                           const Vec3 a = load3(c.mesh.xyz.data(), f[0]);
-                           area += 0.5 * norm(cross(load3(c.mesh.xyz.data(), f[1]) - a, load3(c.mesh.xyz.data(), f[2]) - a));
+                           const Vec3 p[3] = {load3(X, f[0]), load3(X, f[1]), load3(X, f[2])};
+                           for (int k = 0; k < 3; ++k) edges += norm(p[k] - p[(k + 1) % 3]);
+                           n += 3;
+                           area += 0.5 * norm(cross(p[1] - p[0], p[2] - p[0]));
                          }
+                         c.mean_edge = n ? edges / double(n) : 0;
                          c.size = std::sqrt(area);
                        });
   return c;
