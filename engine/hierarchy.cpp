@@ -164,7 +164,8 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
                                {"control_triangles", pr.header.control.triangles}, {"mapped_vertices", pr.header.mapped_vertices},
                                {"unmapped_vertices", pr.header.scan_vertices - pr.header.mapped_vertices},
                                {"coverage", rep.skin_coverage[k]}, {"mapped_by_retry", pr.stats.retried},
-                               {"mapped_by_fallback", pr.stats.by_fallback}, {"bytes", pr.skin_bytes}};
+                               {"mapped_by_fallback", pr.stats.by_fallback}, {"bytes", pr.skin_bytes},
+                               {"seconds", {{"subdivide", pr.seconds_subdivide}, {"build", pr.seconds_build}, {"stream", pr.seconds_stream}}}};
     }
   }
   for (const char* lv : {"feature_based", "low", "medium", "high"})
