@@ -2,6 +2,7 @@
 
 #include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include <algorithm>
 #include <chrono>
@@ -90,15 +91,48 @@ void SurfaceQuery::distances(const float* xyz, std::size_t n, double* out) const
 }
 
 namespace {
+// Interleaves the low 21 bits of x, y, z (a Morton code).
+std::uint64_t morton3(std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+  const auto spread = [](std::uint64_t v) {
+    v &= 0x1fffff;
+    v = (v | v << 32) & 0x1f00000000ffffULL;
+    v = (v | v << 16) & 0x1f0000ff0000ffULL;
+    v = (v | v << 8) & 0x100f00f00f00f00fULL;
+    v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+    v = (v | v << 2) & 0x1249249249249249ULL;
+    return v;
+  };
+  return spread(x) | spread(y) << 1 | spread(z) << 2;
+}
+
 DistanceStats one_way(const TriangleMesh& from, const SurfaceQuery& to) {
+  // Vertices in Morton order, so that each one's search is bounded by its predecessor's closest
+  // point (neighbouring vertices have neighbouring closest points): the distances are the same
+  // in any order, the searches far shorter.
+  const std::size_t n = from.vertex_count();
+  const Box3 box = bounding_box(from.xyz);
+  double scale = 0;
+  for (int k = 0; k < 3; ++k) scale = std::max(scale, double(box.hi[k]) - box.lo[k]);
+  const double q = scale > 0 ? double((1u << 21) - 1) / scale : 0;
+  std::vector<std::uint64_t> order(n);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      const float* p = from.xyz.data() + 3 * i;
+      std::uint32_t c[3];
+      for (int k = 0; k < 3; ++k) c[k] = static_cast<std::uint32_t>(std::clamp((double(p[k]) - box.lo[k]) * q, 0.0, double((1u << 21) - 1)));
+      order[i] = morton3(c[0], c[1], c[2]) << 1 >> 1;  // 63 bits of code
+    }
+  });
+  std::vector<std::uint32_t> idx(n);
+  for (std::size_t i = 0; i < n; ++i) idx[i] = static_cast<std::uint32_t>(i);
+  tbb::parallel_sort(idx.begin(), idx.end(), [&](std::uint32_t a, std::uint32_t b) { return order[a] < order[b] || (order[a] == order[b] && a < b); });
   tbb::combinable<DistanceStats> part;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, from.vertex_count(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024), [&](const tbb::blocked_range<std::size_t>& r) {
     DistanceStats& s = part.local();
-    // Neighbouring vertices have neighbouring closest points: the last one bounds the search.
     Vec3 last;
     bool have = false;
-    for (std::size_t i = r.begin(); i < r.end(); ++i) {
-      const Vec3 p = load3(from.xyz.data(), i);
+    for (std::size_t k = r.begin(); k < r.end(); ++k) {
+      const Vec3 p = load3(from.xyz.data(), idx[k]);
       s.add(to.distance_within(p, have ? norm(p - last) : std::numeric_limits<double>::infinity(), &last));
       have = true;
     }
