@@ -26,7 +26,11 @@ class SurfaceQuery {
   double distance(const Vec3& p, TriangleIndex* triangle = nullptr) const;
   // The same, given a bound: the surface has a point within `bound` of p (infinity: none known);
   // a tight bound saves most of the search. `closest` receives the closest point.
-  double distance_within(const Vec3& p, double bound, Vec3* closest) const;
+  double distance_within(const Vec3& p, double bound, Vec3* closest, TriangleIndex* triangle = nullptr) const;
+  // The nearest triangle of each point ids[k] (packed xyz) into out[k], in parallel: points are
+  // taken in Morton order, each search bounded by the last one's closest point. Equally near
+  // triangles resolve to the lowest index, so the result is distance()'s.
+  void nearest_triangles(const float* xyz, const std::vector<std::uint32_t>& ids, TriangleIndex* out) const;
   // Distances of n points (packed xyz) in parallel.
   void distances(const float* xyz, std::size_t n, double* out) const;
 

@@ -322,14 +322,10 @@ void NearestFallback::map_many(const float* xyz, const std::vector<std::uint32_t
   // Each point's candidates depend only on its nearest base triangle: points are taken in the
   // order of that triangle, and each worker keeps the mapping data of the subdivided triangles
   // it has built, which its next points (the same or neighbouring triangles) mostly reuse.
+  std::vector<TriangleIndex> nearest_of(ids.size());
+  im.query->nearest_triangles(xyz, ids, nearest_of.data());
   std::vector<std::uint64_t> order(ids.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ids.size(), 256), [&](const tbb::blocked_range<std::size_t>& r) {
-    for (std::size_t k = r.begin(); k < r.end(); ++k) {
-      TriangleIndex nearest = kNoTriangle;
-      im.query->distance(load3(xyz + 3 * std::size_t(ids[k])), &nearest);
-      order[k] = std::uint64_t(nearest) << 32 | k;  // kNoTriangle sorts last
-    }
-  });
+  for (std::size_t k = 0; k < ids.size(); ++k) order[k] = std::uint64_t(nearest_of[k]) << 32 | k;  // kNoTriangle sorts last
   std::sort(order.begin(), order.end());
   const std::size_t children = static_cast<std::size_t>(im.children);
   tbb::combinable<MappingStats> part;

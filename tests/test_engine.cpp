@@ -316,6 +316,39 @@ TEST_CASE("reconstruct refuses a control of another structure", "[engine][finger
   CHECK_NOTHROW(reconstruct(rs));
 }
 
+TEST_CASE("nearest triangles: the lowest index among equally near ones, in any order and from any bound", "[engine][compare]") {
+  // Points above the scan's vertices have several equally near triangles (the vertex's fan):
+  // the answer must be the lowest-indexed of them, one by one or many at once.
+  const TriangleMesh scan = read_mesh(shared_scan("rvcg_humface"));
+  std::vector<float> normals(scan.xyz.size());
+  vertex_normals(scan.xyz, scan.triangles, NormalWeighting::kEqual, normals);
+  std::vector<std::uint32_t> lowest(scan.vertex_count(), kNoTriangle);  // per vertex, its lowest triangle
+  for (std::size_t t = scan.triangle_count(); t-- > 0;)
+    for (int k = 0; k < 3; ++k) lowest[scan.triangles[3 * t + k]] = static_cast<std::uint32_t>(t);
+  const SurfaceQuery q(scan);
+  std::vector<float> pts;
+  std::vector<std::uint32_t> expect, ids;
+  for (std::size_t v = 0; v < scan.vertex_count(); v += 11) {
+    if (lowest[v] == kNoTriangle) continue;
+    const Vec3 p = load3(scan.xyz.data(), v);
+    pts.insert(pts.end(), {float(p.x), float(p.y), float(p.z)});  // on the vertex: its whole fan is at 0
+    expect.push_back(lowest[v]);
+    ids.push_back(static_cast<std::uint32_t>(ids.size()));
+  }
+  std::vector<TriangleIndex> many(ids.size());
+  q.nearest_triangles(pts.data(), ids, many.data());
+  std::size_t agree_one = 0, agree_many = 0;
+  for (std::size_t k = 0; k < ids.size(); ++k) {
+    TriangleIndex one = kNoTriangle;
+    CHECK(q.distance(load3(pts.data(), k), &one) == 0);
+    agree_one += one == expect[k];
+    agree_many += many[k] == expect[k];
+  }
+  CHECK(ids.size() > 500);
+  CHECK(agree_one == ids.size());
+  CHECK(agree_many == ids.size());
+}
+
 TEST_CASE("compare: zero on identical meshes, the offset of a shifted copy", "[engine][compare]") {
   const TriangleMesh a = read_mesh(shared_scan("rvcg_humface"));
   const CompareReport same = compare_meshes(a, a);
