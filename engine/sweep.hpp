@@ -11,8 +11,13 @@
 // triangle mapping data is computed on the fly, so the control costs only its mesh and normals.
 //
 // Vertices the pass with e leaves unmapped take part in a pass with 2e, then 4e, ... (the same
-// retries as the grid search); each pass sweeps the control again, for the remaining vertices,
-// skipping runs of triangles whose bounding box is far from all of them.
+// retries as the grid search); each pass sweeps the control again, for the remaining vertices.
+// The control is visited in runs of 16 triangles (for a Loop-subdivided control, the children of
+// one coarser triangle): a run whose expanded box holds no vertex is skipped; a run with few
+// vertices near gathers them once for its 16 triangles; a crowded run (the wide retries) keeps
+// only the vertices inside a cone bounding its triangles' heuristic-2 regions
+// (kernels/mapping.hpp: region_cone). None of this changes a pair: a vertex it leaves out would
+// be rejected by heuristic 2 whatever the incumbent.
 #pragma once
 
 #include "engine/control.hpp"
@@ -31,9 +36,8 @@ class SweepMapper {
             std::vector<char>* have, MappingStats* s) const;
   const Control& control_;
   MappingSettings settings_;
-  // Bounding box of each run of kCluster consecutive triangles (for a Loop-subdivided control,
-  // the children of one coarser triangle): a pass skips a run whose box, expanded by e, holds
-  // no point, which is most of the control when few points remain (the retries).
+  // Bounding box of each run of kCluster consecutive triangles: a pass skips a run whose box,
+  // expanded by e, holds no point, which is most of the control when few points remain.
   static constexpr std::size_t kCluster = 16;
   std::vector<Box3> clusters_;
   NearestFallback fallback_;
