@@ -333,6 +333,8 @@ void NearestFallback::map_many(const float* xyz, const std::vector<std::uint32_t
     MappingStats& s = part.local();
     std::unordered_map<std::uint32_t, std::size_t> slot_of;  // base triangle -> its children's data
     std::vector<MappingTriangle> data;
+    // Per slot: the bound of its children's heuristic-2 regions, then one per child.
+    std::vector<RegionCone> cones;
     std::vector<std::uint32_t> coarse;
     std::vector<const MappingTriangle*> group;
     TriangleIndex group_of = kNoTriangle;
@@ -345,23 +347,34 @@ void NearestFallback::map_many(const float* xyz, const std::vector<std::uint32_t
         if (slot_of.size() + coarse.size() > 4096) {
           slot_of.clear();
           data.clear();
+          cones.clear();
         }
         group.clear();
         for (std::uint32_t ct : coarse) {
           auto [it, added] = slot_of.try_emplace(ct, data.size());
-          if (added)
+          if (added) {
             for (std::size_t c = 0; c < children; ++c) data.push_back(subdivided_mapping_triangle(control_, std::uint64_t(ct) * children + c));
+            const MappingTriangle* mts = data.data() + it->second;
+            cones.push_back(region_cone(mts, children, settings.heuristics.alpha, settings.heuristics.beta));
+            for (std::size_t c = 0; c < children; ++c)
+              cones.push_back(region_cone(mts + c, 1, settings.heuristics.alpha, settings.heuristics.beta));
+          }
           group.push_back(nullptr);  // pointers are taken once data stops growing
         }
         for (std::size_t g = 0; g < coarse.size(); ++g) group[g] = data.data() + slot_of[coarse[g]];
       }
       const std::uint32_t id = ids[static_cast<std::uint32_t>(order[k])];
-      const Vec3 V = load3(xyz + 3 * std::size_t(id));
+      const float* pv = xyz + 3 * std::size_t(id);
+      const Vec3 V = load3(pv);
       Candidate cand, incumbent;
       bool mapped = false;
-      for (std::size_t g = 0; g < coarse.size(); ++g)
+      for (std::size_t g = 0; g < coarse.size(); ++g) {
+        s.candidates += children;
+        // A point outside a bound fails heuristic 2 on every triangle it covers (region_cone).
+        const RegionCone* cone = cones.data() + slot_of[coarse[g]] / children * (children + 1);
+        if (!may_be_in_region(cone[0], pv)) continue;
         for (std::size_t c = 0; c < children; ++c) {
-          ++s.candidates;
+          if (!may_be_in_region(cone[1 + c], pv)) continue;
           const TriangleIndex t = static_cast<TriangleIndex>(std::uint64_t(coarse[g]) * children + c);
           if (!map_point(group[g][c], t, V, settings.direction, &cand, &settings.heuristics)) continue;
           if (heuristics_accept(settings.heuristics, mapped ? &incumbent : nullptr, cand)) {
@@ -369,6 +382,7 @@ void NearestFallback::map_many(const float* xyz, const std::vector<std::uint32_t
             mapped = true;
           }
         }
+      }
       if (mapped) {
         best[id] = incumbent;
         have[id] = 1;
