@@ -15,12 +15,21 @@ namespace dermis {
 
 FitReport fit_feature_model(const FitSettings& s) {
   const auto t0 = std::chrono::steady_clock::now();
+  const TriangleMesh scan = read_mesh(s.scan_path);
+  validate_mesh(scan, s.scan_path);
+  if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
+  const SurfaceQuery surface(scan);
+  FitReport rep = fit_feature_model(s, scan, surface);
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+FitReport fit_feature_model(const FitSettings& s, const TriangleMesh& scan, const SurfaceQuery& surface) {
+  const auto t0 = std::chrono::steady_clock::now();
   FitReport rep;
   const TriangleMesh generic = read_mesh(s.generic_path);
   validate_mesh(generic, s.generic_path);
   const std::vector<FeaturePoint> features = read_features(s.features_path, generic.vertex_count());
-  const TriangleMesh scan = read_mesh(s.scan_path);
-  validate_mesh(scan, s.scan_path);
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   const std::vector<Landmark> marks = read_landmarks(s.landmarks_path);
   rep.generic_vertices = generic.vertex_count();
@@ -41,7 +50,6 @@ FitReport fit_feature_model(const FitSettings& s) {
     throw InputError(s.landmarks_path, "", "only " + std::to_string(given.size()) +
                                                " usable feature points given (at least 4 are needed to fit and place the rest)");
   // Given points must lie on (near) the scan.
-  const SurfaceQuery surface(scan);
   for (const auto& [name, p] : given) {
     const double d = surface.distance(p);
     rep.max_landmark_distance = std::max(rep.max_landmark_distance, d);

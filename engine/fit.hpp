@@ -38,4 +38,10 @@ struct FitReport {
 
 FitReport fit_feature_model(const FitSettings& s);
 
+// The same with the scan already in memory, with a closest-point query over it (a pipeline that
+// uses the scan again); scan_path then only names it in errors.
+class SurfaceQuery;
+struct TriangleMesh;
+FitReport fit_feature_model(const FitSettings& s, const TriangleMesh& scan, const SurfaceQuery& surface);
+
 }  // namespace dermis

@@ -41,7 +41,18 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   HierarchyReport rep;
   json steps = json::object(), files = json::object(), levels = json::object();
 
+  // The scan, read once, and one scene over it for the fit's snapping, every refinement (rays)
+  // and every distance (point queries).
   auto t = Clock::now();
+  const TriangleMesh scan = read_mesh(s.scan_path);
+  validate_mesh(scan, s.scan_path);
+  if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
+  const double diag = bounding_box(scan.xyz).diagonal();
+  const TriangleScene scan_scene(scan);
+  const SurfaceQuery scan_query(scan, scan_scene);
+  steps["read_scan"] = since(t);
+
+  t = Clock::now();
   FitSettings f;
   f.scan_path = s.scan_path;
   f.landmarks_path = s.landmarks_path;
@@ -50,14 +61,8 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   f.output_path = path("feature_based.ply");
   f.placed_path = path("feature_points.csv");
   f.mode = s.rbf;
-  const FitReport fr = fit_feature_model(f);
+  const FitReport fr = fit_feature_model(f, scan, scan_query);
   steps["fit"] = since(t);
-  const TriangleMesh scan = read_mesh(s.scan_path);
-  validate_mesh(scan, s.scan_path);
-  const double diag = bounding_box(scan.xyz).diagonal();
-  // One scene over the scan for every refinement (rays) and every distance (point queries).
-  const TriangleScene scan_scene(scan);
-  const SurfaceQuery scan_query(scan, scan_scene);
   TriangleMesh fb = read_mesh(f.output_path);
   if (s.border_rings > 0) {
     fb = extend_border(fb, s.border_width, s.border_rings);
