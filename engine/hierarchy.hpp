@@ -37,7 +37,7 @@ struct HierarchySettings {
   // fallback, then retries with 8e .. 256e for what it leaves, so that scan vertices deep in
   // cavities the face model spans (nostrils) are still captured. Measured on ict_face_identity003's
   // D_O-H: 91.1 % with 4 retries, 99.88 % with 8. On the bench face's D_O-H the fallback maps 83K
-  // of the 90K vertices the 4e search leaves, and the wide searches cost 2.9 s instead of 10.
+  // of the 90K vertices the 4e search leaves, so the six wide searches see only 7K (0.8 s).
   int skin_retries = 8;
   bool skin_fallback = true;
   int skin_fallback_after = 2;
