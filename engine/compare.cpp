@@ -95,18 +95,8 @@ SurfaceQuery::SurfaceQuery(const TriangleMesh& mesh, const TriangleScene& scene)
 SurfaceQuery::~SurfaceQuery() = default;
 
 double SurfaceQuery::distance(const Vec3& p, TriangleIndex* triangle) const {
-  QueryState st{&impl_->mesh, p, std::numeric_limits<double>::infinity(), kNoTriangle, Vec3{}, pad_of(p)};
-  RTCPointQuery q;
-  q.x = static_cast<float>(p.x);
-  q.y = static_cast<float>(p.y);
-  q.z = static_cast<float>(p.z);
-  q.time = 0;
-  q.radius = std::numeric_limits<float>::infinity();
-  RTCPointQueryContext ctx;
-  rtcInitPointQueryContext(&ctx);
-  rtcPointQuery(impl_->scene->get(), &q, &ctx, closest_point_callback, &st);
-  if (triangle) *triangle = st.triangle;
-  return st.best;
+  Vec3 closest;
+  return distance_within(p, std::numeric_limits<double>::infinity(), &closest, triangle);
 }
 
 double SurfaceQuery::distance_within(const Vec3& p, double bound, Vec3* closest, TriangleIndex* triangle) const {
