@@ -40,10 +40,20 @@ struct EdgeTable {
 // `pf` may sort the buckets and write the table in parallel (same result for any split).
 EdgeTable build_edge_table(Span<const VertexIndex> triangles, const ParallelFor& pf = serial_for);
 
+// The edge table of loop_subdivide(mesh) derived from mesh's own (`edges` = build_edge_table of
+// mesh.triangles) in linear time, without sorting: the same table build_edge_table would return
+// for the subdivided triangles. It needs a clean mesh: no triangle repeats a vertex, no edge has
+// more than two faces, and no two triangles share all three vertices; false (and `fine` left
+// empty) otherwise, and the caller builds the table from the subdivided triangles.
+bool subdivided_edge_table(const TriangleMesh& mesh, const EdgeTable& edges, EdgeTable* fine,
+                           const ParallelFor& pf = serial_for);
+
 // One level of Loop subdivision. Indices must be < the vertex count (the caller validates).
 // `pf` may run the per-edge, per-vertex and per-triangle rules in parallel: each writes its own
 // outputs and every sum keeps its order, so the result is the same bits for any split.
 TriangleMesh loop_subdivide(const TriangleMesh& mesh, const ParallelFor& pf = serial_for);
+// The same with the mesh's edge table given (build_edge_table of mesh.triangles).
+TriangleMesh loop_subdivide(const TriangleMesh& mesh, const EdgeTable& edges, const ParallelFor& pf = serial_for);
 
 // `levels` levels of Loop subdivision (0 returns a copy).
 TriangleMesh loop_subdivide(const TriangleMesh& mesh, int levels, const ParallelFor& pf = serial_for);

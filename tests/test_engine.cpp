@@ -96,6 +96,60 @@ TEST_CASE("the grid search and the sweep choose exactly the mappings of the lite
   }
 }
 
+TEST_CASE("Loop subdivision: the edge table derived from the coarse one is the sorted table", "[engine][loop]") {
+  // subdivided_edge_table must equal build_edge_table on the subdivided triangles, field by field,
+  // on an open and a closed real scan and on a level already subdivided; serial and parallel.
+  const auto same = [](const EdgeTable& a, const EdgeTable& b) {
+    CHECK(a.keys == b.keys);
+    CHECK(a.faces == b.faces);
+    CHECK(a.of_corner == b.of_corner);
+    CHECK(a.corners == b.corners);
+  };
+  for (const char* name : {"ict_face_identity003", "igea"}) {
+    INFO(name);
+    TriangleMesh m = read_mesh(shared_scan(name));
+    for (int level = 0; level < 2; ++level) {
+      INFO("level " << level);
+      const EdgeTable coarse = build_edge_table(m.triangles);
+      const TriangleMesh fine = loop_subdivide(m, coarse);
+      EdgeTable derived, derived_parallel;
+      REQUIRE(subdivided_edge_table(m, coarse, &derived));
+      REQUIRE(subdivided_edge_table(m, coarse, &derived_parallel, tbb_for));
+      const EdgeTable sorted = build_edge_table(fine.triangles);
+      REQUIRE(sorted.keys.size() > 2 * coarse.keys.size());
+      same(derived, sorted);
+      same(derived_parallel, sorted);
+      m = fine;
+    }
+  }
+  // Meshes it must refuse (the caller then sorts): a repeated vertex, an edge of three faces, and
+  // two faces on the same three vertices, as rvcg_humface has (three such edges). Two levels of
+  // loop_subdivide agree with level by level.
+  {
+    const TriangleMesh scan = read_mesh(shared_scan("rvcg_humface"));
+    EdgeTable derived;
+    CHECK_FALSE(subdivided_edge_table(scan, build_edge_table(scan.triangles), &derived));
+    const TriangleMesh once = loop_subdivide(scan);
+    CHECK(loop_subdivide(scan, 2).xyz == loop_subdivide(once).xyz);
+  }
+  TriangleMesh base;
+  base.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0, 0, 0, 1};
+  const std::vector<std::vector<VertexIndex>> unclean = {
+      {0, 1, 2, 1, 3, 2, 2, 2, 4}, {0, 1, 2, 1, 0, 3, 0, 1, 4}, {0, 1, 2, 0, 2, 1, 1, 3, 2}};
+  for (const auto& faces : unclean) {
+    base.triangles = faces;
+    const EdgeTable coarse = build_edge_table(base.triangles);
+    EdgeTable derived;
+    CHECK_FALSE(subdivided_edge_table(base, coarse, &derived));
+    CHECK(derived.keys.empty());
+    const TriangleMesh once = loop_subdivide(base);
+    const TriangleMesh twice = loop_subdivide(base, 2);
+    const TriangleMesh stepwise = loop_subdivide(once);
+    CHECK(twice.triangles == stepwise.triangles);
+    CHECK(twice.xyz == stepwise.xyz);
+  }
+}
+
 TEST_CASE("Loop subdivision and vertex normals give the serial bits when run in parallel", "[engine][parallel]") {
   // rvcg_humface is open (boundary and corner rules); igea closed. Chunks of the parallel loops
   // must neither race nor reorder a sum: the result must be the serial one, bit for bit.
