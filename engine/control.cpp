@@ -3,6 +3,7 @@
 #include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <exception>
@@ -50,28 +51,33 @@ Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting we
   c.levels = levels;
   c.weighting = weighting;
   c.normals.resize(c.mesh.xyz.size());
-  // The normals (parallel inside) beside the statistics, which are serial sums.
-  tbb::parallel_invoke([&] { vertex_normals(c.mesh.xyz, c.mesh.triangles, weighting, c.normals, tbb_for); },
-                       [&] {
-                         c.fingerprint = fingerprint_of(c.mesh);
-                         c.diagonal = bounding_box(c.mesh.xyz).diagonal();
-                       },
-                       [&] {
-                         // mean_edge_length and the area in one pass over the triangles (each
-                         // sum in its own order, as the separate loops take them).
-                         const float* X = c.mesh.xyz.data();
-                         double edges = 0, area = 0;
-                         std::size_t n = 0;
-                         for (std::size_t t = 0; t < c.mesh.triangle_count(); ++t) {
-                           const VertexIndex* f = &c.mesh.triangles[3 * t];
-                           const Vec3 p[3] = {load3(X, f[0]), load3(X, f[1]), load3(X, f[2])};
-                           for (int k = 0; k < 3; ++k) edges += norm(p[k] - p[(k + 1) % 3]);
-                           n += 3;
-                           area += 0.5 * norm(cross(p[1] - p[0], p[2] - p[0]));
-                         }
-                         c.mean_edge = n ? edges / double(n) : 0;
-                         c.size = std::sqrt(area);
-                       });
+  // The normals (parallel inside) beside the statistics, which are serial sums. The normals run
+  // on this thread: their large buffers then come from the main heap, whose freed pages the
+  // next arrays reuse (a worker thread's arena would map them afresh: glibc's arenas other
+  // than the main one hold at most 64 MB).
+  tbb::task_group side;
+  side.run([&] {
+    c.fingerprint = fingerprint_of(c.mesh);
+    c.diagonal = bounding_box(c.mesh.xyz).diagonal();
+  });
+  side.run([&] {
+    // mean_edge_length and the area in one pass over the triangles (each sum in its own order,
+    // as the separate loops take them).
+    const float* X = c.mesh.xyz.data();
+    double edges = 0, area = 0;
+    std::size_t n = 0;
+    for (std::size_t t = 0; t < c.mesh.triangle_count(); ++t) {
+      const VertexIndex* f = &c.mesh.triangles[3 * t];
+      const Vec3 p[3] = {load3(X, f[0]), load3(X, f[1]), load3(X, f[2])};
+      for (int k = 0; k < 3; ++k) edges += norm(p[k] - p[(k + 1) % 3]);
+      n += 3;
+      area += 0.5 * norm(cross(p[1] - p[0], p[2] - p[0]));
+    }
+    c.mean_edge = n ? edges / double(n) : 0;
+    c.size = std::sqrt(area);
+  });
+  vertex_normals(c.mesh.xyz, c.mesh.triangles, weighting, c.normals, tbb_for);
+  side.wait();
   return c;
 }
 

@@ -20,7 +20,7 @@ class SurfaceQuery;  // engine/compare.hpp
 struct Control {
   TriangleMesh base;           // as given, before subdivision (the nearest fallback's index)
   TriangleMesh mesh;           // after subdivision
-  std::vector<float> normals;  // unit vertex normals, 3 per vertex
+  Buffer<float> normals;  // unit vertex normals, 3 per vertex
   ControlFingerprint fingerprint;
   double diagonal = 0;
   double size = 0;            // sqrt of the surface area (rotation-invariant length)

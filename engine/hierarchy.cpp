@@ -43,13 +43,19 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
 
   // The scan, read once, and one scene over it for the fit's snapping, every refinement (rays)
   // and every distance (point queries).
+  // They are released before the 3D skins, which stream the scan from its file: the skin on the
+  // high level is the run's peak of memory.
   auto t = Clock::now();
-  const TriangleMesh scan = read_mesh(s.scan_path);
+  auto scan_mesh = std::make_unique<TriangleMesh>(read_mesh(s.scan_path));
+  const TriangleMesh& scan = *scan_mesh;
   validate_mesh(scan, s.scan_path);
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   const double diag = bounding_box(scan.xyz).diagonal();
-  const TriangleScene scan_scene(scan);
-  const SurfaceQuery scan_query(scan, scan_scene);
+  const std::size_t scan_vertices = scan.vertex_count(), scan_triangles = scan.triangle_count();
+  auto scan_scene_owner = std::make_unique<TriangleScene>(scan);
+  const TriangleScene& scan_scene = *scan_scene_owner;
+  auto scan_query_owner = std::make_unique<SurfaceQuery>(scan, scan_scene);
+  const SurfaceQuery& scan_query = *scan_query_owner;
   steps["read_scan"] = since(t);
 
   t = Clock::now();
@@ -141,6 +147,9 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
                        {"hausdorff_rel", c.hausdorff() / diag}};
   }
   steps["distances"] = since(t);
+  scan_query_owner.reset();
+  scan_scene_owner.reset();
+  scan_mesh.reset();
 
   // 3D skins (Table 3.3).
   json skins = json::object();
@@ -176,7 +185,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   for (const char* lv : {"feature_based", "low", "medium", "high"})
     levels[lv] = {{"vertices", files[lv]["vertices"]}, {"triangles", files[lv]["triangles"]}, {"face_hash", files[lv]["face_hash"]}};
   json manifest = {{"schema", "dermis.hierarchy/1"},
-                   {"scan", {{"file", fs::absolute(s.scan_path).lexically_normal().string()}, {"vertices", scan.vertex_count()}, {"triangles", scan.triangle_count()}, {"bbox_diagonal", diag}}},
+                   {"scan", {{"file", fs::absolute(s.scan_path).lexically_normal().string()}, {"vertices", scan_vertices}, {"triangles", scan_triangles}, {"bbox_diagonal", diag}}},
                    {"settings", {{"generic", fs::absolute(s.generic_path).lexically_normal().string()},
                                  {"features", fs::absolute(s.features_path).lexically_normal().string()},
                                  {"landmarks", fs::absolute(s.landmarks_path).lexically_normal().string()},

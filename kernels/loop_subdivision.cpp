@@ -19,12 +19,12 @@ EdgeTable build_edge_table(Span<const VertexIndex> triangles, const ParallelFor&
   std::vector<std::uint32_t> start(std::size_t(nv) + 1, 0);
   for (std::size_t c = 0; c < corners; ++c) ++start[ends(c).first + 1];
   for (std::size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
-  std::vector<std::uint32_t> order(corners);
+  Buffer<std::uint32_t> order(corners);
   {
     std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
     for (std::size_t c = 0; c < corners; ++c) order[fill[ends(c).first]++] = static_cast<std::uint32_t>(c);
   }
-  std::vector<VertexIndex> other(corners);
+  Buffer<VertexIndex> other(corners);
   // Per bucket: the larger ends, insertion-sorted (equal ends keep corner order, the order the
   // bucket was filled in), and the number of distinct edges.
   std::vector<std::uint32_t> edge_start(std::size_t(nv) + 1, 0);
@@ -104,7 +104,7 @@ bool subdivided_edge_table(const TriangleMesh& mesh, const EdgeTable& edges, Edg
     ++slot[hi(e) + 1];
   }
   for (std::size_t v = 0; v < nv; ++v) slot[v + 1] += slot[v];
-  std::vector<std::uint32_t> id_lo(ne), id_hi(ne);
+  Buffer<std::uint32_t> id_lo(ne), id_hi(ne);
   for (std::size_t e = 0; e < ne; ++e) {
     id_lo[e] = slot[lo(e)]++;
     id_hi[e] = slot[hi(e)]++;
@@ -131,7 +131,8 @@ bool subdivided_edge_table(const TriangleMesh& mesh, const EdgeTable& edges, Edg
     }
     return n;
   };
-  std::vector<std::uint32_t> inner(ne + 1, 0);
+  Buffer<std::uint32_t> inner(ne + 1);
+  inner[0] = 0;
   pf(ne, 65536, [&](std::size_t b, std::size_t end) {
     std::uint32_t o[4];
     int c0[4];

@@ -22,20 +22,20 @@
 namespace dermis {
 
 struct TriangleMesh {
-  std::vector<float> xyz;              // 3 floats per vertex
-  std::vector<VertexIndex> triangles;  // 3 indices per triangle
+  Buffer<float> xyz;              // 3 floats per vertex
+  Buffer<VertexIndex> triangles;  // 3 indices per triangle
   std::size_t vertex_count() const { return xyz.size() / 3; }
   std::size_t triangle_count() const { return triangles.size() / 3; }
 };
 
 // Unique undirected edges of a triangle list, sorted by (min, max), with incidence counts.
 struct EdgeTable {
-  std::vector<std::uint64_t> keys;   // (min << 32) | max, ascending
-  std::vector<std::uint32_t> faces;  // incident face count per edge
-  std::vector<std::uint32_t> of_corner;  // edge id of each triangle corner's edge: 3 per triangle, edge (i, i+1)
+  Buffer<std::uint64_t> keys;   // (min << 32) | max, ascending
+  Buffer<std::uint32_t> faces;  // incident face count per edge
+  Buffer<std::uint32_t> of_corner;  // edge id of each triangle corner's edge: 3 per triangle, edge (i, i+1)
   // The first two corners of each edge, ascending (2 per edge; kNoCorner when it has one).
   static constexpr std::uint32_t kNoCorner = 0xffffffffu;
-  std::vector<std::uint32_t> corners;
+  Buffer<std::uint32_t> corners;
 };
 // `pf` may sort the buckets and write the table in parallel (same result for any split).
 EdgeTable build_edge_table(Span<const VertexIndex> triangles, const ParallelFor& pf = serial_for);

@@ -9,7 +9,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <memory>
+#include <new>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace dermis {
@@ -18,16 +21,43 @@ using VertexIndex = std::uint32_t;    // index into a mesh's vertex array
 using TriangleIndex = std::uint32_t;  // index into a mesh's triangle array
 constexpr TriangleIndex kNoTriangle = std::numeric_limits<TriangleIndex>::max();
 
+// An allocator whose value-less construct() default-initializes: resize() of a vector of floats
+// or indices leaves the new elements unwritten instead of zeroing them. For the large arrays a
+// kernel fills completely, in parallel: zeroing first would touch every page twice, once on a
+// single thread. Elements with a constructor (Vec3) are still constructed.
+template <class T>
+struct DefaultInitAllocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = DefaultInitAllocator<U>;
+  };
+  DefaultInitAllocator() = default;
+  template <class U>
+  DefaultInitAllocator(const DefaultInitAllocator<U>&) noexcept {}
+  template <class U>
+  void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... A>
+  void construct(U* p, A&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<A>(args)...);
+  }
+};
+// A vector whose resize(n) does not initialize trivial elements (resize(n, value) and the
+// (n, value) constructor still do).
+template <class T>
+using Buffer = std::vector<T, DefaultInitAllocator<T>>;
+
 // A non-owning view of a contiguous array (C++17 has no std::span).
 template <class T>
 class Span {
  public:
   constexpr Span() = default;
   constexpr Span(T* data, std::size_t size) : data_(data), size_(size) {}
-  template <class U, class = std::enable_if_t<std::is_convertible_v<U (*)[], T (*)[]>>>
-  Span(std::vector<U>& v) : data_(v.data()), size_(v.size()) {}
-  template <class U, class = std::enable_if_t<std::is_convertible_v<const U (*)[], T (*)[]>>>
-  Span(const std::vector<U>& v) : data_(v.data()), size_(v.size()) {}
+  template <class U, class A, class = std::enable_if_t<std::is_convertible_v<U (*)[], T (*)[]>>>
+  Span(std::vector<U, A>& v) : data_(v.data()), size_(v.size()) {}
+  template <class U, class A, class = std::enable_if_t<std::is_convertible_v<const U (*)[], T (*)[]>>>
+  Span(const std::vector<U, A>& v) : data_(v.data()), size_(v.size()) {}
   constexpr T* data() const { return data_; }
   constexpr std::size_t size() const { return size_; }
   constexpr bool empty() const { return size_ == 0; }

@@ -134,7 +134,7 @@ TEST_CASE("Loop subdivision: the edge table derived from the coarse one is the s
   }
   TriangleMesh base;
   base.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0, 0, 0, 1};
-  const std::vector<std::vector<VertexIndex>> unclean = {
+  const std::vector<Buffer<VertexIndex>> unclean = {
       {0, 1, 2, 1, 3, 2, 2, 2, 4}, {0, 1, 2, 1, 0, 3, 0, 1, 4}, {0, 1, 2, 0, 2, 1, 1, 3, 2}};
   for (const auto& faces : unclean) {
     base.triangles = faces;

@@ -18,8 +18,8 @@ using namespace dermis::test;
 namespace {
 
 // The reference mesh: a unit square of two triangles plus a triangle above it.
-const std::vector<float> kXyz = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0.5f, 0.5f, 1};
-const std::vector<VertexIndex> kTris = {0, 1, 2, 0, 2, 3, 0, 1, 4};
+const Buffer<float> kXyz = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0.5f, 0.5f, 1};
+const Buffer<VertexIndex> kTris = {0, 1, 2, 0, 2, 3, 0, 1, 4};
 
 template <class T>
 void put(std::string& s, T v, bool big = false) {
