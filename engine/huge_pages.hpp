@@ -5,6 +5,11 @@
 // huge pages (glibc.malloc.hugetlb=1), and large blocks come from the heap, which is not trimmed,
 // instead of fresh mappings (mmap_max=0, trim_threshold), so a freed array's pages serve the next
 // one (the bench face's hierarchy: 14.5 s against 13.0 s, peak RSS 1.03 against 1.35 GB).
+// One arena (glibc.malloc.arena_max=1): glibc's other arenas, those of worker threads, are
+// heaps of at most 64 MB that map a larger block afresh and unmap it when freed, so an array a
+// TBB task allocates would be faulted in anew each time (the bench face: 8.7-9.2 s against
+// 8.0-8.2 s, peak RSS 1.10 against 0.98-1.04 GB). Small blocks still come from each thread's
+// cache without a lock.
 // Tunables are read only at start-up, so a program calls this first thing in main: it
 // re-executes itself once with them set. DERMIS_NO_REEXEC=1 disables it; on failure the program
 // carries on without.
