@@ -86,7 +86,7 @@ struct PointGrid {
   template <class F>
   std::uint64_t for_each_in(const Box3& b, F&& fn) const {
     std::uint64_t seen = 0;
-    if (!overlaps(b)) return 0;
+    if (!b.valid() || !overlaps(b)) return 0;
     const std::size_t y0 = index(1, b.lo[1]), y1 = index(1, b.hi[1]), z0 = index(2, b.lo[2]), z1 = index(2, b.hi[2]);
     for (std::size_t z = z0; z <= z1; ++z)
       for (std::size_t y = y0; y <= y1; ++y) {
@@ -133,6 +133,8 @@ SweepMapper::SweepMapper(const Control& control, const MappingSettings& settings
       clusters_[c] = b;
     }
   });
+  blocks_.resize((nt + kBlock - 1) / kBlock);
+  for (std::size_t c = 0; c < clusters_.size(); ++c) blocks_[c * kCluster / kBlock].extend(clusters_[c]);
 }
 
 void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, double e, std::vector<Candidate>* best,
@@ -141,7 +143,6 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
   const PointGrid grid(xyz, ids, control_.mean_edge + 2 * e);
   const TriangleMesh& m = control_.mesh;
   const std::size_t nt = m.triangle_count();
-  constexpr std::size_t kBlock = 1 << 15;  // a multiple of kCluster
   constexpr std::size_t kBatch = 64;
   const std::size_t blocks = (nt + kBlock - 1) / kBlock;
   std::vector<std::vector<Pair>> pairs(blocks);
@@ -155,6 +156,16 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
     Box3 slices[kMaxSearchSlices];
     MappingTriangle run[kCluster];
     for (std::size_t b = r.begin(); b < r.end(); ++b) {
+      // A block whose runs' boxes, expanded by e, hold no point has no pair (most of the
+      // control in the wide retries, where few points are left).
+      {
+        Box3 bb = blocks_[b];
+        for (int k = 0; k < 3; ++k) {
+          bb.lo[k] -= ef;
+          bb.hi[k] += ef;
+        }
+        if (!grid.any_in(bb)) continue;
+      }
       std::vector<Pair>& out = pairs[b];
       const auto try_pair = [&](const MappingTriangle& mt, std::size_t t, std::uint32_t i) {
         Pair pr;
@@ -189,7 +200,8 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
           const RegionCone cone = region_cone(run, t1 - t0, h.alpha, h.beta);
           if (cone.none) continue;
           near.clear();
-          seen += grid.for_each_in(cb, [&](std::uint32_t i) {
+          // Only the part of the box the cone can reach (the same points, fewer looked at).
+          seen += grid.for_each_in(region_cone_box(cone, cb), [&](std::uint32_t i) {
             if (may_be_in_region(cone, grid.pts.data() + 3 * std::size_t(i))) near.push_back(i);
             return false;
           });

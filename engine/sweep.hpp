@@ -16,8 +16,9 @@
 // one coarser triangle): a run whose expanded box holds no vertex is skipped; a run with few
 // vertices near gathers them once for its 16 triangles; a crowded run (the wide retries) keeps
 // only the vertices inside a cone bounding its triangles' heuristic-2 regions
-// (kernels/mapping.hpp: region_cone). None of this changes a pair: a vertex it leaves out would
-// be rejected by heuristic 2 whatever the incumbent.
+// (kernels/mapping.hpp: region_cone), looking only in the part of its box the cone reaches
+// (region_cone_box). Blocks of 2048 runs with no vertex near are skipped whole. None of this
+// changes a pair: a vertex it leaves out would be rejected by heuristic 2 whatever the incumbent.
 #pragma once
 
 #include "engine/control.hpp"
@@ -40,6 +41,9 @@ class SweepMapper {
   // expanded by e, holds no point, which is most of the control when few points remain.
   static constexpr std::size_t kCluster = 16;
   std::vector<Box3> clusters_;
+  // The same over blocks of kBlock triangles (a pass's unit of parallel work).
+  static constexpr std::size_t kBlock = std::size_t(1) << 15;  // a multiple of kCluster
+  std::vector<Box3> blocks_;
   NearestFallback fallback_;
 };
 

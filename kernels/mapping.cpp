@@ -249,4 +249,33 @@ void reconstruct_points(Span<const float> xyz, Span<const float> normals, Span<c
   }
 }
 
+Box3 region_cone_box(const RegionCone& c, const Box3& box) {
+  if (c.none) return Box3{};
+  if (c.all || !box.valid()) return box;
+  // along = (x - center) . axis over the box: its extreme corners, coordinate by coordinate.
+  double a_lo = 0, a_hi = 0, scale = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double l = (double(box.lo[k]) - c.center[k]) * c.axis[k], h = (double(box.hi[k]) - c.center[k]) * c.axis[k];
+    a_lo += std::min(l, h);
+    a_hi += std::max(l, h);
+    scale = std::max({scale, std::fabs(double(box.lo[k])), std::fabs(double(box.hi[k]))});
+  }
+  const double reach = std::max(std::fabs(a_lo), std::fabs(a_hi));
+  const double radius = c.radius + (reach + c.radius) * c.tan_theta;  // |perp| at most this
+  const double pad = 1e-6 * (scale + reach + radius);
+  Box3 out;
+  for (int k = 0; k < 3; ++k) {
+    // x_k = center_k + along * axis_k + perp_k, |perp_k| <= radius * sqrt(1 - axis_k^2).
+    const double across = radius * std::sqrt(std::max(0.0, 1.0 - c.axis[k] * c.axis[k]));
+    const double lo = c.center[k] + std::min(a_lo * c.axis[k], a_hi * c.axis[k]) - across - pad;
+    const double hi = c.center[k] + std::max(a_lo * c.axis[k], a_hi * c.axis[k]) + across + pad;
+    out.lo[k] = std::max(box.lo[k], static_cast<float>(lo));
+    out.hi[k] = std::min(box.hi[k], static_cast<float>(hi));
+    // float rounding of the bound: step outward so the clip never cuts inside it.
+    if (double(out.lo[k]) > lo && out.lo[k] > box.lo[k]) out.lo[k] = std::nextafter(out.lo[k], -std::numeric_limits<float>::infinity());
+    if (double(out.hi[k]) < hi && out.hi[k] < box.hi[k]) out.hi[k] = std::nextafter(out.hi[k], std::numeric_limits<float>::infinity());
+  }
+  return out;
+}
+
 }  // namespace dermis

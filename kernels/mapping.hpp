@@ -120,6 +120,13 @@ inline bool may_be_in_region(const RegionCone& c, const float* p) {
   return perp2 <= lim * lim;
 }
 
+// A box holding every point of `box` that may_be_in_region(c, .) accepts: `box` itself when the
+// cone is unbounded, an invalid (empty) box when it has no region. With a ~1e-6 relative margin,
+// so that rounding in the cone test cannot accept a point outside it. Along the axis the cone
+// spans what the box does; across it, the radius at the farthest height the box reaches, so a
+// search over a tall box around a smooth group visits a narrow column instead of the whole box.
+Box3 region_cone_box(const RegionCone& c, const Box3& box);
+
 // Reconstructs one point from (u, v, d) on triangle (a, b, c) with vertex normals (na, nb, nc).
 Vec3 reconstruct_point(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb,
                        const Vec3& nc, double u, double v, double d, Direction direction);

@@ -230,7 +230,7 @@ TEST_CASE("a group's region cone holds every point that passes heuristic 2 on on
   HeuristicSettings h;
   h.alpha = -0.1;
   h.beta = 1.1;
-  std::size_t passed = 0, far_points = 0, pruned = 0;
+  std::size_t passed = 0, far_points = 0, pruned = 0, accepted = 0, smaller = 0;
   for (std::size_t g = 0; g < coarse.triangle_count(); ++g) {
     MappingTriangle group[16];
     for (int c = 0; c < 16; ++c) {
@@ -268,9 +268,96 @@ TEST_CASE("a group's region cone holds every point that passes heuristic 2 on on
       ++far_points;
       pruned += !may_be_in_region(cone, f);
     }
+    // region_cone_box: of a box around the group, a part that still holds every point of the
+    // box the cone accepts; for a tall box, a narrow column.
+    Box3 around;
+    for (const MappingTriangle& t : group) {
+      for (const Vec3& p : {load3(t.a), load3(t.a) + load3(t.e1), load3(t.a) + load3(t.e2)}) {
+        const float q[3] = {float(p.x), float(p.y), float(p.z)};
+        around.extend(q);
+      }
+    }
+    for (int k = 0; k < 3; ++k) {
+      around.lo[k] -= 1.0f;
+      around.hi[k] += 1.0f;
+    }
+    const Box3 column = region_cone_box(cone, around);
+    REQUIRE(column.valid());
+    double volume = 1, column_volume = 1;
+    for (int k = 0; k < 3; ++k) {
+      CHECK(column.lo[k] >= around.lo[k]);
+      CHECK(column.hi[k] <= around.hi[k]);
+      volume *= double(around.hi[k]) - around.lo[k];
+      column_volume *= double(column.hi[k]) - column.lo[k];
+    }
+    smaller += column_volume < volume;
+    std::uniform_real_distribution<double> X(around.lo[0], around.hi[0]), Y(around.lo[1], around.hi[1]), Z(around.lo[2], around.hi[2]);
+    for (int j = 0; j < 2000; ++j) {
+      const float f[3] = {float(X(rng)), float(Y(rng)), float(Z(rng))};
+      if (!around.contains(f) || !may_be_in_region(cone, f)) continue;
+      ++accepted;
+      CHECK(column.contains(f));
+    }
   }
   CHECK(passed > 10000);
   CHECK(pruned > far_points / 2);
+  CHECK(accepted > 10000);
+  CHECK(smaller > coarse.triangle_count() / 2);
+  // No region: nothing; unbounded: the whole box.
+  RegionCone none, all;
+  none.none = true;
+  none.all = false;
+  Box3 unit;
+  const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  unit.extend(lo);
+  unit.extend(hi);
+  CHECK_FALSE(region_cone_box(none, unit).valid());
+  const Box3 whole = region_cone_box(all, unit);
+  CHECK((whole.lo[0] == 0 && whole.hi[2] == 1));
+}
+
+TEST_CASE("a smooth group's region cone box is a narrow column of a tall box", "[kernels][mapping]") {
+  // Groups of a finer sphere-like surface (each spans a few degrees, as on a face model) in a
+  // box ten group widths high and wide, as in the wide retries: the column is a part of it.
+  TriangleMesh oct;
+  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  const TriangleMesh coarse = loop_subdivide(oct, 4);
+  const TriangleMesh fine = loop_subdivide(coarse, 2);
+  std::vector<float> n(fine.xyz.size());
+  vertex_normals(fine.xyz, fine.triangles, NormalWeighting::kEqual, n);
+  std::size_t narrow = 0, groups = 0;
+  double ratio_sum = 0;
+  for (std::size_t g = 0; g < coarse.triangle_count(); g += 7) {
+    MappingTriangle group[16];
+    Box3 around;
+    for (int c = 0; c < 16; ++c) {
+      const VertexIndex* f = fine.triangles.data() + 3 * (16 * g + c);
+      group[c] = make_mapping_triangle(load3(fine.xyz.data(), f[0]), load3(fine.xyz.data(), f[1]), load3(fine.xyz.data(), f[2]),
+                                       load3(n.data(), f[0]), load3(n.data(), f[1]), load3(n.data(), f[2]));
+      for (int k = 0; k < 3; ++k) around.extend(fine.xyz.data() + 3 * f[k]);
+    }
+    const RegionCone cone = region_cone(group, 16, -0.1, 1.1);
+    REQUIRE_FALSE(cone.all);
+    const float width = std::max({around.hi[0] - around.lo[0], around.hi[1] - around.lo[1], around.hi[2] - around.lo[2]});
+    for (int k = 0; k < 3; ++k) {
+      around.lo[k] -= 5 * width;
+      around.hi[k] += 5 * width;
+    }
+    const Box3 column = region_cone_box(cone, around);
+    double volume = 1, column_volume = 1;
+    for (int k = 0; k < 3; ++k) {
+      volume *= double(around.hi[k]) - around.lo[k];
+      column_volume *= double(column.hi[k]) - column.lo[k];
+    }
+    ++groups;
+    narrow += column_volume < 0.5 * volume;
+    ratio_sum += column_volume / volume;
+  }
+  // (An axis-aligned box around a tilted column is wide: measured here, a third of the groups
+  // under half the volume, 0.55 on average.)
+  CHECK(narrow > groups / 3);
+  CHECK(ratio_sum / double(groups) < 0.7);
 }
 
 TEST_CASE("vertex normals: equal weighting averages unit face normals, angle weighting by corner angle", "[kernels][normals]") {
