@@ -1,6 +1,5 @@
 #include "engine/compare.hpp"
 
-#include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
 
@@ -147,19 +146,19 @@ DistanceStats one_way(const TriangleMesh& from, const SurfaceQuery& to) {
   std::vector<std::uint32_t> every(n);
   for (std::size_t i = 0; i < n; ++i) every[i] = static_cast<std::uint32_t>(i);
   const std::vector<std::uint32_t> idx = morton_order(from.xyz.data(), every);
-  tbb::combinable<DistanceStats> part;
+  // Distances in parallel, summed in vertex order: the figures are the same bits on every run.
+  Buffer<double> d(n);
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1024), [&](const tbb::blocked_range<std::size_t>& r) {
-    DistanceStats& s = part.local();
     Vec3 last;
     bool have = false;
     for (std::size_t k = r.begin(); k < r.end(); ++k) {
       const Vec3 p = load3(from.xyz.data(), idx[k]);
-      s.add(to.distance_within(p, have ? norm(p - last) : std::numeric_limits<double>::infinity(), &last));
+      d[idx[k]] = to.distance_within(p, have ? norm(p - last) : std::numeric_limits<double>::infinity(), &last);
       have = true;
     }
   });
   DistanceStats all;
-  part.combine_each([&](const DistanceStats& s) { all.merge(s); });
+  for (std::size_t i = 0; i < n; ++i) all.add(d[i]);
   return all;
 }
 }  // namespace

@@ -418,4 +418,17 @@ TEST_CASE("compare: zero on identical meshes, the offset of a shifted copy", "[e
   CHECK(r.a_to_b.max == Approx(0.25));
   CHECK(r.b_to_a.rms() == Approx(0.25));
   CHECK(r.hausdorff() == Approx(0.25));
+  // Two different surfaces, compared again and again: the same sums to the bit (they are
+  // added in vertex order, not in whatever order the threads finish).
+  const TriangleMesh s = read_mesh(shared_scan("ict_face_identity003"));
+  const TriangleMesh t = read_mesh(shared_scan("ict_face_identity007"));
+  const CompareReport first = compare_meshes(s, t);
+  REQUIRE(first.a_to_b.sum > 0);
+  for (int k = 0; k < 4; ++k) {
+    const CompareReport again = compare_meshes(s, t);
+    CHECK(again.a_to_b.sum == first.a_to_b.sum);
+    CHECK(again.a_to_b.sum_sq == first.a_to_b.sum_sq);
+    CHECK(again.b_to_a.sum == first.b_to_a.sum);
+    CHECK(again.b_to_a.sum_sq == first.b_to_a.sum_sq);
+  }
 }
