@@ -72,6 +72,7 @@ add_library(dermis_engine
   engine/simplify.cpp
   engine/interrupt.cpp
   engine/huge_pages.cpp
+  engine/heap_warmer.cpp
   engine/generate.cpp
   engine/fit.cpp
   engine/align.cpp

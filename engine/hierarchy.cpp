@@ -9,6 +9,7 @@
 #include "engine/control.hpp"
 #include "engine/embree_scene.hpp"
 #include "engine/fit.hpp"
+#include "engine/heap_warmer.hpp"
 #include "engine/parallel.hpp"
 #include "engine/parameterize.hpp"
 #include "engine/timing.hpp"
@@ -75,6 +76,10 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
     write_ply(f.output_path, fb, false, "dermis hierarchy: feature-based model, border extended");
   }
   files["feature_based"] = mesh_entry("feature_based.ply", fb);
+  // The run's peak is the 3D skin on the high level subdivided twice, 16 x 1024 triangles per
+  // feature-based one: its triangles, and per vertex (about half as many) positions, normals and
+  // their double sums, about 38 bytes a triangle. Warmed while the levels and distances run.
+  HeapWarmer warmer(s.skins ? 38 * 16 * 1024 * fb.triangle_count() : 0);
   // Every feature point as it lies on the feature-based model: the given and placed ones exactly
   // (the RBF interpolates them), the majors the scan lacks where the RBF carried them. The nose
   // projection axis (eq. 3.6) reads its three points from here, so a scan with few landmarks
@@ -151,6 +156,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   scan_scene_owner.reset();
   scan_mesh.reset();
 
+  warmer.join();
   // 3D skins (Table 3.3).
   json skins = json::object();
   if (s.skins) {

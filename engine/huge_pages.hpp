@@ -19,4 +19,7 @@ namespace dermis {
 
 void reexec_with_huge_pages(char** argv);
 
+// Whether this process runs with the settings above (the heap keeps the pages it frees).
+bool heap_keeps_freed_pages();
+
 }  // namespace dermis

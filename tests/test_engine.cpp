@@ -7,6 +7,8 @@
 
 #include "engine/compare.hpp"
 #include "engine/control.hpp"
+#include "engine/heap_warmer.hpp"
+#include "engine/huge_pages.hpp"
 #include "engine/parallel.hpp"
 #include "engine/parameterize.hpp"
 #include "engine/sweep.hpp"
@@ -431,4 +433,15 @@ TEST_CASE("compare: zero on identical meshes, the offset of a shifted copy", "[e
     CHECK(again.b_to_a.sum == first.b_to_a.sum);
     CHECK(again.b_to_a.sum_sq == first.b_to_a.sum_sq);
   }
+}
+
+TEST_CASE("heap warmer: inert where the warmed pages would be lost", "[engine][memory]") {
+  // The tests run without dermis's malloc settings (no re-exec): freed blocks go back to the
+  // system, so warming would only cost; and below 64 MB it never starts.
+  REQUIRE_FALSE(heap_keeps_freed_pages());
+  HeapWarmer big(std::size_t(1) << 30);
+  CHECK_FALSE(big.started());
+  HeapWarmer small(std::size_t(1) << 20);
+  CHECK_FALSE(small.started());
+  big.join();  // harmless when not started
 }
