@@ -240,31 +240,51 @@ TriangleMesh loop_subdivide(const TriangleMesh& mesh, const EdgeTable& edges, co
     }
   });
   // Vertex rules: neighbour sums over all edges, boundary-neighbour sums over crease edges, in
-  // edge order.
-  std::vector<Vec3> ring(nv), crease_ring(nv);
-  std::vector<std::uint32_t> valence(nv, 0), crease_count(nv, 0);
+  // edge order. A vertex's edges where it is the larger end all precede those where it is the
+  // smaller one (keys are sorted by smaller end), so each vertex gathers its sums in edge order:
+  // first its edges by larger end (a bucket list, ascending), then its run of edges by smaller
+  // end. Per vertex, in parallel, without per-vertex accumulators.
+  Buffer<std::uint32_t> hi_start(nv + 1), lo_start(nv + 1), hi_edges(ne);
+  std::fill(hi_start.begin(), hi_start.end(), 0u);
+  std::fill(lo_start.begin(), lo_start.end(), 0u);
   for (std::size_t e = 0; e < ne; ++e) {
-    const VertexIndex a = static_cast<VertexIndex>(edges.keys[e] >> 32);
-    const VertexIndex b = static_cast<VertexIndex>(edges.keys[e] & 0xffffffffu);
-    const Vec3 pa = load3(X, a), pb = load3(X, b);
-    ring[a] += pb; ring[b] += pa;
-    ++valence[a]; ++valence[b];
-    if (edges.faces[e] != 2) {
-      crease_ring[a] += pb; crease_ring[b] += pa;
-      ++crease_count[a]; ++crease_count[b];
-    }
+    ++hi_start[(edges.keys[e] & 0xffffffffu) + 1];
+    ++lo_start[(edges.keys[e] >> 32) + 1];
+  }
+  for (std::size_t v = 0; v < nv; ++v) {
+    hi_start[v + 1] += hi_start[v];
+    lo_start[v + 1] += lo_start[v];
+  }
+  {
+    Buffer<std::uint32_t> fill(hi_start.begin(), hi_start.end() - 1);
+    for (std::size_t e = 0; e < ne; ++e) hi_edges[fill[edges.keys[e] & 0xffffffffu]++] = static_cast<std::uint32_t>(e);
   }
   pf(nv, 16384, [&](std::size_t b, std::size_t end) {
     for (std::size_t i = b; i < end; ++i) {
+      Vec3 ring, crease_ring;
+      std::uint32_t valence = 0, crease_count = 0;
+      const auto add = [&](std::uint32_t e, VertexIndex other) {
+        const Vec3 q = load3(X, other);
+        ring += q;
+        ++valence;
+        if (edges.faces[e] != 2) {
+          crease_ring += q;
+          ++crease_count;
+        }
+      };
+      for (std::uint32_t k = hi_start[i]; k < hi_start[i + 1]; ++k)
+        add(hi_edges[k], static_cast<VertexIndex>(edges.keys[hi_edges[k]] >> 32));
+      for (std::uint32_t e = lo_start[i]; e < lo_start[i + 1]; ++e)
+        add(e, static_cast<VertexIndex>(edges.keys[e] & 0xffffffffu));
       const Vec3 p = load3(X, i);
       Vec3 q = p;
-      if (crease_count[i] == 0 && valence[i] > 0) {
-        const double n = valence[i];
+      if (crease_count == 0 && valence > 0) {
+        const double n = valence;
         const double c = 0.375 + 0.25 * std::cos(2.0 * M_PI / n);
         const double beta = (0.625 - c * c) / n;
-        q = p * (1.0 - n * beta) + ring[i] * beta;
-      } else if (crease_count[i] == 2) {
-        q = p * 0.75 + crease_ring[i] * 0.125;
+        q = p * (1.0 - n * beta) + ring * beta;
+      } else if (crease_count == 2) {
+        q = p * 0.75 + crease_ring * 0.125;
       }
       store3(out.xyz.data() + 3 * i, q);
     }
