@@ -343,6 +343,7 @@ void NearestFallback::map_many(const float* xyz, const std::vector<std::uint32_t
     std::vector<RegionCone> cones;
     std::vector<std::uint32_t> coarse;
     std::vector<const MappingTriangle*> group;
+    std::vector<const RegionCone*> group_cones;  // per coarse triangle: its bound, then its children's
     TriangleIndex group_of = kNoTriangle;
     for (std::size_t k = r.begin(); k < r.end(); ++k) {
       const TriangleIndex nearest = static_cast<TriangleIndex>(order[k] >> 32);
@@ -367,7 +368,12 @@ void NearestFallback::map_many(const float* xyz, const std::vector<std::uint32_t
           }
           group.push_back(nullptr);  // pointers are taken once data stops growing
         }
-        for (std::size_t g = 0; g < coarse.size(); ++g) group[g] = data.data() + slot_of[coarse[g]];
+        group_cones.resize(coarse.size());
+        for (std::size_t g = 0; g < coarse.size(); ++g) {
+          const std::size_t slot = slot_of[coarse[g]];
+          group[g] = data.data() + slot;
+          group_cones[g] = cones.data() + slot / children * (children + 1);
+        }
       }
       const std::uint32_t id = ids[static_cast<std::uint32_t>(order[k])];
       const float* pv = xyz + 3 * std::size_t(id);
@@ -377,7 +383,7 @@ void NearestFallback::map_many(const float* xyz, const std::vector<std::uint32_t
       for (std::size_t g = 0; g < coarse.size(); ++g) {
         s.candidates += children;
         // A point outside a bound fails heuristic 2 on every triangle it covers (region_cone).
-        const RegionCone* cone = cones.data() + slot_of[coarse[g]] / children * (children + 1);
+        const RegionCone* cone = group_cones[g];
         if (!may_be_in_region(cone[0], pv)) continue;
         for (std::size_t c = 0; c < children; ++c) {
           if (!may_be_in_region(cone[1 + c], pv)) continue;
