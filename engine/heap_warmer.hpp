@@ -8,7 +8,8 @@
 // leave a core idle. A HeapWarmer allocates a block of the expected size on a thread of the
 // lowest priority, writes one byte per page, and frees it: with the heap kept (engine/
 // huge_pages.hpp: no trimming, one arena, no separate mappings) the later arrays are carved
-// from those pages. The bench face's hierarchy: about 0.7 s less, the same peak RSS.
+// from those pages. The bench face's hierarchy, interleaved runs: 7.6-8.7 s against 8.1-9.2 s;
+// peak RSS 0.92-1.11 GB against 0.96-1.03 GB (where later arrays land in the freed block varies).
 //
 // It does nothing when the heap returns freed memory to the system (the pages would be lost),
 // for less than 64 MB, or with DERMIS_NO_WARM set (for comparisons). It takes at most a quarter
