@@ -152,6 +152,7 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
     std::uint64_t in_box = 0, seen = 0;
     std::vector<std::uint32_t> near, in_box_ids;
+    std::vector<float> near_x, near_y, near_z;  // the run's points, by coordinate
     near.reserve(kBatch);
     Box3 slices[kMaxSearchSlices];
     MappingTriangle run[kCluster];
@@ -206,18 +207,35 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
             return false;
           });
         }
+        // Each member's box tests the run's points without branches, from packed coordinates
+        // (the same points, in the same order, as Box3::contains).
+        const std::size_t nn = near.size();
+        near_x.resize(nn);
+        near_y.resize(nn);
+        near_z.resize(nn);
+        for (std::size_t j = 0; j < nn; ++j) {
+          const float* p = grid.pts.data() + 3 * std::size_t(near[j]);
+          near_x[j] = p[0];
+          near_y[j] = p[1];
+          near_z[j] = p[2];
+        }
+        in_box_ids.resize(nn);
         for (std::size_t t = t0; t < t1; ++t) {
           const Box3 box = expanded_triangle_box(m.xyz.data(), m.triangles.data() + 3 * t, ef);
-          in_box_ids.clear();
-          for (std::uint32_t i : near)
-            if (box.contains(grid.pts.data() + 3 * std::size_t(i))) in_box_ids.push_back(i);
-          if (in_box_ids.empty()) continue;
-          in_box += in_box_ids.size();
+          std::size_t found = 0;
+          for (std::size_t j = 0; j < nn; ++j) {
+            in_box_ids[found] = near[j];
+            found += (near_x[j] >= box.lo[0]) & (near_x[j] <= box.hi[0]) & (near_y[j] >= box.lo[1]) & (near_y[j] <= box.hi[1]) &
+                     (near_z[j] >= box.lo[2]) & (near_z[j] <= box.hi[2]);
+          }
+          if (found == 0) continue;
+          in_box += found;
           const MappingTriangle mt = many ? run[t - t0] : mapping_triangle_of(control_, static_cast<TriangleIndex>(t));
           // Many points in the box: the heuristic-2 slices reject most of them for less than
           // map_point would cost (measured: not worth it below about 32 points).
-          const int ns = in_box_ids.size() >= 32 ? search_slices(mt, box, h, slices) : -1;
-          for (std::uint32_t i : in_box_ids) {
+          const int ns = found >= 32 ? search_slices(mt, box, h, slices) : -1;
+          for (std::size_t j = 0; j < found; ++j) {
+            const std::uint32_t i = in_box_ids[j];
             if (ns >= 0) {
               const float* p = grid.pts.data() + 3 * std::size_t(i);
               bool in_slice = false;
