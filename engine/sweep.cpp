@@ -151,8 +151,8 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
   const HeuristicSettings& h = settings_.heuristics;
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks, 1), [&](const tbb::blocked_range<std::size_t>& r) {
     std::uint64_t in_box = 0, seen = 0;
-    std::vector<std::uint32_t> near, in_box_ids;
-    std::vector<float> near_x, near_y, near_z;  // the run's points, by coordinate
+    std::vector<std::uint32_t> near, in_box_ids;  // in_box_ids: positions in near
+    std::vector<float> near_x, near_y, near_z;    // the run's points, by coordinate
     near.reserve(kBatch);
     Box3 slices[kMaxSearchSlices];
     MappingTriangle run[kCluster];
@@ -224,7 +224,7 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
           const Box3 box = expanded_triangle_box(m.xyz.data(), m.triangles.data() + 3 * t, ef);
           std::size_t found = 0;
           for (std::size_t j = 0; j < nn; ++j) {
-            in_box_ids[found] = near[j];
+            in_box_ids[found] = static_cast<std::uint32_t>(j);
             found += (near_x[j] >= box.lo[0]) & (near_x[j] <= box.hi[0]) & (near_y[j] >= box.lo[1]) & (near_y[j] <= box.hi[1]) &
                      (near_z[j] >= box.lo[2]) & (near_z[j] <= box.hi[2]);
           }
@@ -234,15 +234,18 @@ void SweepMapper::pass(const float* xyz, const std::vector<std::uint32_t>& ids, 
           // Many points in the box: the heuristic-2 slices reject most of them for less than
           // map_point would cost (measured: not worth it below about 32 points).
           const int ns = found >= 32 ? search_slices(mt, box, h, slices) : -1;
-          for (std::size_t j = 0; j < found; ++j) {
-            const std::uint32_t i = in_box_ids[j];
+          for (std::size_t f = 0; f < found; ++f) {
+            const std::uint32_t j = in_box_ids[f];
             if (ns >= 0) {
-              const float* p = grid.pts.data() + 3 * std::size_t(i);
+              const float x = near_x[j], y = near_y[j], z = near_z[j];
               bool in_slice = false;
-              for (int k = 0; k < ns && !in_slice; ++k) in_slice = slices[k].contains(p);
+              for (int k = 0; k < ns && !in_slice; ++k) {
+                const Box3& sb = slices[k];
+                in_slice = (x >= sb.lo[0]) & (x <= sb.hi[0]) & (y >= sb.lo[1]) & (y <= sb.hi[1]) & (z >= sb.lo[2]) & (z <= sb.hi[2]);
+              }
               if (!in_slice) continue;
             }
-            try_pair(mt, t, i);
+            try_pair(mt, t, near[j]);
           }
         }
       }
