@@ -63,19 +63,25 @@ struct PointGrid {
       std::vector<std::uint32_t> fill(offsets.begin(), offsets.end() - 1);
       for (std::size_t s = 0; s < ids.size(); ++s) order[fill[cell_of[s]]++] = static_cast<std::uint32_t>(s);
     }
-    for (std::size_t c = 0; c < ncell; ++c)
-      std::sort(order.begin() + offsets[c], order.begin() + offsets[c + 1], [&](std::uint32_t a, std::uint32_t b) {
-        const float xa = xyz[3 * std::size_t(ids[a])], xb = xyz[3 * std::size_t(ids[b])];
-        return xa < xb || (xa == xb && a < b);
-      });
+    // Each column sorted by x (ties by slot), then the points copied in that order: in parallel
+    // over columns, the same result as one after the other.
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, ncell, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t c = r.begin(); c < r.end(); ++c)
+        std::sort(order.begin() + offsets[c], order.begin() + offsets[c + 1], [&](std::uint32_t a, std::uint32_t b) {
+          const float xa = xyz[3 * std::size_t(ids[a])], xb = xyz[3 * std::size_t(ids[b])];
+          return xa < xb || (xa == xb && a < b);
+        });
+    });
     pts.resize(3 * ids.size());
     xs.resize(ids.size());
     slots = order;
-    for (std::size_t at = 0; at < order.size(); ++at) {
-      const float* p = xyz + 3 * std::size_t(ids[order[at]]);
-      std::copy(p, p + 3, pts.begin() + 3 * at);
-      xs[at] = p[0];
-    }
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, order.size(), 8192), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t at = r.begin(); at < r.end(); ++at) {
+        const float* p = xyz + 3 * std::size_t(ids[order[at]]);
+        std::copy(p, p + 3, pts.begin() + 3 * at);
+        xs[at] = p[0];
+      }
+    });
   }
   std::size_t index(int k, double x) const {
     const double c = (x - origin[k]) * inv_cell;
