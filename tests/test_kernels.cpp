@@ -49,6 +49,36 @@ Vec3 exact_direction(const Tri& t, double u, double v) {
   return t.na * ((1 - u - v) / dot(t.na, n)) + t.nb * (u / dot(t.nb, n)) + t.nc * (v / dot(t.nc, n));
 }
 
+// The closed octahedron with unit vertices: valence 4 everywhere.
+TriangleMesh octahedron() {
+  TriangleMesh oct;
+  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  return oct;
+}
+
+// The octahedron subdivided `levels` times (coarse) and twice more (fine), with the fine mesh's
+// vertex normals: group g is coarse triangle g's sixteen children, as in a control subdivided
+// twice.
+struct SubdividedGroups {
+  TriangleMesh coarse, fine;
+  std::vector<float> normals;
+  explicit SubdividedGroups(int levels)
+      : coarse(loop_subdivide(octahedron(), levels)), fine(loop_subdivide(coarse, 2)), normals(fine.xyz.size()) {
+    vertex_normals(fine.xyz, fine.triangles, NormalWeighting::kEqual, normals);
+  }
+  // Group g's mapping triangles into out[0..16); `box` (if given) is extended by their vertices.
+  void group(std::size_t g, MappingTriangle* out, Box3* box = nullptr) const {
+    for (int c = 0; c < 16; ++c) {
+      const VertexIndex* f = fine.triangles.data() + 3 * (16 * g + c);
+      out[c] = make_mapping_triangle(load3(fine.xyz.data(), f[0]), load3(fine.xyz.data(), f[1]), load3(fine.xyz.data(), f[2]),
+                                     load3(normals.data(), f[0]), load3(normals.data(), f[1]), load3(normals.data(), f[2]));
+      if (box)
+        for (int k = 0; k < 3; ++k) box->extend(fine.xyz.data() + 3 * f[k]);
+    }
+  }
+};
+
 }  // namespace
 
 TEST_CASE("a point on the triangle maps to d = 0 and its own barycentrics", "[kernels][mapping]") {
@@ -218,26 +248,16 @@ TEST_CASE("accepted-region boxes hold every point that passes heuristic 2", "[ke
 TEST_CASE("a group's region cone holds every point that passes heuristic 2 on one of its triangles", "[kernels][mapping]") {
   // The children of each triangle of a Loop-subdivided octahedron (sixteen per group, as in a
   // control subdivided twice), with their vertex normals; points at all heights, near and far.
-  TriangleMesh oct;
-  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
-  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
-  const TriangleMesh coarse = loop_subdivide(oct, 2);
-  const TriangleMesh fine = loop_subdivide(coarse, 2);
-  std::vector<float> n(fine.xyz.size());
-  vertex_normals(fine.xyz, fine.triangles, NormalWeighting::kEqual, n);
+  const SubdividedGroups groups(2);
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> U(-0.1, 1.1), H(-3, 3), B(-2.5, 2.5);
   HeuristicSettings h;
   h.alpha = -0.1;
   h.beta = 1.1;
   std::size_t passed = 0, far_points = 0, pruned = 0, accepted = 0, smaller = 0;
-  for (std::size_t g = 0; g < coarse.triangle_count(); ++g) {
+  for (std::size_t g = 0; g < groups.coarse.triangle_count(); ++g) {
     MappingTriangle group[16];
-    for (int c = 0; c < 16; ++c) {
-      const VertexIndex* f = fine.triangles.data() + 3 * (16 * g + c);
-      group[c] = make_mapping_triangle(load3(fine.xyz.data(), f[0]), load3(fine.xyz.data(), f[1]), load3(fine.xyz.data(), f[2]),
-                                       load3(n.data(), f[0]), load3(n.data(), f[1]), load3(n.data(), f[2]));
-    }
+    groups.group(g, group);
     const RegionCone cone = region_cone(group, 16, h.alpha, h.beta);
     REQUIRE_FALSE(cone.none);
     REQUIRE_FALSE(cone.all);  // a smooth group is bounded
@@ -302,7 +322,7 @@ TEST_CASE("a group's region cone holds every point that passes heuristic 2 on on
   CHECK(passed > 10000);
   CHECK(pruned > far_points / 2);
   CHECK(accepted > 10000);
-  CHECK(smaller > coarse.triangle_count() / 2);
+  CHECK(smaller > groups.coarse.triangle_count() / 2);
   // No region: nothing; unbounded: the whole box.
   RegionCone none, all;
   none.none = true;
@@ -319,24 +339,13 @@ TEST_CASE("a group's region cone holds every point that passes heuristic 2 on on
 TEST_CASE("a smooth group's region cone box is a narrow column of a tall box", "[kernels][mapping]") {
   // Groups of a finer sphere-like surface (each spans a few degrees, as on a face model) in a
   // box ten group widths high and wide, as in the wide retries: the column is a part of it.
-  TriangleMesh oct;
-  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
-  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
-  const TriangleMesh coarse = loop_subdivide(oct, 4);
-  const TriangleMesh fine = loop_subdivide(coarse, 2);
-  std::vector<float> n(fine.xyz.size());
-  vertex_normals(fine.xyz, fine.triangles, NormalWeighting::kEqual, n);
+  const SubdividedGroups all(4);
   std::size_t narrow = 0, groups = 0;
   double ratio_sum = 0;
-  for (std::size_t g = 0; g < coarse.triangle_count(); g += 7) {
+  for (std::size_t g = 0; g < all.coarse.triangle_count(); g += 7) {
     MappingTriangle group[16];
     Box3 around;
-    for (int c = 0; c < 16; ++c) {
-      const VertexIndex* f = fine.triangles.data() + 3 * (16 * g + c);
-      group[c] = make_mapping_triangle(load3(fine.xyz.data(), f[0]), load3(fine.xyz.data(), f[1]), load3(fine.xyz.data(), f[2]),
-                                       load3(n.data(), f[0]), load3(n.data(), f[1]), load3(n.data(), f[2]));
-      for (int k = 0; k < 3; ++k) around.extend(fine.xyz.data() + 3 * f[k]);
-    }
+    all.group(g, group, &around);
     const RegionCone cone = region_cone(group, 16, -0.1, 1.1);
     REQUIRE_FALSE(cone.all);
     const float width = std::max({around.hi[0] - around.lo[0], around.hi[1] - around.lo[1], around.hi[2] - around.lo[2]});
@@ -415,9 +424,7 @@ TEST_CASE("Loop subdivision: counts, planarity, and the stated rules", "[kernels
   CHECK(loop_subdivide(moved, 2).triangles == s2.triangles);
 
   // The rules on a closed octahedron (valence 4 everywhere): beta(4) = (5/8 - (3/8)^2) / 4.
-  TriangleMesh oct;
-  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
-  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  const TriangleMesh oct = octahedron();
   const TriangleMesh so = loop_subdivide(oct);
   const double beta = (0.625 - 0.375 * 0.375) / 4;
   CHECK(so.xyz[0] == Approx(1 - 4 * beta));  // neighbours of +x sum to (0,0,0) in x... plus -x? no: +-y, +-z
@@ -445,9 +452,7 @@ TEST_CASE("Loop subdivision: counts, planarity, and the stated rules", "[kernels
 }
 
 TEST_CASE("Loop subdivision converges toward a known surface: a subdivided octahedron is nearly round", "[kernels][loop]") {
-  TriangleMesh oct;
-  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
-  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  const TriangleMesh oct = octahedron();
   const TriangleMesh s = loop_subdivide(oct, 4);
   double lo = 1e9, hi = 0;
   for (std::size_t i = 0; i < s.vertex_count(); ++i) {
@@ -511,8 +516,6 @@ TEST_CASE("border extension adds a strip on every boundary edge and leaves close
     CHECK((px < 0 || px > 4 || py < 0 || py > 4));
     CHECK(x.xyz[3 * i + 2] == Approx(0.5 * px + 0.25 * py).margin(1e-4));
   }
-  TriangleMesh oct;
-  oct.xyz = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
-  oct.triangles = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
+  const TriangleMesh oct = octahedron();
   CHECK(extend_border(oct, 1.0).triangles == oct.triangles);
 }
