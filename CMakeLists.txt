@@ -89,6 +89,7 @@ target_link_libraries(dermis PRIVATE dermis_engine dermis_warnings CLI11::CLI11 
 if(DERMIS_BUILD_BENCH)
   add_executable(dermis_bench bench/bench.cpp)
   target_link_libraries(dermis_bench PRIVATE dermis_engine dermis_warnings nlohmann_json::nlohmann_json)
+  target_compile_definitions(dermis_bench PRIVATE DERMIS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 endif()
 
 if(DERMIS_BUILD_TESTS)

@@ -168,10 +168,10 @@ json child_command(const std::string& what, const std::string& scan_path, const 
 }
 
 // Child: the whole face hierarchy on a derived face scan; the manifest's step times.
-json child_hierarchy(const std::string& scan, const std::string& data, const std::string& out_dir) {
+json child_hierarchy(const std::string& scan, const std::string& data, const std::string& out_dir, const std::string& landmarks) {
   HierarchySettings s;
   s.scan_path = scan;
-  s.landmarks_path = data + "/landmarks/ict_face_identity000.csv";
+  s.landmarks_path = landmarks;
   s.generic_path = data + "/generic/mediapipe_canonical_face.ply";
   s.features_path = data + "/generic/mediapipe_canonical_face.features.csv";
   s.out_dir = out_dir;
@@ -234,7 +234,7 @@ int main(int argc, char** argv) {
     // --child MODE THREADS SCAN CONTROL LEVELS SKIN OUT
     tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::stoi(a[2]));
     const json j = a[1] == "stages"      ? child_stages(a[3], a[4], std::stoi(a[5]), a[6])
-                   : a[1] == "hierarchy" ? child_hierarchy(a[3], a[4], a[6])
+                   : a[1] == "hierarchy" ? child_hierarchy(a[3], a[4], a[6], a[7])
                    : a[1] == "render"    ? child_render(a[3], a[6])
                                          : child_command(a[1], a[3], a[4], std::stoi(a[5]), a[6], a[7]);
     std::cout << j.dump() << std::endl;
@@ -331,33 +331,48 @@ int main(int argc, char** argv) {
       }
     }
   }
-  // The face hierarchy (issue 3) on a derived face scan: ict_face_identity000 Loop-subdivided three
-  // times (1.18M triangles) with synthetic skin detail (two sine octaves along the normals).
+  // The face hierarchy (issue 3) on derived face scans with synthetic skin detail (two sine
+  // octaves along the normals): ict_face_identity000 Loop-subdivided three times (1.18M
+  // triangles), and facefuns_hires_avg_m36 twice (1.91M, "about 2M"), its landmarks the derived
+  // ones of tests/data/landmarks. The detail is the ICT face's, scaled to each face's size.
   json hierarchy_rows = json::array();
   if (!quick && (only.empty() || only.find(",hierarchy,") != std::string::npos)) {
-    const std::string face = cache + "/ict000_loop3_detail.ply";
-    if (!std::filesystem::exists(face)) {
-      TriangleMesh m = loop_subdivide(read_mesh(data + "/scans/ict_face_identity000.ply"), 3);
-      std::vector<float> n(m.xyz.size());
-      vertex_normals(m.xyz, m.triangles, NormalWeighting::kEqual, n);
-      for (std::size_t i = 0; i < m.vertex_count(); ++i) {
-        const Vec3 p = load3(m.xyz.data(), i);
-        const double h = 0.01 * std::sin(9.0 * p.x) * std::sin(11.0 * p.y) + 0.004 * std::sin(37.0 * p.x + 29.0 * p.y);
-        store3(m.xyz.data() + 3 * i, p + load3(n.data(), i) * h);
+    struct Face {
+      std::string name, source, landmarks;
+      int levels;
+      double detail_scale;  // lengths of the ICT face per unit of this one
+    };
+    const std::vector<Face> faces = {
+        {"ict000_loop3_detail", "ict_face_identity000", data + "/landmarks/ict_face_identity000.csv", 3, 1.0},
+        {"facefuns_m36_loop2_detail", "facefuns_hires_avg_m36", std::string(DERMIS_SOURCE_DIR) + "/tests/data/landmarks/facefuns_hires_avg_m36.csv", 2,
+         36.109 / 304.336}};
+    for (const Face& f : faces) {
+      const std::string face = cache + "/" + f.name + ".ply";
+      const std::string origin = "derived: " + f.source + " Loop x" + std::to_string(f.levels) + " + synthetic detail";
+      if (!std::filesystem::exists(face)) {
+        TriangleMesh m = loop_subdivide(read_mesh(data + "/scans/" + f.source + ".ply"), f.levels);
+        std::vector<float> n(m.xyz.size());
+        vertex_normals(m.xyz, m.triangles, NormalWeighting::kEqual, n);
+        const double k = f.detail_scale;
+        for (std::size_t i = 0; i < m.vertex_count(); ++i) {
+          const Vec3 p = load3(m.xyz.data(), i);
+          const double h = k == 1.0 ? 0.01 * std::sin(9.0 * p.x) * std::sin(11.0 * p.y) + 0.004 * std::sin(37.0 * p.x + 29.0 * p.y)
+                                    : (0.01 * std::sin(9.0 * k * p.x) * std::sin(11.0 * k * p.y) + 0.004 * std::sin(37.0 * k * p.x + 29.0 * k * p.y)) / k;
+          store3(m.xyz.data() + 3 * i, p + load3(n.data(), i) * h);
+        }
+        write_ply(face, m, false, origin);
       }
-      write_ply(face, m, false, "derived: ict_face_identity000 Loop x3 + synthetic detail");
-    }
-    for (int threads : {2}) {
+      const std::size_t triangles = read_mesh(face).triangle_count();
+      const int threads = 2;
       std::map<std::string, std::vector<double>> m;
       json last;
       for (int r = 0; r < repeat; ++r) {
-        last = run_child(self, {"--child", "hierarchy", std::to_string(threads), face, data, "0", cache + "/hierarchy", ""});
+        last = run_child(self, {"--child", "hierarchy", std::to_string(threads), face, data, "0", cache + "/hierarchy_" + f.name, f.landmarks});
         for (auto it = last["seconds"].begin(); it != last["seconds"].end(); ++it) m[it.key()].push_back(it.value());
         m["rss_mb"].push_back(last["rss_mb"]);
       }
-      json row = {{"dataset", "ict000_loop3_detail"}, {"origin", "derived: ict_face_identity000 Loop x3 + synthetic detail"},
-                  {"threads", threads}, {"skins", last["skins"]}};
-      std::printf("\nhierarchy on ict000_loop3_detail (derived, 1.18M triangles), %d threads, median of %d:\n", threads, repeat);
+      json row = {{"dataset", f.name}, {"origin", origin}, {"triangles", triangles}, {"threads", threads}, {"skins", last["skins"]}};
+      std::printf("\nhierarchy on %s (derived, %.2fM triangles), %d threads, median of %d:\n", f.name.c_str(), double(triangles) / 1e6, threads, repeat);
       for (auto& [k, v] : m) {
         row["seconds"][k] = median(v);
         std::printf("  %-20s %9.3f\n", k.c_str(), median(v));

@@ -44,15 +44,13 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
 
   // The scan, read once, and one scene over it for the fit's snapping, every refinement (rays)
   // and every distance (point queries).
-  // They are released before the 3D skins, which stream the scan from its file: the skin on the
-  // high level is the run's peak of memory.
+  // The scene is released before the 3D skins (the skin on the high level is the run's peak of
+  // memory); the skins cut their tiles from the scan in memory.
   auto t = Clock::now();
-  auto scan_mesh = std::make_unique<TriangleMesh>(read_mesh(s.scan_path));
-  const TriangleMesh& scan = *scan_mesh;
+  const TriangleMesh scan = read_mesh(s.scan_path);
   validate_mesh(scan, s.scan_path);
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   const double diag = bounding_box(scan.xyz).diagonal();
-  const std::size_t scan_vertices = scan.vertex_count(), scan_triangles = scan.triangle_count();
   auto scan_scene_owner = std::make_unique<TriangleScene>(scan);
   const TriangleScene& scan_scene = *scan_scene_owner;
   auto scan_query_owner = std::make_unique<SurfaceQuery>(scan, scan_scene);
@@ -154,7 +152,6 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   steps["distances"] = since(t);
   scan_query_owner.reset();
   scan_scene_owner.reset();
-  scan_mesh.reset();
 
   warmer.join();
   // 3D skins (Table 3.3).
@@ -169,6 +166,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
       ps.control_path = path(kSkins[k].control);
       ps.control_mesh = kSkins[k].mesh;  // the level as written
       ps.control_query = kSkins[k].query;
+      ps.scan_mesh = &scan;
       ps.output_path = path(std::string(kSkins[k].name) + ".skin");
       ps.subdivide_levels = 2;
       ps.expansion_retries = s.skin_retries;
@@ -191,7 +189,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   for (const char* lv : {"feature_based", "low", "medium", "high"})
     levels[lv] = {{"vertices", files[lv]["vertices"]}, {"triangles", files[lv]["triangles"]}, {"face_hash", files[lv]["face_hash"]}};
   json manifest = {{"schema", "dermis.hierarchy/1"},
-                   {"scan", {{"file", fs::absolute(s.scan_path).lexically_normal().string()}, {"vertices", scan_vertices}, {"triangles", scan_triangles}, {"bbox_diagonal", diag}}},
+                   {"scan", {{"file", fs::absolute(s.scan_path).lexically_normal().string()}, {"vertices", scan.vertex_count()}, {"triangles", scan.triangle_count()}, {"bbox_diagonal", diag}}},
                    {"settings", {{"generic", fs::absolute(s.generic_path).lexically_normal().string()},
                                  {"features", fs::absolute(s.features_path).lexically_normal().string()},
                                  {"landmarks", fs::absolute(s.landmarks_path).lexically_normal().string()},

@@ -41,6 +41,9 @@ struct ParameterizeSettings {
   // (may be null). Both must outlive the call.
   const TriangleMesh* control_mesh = nullptr;
   const SurfaceQuery* control_query = nullptr;
+  // The same for the scan (validated; scan_path still names it): its tiles are cut from memory
+  // instead of streamed from the file.
+  const TriangleMesh* scan_mesh = nullptr;
 };
 
 struct ParameterizeReport {
@@ -54,7 +57,7 @@ struct ParameterizeReport {
   std::uint64_t scan_repeated_index_triangles = 0;  // degenerate by index (valid input, kept)
   SearchMode search = SearchMode::kGrid;  // the one used
   std::size_t tile_vertices = 0;           // the one used
-  bool streamed = true;  // false when the scan had to be loaded whole (non-PLY, faces before vertices)
+  bool streamed = true;  // false when the scan was given in memory or had to be loaded whole (non-PLY, faces before vertices)
 };
 
 ParameterizeReport parameterize(const ParameterizeSettings& s);
