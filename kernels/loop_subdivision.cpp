@@ -83,8 +83,8 @@ bool subdivided_edge_table(const TriangleMesh& mesh, const EdgeTable& edges, Edg
   // both); each triangle gives three inner edges between its edge points, numbered from 2 ne by
   // their smaller edge point, then by the other.
   if (nv + ne >= 0xffffffffu || 12 * nt >= 0xffffffffu || 2 * ne + 3 * nt >= 0xffffffffu) return false;
-  const auto lo = [&](std::size_t e) { return static_cast<VertexIndex>(edges.keys[e] >> 32); };
-  const auto hi = [&](std::size_t e) { return static_cast<VertexIndex>(edges.keys[e] & 0xffffffffu); };
+  const auto lo = [&](std::size_t e) { return edges.low(e); };
+  const auto hi = [&](std::size_t e) { return edges.high(e); };
   const auto opposite = [&](std::uint32_t c) { return T[c - c % 3 + (c % 3 + 2) % 3]; };
   // Clean: no repeated vertex in a triangle (an edge (a, a)), at most two faces per edge, and the
   // two faces of an edge not on the same three vertices (they would share their inner edges).
@@ -194,7 +194,7 @@ bool subdivided_edge_table(const TriangleMesh& mesh, const EdgeTable& edges, Edg
       const auto between = [&](int x, int y) {  // inner edge between the points of E[x], E[y]
         const std::uint32_t l = std::min(E[x], E[y]), h = std::max(E[x], E[y]);
         std::uint32_t id = static_cast<std::uint32_t>(2 * ne) + inner[l];
-        while ((f.keys[id] & 0xffffffffu) != nv + h) ++id;
+        while (f.high(id) != nv + h) ++id;
         return id;
       };
       std::uint32_t* out = f.of_corner.data() + 12 * t;
@@ -224,8 +224,8 @@ TriangleMesh loop_subdivide(const TriangleMesh& mesh, const EdgeTable& edges, co
   // corners, ascending).
   pf(ne, 16384, [&](std::size_t b, std::size_t end) {
     for (std::size_t e = b; e < end; ++e) {
-      const Vec3 pa = load3(X, static_cast<VertexIndex>(edges.keys[e] >> 32));
-      const Vec3 pb = load3(X, static_cast<VertexIndex>(edges.keys[e] & 0xffffffffu));
+      const Vec3 pa = load3(X, edges.low(e));
+      const Vec3 pb = load3(X, edges.high(e));
       if (edges.faces[e] != 2) {
         store3(out.xyz.data() + 3 * (nv + e), (pa + pb) * 0.5);
         continue;
@@ -248,8 +248,8 @@ TriangleMesh loop_subdivide(const TriangleMesh& mesh, const EdgeTable& edges, co
   std::fill(hi_start.begin(), hi_start.end(), 0u);
   std::fill(lo_start.begin(), lo_start.end(), 0u);
   for (std::size_t e = 0; e < ne; ++e) {
-    ++hi_start[(edges.keys[e] & 0xffffffffu) + 1];
-    ++lo_start[(edges.keys[e] >> 32) + 1];
+    ++hi_start[edges.high(e) + 1];
+    ++lo_start[edges.low(e) + 1];
   }
   for (std::size_t v = 0; v < nv; ++v) {
     hi_start[v + 1] += hi_start[v];
@@ -257,7 +257,7 @@ TriangleMesh loop_subdivide(const TriangleMesh& mesh, const EdgeTable& edges, co
   }
   {
     Buffer<std::uint32_t> fill(hi_start.begin(), hi_start.end() - 1);
-    for (std::size_t e = 0; e < ne; ++e) hi_edges[fill[edges.keys[e] & 0xffffffffu]++] = static_cast<std::uint32_t>(e);
+    for (std::size_t e = 0; e < ne; ++e) hi_edges[fill[edges.high(e)]++] = static_cast<std::uint32_t>(e);
   }
   pf(nv, 16384, [&](std::size_t b, std::size_t end) {
     for (std::size_t i = b; i < end; ++i) {
@@ -273,9 +273,9 @@ TriangleMesh loop_subdivide(const TriangleMesh& mesh, const EdgeTable& edges, co
         }
       };
       for (std::uint32_t k = hi_start[i]; k < hi_start[i + 1]; ++k)
-        add(hi_edges[k], static_cast<VertexIndex>(edges.keys[hi_edges[k]] >> 32));
+        add(hi_edges[k], edges.low(hi_edges[k]));
       for (std::uint32_t e = lo_start[i]; e < lo_start[i + 1]; ++e)
-        add(e, static_cast<VertexIndex>(edges.keys[e] & 0xffffffffu));
+        add(e, edges.high(e));
       const Vec3 p = load3(X, i);
       Vec3 q = p;
       if (crease_count == 0 && valence > 0) {

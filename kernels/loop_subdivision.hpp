@@ -36,6 +36,9 @@ struct EdgeTable {
   // The first two corners of each edge, ascending (2 per edge; kNoCorner when it has one).
   static constexpr std::uint32_t kNoCorner = 0xffffffffu;
   Buffer<std::uint32_t> corners;
+  // The ends of edge e: smaller, larger.
+  VertexIndex low(std::size_t e) const { return static_cast<VertexIndex>(keys[e] >> 32); }
+  VertexIndex high(std::size_t e) const { return static_cast<VertexIndex>(keys[e] & 0xffffffffu); }
 };
 // `pf` may sort the buckets and write the table in parallel (same result for any split).
 EdgeTable build_edge_table(Span<const VertexIndex> triangles, const ParallelFor& pf = serial_for);
