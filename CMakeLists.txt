@@ -39,7 +39,8 @@ add_library(dermis_kernels
   kernels/metrics.cpp
   kernels/mesh_stats.cpp
   kernels/border.cpp
-  kernels/rbf.cpp)
+  kernels/rbf.cpp
+  kernels/transform.cpp)
 target_include_directories(dermis_kernels PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dermis_kernels PRIVATE dermis_warnings Eigen3::Eigen)
 
@@ -60,35 +61,51 @@ add_library(dermis_formats
 target_include_directories(dermis_formats PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnings draco::draco zstd::libzstd_shared)
 
-# engine: acceleration structures, task graphs, pipelines.
+# engine: the library behind the program, one folder per concern. It starts no threads of its
+# own (TBB's workers do the parallel work) and reads no environment variables.
 add_library(dermis_engine
-  engine/candidate_grid.cpp
-  engine/control.cpp
-  engine/sweep.cpp
-  engine/parameterize.cpp
-  engine/reconstruct.cpp
-  engine/compare.cpp
-  engine/embree_scene.cpp
-  engine/simplify.cpp
   engine/interrupt.cpp
-  engine/huge_pages.cpp
-  engine/heap_warmer.cpp
-  engine/generate.cpp
-  engine/fit.cpp
-  engine/align.cpp
-  engine/render.cpp
-  engine/report.cpp
-  engine/refine.cpp
-  engine/hierarchy.cpp)
+  engine/spatial/triangle_scene.cpp
+  engine/spatial/surface_query.cpp
+  engine/spatial/compare.cpp
+  engine/skin/candidate_grid.cpp
+  engine/skin/control.cpp
+  engine/skin/mapping.cpp
+  engine/skin/grid_search.cpp
+  engine/skin/nearest_fallback.cpp
+  engine/skin/sweep.cpp
+  engine/skin/parameterize.cpp
+  engine/skin/reconstruct.cpp
+  engine/mesh/simplify.cpp
+  engine/mesh/generate.cpp
+  engine/face/fit.cpp
+  engine/face/landmarks.cpp
+  engine/face/refine.cpp
+  engine/face/detail.cpp
+  engine/face/hierarchy.cpp
+  engine/pictures/render.cpp
+  engine/pictures/preview.cpp
+  engine/pictures/report.cpp)
 target_include_directories(dermis_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(dermis_engine PUBLIC dermis_formats dermis_kernels TBB::tbb PRIVATE dermis_warnings embree meshoptimizer::meshoptimizer Eigen3::Eigen nlohmann_json::nlohmann_json PkgConfig::STB)
 
-add_executable(dermis engine/cli/main.cpp engine/cli/progress.cpp)
-target_link_libraries(dermis PRIVATE dermis_engine dermis_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
+# process: what belongs to a program, not to the library (malloc tunables by re-exec, the heap
+# warmer thread, signal handlers, the progress bar); linked by dermis and dermis_bench.
+add_library(dermis_process
+  engine/process/huge_pages.cpp
+  engine/process/heap_warmer.cpp
+  engine/process/signals.cpp
+  engine/process/progress.cpp)
+target_include_directories(dermis_process PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dermis_process PUBLIC dermis_engine PRIVATE dermis_warnings Threads::Threads)
+
+file(GLOB DERMIS_CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engine/cli/*.cpp)
+add_executable(dermis ${DERMIS_CLI_SOURCES})
+target_link_libraries(dermis PRIVATE dermis_engine dermis_process dermis_warnings CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 if(DERMIS_BUILD_BENCH)
   add_executable(dermis_bench bench/bench.cpp)
-  target_link_libraries(dermis_bench PRIVATE dermis_engine dermis_warnings nlohmann_json::nlohmann_json)
+  target_link_libraries(dermis_bench PRIVATE dermis_engine dermis_process dermis_warnings nlohmann_json::nlohmann_json)
   target_compile_definitions(dermis_bench PRIVATE DERMIS_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 endif()
 

@@ -9,7 +9,6 @@
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <tbb/global_control.h>
-#include <tbb/parallel_for.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -25,14 +24,16 @@
 #include <thread>
 #include <vector>
 
-#include "engine/control.hpp"
-#include "engine/generate.hpp"
-#include "engine/hierarchy.hpp"
-#include "engine/huge_pages.hpp"
-#include "engine/render.hpp"
-#include "engine/parameterize.hpp"
-#include "engine/reconstruct.hpp"
-#include "engine/simplify.hpp"
+#include "engine/parallel.hpp"
+#include "engine/skin/grid_search.hpp"
+#include "engine/timing.hpp"
+#include "engine/mesh/generate.hpp"
+#include "engine/face/hierarchy.hpp"
+#include "engine/process/huge_pages.hpp"
+#include "engine/pictures/render.hpp"
+#include "engine/skin/parameterize.hpp"
+#include "engine/skin/reconstruct.hpp"
+#include "engine/mesh/simplify.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
 #include "formats/skin.hpp"
@@ -40,11 +41,9 @@
 
 using json = nlohmann::ordered_json;
 using namespace dermis;
-using Clock = std::chrono::steady_clock;
 
 namespace {
 
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 double peak_rss_mb() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
@@ -79,7 +78,7 @@ json child_stages(const std::string& scan_path, const std::string& control_path,
   const std::size_t tile = 1 << 14;
   std::vector<MappingStats> st((nv + tile - 1) / tile);
   t = Clock::now();
-  tbb::parallel_for(std::size_t(0), st.size(), [&](std::size_t k) {
+  parallel_each(st.size(), [&](std::size_t k) {
     const std::size_t b = k * tile, n = std::min(tile, nv - b);
     mapper.map(scan.xyz.data() + 3 * b, n, rec.data() + b, &st[k]);
   });
@@ -94,7 +93,7 @@ json child_stages(const std::string& scan_path, const std::string& control_path,
     h.scan_triangles = scan.triangle_count();
     h.mapped_vertices = all.mapped;
     std::vector<EncodedChunk> chunks((nv + tile - 1) / tile);
-    tbb::parallel_for(std::size_t(0), chunks.size(), [&](std::size_t k) {
+    parallel_each(chunks.size(), [&](std::size_t k) {
       const std::size_t b = k * tile, n = std::min(tile, nv - b);
       chunks[k] = encode_vertex_chunk(b, Span<const MappingRecord>(rec.data() + b, n));
     });
@@ -184,15 +183,15 @@ json child_hierarchy(const std::string& scan, const std::string& data, const std
 // Child: render a large mesh at 1200x800 (issue 4's bound: 14M triangles in under 20 s),
 // reading included, as `dermis preview` does.
 json child_render(const std::string& mesh_path, const std::string& out_png) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const auto t0 = Clock::now();
   const TriangleMesh m = read_mesh(mesh_path);
-  const double t_read = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double t_read = since(t0);
   Picture pic;
   pic.layers = {{&m, nullptr, 1, "large"}};
   pic.views = {parse_view("iso")};
   const Image img = render_picture(pic);
   write_png(out_png, img);
-  const double total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double total = since(t0);
   return {{"seconds", {{"read", t_read}, {"render", total - t_read}, {"total", total}}}, {"rss_mb", peak_rss_mb()},
           {"triangles", m.triangle_count()}};
 }

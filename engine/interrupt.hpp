@@ -1,10 +1,12 @@
-// SIGINT / SIGTERM handling: the handler only sets a flag; long loops poll it and throw
-// Interrupted, so destructors remove uncommitted outputs.
+// Cancellation of a long run. The library polls interrupt_requested() at the points where it can
+// stop cleanly and throws Interrupted (formats/error.hpp), so destructors remove uncommitted
+// outputs. Who requests it is the program's business (engine/process/signals.hpp: SIGINT,
+// SIGTERM); request_interrupt() is async-signal-safe (a lock-free atomic store).
 #pragma once
 
 namespace dermis {
 
-void install_interrupt_handlers();
+void request_interrupt();
 bool interrupt_requested();
 void throw_if_interrupted();  // throws Interrupted
 

@@ -1,3 +1,4 @@
+// Outputs written to NAME.part-PID and renamed when complete.
 #include "formats/atomic_file.hpp"
 
 #include <cerrno>

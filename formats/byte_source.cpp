@@ -1,3 +1,4 @@
+// Byte sources over files and memory, read in windows.
 #include "formats/byte_source.hpp"
 
 #include <cerrno>

@@ -1,3 +1,4 @@
+// CRC-32 and FNV-1a.
 #include "formats/checksum.hpp"
 
 #include <array>

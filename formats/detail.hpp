@@ -1,6 +1,7 @@
 // Skin detail (thesis 3.3.3): per-vertex offset vectors between a refined model and its
 // preliminary model of the same structure, D = refined - preliminary (eq. 3.10, 3.11);
-// recomposition preliminary + D gives the refined model back (eq. 3.12).
+// recomposition preliminary + D gives the refined model back (eq. 3.12); the math is in
+// engine/face/detail.hpp, the file here.
 //
 // The `.detail` file: "DRMDETL\x1a", u16 major = 1, u16 minor = 0, the structure's fingerprint
 // (u64 vertices, u64 triangles, u64 FNV-1a face hash), u32 CRC-32 of those 32 bytes; then one
@@ -21,13 +22,6 @@ struct Detail {
   ControlFingerprint structure;
   std::vector<double> offsets;  // 3 per vertex
 };
-
-// Throws InputError when the two meshes differ in structure.
-Detail compute_detail(const TriangleMesh& refined, const TriangleMesh& preliminary, const ControlFingerprint& structure,
-                      const std::string& refined_name);
-// preliminary + detail; throws InputError when the structure differs.
-TriangleMesh recompose(const TriangleMesh& preliminary, const ControlFingerprint& structure, const Detail& d,
-                       const std::string& detail_name);
 
 void write_detail(const std::string& path, const Detail& d);
 Detail read_detail(const std::string& path);

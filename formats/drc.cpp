@@ -1,3 +1,4 @@
+// Draco.drc meshes through the draco library.
 #include "formats/drc.hpp"
 
 #include <draco/compression/decode.h>

@@ -1,3 +1,4 @@
+// The errors' messages.
 #include "formats/error.hpp"
 
 namespace dermis {

@@ -1,5 +1,6 @@
-// Errors raised by readers and writers. Formats throw these; the CLI's main (the one edge)
-// turns them into exit codes: InputError -> 3, WriteError -> 4.
+// The errors of dermis, by type. Readers, writers and the library throw these; the program's
+// main (the one edge) turns each type into its exit code: SettingsError -> 2, InputError -> 3,
+// WriteError -> 4, Interrupted -> 130 (143 on SIGTERM). Nothing is classified by message text.
 #pragma once
 
 #include <cstdint>
@@ -24,6 +25,18 @@ class InputError : public std::runtime_error {
 class WriteError : public std::runtime_error {
  public:
   explicit WriteError(const std::string& what) : std::runtime_error(what) {}
+};
+
+// A setting that cannot be used (an image size out of range, a camera inside the model, an
+// unknown view), named by the option it came from.
+class SettingsError : public std::runtime_error {
+ public:
+  SettingsError(std::string option, const std::string& reason)
+      : std::runtime_error(option + ": " + reason), option_(std::move(option)) {}
+  const std::string& option() const { return option_; }
+
+ private:
+  std::string option_;
 };
 
 // The run was interrupted (SIGINT / SIGTERM); outputs were not committed.

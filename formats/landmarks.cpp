@@ -1,3 +1,4 @@
+// Landmark CSV, MeshLab.pp and the generic model's feature CSV.
 #include "formats/landmarks.hpp"
 
 #include <algorithm>

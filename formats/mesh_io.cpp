@@ -1,6 +1,8 @@
+// Mesh reading and writing by file type, and the mesh validation.
 #include "formats/mesh_io.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 
@@ -56,6 +58,16 @@ void write_mesh(const std::string& path, const TriangleMesh& mesh, const std::st
   if (e == "drc") return write_drc(path, mesh);
   if (e == "ply" || e.empty()) return write_ply(path, mesh, false, comment);
   throw WriteError("cannot write " + path + ": unsupported output extension '." + e + "' (use .ply, .obj or .drc)");
+}
+
+void validate_mesh(const TriangleMesh& m, const std::string& name) {
+  const std::size_t nv = m.vertex_count();
+  for (std::size_t i = 0; i < m.triangles.size(); ++i)
+    if (m.triangles[i] >= nv)
+      throw InputError(name, "", "triangle " + std::to_string(i / 3) + " refers to vertex " + std::to_string(m.triangles[i]) +
+                                     " of " + std::to_string(nv));
+  for (float x : m.xyz)
+    if (!std::isfinite(x)) throw InputError(name, "", "non-finite vertex coordinate");
 }
 
 }  // namespace dermis

@@ -15,6 +15,10 @@ MeshFormat detect_mesh_format(const std::string& path);
 // Reads a whole mesh (PLY, OBJ, STL or Draco). Throws InputError.
 TriangleMesh read_mesh(const std::string& path);
 
+// Checks indices against the vertex count and coordinates for finiteness (a reader's job,
+// repeated for meshes built in memory); throws InputError naming `name`.
+void validate_mesh(const TriangleMesh& m, const std::string& name);
+
 // Writes by extension: .ply (binary little-endian), .obj, .drc. Throws WriteError.
 void write_mesh(const std::string& path, const TriangleMesh& mesh, const std::string& comment = "");
 

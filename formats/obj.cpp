@@ -1,3 +1,4 @@
+// Wavefront OBJ reader and writer.
 #include "formats/obj.hpp"
 
 #include <charconv>

@@ -1,3 +1,4 @@
+// PLY reader (ascii, binary both endians, streamed) and writers.
 #include "formats/ply.hpp"
 
 #include <charconv>

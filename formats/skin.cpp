@@ -1,3 +1,4 @@
+// The.skin format: chunked, checksummed reader and writer.
 #include "formats/skin.hpp"
 
 #include <zstd.h>

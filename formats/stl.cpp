@@ -1,3 +1,4 @@
+// STL reader (ascii and binary, welded).
 #include "formats/stl.hpp"
 
 #include <charconv>

@@ -1,6 +1,10 @@
-// Tokens of a line of text (ascii PLY, OBJ, ascii STL).
+// Text helpers of every layer: tokens of a line (ascii PLY, OBJ, ascii STL), one number
+// formatted printf-style, a 64-bit hash in hexadecimal.
 #pragma once
 
+#include <cstdint>
+#include <cstdio>
+#include <string>
 #include <string_view>
 
 namespace dermis {
@@ -16,6 +20,20 @@ inline std::string_view next_token(std::string_view& s) {
   const std::string_view t = s.substr(i, j - i);
   s = s.substr(j);
   return t;
+}
+
+// One number formatted with a printf format holding one double conversion ("%.3g").
+inline std::string format_number(const char* printf_format, double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, printf_format, v);
+  return b;
+}
+
+// 16 lower-case hexadecimal digits.
+inline std::string hex64(std::uint64_t v) {
+  char b[24];
+  std::snprintf(b, sizeof b, "%016llx", static_cast<unsigned long long>(v));
+  return b;
 }
 
 }  // namespace dermis

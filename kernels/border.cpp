@@ -1,3 +1,4 @@
+// Border extension of open meshes by rings of triangles.
 #include "kernels/border.hpp"
 
 #include <map>

@@ -1,3 +1,4 @@
+// Loop subdivision with crease rules and the derived edge tables.
 #include "kernels/loop_subdivision.hpp"
 
 #include <algorithm>

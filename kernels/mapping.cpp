@@ -1,3 +1,4 @@
+// Point-to-surface mapping (eq. 4.1-4.5), heuristics, region boxes and cones.
 #include "kernels/mapping.hpp"
 
 #include <algorithm>

@@ -1,3 +1,4 @@
+// Mesh soundness counts and size figures.
 #include "kernels/mesh_stats.hpp"
 
 #include <algorithm>

@@ -1,3 +1,4 @@
+// Point-to-triangle distance and distance statistics.
 #include "kernels/metrics.hpp"
 
 namespace dermis {

@@ -1,3 +1,4 @@
+// Vertex normals: equal-weight (the thesis) or angle-weighted face averages.
 #include "kernels/normals.hpp"
 
 #include <algorithm>

@@ -1,3 +1,4 @@
+// Hardy multiquadric RBF networks (eq. 3.1-3.5).
 #include "kernels/rbf.hpp"
 
 #include <Eigen/Dense>

@@ -21,6 +21,44 @@ using VertexIndex = std::uint32_t;    // index into a mesh's vertex array
 using TriangleIndex = std::uint32_t;  // index into a mesh's triangle array
 constexpr TriangleIndex kNoTriangle = std::numeric_limits<TriangleIndex>::max();
 
+// An index into one kind of array that does not mix with an index into another (Draco's
+// IndexType): made explicitly from its value, compared only with its own kind. For the places
+// where two meshes' indices meet (the control as given and the control subdivided; a scan's
+// vertices and a rebuilt scan's), where a plain uint32_t would let one pass for the other.
+template <class Tag>
+class TypedIndex {
+ public:
+  using value_type = std::uint32_t;
+  constexpr TypedIndex() = default;
+  constexpr explicit TypedIndex(value_type v) : v_(v) {}
+  constexpr value_type value() const { return v_; }
+  constexpr bool operator==(TypedIndex o) const { return v_ == o.v_; }
+  constexpr bool operator!=(TypedIndex o) const { return v_ != o.v_; }
+  constexpr bool operator<(TypedIndex o) const { return v_ < o.v_; }
+
+ private:
+  value_type v_ = std::numeric_limits<value_type>::max();
+};
+
+struct BaseTriangleTag;
+struct SubTriangleTag;
+struct OutputVertexTag;
+using BaseTriangle = TypedIndex<BaseTriangleTag>;  // a triangle of the control as given
+using SubTriangle = TypedIndex<SubTriangleTag>;    // a triangle of the control Loop-subdivided
+using OutputVertex = TypedIndex<OutputVertexTag>;  // a vertex of a rebuilt (compacted) scan
+// A scan vertex left out of a rebuild (unmapped): its own sentinel, not the triangles' one.
+constexpr OutputVertex kRemovedVertex{std::numeric_limits<std::uint32_t>::max()};
+
+// Loop subdivision (kernels/loop_subdivision.hpp) numbers the 4^levels children of base triangle t
+// consecutively from t * 4^levels: the first child, and the parent of a subdivided triangle.
+constexpr std::uint64_t children_per_triangle(int levels) { return std::uint64_t(1) << (2 * levels); }
+constexpr SubTriangle first_child(BaseTriangle t, int levels) {
+  return SubTriangle(static_cast<std::uint32_t>(std::uint64_t(t.value()) * children_per_triangle(levels)));
+}
+constexpr BaseTriangle parent_of(SubTriangle t, int levels) {
+  return BaseTriangle(static_cast<std::uint32_t>(std::uint64_t(t.value()) >> (2 * levels)));
+}
+
 // An allocator whose value-less construct() default-initializes: resize() of a vector of floats
 // or indices leaves the new elements unwritten instead of zeroing them. For the large arrays a
 // kernel fills completely, in parallel: zeroing first would touch every page twice, once on a

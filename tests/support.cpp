@@ -1,3 +1,4 @@
+// Test helpers: temporary folders, running the dermis binary, shared meshes.
 #include "support.hpp"
 
 #include <fcntl.h>
@@ -12,7 +13,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "engine/generate.hpp"
+#include "engine/mesh/generate.hpp"
 
 extern char** environ;
 

@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/hierarchy.hpp"
+#include "engine/face/hierarchy.hpp"
 #include "kernels/loop_subdivision.hpp"
 
 namespace dermis::test {

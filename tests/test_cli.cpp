@@ -8,6 +8,8 @@
 #include <chrono>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
 #include <thread>
 
 #include "support.hpp"
@@ -92,10 +94,40 @@ TEST_CASE("CLI: simplify, parameterize, reconstruct on an edited control, compar
 }
 
 TEST_CASE("CLI: every verb has --help; usage errors exit 2", "[cli]") {
-  for (const char* verb : {"simplify", "subdivide", "parameterize", "reconstruct", "compare", "info", "generate", "transform", "fit", "refine", "detail", "recompose"}) {
+  // The verbs as the program lists them (`dermis --help`, "Subcommands:"), which must be
+  // exactly the verbs the README documents: a verb added to engine/cli/main.cpp's table without
+  // a line here, or one dropped from it, fails.
+  const std::set<std::string> documented = {"simplify",  "subdivide", "parameterize", "reconstruct", "compare",   "info",
+                                            "fit",       "refine",    "preview",      "report",      "landmarks", "hierarchy",
+                                            "detail",    "recompose", "transform",    "generate"};
+  const RunResult top = run_dermis({"--help"});
+  REQUIRE(top.exit_code == 0);
+  std::set<std::string> listed;
+  {
+    std::istringstream in(top.out);
+    std::string line;
+    bool in_list = false;
+    while (std::getline(in, line)) {
+      if (line.rfind("Subcommands:", 0) == 0) {
+        in_list = true;
+      } else if (in_list && line.empty()) {
+        break;
+      } else if (in_list) {
+        std::istringstream words(line);
+        std::string verb;
+        words >> verb;
+        listed.insert(verb);
+      }
+    }
+  }
+  CHECK(listed == documented);
+  CHECK(listed.size() == 16);
+  for (const std::string& verb : listed) {
     const RunResult r = run_dermis({verb, "--help"});
     INFO(verb);
     CHECK(r.exit_code == 0);
+    // CLI11's usage line of this subcommand ("Usage: .../dermis VERB [OPTIONS] ..."), not the top level's.
+    CHECK(r.out.find("dermis " + verb + " [OPTIONS]") != std::string::npos);
     CHECK(r.out.find("Usage") != std::string::npos);
   }
   CHECK(run_dermis({}).exit_code == 2);

@@ -4,18 +4,22 @@
 #include <cstring>
 #include <iostream>
 #include <random>
+#include <tuple>
 
-#include "engine/compare.hpp"
-#include "engine/control.hpp"
-#include "engine/heap_warmer.hpp"
-#include "engine/huge_pages.hpp"
+#include "engine/spatial/surface_query.hpp"
+#include "engine/spatial/compare.hpp"
+#include "engine/skin/control.hpp"
+#include "engine/process/heap_warmer.hpp"
+#include "engine/process/huge_pages.hpp"
 #include "engine/parallel.hpp"
-#include "engine/parameterize.hpp"
-#include "engine/sweep.hpp"
-#include "engine/reconstruct.hpp"
-#include "engine/simplify.hpp"
+#include "engine/skin/parameterize.hpp"
+#include "engine/skin/grid_search.hpp"
+#include "engine/skin/sweep.hpp"
+#include "engine/skin/reconstruct.hpp"
+#include "engine/mesh/simplify.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
+#include "kernels/metrics.hpp"
 #include "kernels/normals.hpp"
 #include "support.hpp"
 
@@ -67,7 +71,7 @@ TEST_CASE("the grid search and the sweep choose exactly the mappings of the lite
       Mapper::map_brute_force(control, ms, sample.data(), n, slow.data());
       check_same_records(fast, slow);
       CHECK(st.mapped > n * 99 / 100);
-      // The sweep (engine/sweep.hpp), with the default retries and, on the ICT face (deep
+      // The sweep (engine/skin/sweep.hpp), with the default retries and, on the ICT face (deep
       // nostrils), with eight, and with eight and the nearest fallback (grid too).
       for (int variant = 0; variant < 4; ++variant) {
         if (variant > 0 && std::string(k.scan) != "ict_face_identity003") continue;
@@ -405,10 +409,57 @@ TEST_CASE("nearest triangles: the lowest index among equally near ones, in any o
   CHECK(agree_many == ids.size());
 }
 
-TEST_CASE("compare: zero on identical meshes, the offset of a shifted copy", "[engine][compare]") {
-  const TriangleMesh a = read_mesh(shared_scan("rvcg_humface"));
-  const CompareReport same = compare_meshes(a, a);
-  CHECK(same.hausdorff() == 0);
+TEST_CASE("compare: brute force on a real scan and a perturbed, holed copy; the offset of a shifted plane", "[engine][compare]") {
+  // A: a real scan (closed, 1,839 vertices). B: a copy made independently of the code under
+  // test, every vertex moved along its normal by a random amount up to 1 % of the diagonal,
+  // the whole shifted, and every 7th triangle dropped (so the two directions differ).
+  const TriangleMesh a = read_mesh(shared_scan("npm_bunny"));
+  const double diag = bounding_box(a.xyz).diagonal();
+  TriangleMesh b = a;
+  {
+    std::vector<float> n(a.xyz.size());
+    vertex_normals(a.xyz, a.triangles, NormalWeighting::kEqual, n);
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> U(-0.01, 0.01);
+    for (std::size_t i = 0; i < b.vertex_count(); ++i)
+      store3(b.xyz.data() + 3 * i, load3(a.xyz.data(), i) + load3(n.data(), i) * (U(rng) * diag) + Vec3{0.002 * diag, -0.001 * diag, 0});
+    b.triangles.clear();
+    for (std::size_t t = 0; t < a.triangle_count(); ++t)
+      if (t % 7 != 3) b.triangles.insert(b.triangles.end(), a.triangles.begin() + 3 * t, a.triangles.begin() + 3 * t + 3);
+  }
+  // The oracle: every vertex against every triangle, kernels/metrics.hpp's point-to-triangle
+  // distance, no acceleration structure and no search order.
+  const auto brute_force = [](const TriangleMesh& from, const TriangleMesh& to) {
+    DistanceStats st;
+    for (std::size_t i = 0; i < from.vertex_count(); ++i) {
+      const Vec3 p = load3(from.xyz.data(), i);
+      double best = std::numeric_limits<double>::infinity();
+      for (std::size_t t = 0; t < to.triangle_count(); ++t) {
+        const VertexIndex* v = &to.triangles[3 * t];
+        best = std::min(best, norm(closest_point_on_triangle(p, load3(to.xyz.data(), v[0]), load3(to.xyz.data(), v[1]), load3(to.xyz.data(), v[2])) - p));
+      }
+      st.add(best);
+    }
+    return st;
+  };
+  const DistanceStats want_ab = brute_force(a, b), want_ba = brute_force(b, a);
+  const CompareReport got = compare_meshes(a, b);
+  // The case is not trivial: both ways are far from zero and from each other.
+  REQUIRE(want_ab.max > 0.005 * diag);
+  REQUIRE(want_ba.max > 0.005 * diag);
+  REQUIRE(std::abs(want_ab.sum - want_ba.sum) > 1e-3 * want_ab.sum);
+  for (const auto& [name, g, w] : {std::tuple<const char*, DistanceStats, DistanceStats>{"a_to_b", got.a_to_b, want_ab}, {"b_to_a", got.b_to_a, want_ba}}) {
+    INFO(name);
+    CHECK(g.count == w.count);
+    CHECK(g.min == Approx(w.min).epsilon(1e-9).margin(1e-12 * diag));
+    CHECK(g.max == Approx(w.max).epsilon(1e-9));
+    CHECK(g.sum == Approx(w.sum).epsilon(1e-9));
+    CHECK(g.sum_sq == Approx(w.sum_sq).epsilon(1e-9));
+  }
+  CHECK(got.a_vertices == a.vertex_count());
+  CHECK(got.b_triangles == b.triangle_count());
+  CHECK(got.diagonal == Approx(bounding_box(b.xyz).diagonal()));
+  CHECK(got.hausdorff() == Approx(std::max(want_ab.max, want_ba.max)).epsilon(1e-9));
   // A plane and a parallel plane 0.25 above it.
   TriangleMesh p, q;
   p.xyz = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};

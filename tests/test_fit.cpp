@@ -4,8 +4,9 @@
 #include <filesystem>
 #include <random>
 
-#include "engine/compare.hpp"
-#include "engine/fit.hpp"
+#include "engine/spatial/surface_query.hpp"
+#include "engine/spatial/compare.hpp"
+#include "engine/face/fit.hpp"
 #include "formats/error.hpp"
 #include "formats/landmarks.hpp"
 #include "formats/mesh_io.hpp"

@@ -1,12 +1,14 @@
 // The multi-resolution hierarchy (thesis chapter 3): structure, refinement, details.
 #include <catch2/catch.hpp>
 
+#include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "engine/align.hpp"
-#include "engine/hierarchy.hpp"
-#include "engine/reconstruct.hpp"
+#include "engine/face/landmarks.hpp"
+#include "engine/face/hierarchy.hpp"
+#include "engine/skin/reconstruct.hpp"
+#include "formats/detail.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/skin.hpp"
 #include "support.hpp"
@@ -69,6 +71,43 @@ void check_skins_rebuild_scan(const nlohmann::json& m, const std::string& scan_p
     std::remove(r.output_path.c_str());
   }
 }
+// The manifest's recomposition_exact, checked without it: each .detail read back, added to its
+// preliminary model here (float(double(p) + D), eq. 3.12), must give the refined level's file
+// bit for bit; the detail records the preliminary's structure (FNV-1a 64 of its face list,
+// computed here) and is not empty (the refinement moved the vertices).
+void check_details_recompose(const nlohmann::json& m, const std::string& out_dir) {
+  const auto fnv1a = [](const std::vector<VertexIndex>& faces) {
+    std::uint64_t h = 1469598103934665603ull;
+    for (VertexIndex v : faces)
+      for (int k = 0; k < 4; ++k) h = (h ^ ((v >> (8 * k)) & 0xffu)) * 1099511628211ull;
+    return h;
+  };
+  REQUIRE(m["settings"]["high_from"] == "medium x2");
+  const TriangleMesh low = read_mesh(out_dir + "/low.ply");
+  const TriangleMesh medium = read_mesh(out_dir + "/medium.ply"), high = read_mesh(out_dir + "/high.ply");
+  const TriangleMesh pre_medium = read_mesh(out_dir + "/preliminary_medium.ply"), pre_high = read_mesh(out_dir + "/preliminary_high.ply");
+  const TriangleMesh low_x4 = loop_subdivide(low, 4);  // D_H-L's preliminary: not written as a file
+  const struct { const char* name; const TriangleMesh* refined; const TriangleMesh* pre; } kDetails[] = {
+      {"D_M-L", &medium, &pre_medium}, {"D_H-M", &high, &pre_high}, {"D_H-L", &high, &low_x4}};
+  for (const auto& k : kDetails) {
+    INFO(k.name);
+    REQUIRE(m["files"][k.name]["file"] == std::string(k.name) + ".detail");
+    const Detail d = read_detail(out_dir + "/" + k.name + ".detail");
+    REQUIRE(k.pre->triangles == k.refined->triangles);
+    CHECK(d.structure.vertices == k.pre->vertex_count());
+    CHECK(d.structure.triangles == k.pre->triangle_count());
+    CHECK(d.structure.face_hash == fnv1a(k.pre->triangles));
+    REQUIRE(d.offsets.size() == k.refined->xyz.size());
+    std::vector<float> again(k.pre->xyz.size());
+    std::size_t moved = 0;
+    for (std::size_t i = 0; i < again.size(); ++i) {
+      again[i] = static_cast<float>(double(k.pre->xyz[i]) + d.offsets[i]);
+      moved += d.offsets[i] != 0;
+    }
+    CHECK(std::memcmp(again.data(), k.refined->xyz.data(), again.size() * sizeof(float)) == 0);
+    CHECK(moved > again.size() / 2);
+  }
+}
 }  // namespace
 
 TEST_CASE("hierarchy: two people's levels share their structure; levels approach the scan; details recompose exactly",
@@ -85,6 +124,7 @@ TEST_CASE("hierarchy: two people's levels share their structure; levels approach
     CHECK(m[k]["levels"]["medium"]["triangles"] == 898 * 64);
     CHECK(m[k]["levels"]["high"]["triangles"] == 898 * 1024);
     CHECK(m[k]["recomposition_exact"] == true);
+    check_details_recompose(m[k], out_dir);
     const double low = m[k]["distances"]["low"]["level_to_scan_rms_rel"], medium = m[k]["distances"]["medium"]["level_to_scan_rms_rel"],
                  high = m[k]["distances"]["high"]["level_to_scan_rms_rel"];
     CHECK(medium < low);
@@ -118,6 +158,7 @@ TEST_CASE("hierarchy: a real scan with 7 landmarks gets every level, the nose ax
   CHECK(m["files"]["feature_points"]["given"].size() == 7);
   CHECK(m["files"]["feature_points"]["placed"].size() == 44);
   CHECK(m["recomposition_exact"] == true);
+  check_details_recompose(m, t.path("rvcg"));
   for (const char* lv : {"low", "medium", "high"}) {
     INFO(lv);
     CHECK(m["refine"][lv]["nose_region"].get<int>() > 0);

@@ -1,12 +1,13 @@
 // Shape refinement by cylindrical and vertex-normal projection (thesis 3.3.2).
 #include <catch2/catch.hpp>
 
-#include "engine/compare.hpp"
-#include "engine/control.hpp"
-#include "formats/detail.hpp"
+#include "engine/spatial/surface_query.hpp"
+#include "engine/spatial/compare.hpp"
+#include "engine/skin/control.hpp"
+#include "engine/face/detail.hpp"
 #include "formats/error.hpp"
-#include "engine/fit.hpp"
-#include "engine/refine.hpp"
+#include "engine/face/fit.hpp"
+#include "engine/face/refine.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
 #include "kernels/loop_subdivision.hpp"

@@ -7,9 +7,9 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "engine/hierarchy.hpp"
-#include "engine/render.hpp"
-#include "engine/report.hpp"
+#include "engine/face/hierarchy.hpp"
+#include "engine/pictures/render.hpp"
+#include "engine/pictures/report.hpp"
 #include "formats/ply.hpp"
 #include "support.hpp"
 
@@ -102,8 +102,10 @@ TEST_CASE("preview: bad input gets a clear error and no output", "[render][cli]"
   CHECK(r.err.find("no triangles") != std::string::npos);
   // A camera inside the mesh's bounding box.
   write_ply(t.path("grid.ply"), grid(20, 0.2), false, "grid");
+  // A setting, not the scan, is wrong: exit 2, naming the option.
   r = run_dermis({"preview", t.path("grid.ply"), "-o", out, "--camera", "0", "0", "0.05"});
-  CHECK(r.exit_code == 3);
+  CHECK(r.exit_code == 2);
+  CHECK(r.err.find("--camera") != std::string::npos);
   CHECK(r.err.find("inside the mesh's bounding box") != std::string::npos);
   // Sizes of 0 and 100000 pixels.
   for (const char* size : {"0x0", "100000x800", "1200x100000", "12x", "axb"}) {

@@ -3,10 +3,11 @@
 
 #include <cstring>
 #include <filesystem>
+#include <functional>
 
-#include "engine/parameterize.hpp"
-#include "engine/reconstruct.hpp"
-#include "engine/simplify.hpp"
+#include "engine/skin/parameterize.hpp"
+#include "engine/skin/reconstruct.hpp"
+#include "engine/mesh/simplify.hpp"
 #include "formats/error.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
@@ -21,7 +22,11 @@ namespace {
 struct SmallCase {
   TempDir dir;
   std::string scan, control, skin;
-  SmallCase(std::size_t triangles = 3000, std::size_t tile = 700) {
+  ParameterizeSettings settings;
+  ParameterizeReport report;
+  // `tweak` changes the parameterize settings before the skin is written.
+  explicit SmallCase(std::size_t triangles = 3000, std::size_t tile = 700,
+                     const std::function<void(ParameterizeSettings&)>& tweak = nullptr) {
     scan = dir.path("scan.ply");
     control = dir.path("control.ply");
     skin = dir.path("scan.skin");
@@ -30,15 +35,44 @@ struct SmallCase {
     SimplifySettings ss;
     ss.target_triangles = triangles / 20;
     write_ply(control, simplify_mesh(s, ss));
-    ParameterizeSettings ps;
-    ps.scan_path = scan;
-    ps.control_path = control;
-    ps.output_path = skin;
-    ps.subdivide_levels = 1;
-    ps.tile_vertices = tile;  // several chunks
-    parameterize(ps);
+    settings.scan_path = scan;
+    settings.control_path = control;
+    settings.output_path = skin;
+    settings.subdivide_levels = 1;
+    settings.tile_vertices = tile;  // several chunks
+    if (tweak) tweak(settings);
+    report = parameterize(settings);
   }
 };
+
+// Every field of two headers, one CHECK each (so a failure names the field).
+void check_same_header(const SkinHeader& got, const SkinHeader& want) {
+  CHECK(got.major == want.major);
+  CHECK(got.minor == want.minor);
+  CHECK(got.record_encoding == want.record_encoding);
+  CHECK(got.params.subdivide_levels == want.params.subdivide_levels);
+  CHECK(got.params.normals == want.params.normals);
+  CHECK(got.params.direction == want.params.direction);
+  CHECK(got.params.unmapped == want.params.unmapped);
+  CHECK(got.params.expansion == want.params.expansion);
+  CHECK(got.params.expansion_retries == want.params.expansion_retries);
+  CHECK(got.params.alpha == want.params.alpha);
+  CHECK(got.params.beta == want.params.beta);
+  CHECK(got.params.max_abs_d == want.params.max_abs_d);
+  CHECK(got.params.max_error == want.params.max_error);
+  CHECK(got.params.max_error_relative == want.params.max_error_relative);
+  CHECK(got.control.vertices == want.control.vertices);
+  CHECK(got.control.triangles == want.control.triangles);
+  CHECK(got.control.face_hash == want.control.face_hash);
+  CHECK(got.control_diagonal == want.control_diagonal);
+  CHECK(got.control_size == want.control_size);
+  CHECK(got.scan_vertices == want.scan_vertices);
+  CHECK(got.scan_triangles == want.scan_triangles);
+  CHECK(got.mapped_vertices == want.mapped_vertices);
+  CHECK(got.kept_triangles == want.kept_triangles);
+  CHECK(got.scan_diagonal == want.scan_diagonal);
+  CHECK(got.chunk_vertices == want.chunk_vertices);
+}
 
 void read_all(const std::string& bytes) {
   SkinReader r(ByteSource::from_bytes("test.skin", bytes));
@@ -56,12 +90,22 @@ std::string error_of(const std::string& bytes) {
   return "";
 }
 
+// The size of a skin's header, found without trusting the header: the first chunk (a VREC,
+// every skin of a scan with vertices has one) starts right after it. Checked against the size
+// the header declares at byte 12.
+std::size_t header_size_of(const std::string& bytes) {
+  const std::size_t first_chunk = bytes.find("VREC", 16);
+  REQUIRE(first_chunk != std::string::npos);
+  std::uint32_t declared;
+  std::memcpy(&declared, bytes.data() + 12, 4);
+  REQUIRE(declared == first_chunk);
+  return first_chunk;
+}
+
 // Offsets of the chunk headers of a skin (after the header).
 std::vector<std::size_t> chunk_offsets(const std::string& bytes) {
-  std::uint32_t header_size;
-  std::memcpy(&header_size, bytes.data() + 12, 4);
   std::vector<std::size_t> out;
-  for (std::size_t at = header_size; at < bytes.size();) {
+  for (std::size_t at = header_size_of(bytes); at < bytes.size();) {
     out.push_back(at);
     std::uint32_t stored;
     std::memcpy(&stored, bytes.data() + at + 24, 4);
@@ -73,21 +117,51 @@ std::vector<std::size_t> chunk_offsets(const std::string& bytes) {
 }  // namespace
 
 TEST_CASE("a skin round-trips its header and records, chunk by chunk", "[skin]") {
-  SmallCase c;
+  // Every parameter away from its default, so that a decoder that skipped a field (and left the
+  // struct's default) would be caught.
+  const ParameterizeSettings defaults;
+  SmallCase c(3000, 700, [](ParameterizeSettings& ps) {
+    ps.subdivide_levels = 2;
+    ps.normals = NormalWeighting::kAngle;
+    ps.direction = Direction::kExact;
+    ps.expansion = 0.0625;
+    ps.expansion_retries = 2;
+    ps.alpha = -0.2;
+    ps.beta = 1.25;
+    ps.max_abs_d = 0.75;
+    ps.max_error_relative = 0.02;
+  });
+  REQUIRE(c.settings.alpha != defaults.alpha);
+  REQUIRE(c.settings.beta != defaults.beta);
+  REQUIRE(c.settings.max_error_relative != defaults.max_error_relative);
   SkinReader r = SkinReader::open(c.skin);
   const SkinHeader& h = r.header();
   CHECK(h.major == 1);
   CHECK(h.scan_vertices == small_scan(3000).vertex_count());
   CHECK(h.scan_triangles == small_scan(3000).triangle_count());
-  CHECK(h.params.subdivide_levels == 1);
-  CHECK(h.params.alpha == -0.1);
-  CHECK(h.params.beta == 1.1);
-  CHECK(h.params.max_error_relative == 0.01);
+  // As given to parameterize:
+  CHECK(h.params.subdivide_levels == 2);
+  CHECK(h.params.normals == NormalWeighting::kAngle);
+  CHECK(h.params.direction == Direction::kExact);
+  CHECK(h.params.expansion == 0.0625);
+  CHECK(h.params.expansion_retries == 2);
+  CHECK(h.params.alpha == -0.2);
+  CHECK(h.params.beta == 1.25);
+  CHECK(h.params.max_abs_d == 0.75);
+  CHECK(h.params.max_error_relative == 0.02);
+  CHECK(h.chunk_vertices == 700);
+  // The derived fields: the threshold as an absolute length, the control after subdivision.
+  CHECK(h.params.max_error == Approx(0.02 * h.control_diagonal).epsilon(1e-12));
+  CHECK(h.control.triangles == 16 * read_mesh(c.control).triangle_count());
+  // And the whole header as the writer had it in memory.
+  check_same_header(h, c.report.header);
   std::uint64_t vertices = 0, triangles = 0, vchunks = 0;
   SkinChunk ch;
   while (r.next(&ch)) {
     if (ch.type == SkinChunk::Type::kVertices) {
       CHECK(ch.first == vertices);
+      // One chunk per tile of 700 vertices, the last one the rest.
+      if (ch.first + 700 < h.scan_vertices) CHECK(ch.records.size() == 700);
       vertices += ch.records.size();
       ++vchunks;
     } else {
@@ -96,20 +170,43 @@ TEST_CASE("a skin round-trips its header and records, chunk by chunk", "[skin]")
   }
   CHECK(vertices == h.scan_vertices);
   CHECK(triangles == h.scan_triangles);
-  CHECK(vchunks >= 3);
+  CHECK(vchunks == (h.scan_vertices + 699) / 700);
+  CHECK(vchunks >= 3);  // the case is meant to have several chunks
   // Records survive encoding bit-exactly.
   std::vector<MappingRecord> recs = {{5, 0.25f, -0.0625f, 1e-7f}, {kNoTriangle, 0, 0, 0}, {0, 1.1f, -0.1f, -3.5f}};
+  // A header with every field away from its default and from the others, written by hand: it
+  // must come back field for field.
   SkinHeader hh;
+  hh.minor = 3;
+  hh.params.subdivide_levels = 3;
+  hh.params.normals = NormalWeighting::kAngle;
+  hh.params.direction = Direction::kExact;
+  hh.params.expansion = 0.125;
+  hh.params.expansion_retries = 5;
+  hh.params.alpha = -0.3;
+  hh.params.beta = 1.3;
+  hh.params.max_abs_d = 2.5;
+  hh.params.max_error = 0.375;
+  hh.params.max_error_relative = 0.0425;
+  hh.control = {11, 6, 0x0123456789abcdefull};
+  hh.control_diagonal = 8.5;
+  hh.control_size = 4.25;
   hh.scan_vertices = 3;
-  hh.control.triangles = 6;
+  hh.scan_triangles = 1;
   hh.mapped_vertices = 2;
+  hh.kept_triangles = 0;  // vertex 1 is unmapped
+  hh.scan_diagonal = 9.75;
+  hh.chunk_vertices = 3;
+  const std::vector<VertexIndex> tris = {0, 1, 2};
   TempDir t;
   {
     SkinWriter w(t.path("x.skin"), hh);
     w.write(encode_vertex_chunk(0, recs));
+    w.write(encode_triangle_chunk(0, tris));
     w.finish(hh);
   }
   SkinReader r2 = SkinReader::open(t.path("x.skin"));
+  check_same_header(r2.header(), hh);
   REQUIRE(r2.next(&ch));
   REQUIRE(ch.records.size() == 3);
   for (int i = 0; i < 3; ++i) {
@@ -118,6 +215,9 @@ TEST_CASE("a skin round-trips its header and records, chunk by chunk", "[skin]")
     CHECK(std::memcmp(&ch.records[i].v, &recs[i].v, 4) == 0);
     CHECK(std::memcmp(&ch.records[i].d, &recs[i].d, 4) == 0);
   }
+  REQUIRE(r2.next(&ch));
+  CHECK(ch.type == SkinChunk::Type::kTriangles);
+  CHECK(ch.triangles == tris);
   CHECK_FALSE(r2.next(&ch));
 }
 
@@ -139,8 +239,18 @@ TEST_CASE("a flipped bit in the header or in any chunk is detected", "[skin][bad
   const std::string bytes = read_file(c.skin);
   const auto chunks = chunk_offsets(bytes);
   REQUIRE(chunks.size() >= 4);
+  // Every bit of every header byte (its size from where the first chunk starts).
+  const std::size_t header_size = header_size_of(bytes);
+  CHECK(header_size == chunks[0]);
+  for (std::size_t p = 0; p < header_size; ++p)
+    for (int bit = 0; bit < 8; ++bit) {
+      std::string b = bytes;
+      b[p] = static_cast<char>(b[p] ^ (1 << bit));
+      INFO("bit " << bit << " of header byte " << p << " of " << header_size);
+      CHECK_FALSE(error_of(b).empty());
+    }
+  // Chunks: about 100 bytes of each, and its last byte.
   std::vector<std::size_t> positions;
-  for (std::size_t i = 0; i < 128; ++i) positions.push_back(i);  // header
   for (std::size_t k = 0; k < chunks.size(); ++k) {
     const std::size_t end = k + 1 < chunks.size() ? chunks[k + 1] : bytes.size();
     for (std::size_t p = chunks[k]; p < end; p += std::max<std::size_t>(1, (end - chunks[k]) / 97)) positions.push_back(p);

@@ -1,0 +1,41 @@
+// dermis fit: the feature-based model by RBF (engine/face/fit.hpp).
+#include "engine/cli/verbs.hpp"
+#include "engine/face/fit.hpp"
+#include "formats/text.hpp"
+
+namespace dermis::cli {
+
+Run attach_fit(CLI::App* app, Common& common) {
+  struct Options {
+    FitSettings fs;
+    std::string mode = "positions";
+  };
+  auto o = std::make_shared<Options>();
+  FitSettings& fs = o->fs;
+  app->add_option("scan", fs.scan_path, "Scan")->required();
+  app->add_option("--landmarks", fs.landmarks_path, "Scan feature points: name,x,y,z CSV or MeshLab .pp")->required();
+  app->add_option("--generic", fs.generic_path, "Generic model mesh")->required();
+  app->add_option("--features", fs.features_path, "Generic model feature points: name,vertex,kind CSV")->required();
+  app->add_option("-o,--output", fs.output_path, "Output feature-based model (.ply)")->required();
+  app->add_option("--placed", fs.placed_path, "Also write the scan feature points used (given and placed) as CSV");
+  app->add_option("--rbf", o->mode, "positions (thesis eq. 3.1) or displacements")->check(CLI::IsMember({"positions", "displacements"}))->capture_default_str();
+  app->add_option("--max-off-surface", fs.max_off_surface, "Largest landmark distance to the scan, relative to its diagonal")->capture_default_str();
+  add_common(app, common);
+  return [o, &common] {
+    FitSettings& fs = o->fs;
+    check_output(fs.output_path, {fs.scan_path, fs.generic_path, fs.landmarks_path, fs.features_path});
+    fs.mode = o->mode == "displacements" ? RbfMode::kDisplacements : RbfMode::kPositions;
+    const FitReport r = fit_feature_model(fs);
+    json j = {{"schema", "dermis.fit/1"}, {"output", fs.output_path}, {"subject_vertices", r.generic_vertices},
+              {"subject_triangles", r.generic_triangles}, {"output_triangles", r.generic_triangles},
+              {"given", r.given}, {"placed", r.placed}, {"skipped_major", r.skipped_major}, {"unknown_names", r.unknown},
+              {"center_residual", r.center_residual}, {"max_landmark_distance", r.max_landmark_distance},
+              {"rbf", o->mode}, {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
+    emit(common, j, "feature-based model: " + std::to_string(r.given.size()) + " feature points given, " +
+                        std::to_string(r.placed.size()) + " placed, " + std::to_string(r.skipped_major.size()) +
+                        " major points skipped; RBF residual at the centers " + format_number("%.3g", r.center_residual) + "\n");
+    return 0;
+  };
+}
+
+}  // namespace dermis::cli

@@ -1,0 +1,65 @@
+// dermis hierarchy: the multi-resolution hierarchy with its details and 3D skins
+// (engine/face/hierarchy.hpp). The program faults in the heap of the late peak in idle time.
+#include <fstream>
+
+#include "engine/cli/verbs.hpp"
+#include "engine/face/hierarchy.hpp"
+#include "engine/process/heap_warmer.hpp"
+#include "formats/text.hpp"
+
+namespace dermis::cli {
+
+Run attach_hierarchy(CLI::App* app, Common& common) {
+  struct Options {
+    HierarchySettings hs;
+    bool low4 = false, no_skins = false;
+    std::string projection = "cylindrical", rbf = "positions", fallback = "nearest";
+    std::vector<double> up, forward;
+  };
+  auto o = std::make_shared<Options>();
+  HierarchySettings& hs = o->hs;
+  app->add_option("scan", hs.scan_path, "Scan")->required();
+  app->add_option("--landmarks", hs.landmarks_path, "Scan feature points (CSV or .pp)")->required();
+  app->add_option("--generic", hs.generic_path, "Generic model")->required();
+  app->add_option("--features", hs.features_path, "Generic model feature points")->required();
+  app->add_option("-o,--output", hs.out_dir, "Output folder")->required();
+  app->add_flag("--high-from-low", o->low4, "High = refine(Loop^4(low)) instead of refine(Loop^2(medium))");
+  app->add_flag("--no-skins", o->no_skins, "Skip the three 3D skins");
+  app->add_option("--border-rings", hs.border_rings, "Border-extension rings added to the feature-based model")->check(CLI::Range(0, 8))->capture_default_str();
+  app->add_option("--border-width", hs.border_width, "Width of each ring, in boundary-edge lengths")->capture_default_str();
+  app->add_option("--max-displacement", hs.max_displacement, "Refinement threshold, relative to the scan's diagonal")->capture_default_str();
+  app->add_option("--projection", o->projection, "Shape refinement: cylindrical (thesis 3.3.2) or normal")->check(CLI::IsMember({"cylindrical", "normal"}))->capture_default_str();
+  app->add_option("--rbf", o->rbf, "RBF fit: positions (thesis eq. 3.1) or displacements")->check(CLI::IsMember({"positions", "displacements"}))->capture_default_str();
+  app->add_option("--up", o->up, "Up axis of the model (default 0 1 0)")->expected(3);
+  app->add_option("--forward", o->forward, "Where the face looks (default 0 0 1)")->expected(3);
+  app->add_option("--skin-retries", hs.skin_retries, "Expansion retries of the 3D skins (2e ... 2^N e)")->check(CLI::Range(0, 8))->capture_default_str();
+  app->add_option("--skin-fallback", o->fallback, "After the retries: nearest or none (parameterize --fallback)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
+  add_common(app, common);
+  return [o, &common] {
+    HierarchySettings& hs = o->hs;
+    hs.high_from_low = o->low4;
+    hs.skin_fallback = o->fallback == "nearest";
+    hs.projection = o->projection == "normal" ? ProjectionMode::kVertexNormal : ProjectionMode::kCylindrical;
+    hs.rbf = o->rbf == "displacements" ? RbfMode::kDisplacements : RbfMode::kPositions;
+    if (!o->up.empty()) hs.up = {o->up[0], o->up[1], o->up[2]};
+    if (!o->forward.empty()) hs.forward = {o->forward[0], o->forward[1], o->forward[2]};
+    hs.skins = !o->no_skins;
+    std::unique_ptr<HeapWarmer> warmer;
+    hs.on_expected_peak = [&](std::size_t bytes) { warmer = std::make_unique<HeapWarmer>(bytes); };
+    hs.on_peak = [&] {
+      if (warmer) warmer->join();
+    };
+    const HierarchyReport r = build_hierarchy(hs);
+    std::ifstream in(r.manifest_path);
+    json j = json::parse(in);
+    j["manifest"] = r.manifest_path;
+    const auto f = [](const char* format, double v) { return format_number(format, v); };
+    emit(common, j, "hierarchy in " + hs.out_dir + ": level-to-scan RMS low " + f("%.3e", r.low_rms) + ", medium " +
+                        f("%.3e", r.medium_rms) + ", high " + f("%.3e", r.high_rms) + " of the diagonal; skins cover " +
+                        f("%.4f", 100 * r.skin_coverage[0]) + " / " + f("%.4f", 100 * r.skin_coverage[1]) + " / " +
+                        f("%.4f", 100 * r.skin_coverage[2]) + " %; " + f("%.2f", r.seconds) + " s\n");
+    return 0;
+  };
+}
+
+}  // namespace dermis::cli

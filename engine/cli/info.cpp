@@ -1,0 +1,54 @@
+// dermis info: a .skin described with every chunk verified, or a mesh's soundness counts.
+#include "engine/cli/verbs.hpp"
+#include "engine/timing.hpp"
+#include "formats/byte_source.hpp"
+#include "formats/mesh_io.hpp"
+
+namespace dermis::cli {
+
+namespace {
+
+json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, std::string* human) {
+  SkinReader reader(std::move(probe));
+  const SkinHeader h = reader.header();
+  SkinChunk c;
+  std::uint64_t vchunks = 0, tchunks = 0;
+  while (reader.next(&c)) (c.type == SkinChunk::Type::kVertices ? vchunks : tchunks)++;
+  *human = "dermis skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + ", " + std::to_string(reader.file_size()) +
+           " bytes, all " + std::to_string(vchunks + tchunks) + " chunks verified\n" + header_json(h).dump(2) + "\n";
+  return {{"schema", "dermis.info/1"}, {"file", path}, {"kind", "skin"}, {"bytes", reader.file_size()},
+          {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
+          {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
+          {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks},
+          {"verified", true}, {"header", header_json(h)}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
+}
+
+}  // namespace
+
+Run attach_info(CLI::App* app, Common& common) {
+  auto path = std::make_shared<std::string>();
+  app->add_option("file", *path, "A .skin or a mesh")->required();
+  add_common(app, common);
+  return [path, &common] {
+    const auto t0 = Clock::now();
+    const std::string& in = *path;
+    ByteSource probe = ByteSource::open_file(in);
+    const std::string_view head = probe.peek(8);
+    if (head.size() >= 7 && head.substr(0, 7) == "DRMSKIN") {
+      std::string human;
+      const json j = skin_info(in, std::move(probe), t0, &human);
+      emit(common, j, human);
+      return 0;
+    }
+    const TriangleMesh m = read_mesh(in);
+    validate_mesh(m, in);
+    const MeshStats s = mesh_stats(m.xyz, m.triangles);
+    json j = {{"schema", "dermis.info/1"}, {"file", in}, {"kind", "mesh"}, {"subject_vertices", s.vertices},
+              {"subject_triangles", s.triangles}, {"stats", mesh_stats_json(s)}, {"seconds", {{"total", since(t0)}}},
+              {"threads", thread_count()}};
+    emit(common, j, mesh_stats_json(s).dump(2) + "\n");
+    return 0;
+  };
+}
+
+}  // namespace dermis::cli

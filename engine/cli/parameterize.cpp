@@ -1,0 +1,90 @@
+// dermis parameterize: a scan captured as a 3D skin on a control (engine/skin/parameterize.hpp).
+#include "engine/cli/verbs.hpp"
+#include "engine/process/progress.hpp"
+#include "engine/skin/parameterize.hpp"
+#include "formats/text.hpp"
+
+namespace dermis::cli {
+
+namespace {
+
+json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport& r) {
+  const SkinHeader& h = r.header;
+  const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
+  const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
+  return {{"schema", "dermis.parameterize/1"}, {"scan", ps.scan_path}, {"control", ps.control_path}, {"output", ps.output_path},
+          {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
+          {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
+          {"output_triangles", h.kept_triangles}, {"coverage", cov},
+          {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"mapped_by_fallback", r.stats.by_fallback}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
+          {"control_vertices", r.control_base_vertices}, {"control_triangles", r.control_base_triangles},
+          {"subdivided_control_vertices", h.control.vertices}, {"subdivided_control_triangles", h.control.triangles},
+          {"roundtrip_error", {{"direction", to_string(h.params.direction)}, {"max", r.stats.max_error},
+                               {"max_rel", r.stats.max_error / diag},
+                               {"mean_rel", r.stats.mapped ? r.stats.sum_error / double(r.stats.mapped) / diag : 0},
+                               {"thesis_max_rel", r.stats.max_error_thesis / diag},
+                               {"thesis_mean_rel", r.stats.mapped ? r.stats.sum_error_thesis / double(r.stats.mapped) / diag : 0},
+                               {"exact_max_rel", r.stats.max_error_exact / diag}}},
+          {"scan_repeated_index_triangles", r.scan_repeated_index_triangles},
+          {"settings", header_json(h)}, {"skin_bytes", r.skin_bytes}, {"streamed", r.streamed},
+          {"search", to_string(r.search)}, {"tile_vertices", r.tile_vertices},
+          {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide}, {"open_scan", r.seconds_open_scan}, {"build", r.seconds_build},
+                       {"stream", r.seconds_stream}, {"map_cpu", r.map_cpu_seconds}, {"write", r.write_seconds},
+                       {"total", r.seconds_total}}},
+          {"threads", thread_count()}};
+}
+
+}  // namespace
+
+Run attach_parameterize(CLI::App* app, Common& common) {
+  struct Options {
+    ParameterizeSettings ps;
+    std::string normals = "equal", direction = "thesis", search = "auto", fallback = "none";
+  };
+  auto o = std::make_shared<Options>();
+  ParameterizeSettings& ps = o->ps;
+  app->add_option("scan", ps.scan_path, "Scan (subject model): .ply streamed; .obj .stl .drc loaded")->required();
+  app->add_option("--control", ps.control_path, "Control model")->required();
+  app->add_option("-o,--output", ps.output_path, "Output .skin")->required();
+  app->add_option("--subdivide-control", ps.subdivide_levels, "Loop-subdivide the control N times first (thesis 4.3.2)")->check(CLI::Range(0, 6));
+  app->add_option("--normals", o->normals, "Vertex normals: equal (thesis: equal-weight face average) or angle")->check(CLI::IsMember({"equal", "angle"}));
+  app->add_option("--direction", o->direction, "Offset direction for the error heuristic and the default rebuild: thesis (eq. 4.5) or exact")->check(CLI::IsMember({"thesis", "exact"}));
+  app->add_option("--expansion", ps.expansion, "Bounding-box expansion e, absolute (default: --expansion-edges x mean control edge)");
+  app->add_option("--expansion-edges", ps.expansion_edges, "e relative to the mean edge length of the control before subdivision")->capture_default_str();
+  app->add_option("--expansion-retries", ps.expansion_retries, "Search again with 2e, 4e, ... for vertices the search with e leaves unmapped")->check(CLI::Range(0, 8))->capture_default_str();
+  app->add_option("--alpha", ps.alpha, "Lower bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
+  app->add_option("--beta", ps.beta, "Upper bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
+  app->add_option("--max-d", ps.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)");
+  app->add_option("--max-error", ps.max_error_relative, "Reconstruction-error threshold relative to the control's bbox diagonal")->capture_default_str();
+  app->add_option("--fallback-after", ps.fallback_after, "The fallback runs after the retry with 2^N e (0: after the search with e); later retries follow it")->check(CLI::Range(0, 8))->capture_default_str();
+  app->add_option("--fallback", o->fallback, "After the retries: none, or nearest (the subdivided triangles of the control's nearest triangle and its neighbours, through the same heuristics)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
+  app->add_option("--search", o->search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();
+  app->add_option("--tile-vertices", ps.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
+  app->add_option("--zstd-level", ps.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
+  add_common(app, common);
+  return [o, &common] {
+    ParameterizeSettings& ps = o->ps;
+    check_output(ps.output_path, {ps.scan_path, ps.control_path});
+    ps.normals = parse_normals(o->normals);
+    ps.direction = parse_direction(o->direction);
+    ps.nearest_fallback = o->fallback == "nearest";
+    ps.search = o->search == "grid" ? SearchMode::kGrid : o->search == "sweep" ? SearchMode::kSweep : SearchMode::kAuto;
+    ProgressBar bar("parameterize", !common.quiet);
+    ps.progress = [&](double f) { bar.update(f); };
+    const ParameterizeReport r = parameterize(ps);
+    bar.done();
+    const SkinHeader& h = r.header;
+    const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
+    const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
+    emit(common, parameterize_json(ps, r),
+         "captured " + std::to_string(h.mapped_vertices) + " of " + std::to_string(h.scan_vertices) + " vertices (" +
+             format_number("%.4f", 100 * cov) + " %) on a control of " + std::to_string(h.control.triangles) + " triangles; " +
+             std::to_string(h.kept_triangles) + " of " + std::to_string(h.scan_triangles) + " triangles kept\n" +
+             "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal (" + to_string(h.params.direction) +
+             "); skin " + std::to_string(r.skin_bytes) + " bytes; " + format_number("%.3f", r.seconds_total) + " s on " +
+             std::to_string(thread_count()) + " threads\n");
+    return 0;
+  };
+}
+
+}  // namespace dermis::cli

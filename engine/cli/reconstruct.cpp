@@ -1,0 +1,51 @@
+// dermis reconstruct: a scan rebuilt from its 3D skin on a control (engine/skin/reconstruct.hpp).
+#include "engine/cli/verbs.hpp"
+#include "engine/process/progress.hpp"
+#include "engine/skin/reconstruct.hpp"
+#include "formats/text.hpp"
+
+namespace dermis::cli {
+
+Run attach_reconstruct(CLI::App* app, Common& common) {
+  struct Options {
+    ReconstructSettings rs;
+    int levels = -1;
+    std::string direction, offsets = "none";
+  };
+  auto o = std::make_shared<Options>();
+  ReconstructSettings& rs = o->rs;
+  app->add_option("skin", rs.skin_path, "Input .skin")->required();
+  app->add_option("--control", rs.control_path, "Control model (same structure as at capture)")->required();
+  app->add_option("-o,--output", rs.output_path, "Output .ply")->required();
+  app->add_option("--subdivide-control", o->levels, "Override the skin's subdivision level")->check(CLI::Range(0, 6));
+  app->add_option("--direction", o->direction, "thesis (eq. 4.5) or exact (default: the skin's)")->check(CLI::IsMember({"thesis", "exact"}));
+  app->add_option("--offset-scale", o->offsets, "none: d is a length (eq. 4.5); control-size: d scales with the control's size (sqrt of its area)")->check(CLI::IsMember({"none", "control-size"}))->capture_default_str();
+  add_common(app, common);
+  return [o, &common] {
+    ReconstructSettings& rs = o->rs;
+    check_output(rs.output_path, {rs.skin_path, rs.control_path});
+    if (o->levels >= 0) rs.subdivide_levels = o->levels;
+    if (!o->direction.empty()) rs.direction = parse_direction(o->direction);
+    if (o->offsets == "control-size") rs.offset_scale = ReconstructSettings::OffsetScale::kControlSize;
+    ProgressBar bar("reconstruct", !common.quiet);
+    rs.progress = [&](double f) { bar.update(f); };
+    const ReconstructReport r = reconstruct(rs);
+    bar.done();
+    const SkinHeader& h = r.header;
+    json j = {{"schema", "dermis.reconstruct/1"}, {"skin", rs.skin_path}, {"control", rs.control_path}, {"output", rs.output_path},
+              {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
+              {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
+              {"output_vertices", r.output_vertices}, {"output_triangles", r.output_triangles},
+              {"direction", to_string(r.direction)}, {"subdivide_levels", r.subdivide_levels},
+              {"offset_scale", o->offsets}, {"offset_factor", r.offset_factor},
+              {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide},
+                           {"compute", r.compute_seconds}, {"stream", r.seconds_stream}, {"total", r.seconds_total}}},
+              {"threads", thread_count()}};
+    emit(common, j, "rebuilt " + std::to_string(r.output_vertices) + " vertices, " + std::to_string(r.output_triangles) +
+                        " triangles (" + std::to_string(h.scan_vertices - h.mapped_vertices) + " unmapped vertices removed) in " +
+                        format_number("%.3f", r.seconds_total) + " s\n");
+    return 0;
+  };
+}
+
+}  // namespace dermis::cli

@@ -1,0 +1,45 @@
+// dermis refine: shape refinement by cylindrical projection (engine/face/refine.hpp).
+#include "engine/cli/verbs.hpp"
+#include "engine/face/refine.hpp"
+
+namespace dermis::cli {
+
+Run attach_refine(CLI::App* app, Common& common) {
+  struct Options {
+    RefineSettings rf;
+    std::string mode = "cylindrical";
+    std::vector<double> center, up, forward;
+  };
+  auto o = std::make_shared<Options>();
+  RefineSettings& rf = o->rf;
+  app->add_option("preliminary", rf.preliminary_path, "Preliminary model (a subdivided feature-based or lower model)")->required();
+  app->add_option("--scan", rf.scan_path, "Scan (or a simplified scan)")->required();
+  app->add_option("-o,--output", rf.output_path, "Refined model (.ply)")->required();
+  app->add_option("--projection", o->mode, "cylindrical (thesis) or normal")->check(CLI::IsMember({"cylindrical", "normal"}))->capture_default_str();
+  app->add_option("--center", o->center, "A point of the center axis (default: the model's bbox center)")->expected(3);
+  app->add_option("--up", o->up, "Up axis of the model (default 0 1 0)")->expected(3);
+  app->add_option("--forward", o->forward, "Where the face looks (default 0 0 1)")->expected(3);
+  app->add_option("--landmarks", rf.landmarks_path, "Scan feature points (nose_bridge3, nose_base0/4 give the nose axis, eq. 3.6)");
+  app->add_option("--max-displacement", rf.max_displacement, "Displacement threshold, relative to the scan's diagonal")->capture_default_str();
+  add_common(app, common);
+  return [o, &common] {
+    RefineSettings& rf = o->rf;
+    check_output(rf.output_path, {rf.preliminary_path, rf.scan_path});
+    rf.mode = o->mode == "normal" ? ProjectionMode::kVertexNormal : ProjectionMode::kCylindrical;
+    if (!o->center.empty()) rf.center = Vec3{o->center[0], o->center[1], o->center[2]};
+    if (!o->up.empty()) rf.up = {o->up[0], o->up[1], o->up[2]};
+    if (!o->forward.empty()) rf.forward = {o->forward[0], o->forward[1], o->forward[2]};
+    const RefineReport r = refine_model(rf);
+    json j = {{"schema", "dermis.refine/1"}, {"output", rf.output_path}, {"subject_vertices", r.vertices},
+              {"moved_vertices", r.moved}, {"missed_vertices", r.missed}, {"over_threshold_vertices", r.over_threshold},
+              {"nose_region_vertices", r.nose_region}, {"nose_axis", r.nose_axis}, {"projection", o->mode},
+              {"center", {r.center.x, r.center.y, r.center.z}}, {"max_move", r.max_move},
+              {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
+    emit(common, j, "refined: " + std::to_string(r.moved) + " of " + std::to_string(r.vertices) + " vertices moved onto the scan, " +
+                        std::to_string(r.missed) + " missed, " + std::to_string(r.over_threshold) + " over the threshold" +
+                        (r.nose_axis ? ", " + std::to_string(r.nose_region) + " in the nose region" : "") + "\n");
+    return 0;
+  };
+}
+
+}  // namespace dermis::cli

@@ -1,0 +1,74 @@
+// The flags, output checks and JSON blocks the verbs share.
+#include "engine/cli/verb.hpp"
+
+#include <tbb/task_arena.h>
+
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+
+#include "formats/error.hpp"
+#include "formats/text.hpp"
+
+namespace dermis::cli {
+
+void add_common(CLI::App* app, Common& c) {
+  app->add_flag("--json", c.json, "Print one JSON object as the last line on stdout");
+  app->add_flag("-q,--quiet", c.quiet, "No human-readable summary");
+  app->add_option("-j,--threads", c.threads, "Worker threads (default: all cores)")->check(CLI::Range(1, 1024));
+}
+
+void emit(const Common& c, const json& j, const std::string& human) {
+  if (!c.quiet && !human.empty()) std::cout << human;
+  if (c.json) std::cout << j.dump() << std::endl;
+}
+
+int thread_count() { return tbb::this_task_arena::max_concurrency(); }
+
+void check_output(const std::string& out, std::initializer_list<std::string> inputs) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  if (!fs::exists(out, ec)) return;
+  for (const std::string& in : inputs)
+    if (!in.empty() && fs::equivalent(out, in, ec))
+      throw WriteError("refusing to overwrite the input " + in + " with the output");
+}
+
+json stats_json(const DistanceStats& s, double diag) {
+  return {{"min", s.min}, {"max", s.max}, {"mean", s.mean()}, {"rms", s.rms()},
+          {"min_rel", s.min / diag}, {"max_rel", s.max / diag}, {"mean_rel", s.mean() / diag}, {"rms_rel", s.rms() / diag}};
+}
+
+json mesh_stats_json(const MeshStats& s) {
+  return {{"vertices", s.vertices}, {"triangles", s.triangles}, {"degenerate_triangles", s.degenerate_triangles},
+          {"duplicate_vertices", s.duplicate_vertices}, {"unreferenced_vertices", s.unreferenced_vertices},
+          {"boundary_edges", s.boundary_edges}, {"non_manifold_edges", s.non_manifold_edges},
+          {"bbox_diagonal", s.bbox_diagonal}, {"mean_edge_length", s.mean_edge_length}};
+}
+
+json header_json(const SkinHeader& h) {
+  return {{"version", std::to_string(h.major) + "." + std::to_string(h.minor)},
+          {"record_encoding", h.record_encoding == kSkinEncodingFloat32 ? "float32-planes" : "unknown"},
+          {"subdivide_levels", h.params.subdivide_levels},
+          {"normals", to_string(h.params.normals)},
+          {"direction", to_string(h.params.direction)},
+          {"unmapped", to_string(h.params.unmapped)},
+          {"expansion", h.params.expansion},
+          {"expansion_retries", h.params.expansion_retries},
+          {"alpha", h.params.alpha},
+          {"beta", h.params.beta},
+          {"max_abs_d", std::isfinite(h.params.max_abs_d) ? json(h.params.max_abs_d) : json("none")},
+          {"max_error", h.params.max_error},
+          {"max_error_relative", h.params.max_error_relative},
+          {"control", {{"vertices", h.control.vertices}, {"triangles", h.control.triangles},
+                       {"face_hash", hex64(h.control.face_hash)},
+                       {"bbox_diagonal", h.control_diagonal}, {"size", h.control_size}}},
+          {"scan", {{"vertices", h.scan_vertices}, {"triangles", h.scan_triangles}, {"mapped_vertices", h.mapped_vertices},
+                    {"kept_triangles", h.kept_triangles}, {"bbox_diagonal", h.scan_diagonal}}},
+          {"chunk_vertices", h.chunk_vertices}};
+}
+
+NormalWeighting parse_normals(const std::string& s) { return s == "angle" ? NormalWeighting::kAngle : NormalWeighting::kEqual; }
+Direction parse_direction(const std::string& s) { return s == "exact" ? Direction::kExact : Direction::kThesis; }
+
+}  // namespace dermis::cli

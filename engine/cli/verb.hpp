@@ -1,0 +1,51 @@
+// What the program's verbs share: the verb table's entry, the flags every verb has, output
+// checks, JSON emission, and the JSON blocks more than one verb prints. Exit codes are main's.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <functional>
+#include <initializer_list>
+#include <string>
+
+#include "formats/skin.hpp"
+#include "kernels/mesh_stats.hpp"
+#include "kernels/metrics.hpp"
+#include "kernels/normals.hpp"
+
+namespace dermis::cli {
+
+using json = nlohmann::ordered_json;
+
+// Flags of every verb.
+struct Common {
+  bool json = false;
+  bool quiet = false;
+  int threads = 0;
+};
+
+// A verb adds its options to `app` (bound to settings it owns) and returns what runs it: the
+// exit code, or an exception for main to turn into one.
+using Run = std::function<int()>;
+struct Verb {
+  const char* name;
+  const char* summary;
+  Run (*attach)(CLI::App* app, Common& common);
+};
+
+void add_common(CLI::App* app, Common& c);
+// The human summary on stdout (unless --quiet), then the JSON object as the last line (--json).
+void emit(const Common& c, const json& j, const std::string& human);
+int thread_count();
+// Refuses (WriteError) to write `out` over one of the inputs.
+void check_output(const std::string& out, std::initializer_list<std::string> inputs);
+
+json stats_json(const DistanceStats& s, double diag);
+json mesh_stats_json(const MeshStats& s);
+json header_json(const SkinHeader& h);
+
+NormalWeighting parse_normals(const std::string& s);
+Direction parse_direction(const std::string& s);
+
+}  // namespace dermis::cli

@@ -1,0 +1,273 @@
+// The self-contained HTML report of a hierarchy folder or a folder of meshes.
+#include "engine/pictures/report.hpp"
+
+#include <nlohmann/json.hpp>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "engine/spatial/surface_query.hpp"
+#include "engine/spatial/compare.hpp"
+#include "engine/skin/control.hpp"
+#include "engine/skin/reconstruct.hpp"
+#include "engine/pictures/render.hpp"
+#include "formats/atomic_file.hpp"
+#include "engine/timing.hpp"
+#include "formats/error.hpp"
+#include "formats/text.hpp"
+#include "formats/mesh_io.hpp"
+
+namespace dermis {
+
+namespace {
+namespace fs = std::filesystem;
+using json = nlohmann::ordered_json;
+
+std::string base64(const std::vector<std::uint8_t>& in) {
+  static const char* k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((in.size() + 2) / 3 * 4);
+  for (std::size_t i = 0; i < in.size(); i += 3) {
+    const std::uint32_t b = std::uint32_t(in[i]) << 16 | (i + 1 < in.size() ? std::uint32_t(in[i + 1]) << 8 : 0) |
+                            (i + 2 < in.size() ? std::uint32_t(in[i + 2]) : 0);
+    out += k[b >> 18 & 63];
+    out += k[b >> 12 & 63];
+    out += i + 1 < in.size() ? k[b >> 6 & 63] : '=';
+    out += i + 2 < in.size() ? k[b & 63] : '=';
+  }
+  return out;
+}
+
+std::string esc(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '&': o += "&amp;"; break;
+      case '"': o += "&quot;"; break;
+      default: o += c;
+    }
+  }
+  return o;
+}
+
+std::string num(double v, const char* f = "%.4g") { return format_number(f, v); }
+
+std::string cell(const json& v) {
+  if (v.is_number_float()) return num(v.get<double>());
+  if (v.is_string()) return esc(v.get<std::string>());
+  return esc(v.dump());
+}
+
+class Page {
+ public:
+  void h2(const std::string& t) { body_ += "<h2>" + esc(t) + "</h2>\n"; }
+  void p(const std::string& t) { body_ += "<p>" + esc(t) + "</p>\n"; }
+  void image(const Image& img, const std::string& alt) {
+    body_ += "<figure><img alt=\"" + esc(alt) + "\" width=\"" + std::to_string(img.width) + "\" height=\"" +
+             std::to_string(img.height) + "\" src=\"data:image/png;base64," + base64(encode_png(img)) + "\"><figcaption>" +
+             esc(alt) + "</figcaption></figure>\n";
+    ++images_;
+  }
+  void table(const std::vector<std::string>& head, const std::vector<std::vector<std::string>>& rows) {
+    body_ += "<table><tr>";
+    for (const auto& h : head) body_ += "<th>" + esc(h) + "</th>";
+    body_ += "</tr>\n";
+    for (const auto& r : rows) {
+      body_ += "<tr>";
+      for (const auto& c : r) body_ += "<td>" + c + "</td>";
+      body_ += "</tr>\n";
+    }
+    body_ += "</table>\n";
+  }
+  std::string html(const std::string& title) const {
+    return "<!DOCTYPE html>\n<html lang=\"en\" data-errors=\"0\"><head><meta charset=\"utf-8\"><title>" + esc(title) +
+           "</title>\n<script>var dermisErrors=0;window.addEventListener('error',function(){dermisErrors++;"
+           "document.documentElement.setAttribute('data-errors',String(dermisErrors));},true);</script>\n<style>body{font-family:sans-serif;margin:2em;color:#222;max-width:1600px}"
+           "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}"
+           "th{background:#eee}figure{margin:1em 0}img{max-width:100%;height:auto;border:1px solid #ddd}"
+           "figcaption{font-size:90%;color:#555}</style></head>\n<body data-images=\"pending\">\n<h1>" + esc(title) + "</h1>\n" +
+           body_ +
+           "<script>window.addEventListener('load',function(){var im=document.images,ok=0;"
+           "for(var i=0;i<im.length;i++){if(im[i].complete&&im[i].naturalWidth>0)ok++;}"
+           "document.body.setAttribute('data-images',ok+'/'+im.length);});</script>\n</body></html>\n";
+  }
+  int images() const { return images_; }
+
+ private:
+  std::string body_;
+  int images_ = 0;
+};
+
+TriangleMesh load(const std::string& path) {
+  TriangleMesh m = read_mesh(path);
+  validate_mesh(m, path);
+  return m;
+}
+
+// A path from a manifest: as written, or relative to the folder.
+std::string locate(const std::string& folder, const std::string& p, const std::string& manifest) {
+  if (fs::exists(p)) return p;
+  const fs::path alt = fs::path(folder) / fs::path(p).filename();
+  if (fs::exists(alt)) return alt.string();
+  throw InputError(manifest, "", "names '" + p + "', which is neither there nor in " + folder);
+}
+
+void hierarchy_report(const std::string& folder, const json& m, const std::string& manifest_path, Page* page) {
+  const std::string scan_path = locate(folder, m["scan"]["file"].get<std::string>(), manifest_path);
+  const TriangleMesh scan = load(scan_path);
+  const double diag = m["scan"]["bbox_diagonal"].get<double>();
+  page->p("Scan " + scan_path + ": " + std::to_string(scan.vertex_count()) + " vertices, " + std::to_string(scan.triangle_count()) +
+          " triangles. Folder " + folder + ".");
+
+  page->h2("Levels");
+  std::vector<TriangleMesh> levels;
+  const char* names[] = {"feature_based", "low", "medium", "high"};
+  for (const char* n : names) levels.push_back(load((fs::path(folder) / (std::string(n) + ".ply")).string()));
+  {
+    Picture pic;
+    pic.width = 1600;
+    pic.height = 900;
+    pic.views = {parse_view("front"), parse_view("iso")};
+    for (int k = 0; k < 4; ++k) pic.layers.push_back({&levels[k], nullptr, 1, names[k]});
+    page->image(render_picture(pic), "feature-based, low, medium and high models");
+  }
+  std::vector<std::vector<std::string>> rows;
+  for (const char* n : names) {
+    const json& l = m["levels"][n];
+    std::vector<std::string> r = {n, cell(l["vertices"]), cell(l["triangles"]), cell(l["face_hash"])};
+    if (m["distances"].contains(n)) {
+      const json& d = m["distances"][n];
+      r.push_back(num(100 * d["scan_to_level_rms_rel"].get<double>()) + " %");
+      r.push_back(num(100 * d["scan_to_level_max_rel"].get<double>()) + " %");
+      r.push_back(num(100 * d["level_to_scan_rms_rel"].get<double>()) + " %");
+    } else {
+      r.insert(r.end(), {"", "", ""});
+    }
+    if (m["refine"].contains(n)) {
+      const json& f = m["refine"][n];
+      r.insert(r.end(), {cell(f["moved"]), cell(f["missed"]), cell(f["over_threshold"])});
+    } else {
+      r.insert(r.end(), {"", "", ""});
+    }
+    rows.push_back(r);
+  }
+  page->table({"level", "vertices", "triangles", "structure hash", "scan to level RMS", "scan to level max", "level to scan RMS",
+               "refined: moved", "missed", "over threshold"},
+              rows);
+
+  if (m.contains("skins") && !m["skins"].empty()) {
+    page->h2("3D skins, rebuilt on the unmodified levels");
+    std::vector<std::vector<std::string>> srows;
+    for (auto it = m["skins"].begin(); it != m["skins"].end(); ++it) {
+      const std::string name = it.key();
+      const json& k = it.value();
+      ReconstructSettings r;
+      r.skin_path = (fs::path(folder) / k["file"].get<std::string>()).string();
+      r.control_path = (fs::path(folder) / k["control"].get<std::string>()).string();
+      r.output_path = (fs::temp_directory_path() / ("dermis-report-" + std::to_string(::getpid()) + "-" + name + ".ply")).string();
+      reconstruct(r);
+      const TriangleMesh rebuilt = load(r.output_path);
+      std::remove(r.output_path.c_str());
+      const SurfaceQuery q(scan);
+      std::vector<double> d(rebuilt.vertex_count());
+      q.distances(rebuilt.xyz.data(), d.size(), d.data());
+      const std::vector<float> values(d.begin(), d.end());
+      const CompareReport c = compare_meshes(rebuilt, scan);
+      Picture pic;
+      pic.width = 1600;
+      pic.height = 620;
+      pic.views = {parse_view("front")};
+      pic.relative_to = diag;
+      const double range = std::max(auto_range(values), 1e-9 * diag);
+      pic.layers = {{&scan, nullptr, 1, "scan"}, {&rebuilt, nullptr, 1, name + " rebuilt"}, {&rebuilt, &values, range, "distance"}};
+      pic.footer = {"rebuilt -> scan: mean " + num(100 * c.a_to_b.mean() / diag) + " %, RMS " + num(100 * c.a_to_b.rms() / diag) +
+                        " %, max " + num(100 * c.a_to_b.max / diag) + " % of the diagonal",
+                    "scan -> rebuilt: mean " + num(100 * c.b_to_a.mean() / diag) + " %, RMS " + num(100 * c.b_to_a.rms() / diag) +
+                        " %, max " + num(100 * c.b_to_a.max / diag) + " % of the diagonal"};
+      page->image(render_picture(pic), name + ": scan, rebuild on " + k["control"].get<std::string>() + " (Loop x" +
+                                           std::to_string(k["subdivide_control"].get<int>()) + "), distance to the scan");
+      srows.push_back({esc(name), cell(k["control"]), cell(k["control_triangles"]), num(100 * k["coverage"].get<double>(), "%.3f") + " %",
+                       cell(k["unmapped_vertices"]), cell(k["bytes"]), num(100 * c.a_to_b.max / diag) + " %",
+                       num(100 * c.hausdorff() / diag) + " %"});
+    }
+    page->table({"skin", "level", "control triangles", "coverage", "unmapped", "bytes", "rebuild max", "Hausdorff"}, srows);
+  }
+  page->h2("Time of each step");
+  std::vector<std::vector<std::string>> trows;
+  for (auto it = m["seconds"].begin(); it != m["seconds"].end(); ++it) trows.push_back({esc(it.key()), num(it.value().get<double>(), "%.3f")});
+  page->table({"step", "seconds"}, trows);
+  page->h2("Settings");
+  std::vector<std::vector<std::string>> st;
+  for (auto it = m["settings"].begin(); it != m["settings"].end(); ++it) st.push_back({esc(it.key()), cell(it.value())});
+  page->table({"setting", "value"}, st);
+}
+
+bool is_mesh(const fs::path& p) {
+  std::string e = p.extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return e == ".ply" || e == ".obj" || e == ".stl" || e == ".drc";
+}
+}  // namespace
+
+ReportSummary write_report(const std::string& folder, const std::string& output_html) {
+  const auto t0 = Clock::now();
+  if (!fs::is_directory(folder)) throw InputError(folder, "", "is not a folder");
+  ReportSummary s;
+  Page page;
+  const fs::path manifest = fs::path(folder) / "manifest.json";
+  std::string title;
+  if (fs::exists(manifest)) {
+    std::ifstream in(manifest);
+    json m;
+    try {
+      m = json::parse(in);
+    } catch (const json::exception& e) {
+      throw InputError(manifest.string(), "", std::string("not valid JSON: ") + e.what());
+    }
+    if (m.value("schema", "") != "dermis.hierarchy/1")
+      throw InputError(manifest.string(), "", "schema '" + m.value("schema", "") + "' is not one this report knows (dermis.hierarchy/1)");
+    try {
+      hierarchy_report(folder, m, manifest.string(), &page);
+    } catch (const json::exception& e) {
+      throw InputError(manifest.string(), "", std::string("missing or malformed entry: ") + e.what());
+    }
+    s.kind = "hierarchy";
+    title = "dermis hierarchy: " + fs::path(m["scan"]["file"].get<std::string>()).filename().string();
+  } else {
+    std::vector<fs::path> meshes;
+    for (const auto& e : fs::directory_iterator(folder))
+      if (e.is_regular_file() && is_mesh(e.path())) meshes.push_back(e.path());
+    std::sort(meshes.begin(), meshes.end());
+    if (meshes.empty()) throw InputError(folder, "", "has neither a manifest.json nor meshes to report");
+    std::vector<std::vector<std::string>> rows;
+    for (const fs::path& p : meshes) {
+      const TriangleMesh m = load(p.string());
+      rows.push_back({esc(p.filename().string()), std::to_string(m.vertex_count()), std::to_string(m.triangle_count())});
+      if (m.triangle_count() == 0) continue;
+      const Layer layer{&m, nullptr, 1, p.filename().string()};
+      const Image a = render_view(layer, parse_view("front"), Camera{}, 590, 480).image;
+      const Image b = render_view(layer, parse_view("iso"), Camera{}, 590, 480).image;
+      Image both(1200, 500);
+      blit(&both, a, 5, 10);
+      blit(&both, b, 605, 10);
+      page.image(both, p.filename().string() + ": front and three-quarter");
+    }
+    page.h2("Meshes");
+    page.table({"file", "vertices", "triangles"}, rows);
+    s.kind = "meshes";
+    title = "dermis: " + folder;
+  }
+  s.images = page.images();
+  write_file_atomic(output_html, page.html(title));
+  s.seconds = since(t0);
+  return s;
+}
+
+}  // namespace dermis

@@ -1,0 +1,84 @@
+// Control preparation: subdivision, normals, fingerprint, size figures, mapping data.
+#include "engine/skin/control.hpp"
+
+#include <tbb/combinable.h>
+#include <tbb/task_group.h>
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <unordered_map>
+
+#include "engine/parallel.hpp"
+#include "engine/spatial/surface_query.hpp"
+#include "engine/spatial/triangle_scene.hpp"
+#include "formats/checksum.hpp"
+#include "formats/error.hpp"
+#include "kernels/mesh_stats.hpp"
+
+namespace dermis {
+
+ControlFingerprint fingerprint_of(const TriangleMesh& m) {
+  ControlFingerprint f;
+  f.vertices = m.vertex_count();
+  f.triangles = m.triangle_count();
+  f.face_hash = fnv1a64(m.triangles.data(), m.triangles.size() * sizeof(VertexIndex));
+  return f;
+}
+
+Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting) {
+  Control c;
+  c.base_mean_edge = mean_edge_length(base.xyz, base.triangles);
+  c.base = base;
+  c.mesh = loop_subdivide(base, levels, tbb_for);
+  c.levels = levels;
+  c.weighting = weighting;
+  c.normals.resize(c.mesh.xyz.size());
+  // The normals (parallel inside) beside the statistics, which are serial sums. The normals run
+  // on this thread: their large buffers then come from the main heap, whose freed pages the
+  // next arrays reuse (a worker thread's arena would map them afresh: glibc's arenas other
+  // than the main one hold at most 64 MB).
+  tbb::task_group side;
+  side.run([&] {
+    c.fingerprint = fingerprint_of(c.mesh);
+    c.diagonal = bounding_box(c.mesh.xyz).diagonal();
+  });
+  side.run([&] {
+    // mean_edge_length and the area in one pass over the triangles (each sum in its own order,
+    // as the separate loops take them).
+    const float* X = c.mesh.xyz.data();
+    double edges = 0, area = 0;
+    std::size_t n = 0;
+    for (std::size_t t = 0; t < c.mesh.triangle_count(); ++t) {
+      const VertexIndex* f = &c.mesh.triangles[3 * t];
+      const Vec3 p[3] = {load3(X, f[0]), load3(X, f[1]), load3(X, f[2])};
+      for (int k = 0; k < 3; ++k) edges += norm(p[k] - p[(k + 1) % 3]);
+      n += 3;
+      area += 0.5 * norm(cross(p[1] - p[0], p[2] - p[0]));
+    }
+    c.mean_edge = n ? edges / double(n) : 0;
+    c.size = std::sqrt(area);
+  });
+  vertex_normals(c.mesh.xyz, c.mesh.triangles, weighting, c.normals, tbb_for);
+  side.wait();
+  return c;
+}
+
+MappingTriangle mapping_triangle(const Control& c, TriangleIndex t) {
+  const VertexIndex* f = c.mesh.triangles.data() + 3 * std::size_t(t);
+  const float* X = c.mesh.xyz.data();
+  const float* N = c.normals.data();
+  return make_mapping_triangle(load3(X, f[0]), load3(X, f[1]), load3(X, f[2]), load3(N, f[0]), load3(N, f[1]), load3(N, f[2]));
+}
+
+std::vector<MappingTriangle> mapping_triangles(const Control& control) {
+  std::vector<MappingTriangle> t(control.mesh.triangle_count());
+  parallel_for(t.size(), 4096, [&](const IndexRange& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      t[i] = mapping_triangle(control, static_cast<TriangleIndex>(i));
+    }
+  });
+  return t;
+}
+
+}  // namespace dermis

@@ -1,0 +1,69 @@
+// `dermis parameterize`: capture a scan as a 3D skin on a control model (section 4.3), streamed.
+#pragma once
+
+#include <functional>
+#include <string>
+
+#include "engine/spatial/surface_query.hpp"
+#include "engine/skin/mapping.hpp"
+#include "formats/skin.hpp"
+
+namespace dermis {
+
+// How candidates are found; both give the literal search's result (engine/skin/sweep.hpp).
+enum class SearchMode : std::uint8_t { kAuto = 0, kGrid = 1, kSweep = 2 };
+const char* to_string(SearchMode m);
+
+struct ParameterizeSettings {
+  std::string scan_path, control_path, output_path;
+  int subdivide_levels = 0;
+  NormalWeighting normals = NormalWeighting::kEqual;
+  Direction direction = Direction::kThesis;
+  double expansion = 0;           // absolute e; <= 0: expansion_edges * mean control edge length
+  // e relative to the mean edge length of the control as given (before subdivision): the scale
+  // of how far a scan strays from a coarse control, which subdivision does not reduce.
+  double expansion_edges = 0.25;
+  int expansion_retries = 4;  // searches with 2e, 4e, 8e, 16e for vertices the search with e leaves out
+  bool nearest_fallback = false;  // MappingSettings::nearest_fallback
+  int fallback_after = 4;         // MappingSettings::fallback_after
+  double alpha = -0.1, beta = 1.1;
+  double max_abs_d = std::numeric_limits<double>::infinity();  // absolute; infinity = no |d| threshold
+  double max_error_relative = 0.01;  // relative to the control's bbox diagonal (Table 4.2)
+  // Vertices per streamed tile and skin chunk; 0: 65,536 for the grid search, and for the sweep
+  // (which visits the whole control once per tile) the scan in equal tiles of at most 2^21.
+  std::size_t tile_vertices = 0;
+  // kAuto: the sweep when the control (after subdivision) has more triangles than the scan has
+  // vertices, else the grid.
+  SearchMode search = SearchMode::kAuto;
+  int zstd_level = 1;
+  std::function<void(double)> progress;  // fraction of the scan file read
+  // A pipeline that has the control in memory: used instead of reading control_path (which
+  // still names it in errors), with a closest-point query over it for the nearest fallback
+  // (may be null). Both must outlive the call.
+  const TriangleMesh* control_mesh = nullptr;
+  const SurfaceQuery* control_query = nullptr;
+  // The same for the scan (validated; scan_path still names it): its tiles are cut from memory
+  // instead of streamed from the file.
+  const TriangleMesh* scan_mesh = nullptr;
+};
+
+struct ParameterizeReport {
+  SkinHeader header;
+  MappingStats stats;
+  std::uint64_t skin_bytes = 0;
+  std::size_t control_base_vertices = 0, control_base_triangles = 0;
+  std::size_t mapper_bytes = 0;
+  double seconds_read_control = 0, seconds_open_scan = 0, seconds_subdivide = 0, seconds_build = 0, seconds_stream = 0, seconds_total = 0;
+  double map_cpu_seconds = 0, read_cpu_seconds = 0, write_seconds = 0;
+  std::uint64_t scan_repeated_index_triangles = 0;  // degenerate by index (valid input, kept)
+  SearchMode search = SearchMode::kGrid;  // the one used
+  std::size_t tile_vertices = 0;           // the one used
+  bool streamed = true;  // false when the scan was given in memory or had to be loaded whole (non-PLY, faces before vertices)
+};
+
+ParameterizeReport parameterize(const ParameterizeSettings& s);
+
+// The mapping settings a skin's header records, for a prepared control.
+MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c);
+
+}  // namespace dermis

@@ -1,0 +1,100 @@
+// The rebuild: the skin streamed, every record rebuilt on the control, a PLY written.
+#include "engine/skin/reconstruct.hpp"
+
+
+#include <chrono>
+
+#include "engine/parallel.hpp"
+#include "engine/interrupt.hpp"
+#include "engine/timing.hpp"
+#include "formats/text.hpp"
+#include "formats/error.hpp"
+#include "formats/mesh_io.hpp"
+#include "formats/ply.hpp"
+#include "formats/skin.hpp"
+
+namespace dermis {
+
+void reconstruct_all(const Control& control, Span<const MappingRecord> records, Direction direction, Span<float> out,
+                     double offset_factor) {
+  parallel_for(records.size(), 8192, [&](const IndexRange& r) {
+    reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, records.subspan(r.begin(), r.size()),
+                       direction, out.subspan(3 * r.begin(), 3 * r.size()), offset_factor);
+  });
+}
+
+ReconstructReport reconstruct(const ReconstructSettings& s) {
+  const auto t_start = Clock::now();
+  ReconstructReport rep;
+  SkinReader skin = SkinReader::open(s.skin_path);
+  const SkinHeader& h = skin.header();
+  rep.header = h;
+  rep.direction = s.direction.value_or(h.params.direction);
+  rep.subdivide_levels = s.subdivide_levels.value_or(static_cast<int>(h.params.subdivide_levels));
+
+  auto t = Clock::now();
+  const TriangleMesh base = read_mesh(s.control_path);
+  validate_mesh(base, s.control_path);
+  rep.seconds_read_control = since(t);
+  t = Clock::now();
+  const Control control = prepare_control(base, rep.subdivide_levels, h.params.normals);
+  rep.seconds_subdivide = since(t);
+  if (control.fingerprint != h.control)
+    throw InputError(s.control_path, "",
+                     "control does not match the skin: after " + std::to_string(rep.subdivide_levels) + " subdivision level(s) it has " +
+                         std::to_string(control.fingerprint.vertices) + " vertices, " + std::to_string(control.fingerprint.triangles) +
+                         " triangles, face hash " + hex64(control.fingerprint.face_hash) + "; the skin was captured on " +
+                         std::to_string(h.control.vertices) + " vertices, " + std::to_string(h.control.triangles) +
+                         " triangles, face hash " + hex64(h.control.face_hash));
+  if (s.offset_scale == ReconstructSettings::OffsetScale::kControlSize) {
+    if (!(h.control_size > 0)) throw InputError(s.skin_path, "", "the skin records no control size to scale offsets by");
+    rep.offset_factor = control.size / h.control_size;
+  }
+  throw_if_interrupted();
+
+  t = Clock::now();
+  PlyWriter out(s.output_path, h.mapped_vertices, h.kept_triangles,
+                std::string("dermis reconstruct, direction ") + to_string(rep.direction));
+  std::vector<OutputVertex> remap;  // scan vertex -> output vertex (kRemovedVertex: unmapped)
+  remap.reserve(h.scan_vertices);
+  std::vector<float> xyz, compact;
+  std::vector<VertexIndex> tris;
+  VertexIndex next_out = 0;
+  SkinChunk c;
+  while (skin.next(&c)) {
+    throw_if_interrupted();
+    if (c.type == SkinChunk::Type::kVertices) {
+      xyz.resize(3 * c.records.size());
+      const auto t0 = Clock::now();
+      reconstruct_all(control, c.records, rep.direction, xyz, rep.offset_factor);
+      rep.compute_seconds += since(t0);
+      compact.clear();
+      for (std::size_t i = 0; i < c.records.size(); ++i) {
+        if (c.records[i].triangle == kNoTriangle) {
+          remap.push_back(kRemovedVertex);
+          continue;
+        }
+        remap.push_back(OutputVertex(next_out++));
+        compact.insert(compact.end(), xyz.begin() + 3 * i, xyz.begin() + 3 * i + 3);
+      }
+      out.write_vertices(compact.data(), compact.size() / 3);
+    } else {
+      tris.clear();
+      for (std::size_t i = 0; i < c.triangles.size(); i += 3) {
+        const OutputVertex a = remap[c.triangles[i]], b = remap[c.triangles[i + 1]], d = remap[c.triangles[i + 2]];
+        if (a == kRemovedVertex || b == kRemovedVertex || d == kRemovedVertex) continue;
+        tris.insert(tris.end(), {a.value(), b.value(), d.value()});
+      }
+      out.write_triangles(tris.data(), tris.size() / 3);
+      rep.output_triangles += tris.size() / 3;
+    }
+    if (s.progress) s.progress(double(skin.header().scan_vertices ? remap.size() : 0) / double(std::max<std::uint64_t>(1, h.scan_vertices)));
+  }
+  rep.output_vertices = next_out;
+  out.commit();
+  rep.seconds_stream = since(t);
+  rep.seconds_total = since(t_start);
+  return rep;
+}
+
+}  // namespace dermis

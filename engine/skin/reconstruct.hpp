@@ -1,0 +1,43 @@
+// `dermis reconstruct`: rebuild a scan from its 3D skin on the present state of a control
+// (section 4.4), streamed chunk by chunk. The scan's vertex order and connectivity are kept;
+// unmapped vertices and their adjacent triangles are removed (4.4, first course) and the
+// remaining vertices renumbered in their original order.
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "engine/skin/control.hpp"
+
+namespace dermis {
+
+struct ReconstructSettings {
+  std::string skin_path, control_path, output_path;
+  std::optional<int> subdivide_levels;  // default: the skin's
+  std::optional<Direction> direction;   // default: the skin's
+  // How d follows the control. kNone: d is a length, as in eq. 4.2 and 4.5 (the thesis; skin
+  // detail keeps its size on a scaled control). kControlSize: d is multiplied by the ratio of the
+  // control's present size (sqrt of its area) to its size at capture, so uniformly scaling the
+  // control scales the reconstruction.
+  enum class OffsetScale { kNone, kControlSize } offset_scale = OffsetScale::kNone;
+  std::function<void(double)> progress;
+};
+
+struct ReconstructReport {
+  SkinHeader header;
+  Direction direction = Direction::kThesis;
+  int subdivide_levels = 0;
+  std::uint64_t output_vertices = 0, output_triangles = 0;
+  double seconds_read_control = 0, seconds_subdivide = 0, seconds_stream = 0, seconds_total = 0;
+  double compute_seconds = 0;  // reconstruction arithmetic only
+  double offset_factor = 1;    // applied to every d
+};
+
+ReconstructReport reconstruct(const ReconstructSettings& s);
+
+// In-memory reconstruction of every record (unmapped left at the origin), in parallel.
+void reconstruct_all(const Control& control, Span<const MappingRecord> records, Direction direction, Span<float> out,
+                     double offset_factor = 1.0);
+
+}  // namespace dermis
