@@ -4,7 +4,17 @@
 // coverage and the round-trip error. Every figure is the median of --repeat runs, each in a fresh
 // child process (so peak RSS is that run's own).
 //
+// Memory per row: the parameterize command's peak RSS; that minus the peak of a child that only
+// prepares the control and its mapper (what the streamed scan adds: per-tile buffers, threads,
+// the file window, a byte or so per vertex); and the marginal cost per scan vertex, from two
+// more parameterize children on the scan repeated k and 2k times in one file (k * vertices >=
+// 1M), (peak 2k - peak k) / (k * vertices). The JSON states each definition.
+// Schema dermis.bench/2; /1 had one "rss_bytes_per_vertex_beyond_control", the difference of
+// the first two peaks divided by the vertex count (a per-tile cost spread over the scan), and
+// the hierarchy's and the render's peak RSS among their "seconds" (now "peak_rss_mb").
+//
 //   dermis_bench [--quick] [--repeat N] [--json FILE] [--cache DIR] [--datasets a,b,...]
+//   --datasets takes scan names, "hierarchy" and "render".
 #include <nlohmann/json.hpp>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -13,6 +23,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -133,8 +144,11 @@ json child_stages(const std::string& scan_path, const std::string& control_path,
 }
 
 // Child: the streaming commands, as `dermis parameterize` / `dermis reconstruct` run them.
+// `search` and `tile` ("auto" and 0: the command's own choice) pin parameterize's search and
+// tile size.
 json child_command(const std::string& what, const std::string& scan_path, const std::string& control_path, int levels,
-                   const std::string& skin_path, const std::string& out_path) {
+                   const std::string& skin_path, const std::string& out_path, const std::string& search = "auto",
+                   std::size_t tile = 0) {
   json j;
   const auto t = Clock::now();
   if (what == "parameterize") {
@@ -143,11 +157,15 @@ json child_command(const std::string& what, const std::string& scan_path, const 
     ps.control_path = control_path;
     ps.output_path = skin_path;
     ps.subdivide_levels = levels;
+    ps.search = search == "grid" ? SearchMode::kGrid : search == "sweep" ? SearchMode::kSweep : SearchMode::kAuto;
+    ps.tile_vertices = tile;
     const ParameterizeReport r = parameterize(ps);
     j["seconds"] = since(t);
     j["stream"] = r.seconds_stream;
     j["map_cpu"] = r.map_cpu_seconds;
     j["skin_mb"] = double(r.skin_bytes) / 1048576.0;
+    j["search"] = to_string(r.search);
+    j["tile_vertices"] = r.tile_vertices;
   } else if (what == "reconstruct") {
     ReconstructSettings rs;
     rs.skin_path = skin_path;
@@ -224,38 +242,28 @@ std::string shared_data() {
   return "../shared/data";
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  reexec_with_huge_pages(argv);  // as the dermis CLI does, so children measure what users get
-  std::vector<std::string> a(argv + 1, argv + argc);
-  if (!a.empty() && a[0] == "--child") {
-    // --child MODE THREADS SCAN CONTROL LEVELS SKIN OUT
-    tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::stoi(a[2]));
-    const json j = a[1] == "stages"      ? child_stages(a[3], a[4], std::stoi(a[5]), a[6])
-                   : a[1] == "hierarchy" ? child_hierarchy(a[3], a[4], a[6], a[7])
-                   : a[1] == "render"    ? child_render(a[3], a[6])
-                                         : child_command(a[1], a[3], a[4], std::stoi(a[5]), a[6], a[7]);
-    std::cout << j.dump() << std::endl;
-    return 0;
-  }
+struct Options {
   bool quick = false;
   int repeat = 3;
-  std::string json_path, cache = "out/bench", only;
+  std::string json_path, cache = "out/bench", only;  // only: ",a,b," or empty for all
+  bool wants(const std::string& name) const { return only.empty() || only.find("," + name + ",") != std::string::npos; }
+};
+
+// False on a usage error.
+bool parse_options(const std::vector<std::string>& a, Options* o) {
   for (std::size_t i = 0; i < a.size(); ++i) {
-    if (a[i] == "--quick") quick = true;
-    else if (a[i] == "--repeat" && i + 1 < a.size()) repeat = std::stoi(a[++i]);
-    else if (a[i] == "--json" && i + 1 < a.size()) json_path = a[++i];
-    else if (a[i] == "--cache" && i + 1 < a.size()) cache = a[++i];
-    else if (a[i] == "--datasets" && i + 1 < a.size()) only = "," + a[++i] + ",";
-    else {
-      std::cerr << "usage: dermis_bench [--quick] [--repeat N] [--json FILE] [--cache DIR] [--datasets a,b]\n";
-      return 2;
-    }
+    if (a[i] == "--quick") o->quick = true;
+    else if (a[i] == "--repeat" && i + 1 < a.size()) o->repeat = std::stoi(a[++i]);
+    else if (a[i] == "--json" && i + 1 < a.size()) o->json_path = a[++i];
+    else if (a[i] == "--cache" && i + 1 < a.size()) o->cache = a[++i];
+    else if (a[i] == "--datasets" && i + 1 < a.size()) o->only = "," + a[++i] + ",";
+    else return false;
   }
-  const std::string self = std::filesystem::canonical("/proc/self/exe").string();
-  const std::string data = shared_data();
-  std::filesystem::create_directories(cache);
+  return true;
+}
+
+// The real scans, and (without --quick) the derived ones, written to the cache once.
+std::vector<Dataset> scan_datasets(const std::string& data, const Options& o) {
   std::vector<Dataset> sets = {
       {"igea", data + "/scans/igea.ply", "real"},
       {"stanford_dragon_vrip", data + "/scans/stanford_dragon_vrip.ply", "real"},
@@ -263,149 +271,272 @@ int main(int argc, char** argv) {
       {"ict_face_identity000", data + "/scans/ict_face_identity000.ply", "real"},
       {"rvcg_humface", data + "/scans/rvcg_humface.ply", "real"},
   };
-  if (!quick) {
-    // Derived: the dragon Loop-subdivided once (3.5M triangles); a generated scan-like surface of
-    // 1.1M vertices / 2.2M triangles (the thesis's Person B size).
-    const std::string dragon2 = cache + "/dragon_loop1.ply", gen = cache + "/generated_2m.ply";
-    if (!std::filesystem::exists(dragon2))
-      write_ply(dragon2, loop_subdivide(read_mesh(data + "/scans/stanford_dragon_vrip.ply")), false, "derived: dragon, Loop x1");
-    if (!std::filesystem::exists(gen)) write_ply(gen, generate_scan_like(2200000, 1), false, "derived: dermis generate 2.2M");
-    sets.push_back({"dragon_loop1", dragon2, "derived: stanford_dragon_vrip Loop-subdivided once"});
-    sets.push_back({"generated_2m", gen, "derived: dermis generate --triangles 2200000 (procedural scan-like)"});
+  if (o.quick) return sets;
+  // Derived: the dragon Loop-subdivided once (3.5M triangles); a generated scan-like surface of
+  // 1.1M vertices / 2.2M triangles (the thesis's Person B size).
+  const std::string dragon2 = o.cache + "/dragon_loop1.ply", gen = o.cache + "/generated_2m.ply";
+  if (o.wants("dragon_loop1") && !std::filesystem::exists(dragon2))
+    write_ply(dragon2, loop_subdivide(read_mesh(data + "/scans/stanford_dragon_vrip.ply")), false, "derived: dragon, Loop x1");
+  if (o.wants("generated_2m") && !std::filesystem::exists(gen)) write_ply(gen, generate_scan_like(2200000, 1), false, "derived: dermis generate 2.2M");
+  sets.push_back({"dragon_loop1", dragon2, "derived: stanford_dragon_vrip Loop-subdivided once"});
+  sets.push_back({"generated_2m", gen, "derived: dermis generate --triangles 2200000 (procedural scan-like)"});
+  return sets;
+}
+
+// The per-vertex memory figure compares two larger scans on the same control: the scan itself
+// repeated in one file (the copies coincide, so each maps exactly as the original, and nothing
+// but the vertex and triangle counts changes), k times with k * vertices >= 1M, and 2k times.
+// Both have many more tiles than the pipeline keeps in flight (a scan of a few tiles does not
+// fill it, and the difference would be per-tile buffers), and the second adds >= 1M vertices,
+// so that a cost of 1 byte per vertex moves the peak by 1 MB, above the noise of a peak RSS.
+struct Repeats {
+  int base, more;
+};
+Repeats per_vertex_repeats(std::size_t vertices) {
+  const int k = std::max(1, static_cast<int>(std::ceil(1e6 / double(std::max<std::size_t>(1, vertices)))));
+  return {k, 2 * k};
+}
+std::string repeated_scan(const Dataset& d, const TriangleMesh& scan, int copies, const std::string& cache) {
+  if (copies == 1) return d.path;
+  const std::string path = cache + "/" + d.name + "_x" + std::to_string(copies) + ".ply";
+  if (std::filesystem::exists(path)) return path;
+  TriangleMesh r;
+  r.xyz.resize(scan.xyz.size() * copies);
+  r.triangles.resize(scan.triangles.size() * copies);
+  const std::size_t nv = scan.vertex_count();
+  for (int c = 0; c < copies; ++c) {
+    std::copy(scan.xyz.begin(), scan.xyz.end(), r.xyz.begin() + c * scan.xyz.size());
+    for (std::size_t i = 0; i < scan.triangles.size(); ++i)
+      r.triangles[c * scan.triangles.size() + i] = static_cast<VertexIndex>(scan.triangles[i] + c * nv);
   }
+  write_ply(path, r, false, "derived: " + d.name + " repeated " + std::to_string(copies) + " times (bench: per-vertex memory)");
+  return path;
+}
+
+void print_row_legend() {
+  std::printf("# rss_MB: peak RSS of the parameterize command (a fresh child). +ctl_MB: that minus the peak of a child that only\n"
+              "# prepares the control and its mapper (per-tile buffers, threads, the file window: not proportional to the scan).\n"
+              "# B/addV: marginal peak RSS per scan vertex: (peak on the scan repeated 2k times - peak on it repeated k times)\n"
+              "# / (k * vertices), k * vertices >= 1M; same control, threads, search and tile size as the scan's own run.\n");
+  std::printf("# +-: the range of the repeats of those two peaks, in bytes per added vertex (the figure's resolution).\n");
+  std::printf("%-22s %-16s %3s %9s %7s %7s %7s %7s %8s %9s %8s %8s %7s %7s %6s %9s %9s\n", "dataset", "control", "thr", "vertices",
+              "read", "build", "map", "write", "Mvert/s", "param_cmd", "recon_ms", "rss_MB", "+ctl_MB", "B/addV", "+-", "coverage", "max_err");
+}
+
+// One row: every figure the median of `repeat` runs, each child a fresh process.
+json measure_row(const std::string& self, const Dataset& d, const ControlSpec& cs, const std::string& control,
+                 const Repeats& k, const std::string (&repeated)[2], int threads, const Options& o) {
+  const std::string skin = o.cache + "/bench.skin", out = o.cache + "/bench_rebuilt.ply";
+  const std::string th = std::to_string(threads), lv = std::to_string(cs.levels);
+  std::map<std::string, std::vector<double>> m;
+  json last, last_param;
+  for (int r = 0; r < o.repeat; ++r) {
+    last = run_child(self, {"--child", "stages", th, d.path, control, lv, skin, out});
+    for (const char* stage : {"read", "build", "map", "write", "reconstruct_compute"}) m[stage].push_back(last[stage]);
+    const json p = run_child(self, {"--child", "parameterize", th, d.path, control, lv, skin, out});
+    m["param_cmd"].push_back(p["seconds"]);
+    m["param_rss"].push_back(p["rss_mb"]);
+    last_param = p;
+    // The repeated scans with the scan's own search and tile size (left to itself, a larger scan
+    // may get the other search or larger tiles, whose memory is not per vertex).
+    for (int i = 0; i < 2; ++i) {
+      const json pr = run_child(self, {"--child", "parameterize", th, repeated[i], control, lv, skin, out, p["search"],
+                                       std::to_string(p["tile_vertices"].get<std::size_t>())});
+      m[i == 0 ? "param_base_rss" : "param_more_rss"].push_back(pr["rss_mb"]);
+    }
+    const json rc = run_child(self, {"--child", "reconstruct", th, d.path, control, lv, skin, out});
+    m["recon_cmd"].push_back(rc["seconds"]);
+    m["recon_rss"].push_back(rc["rss_mb"]);
+    const json c = run_child(self, {"--child", "control", th, d.path, control, lv, skin, out});
+    m["control_rss"].push_back(c["rss_mb"]);
+  }
+  const double nv = last["vertices"];
+  const double added = double(k.more - k.base) * nv;
+  const double beyond_control_mb = median(m["param_rss"]) - median(m["control_rss"]);
+  const double per_vertex = (median(m["param_more_rss"]) - median(m["param_base_rss"])) * 1048576.0 / added;
+  // How far the repeats of the two peaks spread, in the same unit: the figure's resolution.
+  const auto range = [](const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()) - *std::min_element(v.begin(), v.end()); };
+  const double spread = (range(m["param_more_rss"]) + range(m["param_base_rss"])) * 1048576.0 / added;
+  json row = {{"dataset", d.name}, {"origin", d.origin}, {"control", cs.label},
+              {"control_triangles", last["control_triangles"]}, {"threads", threads},
+              {"vertices", last["vertices"]}, {"triangles", last["triangles"]},
+              {"seconds", {{"read", median(m["read"])}, {"build", median(m["build"])}, {"map", median(m["map"])},
+                           {"write", median(m["write"])}, {"parameterize_command", median(m["param_cmd"])},
+                           {"reconstruct_compute", median(m["reconstruct_compute"])},
+                           {"reconstruct_command", median(m["recon_cmd"])}}},
+              {"map_vertices_per_second", nv / median(m["map"])},
+              {"peak_rss_mb", {{"parameterize", median(m["param_rss"])}, {"reconstruct", median(m["recon_rss"])},
+                               {"control_only", median(m["control_rss"])},
+                               {"parameterize_scan_repeated_base", median(m["param_base_rss"])},
+                               {"parameterize_scan_repeated_more", median(m["param_more_rss"])}}},
+              {"peak_rss_mb_beyond_control",
+               {{"definition", "peak RSS of the parameterize command minus that of a child that only prepares the control and its "
+                               "mapper (MB; per-tile buffers, threads and the file window, not proportional to the scan)"},
+                {"value", beyond_control_mb}}},
+              {"rss_bytes_per_scan_vertex",
+               {{"definition", "marginal peak RSS of the parameterize command per scan vertex: (peak on the scan repeated "
+                               "`copies_more` times in one file - peak on it repeated `copies_base` times) / added_vertices; same "
+                               "control, threads, search and tile size as the scan's own run, fresh children"},
+                {"copies_base", k.base}, {"copies_more", k.more}, {"added_vertices", added}, {"search", last_param["search"]},
+                {"tile_vertices", last_param["tile_vertices"]}, {"value", per_vertex},
+                {"repeat_spread", spread}}},
+              {"coverage", last["coverage"]}, {"unmapped", last["unmapped"]},
+              {"roundtrip_max_rel", last["roundtrip_max_rel"]}, {"exact_max_rel", last["exact_max_rel"]},
+              {"candidates_per_vertex", last["candidates_per_vertex"]}, {"repeat", o.repeat}};
+  std::printf("%-22s %-16s %3d %9.0f %7.3f %7.3f %7.3f %7.3f %8.2f %9.3f %8.1f %8.0f %7.1f %7.2f %6.2f %8.4f%% %9.2e\n", d.name.c_str(),
+              cs.label.c_str(), threads, nv, median(m["read"]), median(m["build"]), median(m["map"]), median(m["write"]),
+              nv / median(m["map"]) / 1e6, median(m["param_cmd"]), 1000 * median(m["reconstruct_compute"]),
+              median(m["param_rss"]), beyond_control_mb, per_vertex, spread, 100 * double(last["coverage"]),
+              double(last["roundtrip_max_rel"]));
+  std::fflush(stdout);
+  return row;
+}
+
+// Parameterize and reconstruct: one row per (dataset, control, threads).
+json scan_rows(const std::string& self, const std::string& data, const Options& o) {
   json rows = json::array();
-  std::printf("%-22s %-16s %3s %9s %7s %7s %7s %7s %8s %9s %8s %8s %7s %9s %9s\n", "dataset", "control", "thr", "vertices",
-              "read", "build", "map", "write", "Mvert/s", "param_cmd", "recon_ms", "rss_MB", "B/vert", "coverage", "max_err");
-  for (const Dataset& d : sets) {
-    if (!only.empty() && only.find("," + d.name + ",") == std::string::npos) continue;
+  bool legend = false;
+  for (const Dataset& d : scan_datasets(data, o)) {
+    if (!o.wants(d.name)) continue;
+    if (!legend) print_row_legend();
+    legend = true;
     const TriangleMesh scan = read_mesh(d.path);
+    const Repeats k = per_vertex_repeats(scan.vertex_count());
+    const std::string repeated[2] = {repeated_scan(d, scan, k.base, o.cache), repeated_scan(d, scan, k.more, o.cache)};
     std::vector<ControlSpec> controls = {{"2%x4^2", std::max<std::size_t>(64, scan.triangle_count() / 50), 2}};
     if (d.name == "generated_2m") controls = {{"3.45K x16=55K", 3452, 2}, {"55K x16=880K", 55232, 2}, {"880K as is", 883712, 0}};
     for (const ControlSpec& cs : controls) {
-      const std::string control = cache + "/" + d.name + "_" + std::to_string(cs.base_triangles) + "_control.ply";
+      const std::string control = o.cache + "/" + d.name + "_" + std::to_string(cs.base_triangles) + "_control.ply";
       if (!std::filesystem::exists(control)) {
         SimplifySettings ss;
         ss.target_triangles = cs.base_triangles;
         write_ply(control, simplify_mesh(scan, ss));
       }
-      const std::string skin = cache + "/bench.skin", out = cache + "/bench_rebuilt.ply";
-      for (int threads : {1, 2}) {
-        const std::string th = std::to_string(threads), lv = std::to_string(cs.levels);
-        std::map<std::string, std::vector<double>> m;
-        json last;
-        for (int r = 0; r < repeat; ++r) {
-          last = run_child(self, {"--child", "stages", th, d.path, control, lv, skin, out});
-          for (const char* k : {"read", "build", "map", "write", "reconstruct_compute"}) m[k].push_back(last[k]);
-          const json p = run_child(self, {"--child", "parameterize", th, d.path, control, lv, skin, out});
-          m["param_cmd"].push_back(p["seconds"]);
-          m["param_rss"].push_back(p["rss_mb"]);
-          const json rc = run_child(self, {"--child", "reconstruct", th, d.path, control, lv, skin, out});
-          m["recon_cmd"].push_back(rc["seconds"]);
-          m["recon_rss"].push_back(rc["rss_mb"]);
-          const json c = run_child(self, {"--child", "control", th, d.path, control, lv, skin, out});
-          m["control_rss"].push_back(c["rss_mb"]);
-        }
-        const double nv = last["vertices"];
-        const double per_vertex = (median(m["param_rss"]) - median(m["control_rss"])) * 1048576.0 / nv;
-        json row = {{"dataset", d.name}, {"origin", d.origin}, {"control", cs.label},
-                    {"control_triangles", last["control_triangles"]}, {"threads", threads},
-                    {"vertices", last["vertices"]}, {"triangles", last["triangles"]},
-                    {"seconds", {{"read", median(m["read"])}, {"build", median(m["build"])}, {"map", median(m["map"])},
-                                 {"write", median(m["write"])}, {"parameterize_command", median(m["param_cmd"])},
-                                 {"reconstruct_compute", median(m["reconstruct_compute"])},
-                                 {"reconstruct_command", median(m["recon_cmd"])}}},
-                    {"map_vertices_per_second", nv / median(m["map"])},
-                    {"peak_rss_mb", {{"parameterize", median(m["param_rss"])}, {"reconstruct", median(m["recon_rss"])},
-                                     {"control_only", median(m["control_rss"])}}},
-                    {"rss_bytes_per_vertex_beyond_control", per_vertex},
-                    {"coverage", last["coverage"]}, {"unmapped", last["unmapped"]},
-                    {"roundtrip_max_rel", last["roundtrip_max_rel"]}, {"exact_max_rel", last["exact_max_rel"]},
-                    {"candidates_per_vertex", last["candidates_per_vertex"]}, {"repeat", repeat}};
-        rows.push_back(row);
-        std::printf("%-22s %-16s %3d %9.0f %7.3f %7.3f %7.3f %7.3f %8.2f %9.3f %8.1f %8.0f %7.1f %8.4f%% %9.2e\n", d.name.c_str(),
-                    cs.label.c_str(), threads, nv, median(m["read"]), median(m["build"]), median(m["map"]), median(m["write"]),
-                    nv / median(m["map"]) / 1e6, median(m["param_cmd"]), 1000 * median(m["reconstruct_compute"]),
-                    median(m["param_rss"]), per_vertex, 100 * double(last["coverage"]), double(last["roundtrip_max_rel"]));
-        std::fflush(stdout);
-      }
+      for (int threads : {1, 2}) rows.push_back(measure_row(self, d, cs, control, k, repeated, threads, o));
     }
   }
-  // The face hierarchy (issue 3) on derived face scans with synthetic skin detail (two sine
-  // octaves along the normals): ict_face_identity000 Loop-subdivided three times (1.18M
-  // triangles), and facefuns_hires_avg_m36 twice (1.91M, "about 2M"), its landmarks the derived
-  // ones of tests/data/landmarks. The detail is the ICT face's, scaled to each face's size.
-  json hierarchy_rows = json::array();
-  if (!quick && (only.empty() || only.find(",hierarchy,") != std::string::npos)) {
-    struct Face {
-      std::string name, source, landmarks;
-      int levels;
-      double detail_scale;  // lengths of the ICT face per unit of this one
-    };
-    const std::vector<Face> faces = {
-        {"ict000_loop3_detail", "ict_face_identity000", data + "/landmarks/ict_face_identity000.csv", 3, 1.0},
-        {"facefuns_m36_loop2_detail", "facefuns_hires_avg_m36", std::string(DERMIS_SOURCE_DIR) + "/tests/data/landmarks/facefuns_hires_avg_m36.csv", 2,
-         36.109 / 304.336}};
-    for (const Face& f : faces) {
-      const std::string face = cache + "/" + f.name + ".ply";
-      const std::string origin = "derived: " + f.source + " Loop x" + std::to_string(f.levels) + " + synthetic detail";
-      if (!std::filesystem::exists(face)) {
-        TriangleMesh m = loop_subdivide(read_mesh(data + "/scans/" + f.source + ".ply"), f.levels);
-        std::vector<float> n(m.xyz.size());
-        vertex_normals(m.xyz, m.triangles, NormalWeighting::kEqual, n);
-        const double k = f.detail_scale;
-        for (std::size_t i = 0; i < m.vertex_count(); ++i) {
-          const Vec3 p = load3(m.xyz.data(), i);
-          const double h = k == 1.0 ? 0.01 * std::sin(9.0 * p.x) * std::sin(11.0 * p.y) + 0.004 * std::sin(37.0 * p.x + 29.0 * p.y)
-                                    : (0.01 * std::sin(9.0 * k * p.x) * std::sin(11.0 * k * p.y) + 0.004 * std::sin(37.0 * k * p.x + 29.0 * k * p.y)) / k;
-          store3(m.xyz.data() + 3 * i, p + load3(n.data(), i) * h);
-        }
-        write_ply(face, m, false, origin);
-      }
-      const std::size_t triangles = read_mesh(face).triangle_count();
-      const int threads = 2;
-      std::map<std::string, std::vector<double>> m;
-      json last;
-      for (int r = 0; r < repeat; ++r) {
-        last = run_child(self, {"--child", "hierarchy", std::to_string(threads), face, data, "0", cache + "/hierarchy_" + f.name, f.landmarks});
-        for (auto it = last["seconds"].begin(); it != last["seconds"].end(); ++it) m[it.key()].push_back(it.value());
-        m["rss_mb"].push_back(last["rss_mb"]);
-      }
-      json row = {{"dataset", f.name}, {"origin", origin}, {"triangles", triangles}, {"threads", threads}, {"skins", last["skins"]}};
-      std::printf("\nhierarchy on %s (derived, %.2fM triangles), %d threads, median of %d:\n", f.name.c_str(), double(triangles) / 1e6, threads, repeat);
-      for (auto& [k, v] : m) {
-        row["seconds"][k] = median(v);
-        std::printf("  %-20s %9.3f\n", k.c_str(), median(v));
-      }
-      hierarchy_rows.push_back(row);
-    }
+  return rows;
+}
+
+// A derived face scan for the hierarchy: a real face Loop-subdivided, with synthetic skin
+// detail (two sine octaves along the normals), written to the cache once.
+struct Face {
+  std::string name, source, landmarks;
+  int levels;
+  double detail_scale;  // lengths of the ICT face per unit of this one
+  std::string origin() const { return "derived: " + source + " Loop x" + std::to_string(levels) + " + synthetic detail"; }
+};
+std::string derived_face(const Face& f, const std::string& data, const std::string& cache) {
+  const std::string face = cache + "/" + f.name + ".ply";
+  if (std::filesystem::exists(face)) return face;
+  TriangleMesh m = loop_subdivide(read_mesh(data + "/scans/" + f.source + ".ply"), f.levels);
+  std::vector<float> n(m.xyz.size());
+  vertex_normals(m.xyz, m.triangles, NormalWeighting::kEqual, n);
+  const double k = f.detail_scale;
+  for (std::size_t i = 0; i < m.vertex_count(); ++i) {
+    const Vec3 p = load3(m.xyz.data(), i);
+    const double h = k == 1.0 ? 0.01 * std::sin(9.0 * p.x) * std::sin(11.0 * p.y) + 0.004 * std::sin(37.0 * p.x + 29.0 * p.y)
+                              : (0.01 * std::sin(9.0 * k * p.x) * std::sin(11.0 * k * p.y) + 0.004 * std::sin(37.0 * k * p.x + 29.0 * k * p.y)) / k;
+    store3(m.xyz.data() + 3 * i, p + load3(n.data(), i) * h);
   }
-  // Rendering a 14M-triangle mesh at 1200x800 (issue 4), generated and labelled as such.
-  json render_rows = json::array();
-  if (!quick && (only.empty() || only.find(",render,") != std::string::npos)) {
-    const std::string big = cache + "/generated_14m.ply";
-    if (!std::filesystem::exists(big)) write_ply(big, generate_scan_like(14000000, 3), false, "derived: dermis generate, 14M triangles");
+  write_ply(face, m, false, f.origin());
+  return face;
+}
+
+// The face hierarchy (issue 3) on derived face scans with synthetic skin detail:
+// ict_face_identity000 Loop-subdivided three times (1.18M triangles), and facefuns_hires_avg_m36
+// twice (1.91M, "about 2M"), its landmarks the derived ones of tests/data/landmarks. The detail
+// is the ICT face's, scaled to each face's size.
+json hierarchy_rows(const std::string& self, const std::string& data, const Options& o) {
+  json rows = json::array();
+  const std::vector<Face> faces = {
+      {"ict000_loop3_detail", "ict_face_identity000", data + "/landmarks/ict_face_identity000.csv", 3, 1.0},
+      {"facefuns_m36_loop2_detail", "facefuns_hires_avg_m36", std::string(DERMIS_SOURCE_DIR) + "/tests/data/landmarks/facefuns_hires_avg_m36.csv", 2,
+       36.109 / 304.336}};
+  for (const Face& f : faces) {
+    const std::string face = derived_face(f, data, o.cache);
+    const std::size_t triangles = read_mesh(face).triangle_count();
+    const int threads = 2;
     std::map<std::string, std::vector<double>> m;
     json last;
-    for (int r = 0; r < repeat; ++r) {
-      last = run_child(self, {"--child", "render", "2", big, "", "0", cache + "/render_14m.png", ""});
+    for (int r = 0; r < o.repeat; ++r) {
+      last = run_child(self, {"--child", "hierarchy", std::to_string(threads), face, data, "0", o.cache + "/hierarchy_" + f.name, f.landmarks});
       for (auto it = last["seconds"].begin(); it != last["seconds"].end(); ++it) m[it.key()].push_back(it.value());
       m["rss_mb"].push_back(last["rss_mb"]);
     }
-    json row = {{"dataset", "generated_14m"}, {"origin", "derived: dermis generate --triangles 14000000"}, {"threads", 2},
-                {"size", "1200x800"}, {"triangles", last["triangles"]}};
-    std::printf("\nrender of generated_14m (%s triangles) at 1200x800, 2 threads, median of %d:\n", last["triangles"].dump().c_str(), repeat);
+    json row = {{"dataset", f.name}, {"origin", f.origin()}, {"triangles", triangles}, {"threads", threads}, {"skins", last["skins"]}};
+    std::printf("\nhierarchy on %s (derived, %.2fM triangles), %d threads, median of %d:\n", f.name.c_str(), double(triangles) / 1e6, threads, o.repeat);
     for (auto& [k, v] : m) {
-      row["seconds"][k] = median(v);
+      if (k == "rss_mb") row["peak_rss_mb"] = median(v);
+      else row["seconds"][k] = median(v);
       std::printf("  %-20s %9.3f\n", k.c_str(), median(v));
     }
-    render_rows.push_back(row);
+    rows.push_back(row);
   }
+  return rows;
+}
+
+// Rendering a 14M-triangle mesh at 1200x800 (issue 4), generated and labelled as such.
+json render_rows(const std::string& self, const Options& o) {
+  const std::string big = o.cache + "/generated_14m.ply";
+  if (!std::filesystem::exists(big)) write_ply(big, generate_scan_like(14000000, 3), false, "derived: dermis generate, 14M triangles");
+  std::map<std::string, std::vector<double>> m;
+  json last;
+  for (int r = 0; r < o.repeat; ++r) {
+    last = run_child(self, {"--child", "render", "2", big, "", "0", o.cache + "/render_14m.png", ""});
+    for (auto it = last["seconds"].begin(); it != last["seconds"].end(); ++it) m[it.key()].push_back(it.value());
+    m["rss_mb"].push_back(last["rss_mb"]);
+  }
+  json row = {{"dataset", "generated_14m"}, {"origin", "derived: dermis generate --triangles 14000000"}, {"threads", 2},
+              {"size", "1200x800"}, {"triangles", last["triangles"]}};
+  std::printf("\nrender of generated_14m (%s triangles) at 1200x800, 2 threads, median of %d:\n", last["triangles"].dump().c_str(), o.repeat);
+  for (auto& [k, v] : m) {
+    if (k == "rss_mb") row["peak_rss_mb"] = median(v);
+    else row["seconds"][k] = median(v);
+    std::printf("  %-20s %9.3f\n", k.c_str(), median(v));
+  }
+  return json::array({row});
+}
+
+// --child MODE THREADS SCAN CONTROL LEVELS SKIN OUT [SEARCH TILE]
+int child_main(const std::vector<std::string>& a) {
+  if (a.size() < 8) {
+    std::cerr << "usage: dermis_bench --child MODE THREADS SCAN CONTROL LEVELS SKIN OUT [SEARCH TILE]\n";
+    return 2;
+  }
+  tbb::global_control gc(tbb::global_control::max_allowed_parallelism, std::stoi(a[2]));
+  const json j = a[1] == "stages"      ? child_stages(a[3], a[4], std::stoi(a[5]), a[6])
+                 : a[1] == "hierarchy" ? child_hierarchy(a[3], a[4], a[6], a[7])
+                 : a[1] == "render"    ? child_render(a[3], a[6])
+                                       : a.size() >= 10 ? child_command(a[1], a[3], a[4], std::stoi(a[5]), a[6], a[7], a[8], std::stoul(a[9]))
+                                                        : child_command(a[1], a[3], a[4], std::stoi(a[5]), a[6], a[7]);
+  std::cout << j.dump() << std::endl;
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  reexec_with_huge_pages(argv);  // as the dermis CLI does, so children measure what users get
+  const std::vector<std::string> a(argv + 1, argv + argc);
+  if (!a.empty() && a[0] == "--child") return child_main(a);
+  Options o;
+  if (!parse_options(a, &o)) {
+    std::cerr << "usage: dermis_bench [--quick] [--repeat N] [--json FILE] [--cache DIR] [--datasets a,b]\n";
+    return 2;
+  }
+  const std::string self = std::filesystem::canonical("/proc/self/exe").string();
+  const std::string data = shared_data();
+  std::filesystem::create_directories(o.cache);
+  const json rows = scan_rows(self, data, o);
+  const json hierarchy = !o.quick && o.wants("hierarchy") ? hierarchy_rows(self, data, o) : json::array();
+  const json render = !o.quick && o.wants("render") ? render_rows(self, o) : json::array();
   char host[256] = {};
   gethostname(host, sizeof host);
-  json result = {{"schema", "dermis.bench/1"}, {"machine", {{"cores", std::thread::hardware_concurrency()}, {"host", host}}},
-                 {"rows", rows}, {"hierarchy", hierarchy_rows}, {"render", render_rows}};
-  if (!json_path.empty()) {
-    std::ofstream f(json_path);
+  json result = {{"schema", "dermis.bench/2"}, {"machine", {{"cores", std::thread::hardware_concurrency()}, {"host", host}}},
+                 {"rows", rows}, {"hierarchy", hierarchy}, {"render", render}};
+  if (!o.json_path.empty()) {
+    std::ofstream f(o.json_path);
     f << result.dump(2) << "\n";
   }
   std::cout << result.dump() << std::endl;

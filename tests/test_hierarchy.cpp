@@ -7,6 +7,7 @@
 
 #include "engine/face/landmarks.hpp"
 #include "engine/face/hierarchy.hpp"
+#include "engine/skin/control.hpp"
 #include "engine/skin/reconstruct.hpp"
 #include "formats/detail.hpp"
 #include "formats/mesh_io.hpp"
@@ -71,17 +72,12 @@ void check_skins_rebuild_scan(const nlohmann::json& m, const std::string& scan_p
     std::remove(r.output_path.c_str());
   }
 }
+
 // The manifest's recomposition_exact, checked without it: each .detail read back, added to its
 // preliminary model here (float(double(p) + D), eq. 3.12), must give the refined level's file
-// bit for bit; the detail records the preliminary's structure (FNV-1a 64 of its face list,
-// computed here) and is not empty (the refinement moved the vertices).
+// bit for bit; the detail records the preliminary's structure (its counts, and its fingerprint)
+// and is not empty (the refinement moved the vertices).
 void check_details_recompose(const nlohmann::json& m, const std::string& out_dir) {
-  const auto fnv1a = [](const std::vector<VertexIndex>& faces) {
-    std::uint64_t h = 1469598103934665603ull;
-    for (VertexIndex v : faces)
-      for (int k = 0; k < 4; ++k) h = (h ^ ((v >> (8 * k)) & 0xffu)) * 1099511628211ull;
-    return h;
-  };
   REQUIRE(m["settings"]["high_from"] == "medium x2");
   const TriangleMesh low = read_mesh(out_dir + "/low.ply");
   const TriangleMesh medium = read_mesh(out_dir + "/medium.ply"), high = read_mesh(out_dir + "/high.ply");
@@ -96,7 +92,7 @@ void check_details_recompose(const nlohmann::json& m, const std::string& out_dir
     REQUIRE(k.pre->triangles == k.refined->triangles);
     CHECK(d.structure.vertices == k.pre->vertex_count());
     CHECK(d.structure.triangles == k.pre->triangle_count());
-    CHECK(d.structure.face_hash == fnv1a(k.pre->triangles));
+    CHECK(d.structure.face_hash == fingerprint_of(*k.pre).face_hash);
     REQUIRE(d.offsets.size() == k.refined->xyz.size());
     std::vector<float> again(k.pre->xyz.size());
     std::size_t moved = 0;

@@ -489,13 +489,16 @@ TEST_CASE("closest point on a triangle matches dense sampling", "[kernels][metri
 TEST_CASE("mesh statistics count degenerate, duplicate, boundary and non-manifold elements", "[kernels][stats]") {
   TriangleMesh m;
   m.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1, 1, 0, 0, 5, 5, 5};  // vertex 4 duplicates 1; 5 unused
-  m.triangles = {0, 1, 2, 0, 2, 3, 0, 3, 1, 1, 2, 3, 0, 1, 3,   // edge (0,1) x3, (1,3) x3, (0,3) x3
-                 0, 1, 4};                                      // zero area (1 and 4 coincide)
+  m.triangles = {0, 1, 2, 0, 2, 3, 0, 3, 1, 1, 2, 3, 0, 1, 3,   // edges (1,3) and (0,3) x3, (0,1) x3 here...
+                 0, 1, 4};                                      // ...and x4 with this one, of zero area (1 and 4 coincide)
+  // By index: (0,1) x4, (0,3) x3, (1,3) x3 are non-manifold; (0,2), (1,2), (2,3) are shared by
+  // two faces; (1,4) and (0,4) by one.
   const MeshStats s = mesh_stats(m.xyz, m.triangles);
   CHECK(s.duplicate_vertices == 1);
   CHECK(s.unreferenced_vertices == 1);
   CHECK(s.degenerate_triangles == 1);
-  CHECK(s.non_manifold_edges >= 3);
+  CHECK(s.non_manifold_edges == 3);
+  CHECK(s.boundary_edges == 2);
 }
 
 TEST_CASE("border extension adds a strip on every boundary edge and leaves closed meshes alone", "[kernels][border]") {

@@ -170,8 +170,8 @@ TEST_CASE("a skin round-trips its header and records, chunk by chunk", "[skin]")
   }
   CHECK(vertices == h.scan_vertices);
   CHECK(triangles == h.scan_triangles);
+  REQUIRE(h.scan_vertices > 2 * 700);  // the case is meant to have several chunks
   CHECK(vchunks == (h.scan_vertices + 699) / 700);
-  CHECK(vchunks >= 3);  // the case is meant to have several chunks
   // Records survive encoding bit-exactly.
   std::vector<MappingRecord> recs = {{5, 0.25f, -0.0625f, 1e-7f}, {kNoTriangle, 0, 0, 0}, {0, 1.1f, -0.1f, -3.5f}};
   // A header with every field away from its default and from the others, written by hand: it
