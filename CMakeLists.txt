@@ -46,6 +46,7 @@ target_link_libraries(dermis_kernels PRIVATE dermis_warnings Eigen3::Eigen)
 
 # formats: readers and writers on byte views, plus thin file wrappers.
 add_library(dermis_formats
+  formats/interrupt.cpp
   formats/error.cpp
   formats/byte_source.cpp
   formats/atomic_file.cpp
@@ -64,7 +65,6 @@ target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnin
 # engine: the library behind the program, one folder per concern. It starts no threads of its
 # own (TBB's workers do the parallel work) and reads no environment variables.
 add_library(dermis_engine
-  engine/interrupt.cpp
   engine/spatial/triangle_scene.cpp
   engine/spatial/surface_query.cpp
   engine/spatial/compare.cpp

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include "formats/error.hpp"
+#include "formats/interrupt.hpp"
 
 namespace dermis {
 
@@ -23,6 +24,8 @@ AtomicFile::~AtomicFile() {
 }
 
 void AtomicFile::write(const void* data, std::size_t n) {
+  // A long write stops at the next 16 MiB after an interrupt.
+  if ((written_ + n) >> 24 != written_ >> 24) throw_if_interrupted();
   if (n && std::fwrite(data, 1, n, file_) != n)
     throw WriteError("cannot write " + path_ + ": " + std::strerror(errno));
   written_ += n;
@@ -35,6 +38,7 @@ void AtomicFile::write_at(std::uint64_t offset, const void* data, std::size_t n)
 }
 
 void AtomicFile::commit() {
+  throw_if_interrupted();  // nothing appears under the output name once an interrupt was requested
   if (std::fflush(file_) != 0 || ::fsync(::fileno(file_)) != 0)
     throw WriteError("cannot write " + path_ + ": " + std::strerror(errno));
   if (std::fclose(file_) != 0) {

@@ -2,7 +2,8 @@
 //
 // Bytes go to "<path>.part-<pid>" in the same directory; commit() flushes, fsyncs and renames it
 // over <path>. Destroying an uncommitted AtomicFile (an error, an interruption) removes the
-// temporary, so an interrupted run never leaves a partial file under the output name.
+// temporary, so an interrupted run never leaves a partial file under the output name. An
+// interrupt requested (formats/interrupt.hpp) before commit() makes it throw Interrupted.
 #pragma once
 
 #include <cstdio>

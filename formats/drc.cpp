@@ -3,7 +3,7 @@
 
 #include <draco/compression/decode.h>
 #include <draco/compression/encode.h>
-#include <draco/mesh/triangle_soup_mesh_builder.h>
+#include <draco/mesh/mesh.h>
 
 #include <fstream>
 #include <iterator>
@@ -54,22 +54,33 @@ TriangleMesh read_drc(const std::string& path) {
 }
 
 void write_drc(const std::string& path, const TriangleMesh& mesh, int quantization_bits) {
-  draco::TriangleSoupMeshBuilder b;
-  b.Start(static_cast<int>(mesh.triangle_count()));
-  const int att = b.AddAttribute(draco::GeometryAttribute::POSITION, 3, draco::DT_FLOAT32);
+  // A draco::Mesh built point for point and face for face (not through the triangle-soup
+  // builder, which merges and renumbers points), encoded sequentially: the decoder gives back
+  // the same points in the same order and the same faces with the same corners. Without
+  // quantization the positions are the float32 bits.
+  draco::Mesh dm;
+  const std::size_t nv = mesh.vertex_count();
+  dm.set_num_points(static_cast<std::uint32_t>(nv));
+  draco::GeometryAttribute ga;
+  ga.Init(draco::GeometryAttribute::POSITION, nullptr, 3, draco::DT_FLOAT32, false, sizeof(float) * 3, 0);
+  const int att = dm.AddAttribute(ga, true, static_cast<std::uint32_t>(nv));
+  if (att < 0) throw WriteError("cannot build a Draco mesh for " + path);
+  draco::PointAttribute* pa = dm.attribute(att);
+  for (std::size_t i = 0; i < nv; ++i)
+    pa->SetAttributeValue(draco::AttributeValueIndex(static_cast<std::uint32_t>(i)), mesh.xyz.data() + 3 * i);
+  dm.SetNumFaces(mesh.triangle_count());
   for (std::size_t t = 0; t < mesh.triangle_count(); ++t) {
-    const float* X = mesh.xyz.data();
-    b.SetAttributeValuesForFace(att, draco::FaceIndex(static_cast<std::uint32_t>(t)), X + 3 * mesh.triangles[3 * t],
-                                X + 3 * mesh.triangles[3 * t + 1], X + 3 * mesh.triangles[3 * t + 2]);
+    draco::Mesh::Face f;
+    for (int k = 0; k < 3; ++k) f[k] = draco::PointIndex(mesh.triangles[3 * t + k]);
+    dm.SetFace(draco::FaceIndex(static_cast<std::uint32_t>(t)), f);
   }
-  std::unique_ptr<draco::Mesh> dm = b.Finalize();
-  if (!dm) throw WriteError("cannot build a Draco mesh for " + path);
   draco::Encoder enc;
+  enc.SetEncodingMethod(draco::MESH_SEQUENTIAL_ENCODING);
   if (quantization_bits > 0) enc.SetAttributeQuantization(draco::GeometryAttribute::POSITION, quantization_bits);
   enc.SetSpeedOptions(5, 5);
   draco::EncoderBuffer out;
-  const draco::Status s = enc.EncodeMeshToBuffer(*dm, &out);
-  if (!s.ok()) throw WriteError("Draco encoder: " + s.error_msg_string());
+  const draco::Status st = enc.EncodeMeshToBuffer(dm, &out);
+  if (!st.ok()) throw WriteError("Draco encoder: " + st.error_msg_string());
   write_file_atomic(path, std::string(out.data(), out.size()));
 }
 

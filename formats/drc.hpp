@@ -11,6 +11,9 @@ namespace dermis {
 TriangleMesh read_drc(const std::string& path);
 // Encodes a mesh losslessly enough for interchange (14-bit position quantization, Draco's
 // default for its encoder tool); `quantization_bits` 0 keeps float positions uncompressed-quantized.
-void write_drc(const std::string& path, const TriangleMesh& mesh, int quantization_bits = 14);
+// Writes the mesh with Draco's sequential connectivity: every vertex and face in its order, so a
+// control read back has the same fingerprint. quantization_bits 0 (the default) keeps the float32
+// positions exactly; N > 0 quantizes them to N bits (lossy).
+void write_drc(const std::string& path, const TriangleMesh& mesh, int quantization_bits = 0);
 
 }  // namespace dermis

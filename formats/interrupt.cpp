@@ -1,5 +1,5 @@
 // The process-wide interrupt request the library polls.
-#include "engine/interrupt.hpp"
+#include "formats/interrupt.hpp"
 
 #include <atomic>
 

@@ -52,12 +52,20 @@ TriangleMesh read_mesh(const std::string& path) {
   throw InputError(path, "", "unknown mesh format (expected .ply, .obj, .stl or .drc)");
 }
 
+void check_mesh_output(const std::string& path) {
+  const std::string e = extension(path);
+  if (e != "ply" && e != "obj" && e != "stl" && e != "drc")
+    throw SettingsError("-o", path + ": a mesh is written as .ply, .obj, .stl or .drc" +
+                                  (e.empty() ? std::string(" (the name has no extension)") : ", not ." + e));
+}
+
 void write_mesh(const std::string& path, const TriangleMesh& mesh, const std::string& comment) {
+  check_mesh_output(path);
   const std::string e = extension(path);
   if (e == "obj") return write_obj(path, mesh);
+  if (e == "stl") return write_stl(path, mesh);
   if (e == "drc") return write_drc(path, mesh);
-  if (e == "ply" || e.empty()) return write_ply(path, mesh, false, comment);
-  throw WriteError("cannot write " + path + ": unsupported output extension '." + e + "' (use .ply, .obj or .drc)");
+  write_ply(path, mesh, false, comment);
 }
 
 void validate_mesh(const TriangleMesh& m, const std::string& name) {

@@ -19,7 +19,12 @@ TriangleMesh read_mesh(const std::string& path);
 // repeated for meshes built in memory); throws InputError naming `name`.
 void validate_mesh(const TriangleMesh& m, const std::string& name);
 
-// Writes by extension: .ply (binary little-endian), .obj, .drc. Throws WriteError.
+// Refuses (SettingsError, exit 2) an output name whose extension is not a mesh format.
+void check_mesh_output(const std::string& path);
+
+// Writes by extension, each keeping every vertex and triangle in order: .ply (binary
+// little-endian), .obj, .stl (binary; vertices renumbered by first use on reading), .drc
+// (sequential, lossless). Any other extension: SettingsError. Throws WriteError.
 void write_mesh(const std::string& path, const TriangleMesh& mesh, const std::string& comment = "");
 
 }  // namespace dermis

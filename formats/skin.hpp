@@ -1,4 +1,4 @@
-// The `.skin` file, version 1.0: a 3D skin (Soon 2006, section 4.3) as a stream of chunks.
+// The `.skin` file, version 1.1 (1.0 still read): a 3D skin (Soon 2006, section 4.3) as a stream of chunks.
 //
 // Layout (all integers and floats little-endian):
 //   header   "DRMSKIN\x1a", u16 major = 1, u16 minor = 0, u32 header size, the fields of
@@ -29,7 +29,8 @@
 namespace dermis {
 
 constexpr std::uint16_t kSkinMajor = 1;
-constexpr std::uint16_t kSkinMinor = 0;
+// 1.1: the control's face hash is over its face list renumbered by first use (1.0: as listed).
+constexpr std::uint16_t kSkinMinor = 1;
 constexpr std::uint32_t kSkinEncodingFloat32 = 1;
 
 enum class UnmappedPolicy : std::uint8_t {
@@ -40,7 +41,7 @@ const char* to_string(UnmappedPolicy p);
 struct ControlFingerprint {
   std::uint64_t vertices = 0;
   std::uint64_t triangles = 0;
-  std::uint64_t face_hash = 0;  // FNV-1a 64 over the little-endian u32 face list
+  std::uint64_t face_hash = 0;  // FNV-1a 64 over the little-endian u32 face list (1.1: renumbered by first use)
   bool operator==(const ControlFingerprint& o) const {
     return vertices == o.vertices && triangles == o.triangles && face_hash == o.face_hash;
   }

@@ -2,9 +2,11 @@
 #include "formats/stl.hpp"
 
 #include <charconv>
+#include <cstdio>
 #include <cstring>
 #include <unordered_map>
 
+#include "formats/atomic_file.hpp"
 #include "formats/error.hpp"
 #include "formats/text.hpp"
 
@@ -112,6 +114,35 @@ TriangleMesh read_stl(ByteSource src) {
   if (in_loop) throw InputError(file, at_line(ln), "file ends inside a facet");
   if (w.mesh.triangles.empty()) throw InputError(file, at_line(ln), "no facets");
   return std::move(w.mesh);
+}
+
+void write_stl(const std::string& path, const TriangleMesh& mesh) {
+  AtomicFile f(path);
+  char header[80] = {};
+  std::snprintf(header, sizeof header, "binary STL written by dermis");
+  f.write(header, sizeof header);
+  const std::uint32_t n = static_cast<std::uint32_t>(mesh.triangle_count());
+  f.write(&n, 4);
+  std::vector<char> buf;
+  buf.reserve(50 * 4096);
+  for (std::size_t t = 0; t < mesh.triangle_count(); ++t) {
+    const float* X = mesh.xyz.data();
+    const VertexIndex* c = mesh.triangles.data() + 3 * t;
+    const Vec3 a = load3(X, c[0]), b = load3(X, c[1]), d = load3(X, c[2]);
+    const Vec3 nrm = normalized(cross(b - a, d - a));
+    float rec[12] = {float(nrm.x), float(nrm.y), float(nrm.z)};
+    for (int k = 0; k < 3; ++k) std::memcpy(rec + 3 + 3 * k, X + 3 * std::size_t(c[k]), 12);
+    const std::uint16_t attr = 0;
+    const char* r = reinterpret_cast<const char*>(rec);
+    buf.insert(buf.end(), r, r + 48);
+    buf.insert(buf.end(), reinterpret_cast<const char*>(&attr), reinterpret_cast<const char*>(&attr) + 2);
+    if (buf.size() >= 50 * 4096) {
+      f.write(buf.data(), buf.size());
+      buf.clear();
+    }
+  }
+  f.write(buf.data(), buf.size());
+  f.commit();
 }
 
 }  // namespace dermis

@@ -4,11 +4,18 @@
 // positions are welded (first occurrence order), so the mesh has shared connectivity.
 #pragma once
 
+#include <string>
+
 #include "formats/byte_source.hpp"
 #include "kernels/loop_subdivision.hpp"
 
 namespace dermis {
 
 TriangleMesh read_stl(ByteSource source);
+
+// Binary little-endian STL: an 80-byte header, the count, each triangle's unit normal and
+// corners in order. STL has no vertex list: reading welds equal positions, so the triangles
+// come back in their order with their corners, the vertices renumbered by first use.
+void write_stl(const std::string& path, const TriangleMesh& mesh);
 
 }  // namespace dermis

@@ -1,10 +1,19 @@
 // The engine on real scans: exact candidate search, coverage, round trips, following the control.
 #include <catch2/catch.hpp>
 
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <random>
 #include <tuple>
+#include <nlohmann/json.hpp>
 
 #include "engine/spatial/surface_query.hpp"
 #include "engine/spatial/compare.hpp"
@@ -22,6 +31,8 @@
 #include "kernels/metrics.hpp"
 #include "kernels/normals.hpp"
 #include "support.hpp"
+
+extern char** environ;
 
 using namespace dermis;
 using namespace dermis::test;
@@ -206,7 +217,8 @@ TEST_CASE("round trips on real scans: coverage >= 99.9 %, exact rebuild within 1
       REQUIRE(h.scan_triangles == scan.triangle_count());
       const double coverage = double(h.mapped_vertices) / double(h.scan_vertices);
       CHECK(coverage >= 0.999);
-      // Which vertices were mapped, from the skin itself.
+      // Which vertices a rebuild keeps, from the skin itself and the scan's own triangles: the
+      // mapped ones in at least one triangle whose three corners are mapped.
       std::vector<char> mapped;
       {
         SkinReader r = SkinReader::open(ps.output_path);
@@ -215,6 +227,12 @@ TEST_CASE("round trips on real scans: coverage >= 99.9 %, exact rebuild within 1
           if (c.type == SkinChunk::Type::kVertices)
             for (const MappingRecord& m : c.records) mapped.push_back(m.triangle != kNoTriangle);
       }
+      std::vector<char> kept(mapped.size(), 0);
+      for (std::size_t t = 0; t < scan.triangle_count(); ++t) {
+        const VertexIndex* f = &scan.triangles[3 * t];
+        if (mapped[f[0]] && mapped[f[1]] && mapped[f[2]]) kept[f[0]] = kept[f[1]] = kept[f[2]] = 1;
+      }
+      const std::size_t kept_count = static_cast<std::size_t>(std::count(kept.begin(), kept.end(), 1));
       double worst[2] = {0, 0};
       for (Direction dir : {Direction::kExact, Direction::kThesis}) {
         ReconstructSettings rs;
@@ -224,14 +242,16 @@ TEST_CASE("round trips on real scans: coverage >= 99.9 %, exact rebuild within 1
         rs.direction = dir;
         const ReconstructReport rr = reconstruct(rs);
         const TriangleMesh out = read_mesh(rs.output_path);
-        REQUIRE(out.vertex_count() == h.mapped_vertices);
+        // No vertex in no triangle (issue 16): the mapped vertices less those whose triangles all went.
+        REQUIRE(out.vertex_count() == kept_count);
+        CHECK(rr.unreferenced_vertices == h.mapped_vertices - kept_count);
         REQUIRE(out.triangle_count() == h.kept_triangles);
         CHECK(rr.output_triangles == h.kept_triangles);
-        // Scan order kept: output vertex k is the k-th mapped scan vertex.
+        // Scan order kept: output vertex k is the k-th kept scan vertex.
         std::vector<VertexIndex> remap(scan.vertex_count(), kNoTriangle);
         VertexIndex k = 0;
         for (std::size_t i = 0; i < scan.vertex_count(); ++i) {
-          if (!mapped[i]) continue;
+          if (!kept[i]) continue;
           remap[i] = k;
           worst[int(dir)] = std::max(worst[int(dir)], norm(load3(out.xyz.data(), k) - load3(scan.xyz.data(), i)));
           ++k;
@@ -297,15 +317,23 @@ TEST_CASE("the reconstruction follows rigid motions and uniform scaling of the c
     ps.output_path = tmp.path("s.skin");
     ps.subdivide_levels = 2;
     parameterize(ps);
-    // d of every mapped record, for the scaling bound.
+    // d of every record the rebuild keeps (mapped, in a triangle of mapped corners), for the
+    // scaling bound.
     std::vector<float> d;
     {
+      std::vector<MappingRecord> records;
       SkinReader r = SkinReader::open(ps.output_path);
       SkinChunk c;
       while (r.next(&c))
-        if (c.type == SkinChunk::Type::kVertices)
-          for (const MappingRecord& m : c.records)
-            if (m.triangle != kNoTriangle) d.push_back(m.d);
+        if (c.type == SkinChunk::Type::kVertices) records.insert(records.end(), c.records.begin(), c.records.end());
+      std::vector<char> kept(records.size(), 0);
+      const auto mapped = [&](VertexIndex v) { return records[v].triangle != kNoTriangle; };
+      for (std::size_t t = 0; t < scan.triangle_count(); ++t) {
+        const VertexIndex* f = &scan.triangles[3 * t];
+        if (mapped(f[0]) && mapped(f[1]) && mapped(f[2])) kept[f[0]] = kept[f[1]] = kept[f[2]] = 1;
+      }
+      for (std::size_t i = 0; i < records.size(); ++i)
+        if (kept[i]) d.push_back(records[i].d);
     }
     for (Direction dir : {Direction::kThesis, Direction::kExact}) {
       ReconstructSettings rs;
@@ -484,6 +512,141 @@ TEST_CASE("compare: brute force on a real scan and a perturbed, holed copy; the 
     CHECK(again.b_to_a.sum == first.b_to_a.sum);
     CHECK(again.b_to_a.sum_sq == first.b_to_a.sum_sq);
   }
+}
+
+namespace {
+
+std::size_t resident_bytes() {  // /proc/self/statm: size, resident (pages)
+  std::ifstream f("/proc/self/statm");
+  std::size_t size = 0, resident = 0;
+  f >> size >> resident;
+  return resident * static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+}
+
+constexpr std::size_t kWarmBytes = std::size_t(256) << 20;
+
+// Runs this test binary's hidden heap-warmer child in a fresh process (without the malloc
+// tunables: it acquires them by re-executing itself the way dermis's main does), with `extra`
+// added to the environment; returns the child's report.
+nlohmann::json run_warmer_child(const std::vector<std::string>& extra) {
+  TempDir t;
+  const std::string report = t.path("report.json");
+  std::vector<std::string> env;
+  for (char** e = environ; *e; ++e) {
+    const std::string v = *e;
+    if (v.rfind("GLIBC_TUNABLES=", 0) == 0 || v.rfind("DERMIS_NO_REEXEC=", 0) == 0 || v.rfind("DERMIS_NO_WARM=", 0) == 0) continue;
+    env.push_back(v);
+  }
+  env.push_back("DERMIS_TEST_WARMER_REPORT=" + report);
+  env.insert(env.end(), extra.begin(), extra.end());
+  const std::string self = std::filesystem::canonical("/proc/self/exe").string();
+  std::vector<std::string> args = {self, "[.heap-warmer-child]"};
+  std::vector<char*> argv, envp;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  for (auto& e : env) envp.push_back(e.data());
+  envp.push_back(nullptr);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, 1, "/dev/null", O_WRONLY, 0);
+  pid_t pid;
+  REQUIRE(posix_spawn(&pid, self.c_str(), &fa, nullptr, argv.data(), envp.data()) == 0);
+  posix_spawn_file_actions_destroy(&fa);
+  int status = 0;
+  REQUIRE(waitpid(pid, &status, 0) == pid);
+  REQUIRE(WIFEXITED(status));
+  REQUIRE(WEXITSTATUS(status) == 0);
+  std::ifstream in(report);
+  REQUIRE(in.good());
+  return nlohmann::json::parse(in);
+}
+
+}  // namespace
+
+// The child of the next test (hidden: run only by it). It measures and reports; the parent judges.
+TEST_CASE("heap-warmer child process: warm a block, then allocate and write an array of the same size", "[.heap-warmer-child]") {
+  const char* report = std::getenv("DERMIS_TEST_WARMER_REPORT");
+  if (!report) return;  // run by hand: nothing to report to
+  // What dermis's main does first (engine/cli/main.cpp): re-execute with the malloc tunables.
+  std::vector<std::string> args;
+  {
+    std::ifstream f("/proc/self/cmdline", std::ios::binary);
+    for (std::string a; std::getline(f, a, '\0');) args.push_back(a);
+  }
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  reexec_with_huge_pages(argv.data());  // returns only in the re-executed process (or on failure)
+  nlohmann::json j;
+  const char* tunables = std::getenv("GLIBC_TUNABLES");
+  j["tunables"] = tunables ? tunables : "";
+  j["keeps_freed_pages"] = heap_keeps_freed_pages();
+  char* const brk0 = static_cast<char*>(::sbrk(0));
+  const std::size_t rss0 = resident_bytes();
+  {
+    HeapWarmer w(kWarmBytes);
+    j["started"] = w.started();
+    w.join();
+    j["started_after_join"] = w.started();
+  }
+  char* const brk1 = static_cast<char*>(::sbrk(0));
+  const std::size_t rss1 = resident_bytes();
+  // The step that needs the memory: one array of the warmed size, every page written.
+  char* p = static_cast<char*>(std::malloc(kWarmBytes));
+  REQUIRE(p);
+  char* const brk2 = static_cast<char*>(::sbrk(0));
+  for (std::size_t i = 0; i < kWarmBytes; i += 4096) reinterpret_cast<volatile char*>(p)[i] = 1;
+  const std::size_t rss2 = resident_bytes();
+  // In the brk heap ([heap] of /proc/self/maps), not a mapping of its own.
+  std::uintptr_t heap_start = 0;
+  {
+    std::ifstream maps("/proc/self/maps");
+    for (std::string line; std::getline(maps, line);)
+      if (line.find("[heap]") != std::string::npos) heap_start = std::stoull(line.substr(0, line.find('-')), nullptr, 16);
+  }
+  j["array_in_heap"] = heap_start != 0 && reinterpret_cast<std::uintptr_t>(p) >= heap_start && p + kWarmBytes <= brk2;
+  std::free(p);
+  j["heap_growth_by_warmer"] = static_cast<double>(brk1 - brk0);
+  j["heap_growth_by_array"] = static_cast<double>(brk2 - brk1);
+  j["rss_growth_by_warmer"] = double(rss1) - double(rss0);
+  j["rss_growth_by_array"] = double(rss2) - double(rss1);
+  std::ofstream(report) << j.dump() << "\n";
+}
+
+TEST_CASE("heap warmer: with dermis's malloc settings it faults the block in, and the next array reuses its pages",
+          "[engine][memory]") {
+#if defined(__SANITIZE_ADDRESS__)
+  // AddressSanitizer's allocator replaces glibc's: no tunables, the warmer is inert (next test).
+  REQUIRE_FALSE(heap_keeps_freed_pages());
+  return;
+#endif
+  const double bytes = double(kWarmBytes);
+  const nlohmann::json warm = run_warmer_child({});
+  INFO(warm.dump());
+  REQUIRE(warm["keeps_freed_pages"] == true);  // the re-exec gave the child the tunables
+  CHECK(warm["tunables"].get<std::string>().find("glibc.malloc.mmap_max=0") != std::string::npos);
+  CHECK(warm["started"] == true);
+  CHECK(warm["started_after_join"] == true);
+  // Every page of the block was written (resident), and stayed in the process after the free:
+  // the heap grew by the block (a brk heap, not a mapping) and was not trimmed.
+  CHECK(warm["rss_growth_by_warmer"].get<double>() >= 0.95 * bytes);
+  CHECK(warm["heap_growth_by_warmer"].get<double>() >= 0.95 * bytes);
+  // The later array is carved from those pages: the heap need not grow, and it faults in next
+  // to nothing new.
+  CHECK(warm["array_in_heap"] == true);
+  CHECK(warm["heap_growth_by_array"].get<double>() <= 0.05 * bytes);
+  CHECK(warm["rss_growth_by_array"].get<double>() <= 0.05 * bytes);
+
+  // The same child with the warmer switched off (DERMIS_NO_WARM): nothing before, the array pays.
+  const nlohmann::json cold = run_warmer_child({"DERMIS_NO_WARM=1"});
+  INFO(cold.dump());
+  REQUIRE(cold["keeps_freed_pages"] == true);
+  CHECK(cold["started"] == false);
+  CHECK(cold["rss_growth_by_warmer"].get<double>() <= 0.05 * bytes);
+  CHECK(cold["heap_growth_by_warmer"].get<double>() <= 0.05 * bytes);
+  CHECK(cold["array_in_heap"] == true);
+  CHECK(cold["heap_growth_by_array"].get<double>() >= 0.95 * bytes);
+  CHECK(cold["rss_growth_by_array"].get<double>() >= 0.95 * bytes);
 }
 
 TEST_CASE("heap warmer: inert where the warmed pages would be lost", "[engine][memory]") {

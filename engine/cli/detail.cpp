@@ -21,6 +21,7 @@ Run attach_detail(CLI::App* app, Common& common) {
   return [o, &common] {
     const auto t0 = Clock::now();
     check_output(o->out, {o->refined, o->preliminary});
+    require_extension(o->out, ".detail", "a skin detail");
     const TriangleMesh r = read_mesh(o->refined), p = read_mesh(o->preliminary);
     validate_mesh(r, o->refined);
     validate_mesh(p, o->preliminary);

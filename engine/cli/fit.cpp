@@ -1,5 +1,6 @@
 // dermis fit: the feature-based model by RBF (engine/face/fit.hpp).
 #include "engine/cli/verbs.hpp"
+#include "formats/mesh_io.hpp"
 #include "engine/face/fit.hpp"
 #include "formats/text.hpp"
 
@@ -24,6 +25,8 @@ Run attach_fit(CLI::App* app, Common& common) {
   return [o, &common] {
     FitSettings& fs = o->fs;
     check_output(fs.output_path, {fs.scan_path, fs.generic_path, fs.landmarks_path, fs.features_path});
+    check_mesh_output(fs.output_path);
+    if (!fs.placed_path.empty()) require_extension(fs.placed_path, ".csv", "the feature points");
     fs.mode = o->mode == "displacements" ? RbfMode::kDisplacements : RbfMode::kPositions;
     const FitReport r = fit_feature_model(fs);
     json j = {{"schema", "dermis.fit/1"}, {"output", fs.output_path}, {"subject_vertices", r.generic_vertices},

@@ -1,5 +1,6 @@
 // dermis hierarchy: the multi-resolution hierarchy with its details and 3D skins
 // (engine/face/hierarchy.hpp). The program faults in the heap of the late peak in idle time.
+#include <algorithm>
 #include <fstream>
 
 #include "engine/cli/verbs.hpp"
@@ -15,6 +16,7 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
     bool low4 = false, no_skins = false;
     std::string projection = "cylindrical", rbf = "positions", fallback = "nearest";
     std::vector<double> up, forward;
+    double min_coverage = 0.99;
   };
   auto o = std::make_shared<Options>();
   HierarchySettings& hs = o->hs;
@@ -34,6 +36,7 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
   app->add_option("--forward", o->forward, "Where the face looks (default 0 0 1)")->expected(3);
   app->add_option("--skin-retries", hs.skin_retries, "Expansion retries of the 3D skins (2e ... 2^N e)")->check(CLI::Range(0, 8))->capture_default_str();
   app->add_option("--skin-fallback", o->fallback, "After the retries: nearest or none (parameterize --fallback)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
+  add_min_coverage(app, &o->min_coverage);
   add_common(app, common);
   return [o, &common] {
     HierarchySettings& hs = o->hs;
@@ -58,7 +61,12 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
                         f("%.3e", r.medium_rms) + ", high " + f("%.3e", r.high_rms) + " of the diagonal; skins cover " +
                         f("%.4f", 100 * r.skin_coverage[0]) + " / " + f("%.4f", 100 * r.skin_coverage[1]) + " / " +
                         f("%.4f", 100 * r.skin_coverage[2]) + " %; " + f("%.2f", r.seconds) + " s\n");
-    return 0;
+    int code = 0;
+    if (hs.skins) {
+      const char* names[3] = {"D_O-L", "D_O-M", "D_O-H"};
+      for (int k = 0; k < 3; ++k) code = std::max(code, coverage_verdict(names[k], r.skin_coverage[k], o->min_coverage));
+    }
+    return code;
   };
 }
 

@@ -14,6 +14,7 @@
 #include "engine/process/huge_pages.hpp"
 #include "engine/process/signals.hpp"
 #include "formats/error.hpp"
+#include "formats/interrupt.hpp"
 
 using namespace dermis;
 using namespace dermis::cli;
@@ -70,7 +71,11 @@ int main(int argc, char** argv) {
     threads_limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, common.threads);
   try {
     for (const auto& [sub, run] : runs)
-      if (sub->parsed()) return run();
+      if (sub->parsed()) {
+        const int code = run();
+        throw_if_interrupted();  // a verb with no output file (compare, info) ends here
+        return code;
+      }
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : kExitUsage;
   } catch (const SettingsError& e) {

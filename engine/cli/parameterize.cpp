@@ -40,6 +40,7 @@ Run attach_parameterize(CLI::App* app, Common& common) {
   struct Options {
     ParameterizeSettings ps;
     std::string normals = "equal", direction = "thesis", search = "auto", fallback = "none";
+    double min_coverage = 0.99;
   };
   auto o = std::make_shared<Options>();
   ParameterizeSettings& ps = o->ps;
@@ -61,10 +62,12 @@ Run attach_parameterize(CLI::App* app, Common& common) {
   app->add_option("--search", o->search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();
   app->add_option("--tile-vertices", ps.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
   app->add_option("--zstd-level", ps.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
+  add_min_coverage(app, &o->min_coverage);
   add_common(app, common);
   return [o, &common] {
     ParameterizeSettings& ps = o->ps;
     check_output(ps.output_path, {ps.scan_path, ps.control_path});
+    require_extension(ps.output_path, ".skin", "a 3D skin");
     ps.normals = parse_normals(o->normals);
     ps.direction = parse_direction(o->direction);
     ps.nearest_fallback = o->fallback == "nearest";
@@ -83,7 +86,7 @@ Run attach_parameterize(CLI::App* app, Common& common) {
              "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal (" + to_string(h.params.direction) +
              "); skin " + std::to_string(r.skin_bytes) + " bytes; " + format_number("%.3f", r.seconds_total) + " s on " +
              std::to_string(thread_count()) + " threads\n");
-    return 0;
+    return coverage_verdict("the skin", cov, o->min_coverage);
   };
 }
 

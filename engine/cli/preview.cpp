@@ -40,6 +40,7 @@ Run attach_preview(CLI::App* app, Common& common) {
   return [o, &common] {
     const auto t0 = Clock::now();
     PreviewSettings& s = o->s;
+    require_extension(s.output_path, ".png", "a picture");
     parse_image_size(o->size, &s.width, &s.height);
     if (o->views.empty()) o->views = {"front"};
     for (const std::string& v : o->views) s.views.push_back(parse_view(v));

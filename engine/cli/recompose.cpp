@@ -19,6 +19,7 @@ Run attach_recompose(CLI::App* app, Common& common) {
   return [o, &common] {
     const auto t0 = Clock::now();
     check_output(o->out, {o->preliminary, o->detail});
+    check_mesh_output(o->out);
     const TriangleMesh p = read_mesh(o->preliminary);
     validate_mesh(p, o->preliminary);
     const TriangleMesh r = recompose(p, fingerprint_of(p), read_detail(o->detail), o->detail);

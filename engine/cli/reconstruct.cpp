@@ -1,5 +1,6 @@
 // dermis reconstruct: a scan rebuilt from its 3D skin on a control (engine/skin/reconstruct.hpp).
 #include "engine/cli/verbs.hpp"
+#include "formats/mesh_io.hpp"
 #include "engine/process/progress.hpp"
 #include "engine/skin/reconstruct.hpp"
 #include "formats/text.hpp"
@@ -11,6 +12,7 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
     ReconstructSettings rs;
     int levels = -1;
     std::string direction, offsets = "none";
+    double min_coverage = 0.99;
   };
   auto o = std::make_shared<Options>();
   ReconstructSettings& rs = o->rs;
@@ -20,10 +22,12 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
   app->add_option("--subdivide-control", o->levels, "Override the skin's subdivision level")->check(CLI::Range(0, 6));
   app->add_option("--direction", o->direction, "thesis (eq. 4.5) or exact (default: the skin's)")->check(CLI::IsMember({"thesis", "exact"}));
   app->add_option("--offset-scale", o->offsets, "none: d is a length (eq. 4.5); control-size: d scales with the control's size (sqrt of its area)")->check(CLI::IsMember({"none", "control-size"}))->capture_default_str();
+  add_min_coverage(app, &o->min_coverage);
   add_common(app, common);
   return [o, &common] {
     ReconstructSettings& rs = o->rs;
     check_output(rs.output_path, {rs.skin_path, rs.control_path});
+    check_mesh_output(rs.output_path);
     if (o->levels >= 0) rs.subdivide_levels = o->levels;
     if (!o->direction.empty()) rs.direction = parse_direction(o->direction);
     if (o->offsets == "control-size") rs.offset_scale = ReconstructSettings::OffsetScale::kControlSize;
@@ -36,15 +40,18 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
               {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
               {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
               {"output_vertices", r.output_vertices}, {"output_triangles", r.output_triangles},
+              {"unreferenced_vertices_dropped", r.unreferenced_vertices},
               {"direction", to_string(r.direction)}, {"subdivide_levels", r.subdivide_levels},
               {"offset_scale", o->offsets}, {"offset_factor", r.offset_factor},
               {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide},
                            {"compute", r.compute_seconds}, {"stream", r.seconds_stream}, {"total", r.seconds_total}}},
               {"threads", thread_count()}};
     emit(common, j, "rebuilt " + std::to_string(r.output_vertices) + " vertices, " + std::to_string(r.output_triangles) +
-                        " triangles (" + std::to_string(h.scan_vertices - h.mapped_vertices) + " unmapped vertices removed) in " +
-                        format_number("%.3f", r.seconds_total) + " s\n");
-    return 0;
+                        " triangles (" + std::to_string(h.scan_vertices - h.mapped_vertices) + " unmapped vertices removed" +
+                        (r.unreferenced_vertices ? ", " + std::to_string(r.unreferenced_vertices) + " mapped ones in no kept triangle" : "") +
+                        ") in " + format_number("%.3f", r.seconds_total) + " s\n");
+    const double cov = h.scan_vertices ? double(r.output_vertices) / double(h.scan_vertices) : 0;
+    return coverage_verdict("the rebuild", cov, o->min_coverage);
   };
 }
 

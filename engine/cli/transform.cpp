@@ -22,6 +22,7 @@ Run attach_transform(CLI::App* app, Common& common) {
   return [o, &common] {
     const auto t0 = Clock::now();
     check_output(o->out, {o->in});
+    check_mesh_output(o->out);
     TriangleMesh m = read_mesh(o->in);
     validate_mesh(m, o->in);
     Similarity t;

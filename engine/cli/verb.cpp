@@ -3,6 +3,7 @@
 
 #include <tbb/task_arena.h>
 
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -16,6 +17,19 @@ void add_common(CLI::App* app, Common& c) {
   app->add_flag("--json", c.json, "Print one JSON object as the last line on stdout");
   app->add_flag("-q,--quiet", c.quiet, "No human-readable summary");
   app->add_option("-j,--threads", c.threads, "Worker threads (default: all cores)")->check(CLI::Range(1, 1024));
+}
+
+int coverage_verdict(const char* what, double coverage, double minimum) {
+  if (coverage >= minimum) return 0;
+  std::cerr << "dermis: " << what << " covers " << format_number("%.4f", 100 * coverage) << " % of the scan's vertices, below --min-coverage "
+            << format_number("%.4g", 100 * minimum) << " % (exit " << kExitLowCoverage << "; --min-coverage 0 accepts any)\n";
+  return kExitLowCoverage;
+}
+
+void add_min_coverage(CLI::App* app, double* minimum) {
+  app->add_option("--min-coverage", *minimum, "Smallest acceptable fraction of the scan's vertices (below it: exit 6, outputs kept, JSON printed)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
 }
 
 void emit(const Common& c, const json& j, const std::string& human) {
@@ -32,6 +46,14 @@ void check_output(const std::string& out, std::initializer_list<std::string> inp
   for (const std::string& in : inputs)
     if (!in.empty() && fs::equivalent(out, in, ec))
       throw WriteError("refusing to overwrite the input " + in + " with the output");
+}
+
+void require_extension(const std::string& path, const char* extension, const char* what) {
+  std::string e = std::filesystem::path(path).extension().string();
+  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (e != extension)
+    throw SettingsError("-o", path + ": " + what + " is written as " + extension +
+                                  (e.empty() ? std::string(" (the name has no extension)") : ", not " + e));
 }
 
 json stats_json(const DistanceStats& s, double diag) {

@@ -18,6 +18,13 @@ namespace dermis::cli {
 
 using json = nlohmann::ordered_json;
 
+// Exit code of a run that finished but captured or rebuilt less of the scan than --min-coverage.
+constexpr int kExitLowCoverage = 6;
+
+// Prints on stderr why `coverage` (0..1) is below `minimum` and returns kExitLowCoverage, or 0.
+int coverage_verdict(const char* what, double coverage, double minimum);
+void add_min_coverage(CLI::App* app, double* minimum);
+
 // Flags of every verb.
 struct Common {
   bool json = false;
@@ -40,6 +47,9 @@ void emit(const Common& c, const json& j, const std::string& human);
 int thread_count();
 // Refuses (WriteError) to write `out` over one of the inputs.
 void check_output(const std::string& out, std::initializer_list<std::string> inputs);
+
+// Refuses (SettingsError, exit 2) an output name that does not end in `extension` (".png").
+void require_extension(const std::string& path, const char* extension, const char* what);
 
 json stats_json(const DistanceStats& s, double diag);
 json mesh_stats_json(const MeshStats& s);

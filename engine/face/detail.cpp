@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "engine/skin/control.hpp"
 #include "formats/error.hpp"
 
 namespace dermis {
@@ -21,7 +22,10 @@ Detail compute_detail(const TriangleMesh& refined, const TriangleMesh& prelimina
 
 TriangleMesh recompose(const TriangleMesh& preliminary, const ControlFingerprint& structure, const Detail& d,
                        const std::string& detail_name) {
-  if (structure != d.structure)
+  // .detail files written before skin format 1.1 hold the face list's hash as listed.
+  ControlFingerprint listed = structure;
+  listed.face_hash = face_hash_as_listed(preliminary);
+  if (structure != d.structure && listed != d.structure)
     throw InputError(detail_name, "", "the detail was computed on another structure (" + std::to_string(d.structure.vertices) +
                                           " vertices, " + std::to_string(d.structure.triangles) + " triangles) than this preliminary model (" +
                                           std::to_string(structure.vertices) + ", " + std::to_string(structure.triangles) + ")");

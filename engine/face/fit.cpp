@@ -111,7 +111,7 @@ FitReport fit_feature_model(const FitSettings& s, const TriangleMesh& scan, cons
   rep.center_residual = net.center_residual();
   TriangleMesh out = generic;
   net.evaluate(generic.xyz, out.xyz);
-  write_ply(s.output_path, out, false, "dermis fit: feature-based model (RBF, Hardy multiquadric)");
+  write_mesh(s.output_path, out, "dermis fit: feature-based model (RBF, Hardy multiquadric)");
   if (!s.placed_path.empty()) write_landmarks(s.placed_path, rep.targets);
   rep.seconds = since(t0);
   return rep;

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <filesystem>
 #include <functional>
+#include <unistd.h>
 
 #include "engine/spatial/surface_query.hpp"
 #include "engine/spatial/compare.hpp"
@@ -19,6 +20,7 @@
 #include "formats/atomic_file.hpp"
 #include "engine/face/detail.hpp"
 #include "formats/error.hpp"
+#include "formats/interrupt.hpp"
 #include "formats/landmarks.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
@@ -81,15 +83,62 @@ json settings_json(const HierarchySettings& s) {
           {"border_rings", s.border_rings}, {"border_width", s.border_width}, {"skin_retries", s.skin_retries}, {"skin_fallback", s.skin_fallback ? "nearest" : "none"}, {"skin_fallback_after", s.skin_fallback_after},
           {"up", {s.up.x, s.up.y, s.up.z}}, {"forward", {s.forward.x, s.forward.y, s.forward.z}}};
 }
+
+// The folder a hierarchy is built in: OUT.part-PID beside OUT, removed unless committed; commit()
+// puts it in OUT's place (an OUT from an earlier run is replaced whole), so OUT is either the
+// previous complete hierarchy or the new one, never a mix or a half.
+class StagingFolder {
+ public:
+  explicit StagingFolder(const std::string& out) : out_(std::filesystem::path(out).lexically_normal()) {
+    if (out_.filename().empty()) out_ = out_.parent_path();
+    work_ = out_;
+    work_ += ".part-" + std::to_string(::getpid());
+    std::error_code ec;
+    std::filesystem::remove_all(work_, ec);
+    if (!out_.parent_path().empty()) std::filesystem::create_directories(out_.parent_path(), ec);
+    if (!std::filesystem::create_directory(work_, ec) || ec)
+      throw WriteError("cannot create " + work_.string() + ": " + (ec ? ec.message() : "it exists"));
+  }
+  ~StagingFolder() {
+    std::error_code ec;
+    if (!committed_) std::filesystem::remove_all(work_, ec);
+  }
+  StagingFolder(const StagingFolder&) = delete;
+  StagingFolder& operator=(const StagingFolder&) = delete;
+  std::string path(const std::string& name) const { return (work_ / name).string(); }
+  void commit() {
+    throw_if_interrupted();
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    fs::path old;
+    if (fs::exists(out_, ec)) {
+      if (!fs::is_directory(out_, ec)) throw WriteError("cannot write the hierarchy to " + out_.string() + ": it is a file");
+      old = out_;
+      old += ".old-" + std::to_string(::getpid());
+      fs::rename(out_, old, ec);
+      if (ec) throw WriteError("cannot replace " + out_.string() + ": " + ec.message());
+    }
+    fs::rename(work_, out_, ec);
+    if (ec) {
+      if (!old.empty()) fs::rename(old, out_, ec);
+      throw WriteError("cannot rename " + work_.string() + " to " + out_.string() + ": " + ec.message());
+    }
+    committed_ = true;
+    if (!old.empty()) fs::remove_all(old, ec);
+  }
+
+ private:
+  std::filesystem::path out_, work_;
+  bool committed_ = false;
+};
+
 }  // namespace
 
 HierarchyReport build_hierarchy(const HierarchySettings& s) {
   const auto t_start = Clock::now();
   namespace fs = std::filesystem;
-  std::error_code ec;
-  fs::create_directories(s.out_dir, ec);
-  if (ec) throw WriteError("cannot create " + s.out_dir + ": " + ec.message());
-  const std::function<std::string(const std::string&)> path = [&](const std::string& name) { return (fs::path(s.out_dir) / name).string(); };
+  StagingFolder folder(s.out_dir);
+  const std::function<std::string(const std::string&)> path = [&](const std::string& name) { return folder.path(name); };
   HierarchyReport rep;
   json steps = json::object(), files = json::object(), levels = json::object();
 
@@ -221,8 +270,9 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
                    {"recomposition_exact", exact}, {"distances", distances}, {"seconds", steps}};
   rep.seconds = since(t_start);
   manifest["seconds"]["total"] = rep.seconds;
-  rep.manifest_path = path("manifest.json");
-  write_file_atomic(rep.manifest_path, manifest.dump(2) + "\n");
+  write_file_atomic(path("manifest.json"), manifest.dump(2) + "\n");
+  folder.commit();
+  rep.manifest_path = (fs::path(s.out_dir) / "manifest.json").string();
   return rep;
 }
 

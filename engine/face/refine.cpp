@@ -134,7 +134,7 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
     rep.nose_region += in_nose[i];
     rep.max_move = std::max(rep.max_move, moved_by[i]);
   }
-  write_ply(s.output_path, out, false, std::string("dermis refine: ") +
+  write_mesh(s.output_path, out, std::string("dermis refine: ") +
                                            (s.mode == ProjectionMode::kCylindrical ? "cylindrical" : "vertex-normal") + " projection");
   if (refined) *refined = std::move(out);
   rep.seconds = since(t0);

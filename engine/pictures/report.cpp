@@ -19,6 +19,7 @@
 #include "formats/atomic_file.hpp"
 #include "engine/timing.hpp"
 #include "formats/error.hpp"
+#include "formats/skin.hpp"
 #include "formats/text.hpp"
 #include "formats/mesh_io.hpp"
 
@@ -214,6 +215,78 @@ bool is_mesh(const fs::path& p) {
   std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return e == ".ply" || e == ".obj" || e == ".stl" || e == ".drc";
 }
+
+// The files a `dermis hierarchy` folder holds besides its manifest.
+bool is_hierarchy_file(const fs::path& p) {
+  const std::string n = p.filename().string();
+  return n == "feature_based.ply" || n.rfind("preliminary_", 0) == 0 || p.extension() == ".detail" || n.rfind("D_O-", 0) == 0;
+}
+
+// Any other folder: a preview of every mesh (a mesh that cannot be read is listed with the
+// reason, the others go on) and the header of every 3D skin.
+void folder_report(const std::string& folder, Page* page, ReportSummary* s) {
+  std::vector<fs::path> meshes, skins;
+  std::vector<std::string> hierarchy_files;
+  for (const auto& e : fs::directory_iterator(folder)) {
+    if (!e.is_regular_file()) continue;
+    if (is_mesh(e.path())) meshes.push_back(e.path());
+    if (e.path().extension() == ".skin") skins.push_back(e.path());
+    if (is_hierarchy_file(e.path())) hierarchy_files.push_back(e.path().filename().string());
+  }
+  if (hierarchy_files.size() >= 2) {
+    std::sort(hierarchy_files.begin(), hierarchy_files.end());
+    throw InputError(folder, "", "holds files of a face hierarchy (" + hierarchy_files[0] + ", " + hierarchy_files[1] +
+                                     ", ...) but no manifest.json: that hierarchy did not finish; run `dermis hierarchy` again");
+  }
+  std::sort(meshes.begin(), meshes.end());
+  std::sort(skins.begin(), skins.end());
+  if (meshes.empty() && skins.empty()) throw InputError(folder, "", "has neither a manifest.json nor meshes or skins to report");
+  std::vector<std::vector<std::string>> rows, bad;
+  for (const fs::path& p : meshes) {
+    TriangleMesh m;
+    try {
+      m = load(p.string());
+    } catch (const InputError& e) {
+      bad.push_back({esc(p.filename().string()), esc(e.what())});
+      continue;
+    }
+    rows.push_back({esc(p.filename().string()), std::to_string(m.vertex_count()), std::to_string(m.triangle_count())});
+    if (m.triangle_count() == 0) continue;
+    const Layer layer{&m, nullptr, 1, p.filename().string()};
+    const Image a = render_view(layer, parse_view("front"), Camera{}, 590, 480).image;
+    const Image b = render_view(layer, parse_view("iso"), Camera{}, 590, 480).image;
+    Image both(1200, 500);
+    blit(&both, a, 5, 10);
+    blit(&both, b, 605, 10);
+    page->image(both, p.filename().string() + ": front and three-quarter");
+  }
+  if (!rows.empty()) {
+    page->h2("Meshes");
+    page->table({"file", "vertices", "triangles"}, rows);
+  }
+  std::vector<std::vector<std::string>> skin_rows;
+  for (const fs::path& p : skins) {
+    try {
+      const SkinReader r = SkinReader::open(p.string());
+      const SkinHeader& h = r.header();
+      const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
+      skin_rows.push_back({esc(p.filename().string()), std::to_string(h.major) + "." + std::to_string(h.minor),
+                           std::to_string(h.scan_vertices), std::to_string(h.mapped_vertices), num(100 * cov, "%.4f") + " %",
+                           std::to_string(h.params.subdivide_levels), std::to_string(h.control.triangles), std::to_string(r.file_size())});
+    } catch (const InputError& e) {
+      bad.push_back({esc(p.filename().string()), esc(e.what())});
+    }
+  }
+  if (!skin_rows.empty()) {
+    page->h2("3D skins");
+    page->table({"file", "version", "scan vertices", "mapped", "coverage", "control subdivided", "control triangles", "bytes"}, skin_rows);
+  }
+  if (!bad.empty()) {
+    page->h2("Files that could not be read");
+    page->table({"file", "reason"}, bad);
+  }
+  s->kind = "meshes";
+}
 }  // namespace
 
 ReportSummary write_report(const std::string& folder, const std::string& output_html) {
@@ -241,27 +314,7 @@ ReportSummary write_report(const std::string& folder, const std::string& output_
     s.kind = "hierarchy";
     title = "dermis hierarchy: " + fs::path(m["scan"]["file"].get<std::string>()).filename().string();
   } else {
-    std::vector<fs::path> meshes;
-    for (const auto& e : fs::directory_iterator(folder))
-      if (e.is_regular_file() && is_mesh(e.path())) meshes.push_back(e.path());
-    std::sort(meshes.begin(), meshes.end());
-    if (meshes.empty()) throw InputError(folder, "", "has neither a manifest.json nor meshes to report");
-    std::vector<std::vector<std::string>> rows;
-    for (const fs::path& p : meshes) {
-      const TriangleMesh m = load(p.string());
-      rows.push_back({esc(p.filename().string()), std::to_string(m.vertex_count()), std::to_string(m.triangle_count())});
-      if (m.triangle_count() == 0) continue;
-      const Layer layer{&m, nullptr, 1, p.filename().string()};
-      const Image a = render_view(layer, parse_view("front"), Camera{}, 590, 480).image;
-      const Image b = render_view(layer, parse_view("iso"), Camera{}, 590, 480).image;
-      Image both(1200, 500);
-      blit(&both, a, 5, 10);
-      blit(&both, b, 605, 10);
-      page.image(both, p.filename().string() + ": front and three-quarter");
-    }
-    page.h2("Meshes");
-    page.table({"file", "vertices", "triangles"}, rows);
-    s.kind = "meshes";
+    folder_report(folder, &page, &s);
     title = "dermis: " + folder;
   }
   s.images = page.images();

@@ -4,7 +4,7 @@
 #include <atomic>
 #include <csignal>
 
-#include "engine/interrupt.hpp"
+#include "formats/interrupt.hpp"
 
 namespace dermis {
 
@@ -19,6 +19,13 @@ extern "C" void on_signal(int sig) {
 void install_interrupt_handlers() {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
+  // A parent may have started us with them blocked; a signal already pending is delivered now,
+  // to the handler.
+  sigset_t set;
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  sigprocmask(SIG_UNBLOCK, &set, nullptr);
 }
 
 int interrupt_signal() { return g_signal.load(); }

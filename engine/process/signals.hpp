@@ -1,4 +1,4 @@
-// The program's signal handlers: SIGINT and SIGTERM request an interrupt (engine/interrupt.hpp),
+// The program's signal handlers: SIGINT and SIGTERM request an interrupt (formats/interrupt.hpp),
 // which the library turns into Interrupted at its next check; the program exits 130 or 143.
 #pragma once
 

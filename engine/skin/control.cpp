@@ -22,8 +22,35 @@ ControlFingerprint fingerprint_of(const TriangleMesh& m) {
   ControlFingerprint f;
   f.vertices = m.vertex_count();
   f.triangles = m.triangle_count();
-  f.face_hash = fnv1a64(m.triangles.data(), m.triangles.size() * sizeof(VertexIndex));
+  // The face list with its vertices renumbered in order of first use, hashed in blocks as it is
+  // renumbered: the same for every numbering of the same structure.
+  std::vector<VertexIndex> label(m.vertex_count(), kNoTriangle);
+  VertexIndex next = 0;
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  VertexIndex block[3 * 1024];
+  for (std::size_t i = 0; i < m.triangles.size(); i += 3 * 1024) {
+    const std::size_t n = std::min<std::size_t>(3 * 1024, m.triangles.size() - i);
+    for (std::size_t k = 0; k < n; ++k) {
+      VertexIndex& l = label[m.triangles[i + k]];
+      if (l == kNoTriangle) l = next++;
+      block[k] = l;
+    }
+    h = fnv1a64(block, n * sizeof(VertexIndex), h);
+  }
+  f.face_hash = h;
   return f;
+}
+
+std::uint64_t face_hash_as_listed(const TriangleMesh& m) {
+  return fnv1a64(m.triangles.data(), m.triangles.size() * sizeof(VertexIndex));
+}
+
+bool same_structure(const ControlFingerprint& recorded, std::uint16_t skin_minor, const TriangleMesh& mesh,
+                    const ControlFingerprint& fingerprint) {
+  if (skin_minor >= 1) return fingerprint == recorded;
+  ControlFingerprint legacy = fingerprint;
+  legacy.face_hash = face_hash_as_listed(mesh);
+  return legacy == recorded;
 }
 
 Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting) {

@@ -31,7 +31,17 @@ struct Control {
   const SurfaceQuery* base_query = nullptr;
 };
 
+// The structure of a mesh: its counts and the FNV-1a 64 hash of its face list with the vertices
+// renumbered by first use (skin format 1.1, .detail files), so the same triangles with their
+// corners in order match whatever the vertex numbering: a control read back from any format
+// (STL keeps no vertex list) has the fingerprint it was written with.
 ControlFingerprint fingerprint_of(const TriangleMesh& m);
+// The hash of skin format 1.0: the face list as it is numbered.
+std::uint64_t face_hash_as_listed(const TriangleMesh& m);
+// Whether a mesh (of fingerprint `fingerprint`) is the structure a skin of minor version
+// `skin_minor` (or a .detail file, minor 1) recorded.
+bool same_structure(const ControlFingerprint& recorded, std::uint16_t skin_minor, const TriangleMesh& mesh,
+                    const ControlFingerprint& fingerprint);
 
 // Subdivides `base` `levels` times (Loop) and computes normals and fingerprint.
 Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting);

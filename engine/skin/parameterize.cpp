@@ -8,7 +8,7 @@
 #include <memory>
 #include <mutex>
 
-#include "engine/interrupt.hpp"
+#include "formats/interrupt.hpp"
 #include "engine/skin/grid_search.hpp"
 #include "engine/skin/sweep.hpp"
 #include "engine/timing.hpp"

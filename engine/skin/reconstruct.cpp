@@ -3,9 +3,11 @@
 
 
 #include <chrono>
+#include <filesystem>
+#include <memory>
 
 #include "engine/parallel.hpp"
-#include "engine/interrupt.hpp"
+#include "formats/interrupt.hpp"
 #include "engine/timing.hpp"
 #include "formats/text.hpp"
 #include "formats/error.hpp"
@@ -23,6 +25,63 @@ void reconstruct_all(const Control& control, Span<const MappingRecord> records, 
   });
 }
 
+namespace {
+
+// Which scan vertices a rebuild keeps: the mapped ones that lie in at least one kept triangle
+// (all three corners mapped). A first pass over the skin, so the output has no unreferenced
+// vertex (thesis 4.4's first course removes an unmapped vertex with its triangles; a mapped
+// vertex whose triangles all went with them is removed too).
+std::vector<bool> referenced_vertices(const std::string& skin_path, const SkinHeader& h) {
+  SkinReader skin = SkinReader::open(skin_path);
+  std::vector<bool> mapped, kept;
+  SkinChunk c;
+  while (skin.next(&c)) {
+    throw_if_interrupted();
+    if (c.type == SkinChunk::Type::kVertices) {
+      for (const MappingRecord& r : c.records) mapped.push_back(r.triangle != kNoTriangle);
+      continue;
+    }
+    if (kept.empty()) kept.assign(mapped.size(), false);
+    for (std::size_t i = 0; i + 2 < c.triangles.size(); i += 3) {
+      const VertexIndex* t = c.triangles.data() + i;
+      if (mapped[t[0]] && mapped[t[1]] && mapped[t[2]]) kept[t[0]] = kept[t[1]] = kept[t[2]] = true;
+    }
+  }
+  if (kept.empty()) kept.assign(mapped.size(), false);
+  (void)h;
+  return kept;
+}
+
+// The output: a PLY streamed, any other mesh format gathered and written at the end.
+class MeshSink {
+ public:
+  MeshSink(const std::string& path, std::uint64_t vertices, std::uint64_t triangles, const std::string& comment)
+      : path_(path), comment_(comment) {
+    check_mesh_output(path);
+    const std::string e = std::filesystem::path(path).extension().string();
+    if (e == ".ply" || e == ".PLY") ply_ = std::make_unique<PlyWriter>(path, vertices, triangles, comment);
+  }
+  void write_vertices(const float* xyz, std::size_t n) {
+    if (ply_) return ply_->write_vertices(xyz, n);
+    mesh_.xyz.insert(mesh_.xyz.end(), xyz, xyz + 3 * n);
+  }
+  void write_triangles(const VertexIndex* t, std::size_t n) {
+    if (ply_) return ply_->write_triangles(t, n);
+    mesh_.triangles.insert(mesh_.triangles.end(), t, t + 3 * n);
+  }
+  void commit() {
+    if (ply_) return ply_->commit();
+    write_mesh(path_, mesh_, comment_);
+  }
+
+ private:
+  std::string path_, comment_;
+  std::unique_ptr<PlyWriter> ply_;
+  TriangleMesh mesh_;
+};
+
+}  // namespace
+
 ReconstructReport reconstruct(const ReconstructSettings& s) {
   const auto t_start = Clock::now();
   ReconstructReport rep;
@@ -39,7 +98,7 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   t = Clock::now();
   const Control control = prepare_control(base, rep.subdivide_levels, h.params.normals);
   rep.seconds_subdivide = since(t);
-  if (control.fingerprint != h.control)
+  if (!same_structure(h.control, h.minor, control.mesh, control.fingerprint))
     throw InputError(s.control_path, "",
                      "control does not match the skin: after " + std::to_string(rep.subdivide_levels) + " subdivision level(s) it has " +
                          std::to_string(control.fingerprint.vertices) + " vertices, " + std::to_string(control.fingerprint.triangles) +
@@ -53,10 +112,13 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
-  PlyWriter out(s.output_path, h.mapped_vertices, h.kept_triangles,
-                std::string("dermis reconstruct, direction ") + to_string(rep.direction));
-  std::vector<OutputVertex> remap;  // scan vertex -> output vertex (kRemovedVertex: unmapped)
-  remap.reserve(h.scan_vertices);
+  const std::vector<bool> kept = referenced_vertices(s.skin_path, h);
+  std::uint64_t kept_vertices = 0;
+  for (bool k : kept) kept_vertices += k;
+  rep.unreferenced_vertices = h.mapped_vertices - kept_vertices;
+  MeshSink out(s.output_path, kept_vertices, h.kept_triangles, std::string("dermis reconstruct, direction ") + to_string(rep.direction));
+  std::vector<OutputVertex> remap;  // scan vertex -> output vertex (kRemovedVertex: unmapped or in no kept triangle)
+  remap.reserve(std::min<std::uint64_t>(h.scan_vertices, kept.size()));
   std::vector<float> xyz, compact;
   std::vector<VertexIndex> tris;
   VertexIndex next_out = 0;
@@ -70,7 +132,7 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
       rep.compute_seconds += since(t0);
       compact.clear();
       for (std::size_t i = 0; i < c.records.size(); ++i) {
-        if (c.records[i].triangle == kNoTriangle) {
+        if (!kept[c.first + i]) {
           remap.push_back(kRemovedVertex);
           continue;
         }

@@ -15,13 +15,19 @@ DistanceStats one_way(const TriangleMesh& from, const SurfaceQuery& to) {
   // Vertices in Morton order, so that each one's search is bounded by its predecessor's closest
   // point (neighbouring vertices have neighbouring closest points): the distances are the same
   // in any order, the searches far shorter.
+  // Only the vertices of the surface: one in no triangle is not a point of the mesh (Metro
+  // samples the surface), so a mesh is at distance zero from itself whatever it holds.
   const std::size_t n = from.vertex_count();
-  std::vector<std::uint32_t> every(n);
-  for (std::size_t i = 0; i < n; ++i) every[i] = static_cast<std::uint32_t>(i);
+  std::vector<char> used(n, 0);
+  for (VertexIndex v : from.triangles) used[v] = 1;
+  std::vector<std::uint32_t> every;
+  every.reserve(n);
+  for (std::size_t i = 0; i < n; ++i)
+    if (used[i]) every.push_back(static_cast<std::uint32_t>(i));
   const std::vector<std::uint32_t> idx = morton_order(from.xyz.data(), every);
   // Distances in parallel, summed in vertex order: the figures are the same bits on every run.
   Buffer<double> d(n);
-  parallel_for(n, 1024, [&](const IndexRange& r) {
+  parallel_for(idx.size(), 1024, [&](const IndexRange& r) {
     Vec3 last;
     bool have = false;
     for (std::size_t k = r.begin(); k < r.end(); ++k) {
@@ -31,7 +37,8 @@ DistanceStats one_way(const TriangleMesh& from, const SurfaceQuery& to) {
     }
   });
   DistanceStats all;
-  for (std::size_t i = 0; i < n; ++i) all.add(d[i]);
+  for (std::size_t i = 0; i < n; ++i)
+    if (used[i]) all.add(d[i]);
   return all;
 }
 }  // namespace

@@ -1,6 +1,7 @@
 // Metro-style distances between two meshes (Cignoni et al. 1998): from every vertex of one mesh
 // to the surface of the other (exact point-to-triangle distance through Embree point queries),
-// in both directions, and the symmetric Hausdorff distance.
+// in both directions, and the symmetric Hausdorff distance. Vertices in no triangle are not
+// points of the surface and are left out.
 #pragma once
 
 #include <algorithm>
