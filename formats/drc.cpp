@@ -16,7 +16,11 @@ namespace dermis {
 TriangleMesh read_drc(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path, "", "cannot open");
-  std::vector<char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return read_drc_bytes(path, bytes);
+}
+
+TriangleMesh read_drc_bytes(const std::string& path, std::string_view bytes) {
   if (bytes.empty()) throw InputError(path, at_byte(0), "empty file");
   draco::DecoderBuffer buffer;
   buffer.Init(bytes.data(), bytes.size());

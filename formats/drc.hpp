@@ -3,12 +3,15 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 
 #include "kernels/loop_subdivision.hpp"
 
 namespace dermis {
 
 TriangleMesh read_drc(const std::string& path);
+// The same from bytes in memory; `path` names them in errors.
+TriangleMesh read_drc_bytes(const std::string& path, std::string_view bytes);
 // Encodes a mesh losslessly enough for interchange (14-bit position quantization, Draco's
 // default for its encoder tool); `quantization_bits` 0 keeps float positions uncompressed-quantized.
 // Writes the mesh with Draco's sequential connectivity: every vertex and face in its order, so a

@@ -4,7 +4,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <cerrno>
+#include <cstdio>
 #include <fstream>
+#include <sys/stat.h>
 
 #include "formats/drc.hpp"
 #include "formats/error.hpp"
@@ -40,7 +43,38 @@ MeshFormat detect_mesh_format(const std::string& path) {
   return MeshFormat::kUnknown;
 }
 
+bool is_stream_path(const std::string& path) {
+  if (path == "-") return true;
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISDIR(st.st_mode);
+}
+
+std::string read_stream(const std::string& path) {
+  std::FILE* f = path == "-" ? stdin : std::fopen(path.c_str(), "rb");
+  if (!f) throw InputError(path, "", std::string("cannot open: ") + std::strerror(errno));
+  std::string bytes;
+  char buf[1 << 16];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.append(buf, n);
+  const bool failed = std::ferror(f) != 0;
+  if (f != stdin) std::fclose(f);
+  if (failed) throw InputError(path, at_byte(bytes.size()), "read error");
+  return bytes;
+}
+
+TriangleMesh read_mesh_bytes(const std::string& name, std::string_view bytes) {
+  const std::string e = extension(name);
+  const auto starts = [&](const char* m) { return bytes.substr(0, std::strlen(m)) == m; };
+  if (e == "ply" || (e != "obj" && e != "stl" && e != "drc" && starts("ply"))) return read_ply(ByteSource::from_bytes(name, bytes));
+  if (e == "drc" || (e.empty() && starts("DRACO"))) return read_drc_bytes(name, bytes);
+  if (e == "stl" || (e.empty() && starts("solid"))) return read_stl(ByteSource::from_bytes(name, bytes));
+  if (e == "obj" || (e.empty() && (starts("v ") || starts("#") || starts("o ") || starts("mtllib")))) return read_obj(ByteSource::from_bytes(name, bytes));
+  if (bytes.empty()) throw InputError(name, at_byte(0), "empty input");
+  throw InputError(name, "", "unknown mesh format (expected PLY, OBJ, STL or Draco bytes)");
+}
+
 TriangleMesh read_mesh(const std::string& path) {
+  if (is_stream_path(path)) return read_mesh_bytes(path == "-" ? std::string("<stdin>") : path, read_stream(path));
   switch (detect_mesh_format(path)) {
     case MeshFormat::kPly: return read_ply(ByteSource::open_file(path));
     case MeshFormat::kObj: return read_obj(ByteSource::open_file(path));

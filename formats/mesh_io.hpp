@@ -2,6 +2,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 
 #include "kernels/loop_subdivision.hpp"
 
@@ -12,7 +13,14 @@ enum class MeshFormat { kPly, kObj, kStl, kDrc, kUnknown };
 // By extension (case-insensitive), else by the file's first bytes.
 MeshFormat detect_mesh_format(const std::string& path);
 
-// Reads a whole mesh (PLY, OBJ, STL or Draco). Throws InputError.
+// "-" (stdin) or a path that is neither a regular file nor a folder (a pipe, /dev/stdin).
+bool is_stream_path(const std::string& path);
+// The whole stream (stdin for "-"). Throws InputError.
+std::string read_stream(const std::string& path);
+// A mesh from bytes in memory, by `name`'s extension, else by its first bytes.
+TriangleMesh read_mesh_bytes(const std::string& name, std::string_view bytes);
+
+// Reads a whole mesh (PLY, OBJ, STL or Draco); "-" reads stdin. Throws InputError.
 TriangleMesh read_mesh(const std::string& path);
 
 // Checks indices against the vertex count and coordinates for finiteness (a reader's job,

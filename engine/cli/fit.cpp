@@ -19,6 +19,9 @@ Run attach_fit(CLI::App* app, Common& common) {
   app->add_option("--features", fs.features_path, "Generic model feature points: name,vertex,kind CSV")->required();
   app->add_option("-o,--output", fs.output_path, "Output feature-based model (.ply)")->required();
   app->add_option("--placed", fs.placed_path, "Also write the scan feature points used (given and placed) as CSV");
+  app->add_option("--on-model", fs.on_model_path, "Also write every feature point as it lies on the model (refine --landmarks reads it for the nose axis)");
+  app->add_option("--border-rings", fs.border_rings, "Border-extension rings added to the model (as dermis hierarchy; 0: none)")->check(CLI::Range(0, 8))->capture_default_str();
+  app->add_option("--border-width", fs.border_width, "Width of each ring, in boundary-edge lengths")->capture_default_str();
   app->add_option("--rbf", o->mode, "positions (thesis eq. 3.1) or displacements")->check(CLI::IsMember({"positions", "displacements"}))->capture_default_str();
   app->add_option("--max-off-surface", fs.max_off_surface, "Largest landmark distance to the scan, relative to its diagonal")->capture_default_str();
   add_common(app, common);
@@ -27,6 +30,7 @@ Run attach_fit(CLI::App* app, Common& common) {
     check_output(fs.output_path, {fs.scan_path, fs.generic_path, fs.landmarks_path, fs.features_path});
     check_mesh_output(fs.output_path);
     if (!fs.placed_path.empty()) require_extension(fs.placed_path, ".csv", "the feature points");
+    if (!fs.on_model_path.empty()) require_extension(fs.on_model_path, ".csv", "the feature points");
     fs.mode = o->mode == "displacements" ? RbfMode::kDisplacements : RbfMode::kPositions;
     const FitReport r = fit_feature_model(fs);
     json j = {{"schema", "dermis.fit/1"}, {"output", fs.output_path}, {"subject_vertices", r.generic_vertices},

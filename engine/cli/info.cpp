@@ -1,4 +1,6 @@
 // dermis info: a .skin described with every chunk verified, or a mesh's soundness counts.
+#include <filesystem>
+
 #include "engine/cli/verbs.hpp"
 #include "engine/timing.hpp"
 #include "formats/byte_source.hpp"
@@ -32,15 +34,30 @@ Run attach_info(CLI::App* app, Common& common) {
   return [path, &common] {
     const auto t0 = Clock::now();
     const std::string& in = *path;
-    ByteSource probe = ByteSource::open_file(in);
-    const std::string_view head = probe.peek(8);
-    if (head.size() >= 7 && head.substr(0, 7) == "DRMSKIN") {
-      std::string human;
-      const json j = skin_info(in, std::move(probe), t0, &human);
-      emit(common, j, human);
-      return 0;
+    const auto is_skin = [&](std::string_view head) { return head.size() >= 7 && head.substr(0, 7) == "DRMSKIN"; };
+    const bool skin_name = std::filesystem::path(in).extension() == ".skin";
+    TriangleMesh m;
+    if (is_stream_path(in)) {  // stdin ("-") or a pipe: read once, then told apart by its bytes
+      const std::string name = in == "-" ? "<stdin>" : in;
+      const std::string bytes = read_stream(in);
+      if (is_skin(bytes) || skin_name) {
+        std::string human;
+        const json j = skin_info(name, ByteSource::from_bytes(name, bytes), t0, &human);
+        emit(common, j, human);
+        return 0;
+      }
+      m = read_mesh_bytes(name, bytes);
+    } else {
+      ByteSource probe = ByteSource::open_file(in);
+      // A .skin too short to hold its magic is a truncated skin, not an unknown mesh.
+      if (is_skin(probe.peek(8)) || skin_name) {
+        std::string human;
+        const json j = skin_info(in, std::move(probe), t0, &human);
+        emit(common, j, human);
+        return 0;
+      }
+      m = read_mesh(in);
     }
-    const TriangleMesh m = read_mesh(in);
     validate_mesh(m, in);
     const MeshStats s = mesh_stats(m.xyz, m.triangles);
     json j = {{"schema", "dermis.info/1"}, {"file", in}, {"kind", "mesh"}, {"subject_vertices", s.vertices},

@@ -61,6 +61,18 @@ int main(int argc, char** argv) {
     CLI::App* sub = app.add_subcommand(v.name, v.summary);
     runs[sub] = v.attach(sub, common);
   }
+  if (argc > 1 && argv[1][0] != '-') {
+    bool known = false;
+    std::string list;
+    for (const Verb& v : kVerbs) {
+      known = known || std::string(argv[1]) == v.name;
+      list += (list.empty() ? "" : ", ") + std::string(v.name);
+    }
+    if (!known) {
+      std::cerr << "dermis: unknown verb '" << argv[1] << "'; the verbs are " << list << " (dermis VERB --help)\n";
+      return kExitUsage;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -49,10 +49,12 @@ Run attach_preview(CLI::App* app, Common& common) {
     if (!o->camera.empty()) s.camera.eye = Vec3{o->camera[0], o->camera[1], o->camera[2]};
     if (!s.against.empty()) s.range = parse_heat_range(o->range);
     const PreviewReport r = preview(s);
+    json drawn = json::array();
+    for (const auto& m : r.meshes) drawn.push_back({{"file", m.path}, {"vertices", m.vertices}, {"triangles", m.triangles}});
     json metro = json::array();
     for (const PreviewMetro& m : r.metro) metro.push_back(metro_json(m));
     json j = {{"schema", "dermis.preview/1"}, {"output", s.output_path}, {"width", r.width}, {"height", r.height},
-              {"panels", r.panels}, {"views", o->views},
+              {"panels", r.panels}, {"views", o->views}, {"meshes", drawn},
               {"subject_vertices", r.first_vertices}, {"subject_triangles", r.first_triangles},
               {"range", r.range}, {"metro", metro}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
     std::string human = "wrote " + s.output_path + " (" + std::to_string(r.width) + "x" + std::to_string(r.height) + ")\n";

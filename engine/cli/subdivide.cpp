@@ -24,7 +24,7 @@ Run attach_subdivide(CLI::App* app, Common& common) {
     validate_mesh(m, o->in);
     const TriangleMesh out = loop_subdivide(m, o->levels, tbb_for);
     write_mesh(o->out, out, "dermis subdivide --levels " + std::to_string(o->levels));
-    json j = {{"schema", "dermis.subdivide/1"}, {"subject_vertices", m.vertex_count()}, {"subject_triangles", m.triangle_count()},
+    json j = {{"schema", "dermis.subdivide/1"}, {"input", o->in}, {"output", o->out}, {"subject_vertices", m.vertex_count()}, {"subject_triangles", m.triangle_count()},
               {"levels", o->levels}, {"output_vertices", out.vertex_count()}, {"output_triangles", out.triangle_count()},
               {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
     emit(common, j, "Loop x" + std::to_string(o->levels) + ": " + std::to_string(m.triangle_count()) + " -> " +

@@ -31,7 +31,7 @@ Run attach_transform(CLI::App* app, Common& common) {
     if (!o->translate.empty()) t.translate = {o->translate[0], o->translate[1], o->translate[2]};
     apply_similarity(t, m.xyz);
     write_mesh(o->out, m, "dermis transform");
-    json j = {{"schema", "dermis.transform/1"}, {"subject_vertices", m.vertex_count()}, {"subject_triangles", m.triangle_count()},
+    json j = {{"schema", "dermis.transform/1"}, {"input", o->in}, {"output", o->out}, {"subject_vertices", m.vertex_count()}, {"subject_triangles", m.triangle_count()},
               {"output_triangles", m.triangle_count()}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
     emit(common, j, "transformed " + std::to_string(m.vertex_count()) + " vertices\n");
     return 0;

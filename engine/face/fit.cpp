@@ -10,6 +10,7 @@
 #include "engine/spatial/compare.hpp"
 #include "engine/skin/control.hpp"
 #include "engine/timing.hpp"
+#include "kernels/border.hpp"
 #include "formats/error.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
@@ -111,8 +112,21 @@ FitReport fit_feature_model(const FitSettings& s, const TriangleMesh& scan, cons
   rep.center_residual = net.center_residual();
   TriangleMesh out = generic;
   net.evaluate(generic.xyz, out.xyz);
-  write_mesh(s.output_path, out, "dermis fit: feature-based model (RBF, Hardy multiquadric)");
+  if (s.border_rings > 0) out = extend_border(out, s.border_width, s.border_rings);
+  write_mesh(s.output_path, out,
+             "dermis fit: feature-based model (RBF, Hardy multiquadric)" +
+                 (s.border_rings > 0 ? ", border extended by " + std::to_string(s.border_rings) + " rings" : std::string()));
   if (!s.placed_path.empty()) write_landmarks(s.placed_path, rep.targets);
+  // Every feature point as it lies on the model: the given and placed ones exactly (the RBF
+  // interpolates them), the majors the scan lacks where the RBF carried them; the border rings
+  // keep the generic vertices' indices.
+  if (!s.on_model_path.empty()) {
+    std::vector<Landmark> on_model;
+    for (const FeaturePoint& p : read_features(s.features_path, generic.vertex_count()))
+      on_model.push_back({p.name, load3(out.xyz.data(), p.vertex)});
+    write_landmarks(s.on_model_path, on_model);
+  }
+  rep.model = std::move(out);
   rep.seconds = since(t0);
   return rep;
 }

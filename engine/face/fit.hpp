@@ -22,11 +22,20 @@ namespace dermis {
 struct FitSettings {
   std::string generic_path, features_path, scan_path, landmarks_path, output_path;
   std::string placed_path;  // optional: where to write the scan feature points used (given + placed)
+  // optional: where to write every feature point as it lies on the feature-based model (the
+  // nose axis of refine reads them; dermis hierarchy writes feature_points_on_model.csv)
+  std::string on_model_path;
   RbfMode mode = RbfMode::kPositions;
+  // Rings of border extension (kernels/border.hpp) added to the fitted model, each `border_width`
+  // boundary-edge lengths wide (dermis hierarchy's default: 4 rings, so the levels reach past a
+  // scan's border; 0: the thesis's feature-based model as it is).
+  int border_rings = 4;
+  double border_width = 1.0;
   double max_off_surface = 0.02;  // a given landmark farther than this x scan diagonal is an error
 };
 
 struct FitReport {
+  TriangleMesh model;  // the feature-based model as written
   std::vector<std::string> given, placed, skipped_major, unknown;  // by name
   std::vector<Landmark> targets;  // the scan feature points used, in feature order
   std::size_t generic_vertices = 0, generic_triangles = 0;

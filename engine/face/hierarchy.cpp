@@ -165,29 +165,20 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   f.features_path = s.features_path;
   f.output_path = path("feature_based.ply");
   f.placed_path = path("feature_points.csv");
+  f.on_model_path = path("feature_points_on_model.csv");
   f.mode = s.rbf;
-  const FitReport fr = fit_feature_model(f, scan, scan_query);
+  f.border_rings = s.border_rings;
+  f.border_width = s.border_width;
+  FitReport fr = fit_feature_model(f, scan, scan_query);
   steps["fit"] = since(t);
-  TriangleMesh fb = read_mesh(f.output_path);
-  if (s.border_rings > 0) {
-    fb = extend_border(fb, s.border_width, s.border_rings);
-    write_ply(f.output_path, fb, false, "dermis hierarchy: feature-based model, border extended");
-  }
+  const TriangleMesh fb = std::move(fr.model);
   files["feature_based"] = mesh_entry("feature_based.ply", fb);
   // The run's peak is the 3D skin on the high level subdivided twice, 16 x 1024 triangles per
   // feature-based one: its triangles, and per vertex (about half as many) positions, normals and
   // their double sums, about 38 bytes a triangle. Warmed while the levels and distances run.
   if (s.skins && s.on_expected_peak) s.on_expected_peak(38 * 16 * 1024 * fb.triangle_count());
-  // Every feature point as it lies on the feature-based model: the given and placed ones exactly
-  // (the RBF interpolates them), the majors the scan lacks where the RBF carried them. The nose
-  // projection axis (eq. 3.6) reads its three points from here, so a scan with few landmarks
-  // still gets one.
-  {
-    std::vector<Landmark> on_model;
-    for (const FeaturePoint& p : read_features(s.features_path, fb.vertex_count()))
-      on_model.push_back({p.name, load3(fb.xyz.data(), p.vertex)});
-    write_landmarks(path("feature_points_on_model.csv"), on_model);
-  }
+  // The nose projection axis (eq. 3.6) reads its three points from feature_points_on_model.csv,
+  // so a scan with few landmarks still gets one.
   files["feature_points"] = {{"file", "feature_points.csv"}, {"given", fr.given}, {"placed", fr.placed},
                              {"skipped_major", fr.skipped_major}, {"unknown_names", fr.unknown}};
 

@@ -117,6 +117,8 @@ PreviewReport preview(const PreviewSettings& s) {
   rep.height = img.height;
   rep.panels = pic.layers.size();
   for (const View& v : pic.views) rep.views.push_back(v.name);
+  for (std::size_t k = 0; k < meshes.size(); ++k) rep.meshes.push_back({s.meshes[k], meshes[k].vertex_count(), meshes[k].triangle_count()});
+  if (!s.against.empty()) rep.meshes.push_back({s.against, ref.vertex_count(), ref.triangle_count()});
   rep.first_vertices = meshes.front().vertex_count();
   rep.first_triangles = meshes.front().triangle_count();
   rep.footer = pic.footer;

@@ -47,6 +47,11 @@ struct PreviewReport {
   std::size_t panels = 0;
   std::vector<std::string> views;
   std::size_t first_vertices = 0, first_triangles = 0;  // of the first mesh
+  struct Mesh {
+    std::string path;
+    std::size_t vertices = 0, triangles = 0;
+  };
+  std::vector<Mesh> meshes;  // every mesh drawn, in order (the reference last, when given)
   double range = 0;                                      // 0 without a reference
   std::vector<PreviewMetro> metro;
   std::vector<std::string> footer;  // the lines under the picture
