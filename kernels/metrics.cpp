@@ -4,6 +4,12 @@
 namespace dermis {
 
 Vec3 closest_point_on_triangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  // A corner is its own closest point, exactly (the region tests below can round a thin
+  // triangle's corner onto an edge, a few ulps away).
+  const auto same = [](const Vec3& u, const Vec3& v) { return u.x == v.x && u.y == v.y && u.z == v.z; };
+  if (same(p, a)) return a;
+  if (same(p, b)) return b;
+  if (same(p, c)) return c;
   const Vec3 ab = b - a, ac = c - a, ap = p - a;
   const double d1 = dot(ab, ap), d2 = dot(ac, ap);
   if (d1 <= 0 && d2 <= 0) return a;

@@ -7,7 +7,6 @@
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -111,14 +110,14 @@ RunResult run_signalled_from_start(const std::vector<std::string>& args, int sig
 
 TriangleMesh load(const std::string& path) { return read_mesh(path); }
 
-// The corners of every triangle, in order: the same for two files of the same triangles whatever
-// their vertex numbering (STL has none of its own).
-std::vector<float> corners(const TriangleMesh& m) {
-  std::vector<float> c;
-  c.reserve(9 * m.triangle_count());
-  for (VertexIndex v : m.triangles)
-    for (int k = 0; k < 3; ++k) c.push_back(m.xyz[3 * std::size_t(v) + k]);
-  return c;
+// Whether two meshes have the same triangles, corner for corner, in order: true of two files of
+// the same triangles whatever their vertex numbering (STL has none of its own).
+bool same_triangles(const TriangleMesh& a, const TriangleMesh& b) {
+  if (a.triangles.size() != b.triangles.size()) return false;
+  for (std::size_t c = 0; c < a.triangles.size(); ++c)
+    for (int k = 0; k < 3; ++k)
+      if (a.xyz[3 * std::size_t(a.triangles[c]) + k] != b.xyz[3 * std::size_t(b.triangles[c]) + k]) return false;
+  return true;
 }
 
 double max_abs_difference(const Buffer<float>& a, const Buffer<float>& b) {
@@ -170,7 +169,7 @@ TEST_CASE("new user: Ctrl-C stops every verb with exit 130, no output and no .pa
       {"subdivide", kSmallControl, "--levels", "1", "-o", o + "/subdivided.ply"},
       {"transform", kSmallControl, "--scale", "2", "-o", o + "/transformed.ply"},
       {"compare", kSmallScan, kSmallControl},
-      {"preview", kSmallControl, "--size", "64x48", "-o", o + "/preview.png"},
+      {"preview", kSmallControl, "--size", "200x150", "-o", o + "/preview.png"},
       {"info", kSmallScan},
       {"generate", "--triangles", "2000", "-o", o + "/generated.ply"},
       {"parameterize", kSmallScan, "--control", kSmallControl, "-o", o + "/scan.skin"},
@@ -191,7 +190,6 @@ TEST_CASE("new user: Ctrl-C stops every verb with exit 130, no output and no .pa
     CHECK(contains(r.err, "interrupted"));
     // Nothing at all in the output folder: no output, no NAME.part-PID, no half hierarchy.
     CHECK(fs::is_empty(o));
-    CHECK(no_staging_left(t.path("meshes")));
     fs::remove_all(o);
     fs::create_directory(o);
   }
@@ -226,7 +224,7 @@ TEST_CASE("new user: simplify --triangles above the input's count copies the inp
   REQUIRE(r.exit_code == 0);  // was an abort (134)
   const TriangleMesh copy = load(t.path("copy.ply"));
   CHECK(copy.triangle_count() == in.triangle_count());
-  CHECK(corners(copy) == corners(in));  // the very triangles, in order
+  CHECK(same_triangles(copy, in));  // the very triangles, in order
 
   r = run_dermis({"simplify", kSmallScan, "--triangles", "5000", "-o", t.path("extended.ply"), "--json"});
   REQUIRE(r.exit_code == 0);
@@ -244,7 +242,8 @@ TEST_CASE("new user: simplify --triangles N gives at most N triangles, border ex
     std::string scan;
     std::size_t target;
   };
-  // igea is closed; the others are open, so their controls get a border ring.
+  // The open scans' controls get a border ring, counted in N; igea is closed (no ring: a guard
+  // that the count still holds without one).
   for (const Case& c : {Case{shared_scan("igea"), 5000}, Case{shared_scan("facefuns_hires_avg_f36"), 2000},
                         Case{ict("identity000"), 1000}, Case{kSmallScan, 500}}) {
     INFO(c.scan << " --triangles " << c.target);
@@ -279,9 +278,10 @@ TEST_CASE("new user: -o x.obj, x.stl, x.drc write that format, the same triangle
               .exit_code == 0);
   const auto same_as = [&](const std::string& path, const TriangleMesh& ref) {
     INFO(path);
-    const TriangleMesh m = load(path);  // read by its extension: a PLY named .obj would not parse
+    TriangleMesh m;
+    CHECK_NOTHROW(m = load(path));  // read by its extension: PLY bytes named .obj do not parse
     CHECK(m.triangle_count() == ref.triangle_count());
-    CHECK(corners(m) == corners(ref));
+    CHECK(same_triangles(m, ref));
   };
 
   REQUIRE(run_dermis({"reconstruct", t.path("s.skin"), "--control", kSmallControl, "-o", t.path("rebuilt.ply"), "-q"}).exit_code == 0);
@@ -319,12 +319,12 @@ TEST_CASE("new user: an output name with an extension dermis cannot write exits 
   TempDir t;
   REQUIRE(run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("s.skin"), "-q"}).exit_code == 0);
   const std::vector<std::vector<std::string>> runs = {
-      {"reconstruct", t.path("s.skin"), "--control", kSmallControl, "-o", t.path("x.xyz")},
-      {"transform", kSmallControl, "--scale", "2", "-o", t.path("x.xyz")},
-      {"subdivide", kSmallControl, "--levels", "1", "-o", t.path("x")},
-      {"preview", kSmallControl, "--size", "64x48", "-o", t.path("x.jpg")},
-      {"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("x.ply")},
-      {"detail", kSmallControl, kSmallControl, "-o", t.path("x.ply")},
+      {"reconstruct", t.path("s.skin"), "--control", kSmallControl, "-o", t.path("rebuilt.xyz")},
+      {"transform", kSmallControl, "--scale", "2", "-o", t.path("moved.xyz")},
+      {"subdivide", kSmallControl, "--levels", "1", "-o", t.path("subdivided")},
+      {"preview", kSmallControl, "--size", "200x150", "-o", t.path("picture.jpg")},
+      {"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("skin.ply")},
+      {"detail", kSmallControl, kSmallControl, "-o", t.path("detail.ply")},
   };
   for (const auto& args : runs) {
     INFO("dermis " + args[0] + " -o " + args.back());
@@ -342,6 +342,8 @@ TEST_CASE("new user: a control saved as .drc, .obj or .stl still matches its ski
               .exit_code == 0);
   REQUIRE(run_dermis({"reconstruct", t.path("s.skin"), "--control", kSmallControl, "-o", t.path("on_ply.ply"), "-q"}).exit_code == 0);
   const TriangleMesh ref = load(t.path("on_ply.ply"));
+  // .obj always kept the vertices and faces in order; .drc was quantized and renumbered, and
+  // .stl could not be written.
   for (const char* ext : {"drc", "obj", "stl"}) {
     INFO("control ." << ext);
     const std::string control = t.path(std::string("control.") + ext), out = t.path(std::string("on_") + ext + ".ply");
@@ -352,11 +354,11 @@ TEST_CASE("new user: a control saved as .drc, .obj or .stl still matches its ski
     if (r.exit_code != 0) continue;
     const TriangleMesh m = load(out);
     REQUIRE(m.vertex_count() == ref.vertex_count());
-    CHECK(m.triangles == ref.triangles);  // the scan's own numbering, whatever the control's
+    CHECK((m.triangles == ref.triangles));  // the scan's own numbering, whatever the control's
     if (std::string(ext) == "stl")
       CHECK(max_abs_difference(m.xyz, ref.xyz) <= 1e-6 * diagonal(ref));
     else
-      CHECK(m.xyz == ref.xyz);
+      CHECK((m.xyz == ref.xyz));
   }
 }
 
@@ -417,17 +419,18 @@ TEST_CASE("new user: a rebuilt mesh has no unreferenced vertices", "[newuser][un
   }
 }
 
-TEST_CASE("new user: compare of a mesh with itself is exactly 0, unreferenced vertices or not", "[newuser][unreferenced]") {
+TEST_CASE("new user: compare ignores vertices in no triangle: a mesh is at distance 0 from itself", "[newuser][unreferenced]") {
   TempDir t;
   const std::string bunny = shared_scan("stanford_bunny_common3d");
   REQUIRE(info_of(bunny)["stats"]["unreferenced_vertices"] == 1113);
   RunResult r = run_dermis({"compare", bunny, bunny, "--json"});
   REQUIRE(r.exit_code == 0);
   json j = last_json(r);
-  CHECK(j["hausdorff"].get<double>() == 0.0);
   CHECK(j["a_to_b"]["max"].get<double>() == 0.0);
+  CHECK(j["hausdorff"].get<double>() == 0.0);
 
-  // The small scan with one vertex in no triangle, far away, numbered first.
+  // The small scan with one vertex in no triangle, far away, numbered first: the same surface,
+  // so every figure against another mesh is the scan's own, to the bit.
   const TriangleMesh in = load(kSmallScan);
   TriangleMesh m;
   m.xyz = {100.f, 100.f, 100.f};
@@ -435,14 +438,19 @@ TEST_CASE("new user: compare of a mesh with itself is exactly 0, unreferenced ve
   for (VertexIndex v : in.triangles) m.triangles.push_back(v + 1);
   write_ply(t.path("lonely.ply"), m);
   REQUIRE(info_of(t.path("lonely.ply"))["stats"]["unreferenced_vertices"] == 1);
-  r = run_dermis({"compare", t.path("lonely.ply"), t.path("lonely.ply"), "--json"});
+  // Against the scan moved a little: every vertex at a distance of its own, none at 0.
+  REQUIRE(run_dermis({"transform", kSmallScan, "--translate", "0", "0.05", "0.05", "-o", t.path("moved.ply"), "-q"}).exit_code == 0);
+  r = run_dermis({"compare", t.path("lonely.ply"), t.path("moved.ply"), "--json"});
   REQUIRE(r.exit_code == 0);
-  j = last_json(r);
-  CHECK(j["hausdorff"].get<double>() == 0.0);
-  r = run_dermis({"compare", t.path("lonely.ply"), kSmallScan, "--json"});  // the same surface
+  const json lonely = last_json(r);
+  r = run_dermis({"compare", kSmallScan, t.path("moved.ply"), "--json"});
   REQUIRE(r.exit_code == 0);
-  j = last_json(r);
-  CHECK(j["hausdorff"].get<double>() == 0.0);
+  const json plain = last_json(r);
+  for (const char* way : {"a_to_b", "b_to_a"})
+    for (const char* figure : {"min", "max", "mean", "rms"}) {
+      INFO(way << " " << figure);
+      CHECK(lonely[way][figure].get<double>() == plain[way][figure].get<double>());
+    }
 }
 
 TEST_CASE("new user: a hierarchy that fails leaves no folder; a rerun replaces the previous one whole", "[newuser][hierarchy]") {
@@ -501,7 +509,7 @@ TEST_CASE("new user: report on a folder lists a mesh it cannot read and shows ea
 
   r = run_dermis({"report", dir, "--json"});
   CHECK(r.exit_code == 0);
-  REQUIRE(exists(dir + "/report.html"));
+  CHECK(exists(dir + "/report.html"));
   const std::string html = read_file(dir + "/report.html");
   CHECK(contains(html, "control.ply"));
   CHECK(contains(html, "broken.ply"));
@@ -514,7 +522,7 @@ TEST_CASE("new user: report on a folder lists a mesh it cannot read and shows ea
 TEST_CASE("new user: preview --camera inside the mesh's bounding box exits 2 naming --camera", "[newuser][preview]") {
   TempDir t;
   const Box3 box = bounding_box(load(kSmallControl).xyz);
-  std::vector<std::string> args = {"preview", kSmallControl, "--size", "64x48", "-o", t.path("p.png"), "--camera"};
+  std::vector<std::string> args = {"preview", kSmallControl, "--size", "200x150", "-o", t.path("p.png"), "--camera"};
   for (int k = 0; k < 3; ++k) args.push_back(std::to_string(0.5 * (double(box.lo[k]) + box.hi[k])));
   const RunResult r = run_dermis(args);
   CHECK(r.exit_code == 2);

@@ -20,7 +20,7 @@ Run attach_fit(CLI::App* app, Common& common) {
   app->add_option("-o,--output", fs.output_path, "Output feature-based model (.ply)")->required();
   app->add_option("--placed", fs.placed_path, "Also write the scan feature points used (given and placed) as CSV");
   app->add_option("--on-model", fs.on_model_path, "Also write every feature point as it lies on the model (refine --landmarks reads it for the nose axis)");
-  app->add_option("--border-rings", fs.border_rings, "Border-extension rings added to the model (as dermis hierarchy; 0: none)")->check(CLI::Range(0, 8))->capture_default_str();
+  app->add_option("--border-rings", fs.border_rings, "Border-extension rings added to the model (dermis hierarchy adds 4; default 0: none)")->check(CLI::Range(0, 8))->capture_default_str();
   app->add_option("--border-width", fs.border_width, "Width of each ring, in boundary-edge lengths")->capture_default_str();
   app->add_option("--rbf", o->mode, "positions (thesis eq. 3.1) or displacements")->check(CLI::IsMember({"positions", "displacements"}))->capture_default_str();
   app->add_option("--max-off-surface", fs.max_off_surface, "Largest landmark distance to the scan, relative to its diagonal")->capture_default_str();

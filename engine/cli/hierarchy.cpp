@@ -40,6 +40,7 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     HierarchySettings& hs = o->hs;
+    check_output(hs.out_dir, {hs.scan_path, hs.landmarks_path, hs.generic_path, hs.features_path});
     hs.high_from_low = o->low4;
     hs.skin_fallback = o->fallback == "nearest";
     hs.projection = o->projection == "normal" ? ProjectionMode::kVertexNormal : ProjectionMode::kCylindrical;

@@ -18,6 +18,7 @@ Run attach_landmarks(CLI::App* app, Common& common) {
   app->add_option("-o,--output", al.output_path, "Output landmarks (name,x,y,z)")->required();
   app->add_option("--up", o->up, "Up axis of both models (default 0 1 0)")->expected(3);
   app->add_option("--forward", o->forward, "Where the faces look (default 0 0 1)")->expected(3);
+  app->add_option("--max-iterations", al.max_iterations, "ICP iterations at most")->check(CLI::Range(1, 100000))->capture_default_str();
   app->add_option("--trim", al.trim, "Drop ICP pairs farther than this many median distances")->check(CLI::Range(1.0, 100.0))->capture_default_str();
   add_common(app, common);
   return [o, &common] {
@@ -28,10 +29,11 @@ Run attach_landmarks(CLI::App* app, Common& common) {
     if (!o->forward.empty()) al.forward = {o->forward[0], o->forward[1], o->forward[2]};
     const AlignReport r = derive_landmarks(al);
     json j = {{"schema", "dermis.landmarks/1"}, {"output", al.output_path}, {"points", r.points.size()},
-              {"iterations", r.iterations}, {"scale", r.scale}, {"rms_rel", r.rms}, {"kept_fraction", r.kept_fraction},
+              {"iterations", r.iterations}, {"converged", r.converged}, {"last_change", r.last_change}, {"scale", r.scale}, {"rms_rel", r.rms}, {"kept_fraction", r.kept_fraction},
               {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
     emit(common, j, "derived " + std::to_string(r.points.size()) + " feature points in " + std::to_string(r.iterations) +
-                        " ICP iterations (scale " + std::to_string(r.scale) + ", rms " + std::to_string(100 * r.rms) +
+                        " ICP iterations, " + (r.converged ? std::string("converged") : "stopped at --max-iterations without converging (last change " + std::to_string(r.last_change) + "): check them with dermis preview SCAN --landmarks " + al.output_path) +
+                        " (scale " + std::to_string(r.scale) + ", rms " + std::to_string(100 * r.rms) +
                         " % of the diagonal, " + std::to_string(100 * r.kept_fraction) + " % of pairs kept) -> " + al.output_path + "\n");
     return 0;
   };

@@ -33,6 +33,8 @@ Run attach_preview(CLI::App* app, Common& common) {
   app->add_option("--range", o->range, "Heat-map maximum: auto (a percentile), an absolute distance, or N% of the reference's diagonal")->capture_default_str();
   app->add_option("--percentile", s.percentile, "Percentile of the distances for --range auto")->check(CLI::Range(0.5, 1.0))->capture_default_str();
   app->add_flag("--compare", s.compare, "With --against: panels reference | mesh | error");
+  app->add_option("--landmarks", s.landmarks_path, "Feature points (name,x,y,z CSV or MeshLab .pp) drawn as discs on every panel (a ring where the surface hides one)");
+  app->add_flag("!--own-frames,--same-frame", s.same_frame, "Panels share one frame, so sizes compare (default); --own-frames frames each on its own box");
   app->add_option("--camera", o->camera, "Eye position X Y Z (aimed at the bounding-box center; must lie outside the mesh's bounding box)")->expected(3);
   app->add_option("--up", o->up, "Up axis of the model (default 0 1 0)")->expected(3);
   app->add_option("--forward", o->forward, "Where the model looks (default 0 0 1)")->expected(3);
@@ -41,6 +43,7 @@ Run attach_preview(CLI::App* app, Common& common) {
     const auto t0 = Clock::now();
     PreviewSettings& s = o->s;
     require_extension(s.output_path, ".png", "a picture");
+    check_output(s.output_path, {});
     parse_image_size(o->size, &s.width, &s.height);
     if (o->views.empty()) o->views = {"front"};
     for (const std::string& v : o->views) s.views.push_back(parse_view(v));
@@ -56,7 +59,7 @@ Run attach_preview(CLI::App* app, Common& common) {
     json j = {{"schema", "dermis.preview/1"}, {"output", s.output_path}, {"width", r.width}, {"height", r.height},
               {"panels", r.panels}, {"views", o->views}, {"meshes", drawn},
               {"subject_vertices", r.first_vertices}, {"subject_triangles", r.first_triangles},
-              {"range", r.range}, {"metro", metro}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
+              {"range", r.range}, {"landmarks", r.landmarks}, {"same_frame", s.same_frame}, {"metro", metro}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
     std::string human = "wrote " + s.output_path + " (" + std::to_string(r.width) + "x" + std::to_string(r.height) + ")\n";
     for (const std::string& l : r.footer) human += "  " + l + "\n";
     emit(common, j, human);

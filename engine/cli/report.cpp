@@ -19,6 +19,7 @@ Run attach_report(CLI::App* app, Common& common) {
     const auto t0 = Clock::now();
     if (o->out.empty()) o->out = (std::filesystem::path(o->dir) / "report.html").string();
     require_extension(o->out, ".html", "a report");
+    check_output(o->out, {});
     const ReportSummary r = write_report(o->dir, o->out);
     json j = {{"schema", "dermis.report/1"}, {"output", o->out}, {"kind", r.kind}, {"images", r.images},
               {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};

@@ -4,11 +4,15 @@
 #include <tbb/task_arena.h>
 
 #include <cctype>
+#include <cerrno>
+#include <csignal>
+#include <unistd.h>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
 
 #include "formats/error.hpp"
+#include "formats/interrupt.hpp"
 #include "formats/text.hpp"
 
 namespace dermis::cli {
@@ -33,14 +37,42 @@ void add_min_coverage(CLI::App* app, double* minimum) {
 }
 
 void emit(const Common& c, const json& j, const std::string& human) {
+  throw_if_interrupted();  // an interrupted run reports nothing
   if (!c.quiet && !human.empty()) std::cout << human;
   if (c.json) std::cout << j.dump() << std::endl;
 }
 
 int thread_count() { return tbb::this_task_arena::max_concurrency(); }
 
+namespace {
+
+// Removes OUT.part-PID files (or folders) that a process killed before it could clean up left
+// beside `out` (PID no longer running), saying so on stderr.
+void remove_stale_parts(const std::string& out) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path p = fs::path(out).lexically_normal();
+  if (p.filename().empty()) p = p.parent_path();
+  const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+  const std::string prefix = p.filename().string() + ".part-";
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::string digits = name.substr(prefix.size());
+    if (digits.empty() || digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
+    const pid_t pid = static_cast<pid_t>(std::stol(digits));
+    if (pid == ::getpid() || ::kill(pid, 0) == 0 || errno != ESRCH) continue;
+    std::error_code rm;
+    fs::remove_all(it->path(), rm);
+    if (!rm) std::cerr << "dermis: note: removed " << it->path().string() << ", left by process " << pid << " (no longer running)\n";
+  }
+}
+
+}  // namespace
+
 void check_output(const std::string& out, std::initializer_list<std::string> inputs) {
   namespace fs = std::filesystem;
+  remove_stale_parts(out);
   std::error_code ec;
   if (!fs::exists(out, ec)) return;
   for (const std::string& in : inputs)

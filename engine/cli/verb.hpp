@@ -45,7 +45,8 @@ void add_common(CLI::App* app, Common& c);
 // The human summary on stdout (unless --quiet), then the JSON object as the last line (--json).
 void emit(const Common& c, const json& j, const std::string& human);
 int thread_count();
-// Refuses (WriteError) to write `out` over one of the inputs.
+// Refuses (WriteError) to write `out` over one of the inputs. Removes, with a note on stderr,
+// the OUT.part-PID left beside it by a process that no longer runs (a SIGKILL, a power cut).
 void check_output(const std::string& out, std::initializer_list<std::string> inputs);
 
 // Refuses (SettingsError, exit 2) an output name that does not end in `extension` (".png").

@@ -27,9 +27,9 @@ struct FitSettings {
   std::string on_model_path;
   RbfMode mode = RbfMode::kPositions;
   // Rings of border extension (kernels/border.hpp) added to the fitted model, each `border_width`
-  // boundary-edge lengths wide (dermis hierarchy's default: 4 rings, so the levels reach past a
-  // scan's border; 0: the thesis's feature-based model as it is).
-  int border_rings = 4;
+  // boundary-edge lengths wide (0, the default: the thesis's feature-based model as it is;
+  // dermis hierarchy adds 4, so the levels reach past a scan's border).
+  int border_rings = 0;
   double border_width = 1.0;
   double max_off_surface = 0.02;  // a given landmark farther than this x scan diagonal is an error
 };

@@ -98,7 +98,11 @@ AlignReport derive_landmarks(const AlignSettings& s) {
     const Eigen::Matrix4d next = Eigen::umeyama(src, dst, true);
     const double change = (next - T).cwiseAbs().maxCoeff();
     T = next;
-    if (change < 1e-7 * std::max(1.0, T.block<3, 1>(0, 3).cwiseAbs().maxCoeff())) break;
+    rep.last_change = change;
+    if (change < 1e-7 * std::max(1.0, T.block<3, 1>(0, 3).cwiseAbs().maxCoeff())) {
+      rep.converged = true;
+      break;
+    }
   }
   rep.iterations = std::min(rep.iterations, s.max_iterations);
   rep.scale = std::cbrt(T.topLeftCorner<3, 3>().determinant());

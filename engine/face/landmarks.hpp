@@ -26,6 +26,8 @@ struct AlignSettings {
 struct AlignReport {
   std::vector<Landmark> points;  // in feature order
   int iterations = 0;
+  bool converged = false;  // the transform settled before max_iterations
+  double last_change = 0;  // largest change of a transform entry in the last iteration
   double scale = 1;              // of the similarity
   double rms = 0;                // of the kept pairs at the end, relative to the scan's diagonal
   double kept_fraction = 0;      // of the generic vertices

@@ -7,6 +7,7 @@
 #include <array>
 
 #include "kernels/border.hpp"
+#include "kernels/mesh_stats.hpp"
 
 namespace dermis {
 
@@ -94,9 +95,10 @@ TriangleMesh simplify_mesh(const TriangleMesh& mesh, const SimplifySettings& set
   std::vector<float> xyz(3 * unique);
   meshopt_remapVertexBuffer(xyz.data(), mesh.xyz.data(), nv, 12, remap.data());
 
-  // The target counts the border extension's triangles (two per boundary edge): the core is
-  // collapsed to the target, then again from its own result to the target less its border,
-  // until the whole fits (a few passes, each on a mesh of about the target's size).
+  // The target counts the border extension's triangles (two per boundary edge): a first
+  // collapse to the target measures the border, a second one from the input to the target less
+  // that border (once more if the border grew). A target at or above the input's count copies
+  // the input, whose border then adds to it.
   float err = 0;
   bool sloppy = false, copied = false;
   std::vector<unsigned int> core = collapse(indices, xyz, settings.target_triangles, &err, &sloppy, &copied);
@@ -104,16 +106,17 @@ TriangleMesh simplify_mesh(const TriangleMesh& mesh, const SimplifySettings& set
   TriangleMesh r = compact(core, xyz);
   BorderExtension ext;
   TriangleMesh extended = settings.border_width > 0 ? extend_border(r, settings.border_width, 1, &ext) : r;
-  for (int pass = 0; pass < 4 && settings.border_width > 0 && extended.triangle_count() > settings.target_triangles; ++pass) {
+  for (int pass = 0; pass < 2 && !copied && extended.triangle_count() > settings.target_triangles; ++pass) {
     const std::size_t border = extended.triangle_count() - r.triangle_count();
     const std::size_t core_target = settings.target_triangles > border + 1 ? settings.target_triangles - border : 1;
-    bool pass_copied = false;
-    core = collapse(core, xyz, std::min(core_target, core.size() / 3 - 1), &err, &sloppy, &pass_copied);
-    copied = copied && pass_copied;
+    err = 0;
+    sloppy = false;
+    core = collapse(indices, xyz, core_target, &err, &sloppy, &copied);
     drop_fins_and_needles(&core);
     r = compact(core, xyz);
     extended = extend_border(r, settings.border_width, 1, &ext);
   }
+  if (settings.border_width <= 0) ext.boundary_edges = mesh_stats(r.xyz, r.triangles).boundary_edges;
   if (report) {
     report->boundary_edges = ext.boundary_edges;
     report->border_triangles = ext.added_triangles;

@@ -1,8 +1,9 @@
 // `dermis simplify`: a control model from a scan with meshoptimizer's edge-collapse simplifier
 // (quadric error), after welding vertices at identical positions so seams do not block it.
 // If the collapses stop above the target (topology locks them), meshopt_simplifySloppy finishes.
-// The target counts the triangles the border extension adds; a target at or above the input's
-// triangle count copies the (welded) input.
+// The target counts the triangles the border extension adds (the result has at most that many
+// when the collapses can reach it); a target at or above the input's triangle count copies the
+// (welded) input, to which the extension then adds its border.
 #pragma once
 
 #include "kernels/loop_subdivision.hpp"

@@ -10,6 +10,7 @@
 #include "engine/spatial/compare.hpp"
 #include "engine/spatial/surface_query.hpp"
 #include "formats/error.hpp"
+#include "formats/landmarks.hpp"
 #include "formats/mesh_io.hpp"
 
 namespace dermis {
@@ -71,6 +72,10 @@ PreviewReport preview(const PreviewSettings& s) {
   pic.height = s.height;
   pic.views = s.views.empty() ? std::vector<View>{parse_view("front")} : s.views;
   pic.camera = s.camera;
+  pic.same_frame = s.same_frame;
+  std::vector<Vec3> points;
+  if (!s.landmarks_path.empty())
+    for (const Landmark& l : read_landmarks(s.landmarks_path)) points.push_back(l.position);
   std::vector<TriangleMesh> meshes;
   for (const std::string& path : s.meshes) meshes.push_back(read_drawable(path, "the mesh has no triangles to draw"));
   PreviewReport rep;
@@ -106,6 +111,10 @@ PreviewReport preview(const PreviewSettings& s) {
     if (s.against.empty() || s.compare) pic.layers.push_back({&meshes[k], nullptr, 1, base_name(s.meshes[k])});
     if (!s.against.empty()) pic.layers.push_back({&meshes[k], &values[k], rep.range, "distance of " + base_name(s.meshes[k])});
   }
+  for (Layer& l : pic.layers)
+    if (!points.empty()) l.points = &points;
+  if (!points.empty()) pic.footer.push_back(std::to_string(points.size()) + " feature points of " + base_name(s.landmarks_path) + " (ring: hidden by the surface)");
+  rep.landmarks = points.size();
   Image img;
   try {
     img = render_picture(pic);

@@ -33,6 +33,8 @@ struct PreviewSettings {
   double percentile = 0.99;
   bool compare = false;  // with `against`: panels reference | mesh | error
   Camera camera;
+  bool same_frame = true;       // panels share one frame (the union of their boxes)
+  std::string landmarks_path;   // feature points (name,x,y,z CSV or .pp) drawn on every panel
 };
 
 // The Metro figures of one mesh against the reference.
@@ -55,6 +57,7 @@ struct PreviewReport {
   double range = 0;                                      // 0 without a reference
   std::vector<PreviewMetro> metro;
   std::vector<std::string> footer;  // the lines under the picture
+  std::size_t landmarks = 0;        // points drawn
 };
 
 // Throws InputError (a mesh), SettingsError (size, view, camera), WriteError.

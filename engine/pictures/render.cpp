@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 
@@ -20,6 +21,7 @@
 #pragma GCC diagnostic ignored "-Wunused-function"
 #pragma GCC diagnostic ignored "-Wsign-compare"
 #include <stb_easy_font.h>
+#include <stb_truetype.h>
 #include <stb_image.h>
 #include <stb_image_write.h>
 #pragma GCC diagnostic pop
@@ -69,6 +71,37 @@ void viridis(double t, std::uint8_t rgb[3]) {
   for (int k = 0; k < 3; ++k) rgb[k] = static_cast<std::uint8_t>(std::lround(kTable[i][k] * (1 - f) + kTable[i + 1][k] * f));
 }
 
+namespace {
+
+// Feature points as discs: filled where the point is the nearest surface along its ray (within
+// a thousandth of its distance), a ring where the surface hides it.
+void draw_points(Image* img, const std::vector<Vec3>& points, const TriangleScene& scene, const Vec3& eye, const Vec3& w,
+                 const Vec3& right, const Vec3& vup, double th, double aspect) {
+  const std::uint8_t fill[3] = {225, 35, 35}, edge[3] = {60, 0, 0};
+  const int radius = std::max(3, std::min(img->width, img->height) / 160);
+  for (const Vec3& q : points) {
+    const Vec3 rel = q - eye;
+    const double depth = dot(rel, w), dist = norm(rel);
+    if (!(depth > 0)) continue;
+    const double px = dot(rel, right) / depth, py = dot(rel, vup) / depth;
+    const double fx = (px / (th * aspect) + 1) / 2 * img->width - 0.5, fy = (1 - py / th) / 2 * img->height - 0.5;
+    const RTCRayHit rh = intersect(scene.get(), eye, rel * (1.0 / dist), std::numeric_limits<float>::infinity());
+    const bool visible = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID || double(rh.ray.tfar) >= dist * (1 - 1e-3);
+    const int cx = static_cast<int>(std::lround(fx)), cy = static_cast<int>(std::lround(fy));
+    for (int yy = cy - radius - 1; yy <= cy + radius + 1; ++yy)
+      for (int xx = cx - radius - 1; xx <= cx + radius + 1; ++xx) {
+        if (xx < 0 || yy < 0 || xx >= img->width || yy >= img->height) continue;
+        const double r = std::hypot(xx - fx, yy - fy);
+        if (r > radius + 0.5) continue;
+        const bool rim = r > radius - 1.0;
+        if (!visible && !rim) continue;
+        std::memcpy(img->at(xx, yy), rim ? edge : fill, 3);
+      }
+  }
+}
+
+}  // namespace
+
 RenderedView render_view(const Layer& layer, const View& view, const Camera& camera, int width, int height) {
   check_size(width, height);
   const TriangleMesh& m = *layer.mesh;
@@ -77,6 +110,7 @@ RenderedView render_view(const Layer& layer, const View& view, const Camera& cam
     throw std::invalid_argument("heat-map values: " + std::to_string(layer.values->size()) + " for " + std::to_string(m.vertex_count()) + " vertices");
   Box3 box;
   for (VertexIndex v : m.triangles) box.extend(m.xyz.data() + 3 * std::size_t(v));
+  if (camera.frame) box = *camera.frame;
   const Vec3 c{0.5 * (double(box.lo[0]) + box.hi[0]), 0.5 * (double(box.lo[1]) + box.hi[1]), 0.5 * (double(box.lo[2]) + box.hi[2])};
   const double radius = 0.5 * box.diagonal();
   if (!(radius > 0)) throw std::invalid_argument("the mesh is a single point: nothing to frame");
@@ -154,18 +188,46 @@ RenderedView render_view(const Layer& layer, const View& view, const Camera& cam
     }
   });
   for (std::size_t h : row_hits) out.hits += h;
+  if (layer.points) draw_points(&out.image, *layer.points, scene, eye, w, right, vup, th, aspect);
   return out;
 }
 
-int text_height(int scale) { return 9 * scale; }
+namespace {
 
-int text_width(const std::string& text, int scale) {
+// DejaVu Sans (Debian's fonts-dejavu-core) through stb_truetype, anti-aliased; without the font
+// file, stb_easy_font's 5x7 pixels scaled.
+constexpr const char* kFontPath = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+
+struct Font {
+  std::vector<unsigned char> ttf;
+  stbtt_fontinfo info{};
+  bool ok = false;
+};
+
+const Font& font() {
+  static const Font f = [] {
+    Font r;
+    std::FILE* in = std::fopen(kFontPath, "rb");
+    if (!in) return r;
+    unsigned char buf[1 << 16];
+    std::size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, in)) > 0) r.ttf.insert(r.ttf.end(), buf, buf + n);
+    std::fclose(in);
+    r.ok = !r.ttf.empty() && stbtt_InitFont(&r.info, r.ttf.data(), stbtt_GetFontOffsetForIndex(r.ttf.data(), 0)) != 0;
+    return r;
+  }();
+  return f;
+}
+
+// Pixel height of the font at a text scale (1: footers and bar labels, 2: panel titles).
+float pixel_height(int scale) { return scale <= 1 ? 14.0f : 19.0f; }
+
+int easy_width(const std::string& text, int scale) {
   std::string t = text;
   return stb_easy_font_width(t.data()) * scale;
 }
 
-int draw_text(Image* img, int x, int y, const std::string& text, int scale, const std::uint8_t rgb[3]) {
-  if (!rgb) rgb = kInk;
+void easy_draw(Image* img, int x, int y, const std::string& text, int scale, const std::uint8_t rgb[3]) {
   std::string t = text;
   std::vector<char> buf(t.size() * 300 + 64);
   unsigned char colour[4] = {255, 255, 255, 255};
@@ -185,7 +247,73 @@ int draw_text(Image* img, int x, int y, const std::string& text, int scale, cons
       for (int xx = x + int(x0 * sc); xx < x + int(x1 * sc); ++xx)
         if (xx >= 0 && yy >= 0 && xx < img->width && yy < img->height) std::memcpy(img->at(xx, yy), rgb, 3);
   }
-  return text_width(text, scale);
+}
+
+}  // namespace
+
+int text_height(int scale) {
+  if (!font().ok) return 9 * scale;
+  return static_cast<int>(std::ceil(pixel_height(scale) * 1.2f));
+}
+
+int text_width(const std::string& text, int scale) {
+  const Font& f = font();
+  if (!f.ok) return easy_width(text, scale);
+  const float sc = stbtt_ScaleForPixelHeight(&f.info, pixel_height(scale));
+  float x = 0;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    int advance = 0, bearing = 0;
+    stbtt_GetCodepointHMetrics(&f.info, static_cast<unsigned char>(text[i]), &advance, &bearing);
+    x += advance * sc;
+    if (i + 1 < text.size())
+      x += sc * stbtt_GetCodepointKernAdvance(&f.info, static_cast<unsigned char>(text[i]), static_cast<unsigned char>(text[i + 1]));
+  }
+  return static_cast<int>(std::ceil(x));
+}
+
+int draw_text(Image* img, int x, int y, const std::string& text, int scale, const std::uint8_t rgb[3]) {
+  if (!rgb) rgb = kInk;
+  const Font& f = font();
+  if (!f.ok) {
+    easy_draw(img, x, y, text, scale, rgb);
+    return easy_width(text, scale);
+  }
+  const float sc = stbtt_ScaleForPixelHeight(&f.info, pixel_height(scale));
+  int ascent = 0, descent = 0, gap = 0;
+  stbtt_GetFontVMetrics(&f.info, &ascent, &descent, &gap);
+  const int baseline = y + static_cast<int>(std::lround(ascent * sc)) + (text_height(scale) - static_cast<int>(std::lround((ascent - descent) * sc))) / 2;
+  float pen = static_cast<float>(x);
+  std::vector<unsigned char> glyph;
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const int cp = static_cast<unsigned char>(text[i]);
+    int advance = 0, bearing = 0, x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+    stbtt_GetCodepointHMetrics(&f.info, cp, &advance, &bearing);
+    stbtt_GetCodepointBitmapBox(&f.info, cp, sc, sc, &x0, &y0, &x1, &y1);
+    const int gw = x1 - x0, gh = y1 - y0;
+    if (gw > 0 && gh > 0) {
+      glyph.assign(std::size_t(gw) * gh, 0);
+      stbtt_MakeCodepointBitmap(&f.info, glyph.data(), gw, gh, gw, sc, sc, cp);
+      const int ox = static_cast<int>(std::lround(pen)) + x0, oy = baseline + y0;
+      for (int r = 0; r < gh; ++r)
+        for (int c = 0; c < gw; ++c) {
+          const int xx = ox + c, yy = oy + r;
+          const unsigned a = glyph[std::size_t(r) * gw + c];
+          if (!a || xx < 0 || yy < 0 || xx >= img->width || yy >= img->height) continue;
+          std::uint8_t* px = img->at(xx, yy);
+          for (int k = 0; k < 3; ++k) px[k] = static_cast<std::uint8_t>((rgb[k] * a + px[k] * (255 - a) + 127) / 255);
+        }
+    }
+    pen += advance * sc;
+    if (i + 1 < text.size()) pen += sc * stbtt_GetCodepointKernAdvance(&f.info, cp, static_cast<unsigned char>(text[i + 1]));
+  }
+  return static_cast<int>(std::ceil(pen)) - x;
+}
+
+std::string fit_text(const std::string& text, int width, int scale) {
+  if (text_width(text, scale) <= width) return text;
+  std::string t = text;
+  while (!t.empty() && text_width(t + "...", scale) > width) t.pop_back();
+  return t + "...";
 }
 
 void blit(Image* dst, const Image& src, int x, int y) {
@@ -229,7 +357,19 @@ Image render_picture(const Picture& p) {
     }
   const int th = text_height(2), label_h = th + 10;
   const int footer_h = p.footer.empty() ? 0 : int(p.footer.size()) * (text_height(1) + 5) + 10;
-  const int bar_w = heat ? 150 : 0;
+  // The colour bar's width: the bar, its ticks and its widest label (the top one, ">= ...").
+  std::vector<std::string> bar_labels;
+  if (heat)
+    for (int i = 0; i <= 4; ++i) {
+      const double v = max_value * i / 4.0;
+      std::string s = fmt(v) + (p.value_unit.empty() ? "" : " " + p.value_unit);
+      if (p.relative_to > 0) s += " (" + fmt(100 * v / p.relative_to) + "%)";
+      if (i == 4) s = ">= " + s;
+      bar_labels.push_back(s);
+    }
+  int widest = 0;
+  for (const std::string& l : bar_labels) widest = std::max(widest, text_width(l, 1));
+  const int bar_w = heat ? 12 + 20 + 6 + widest + 8 : 0;
   const int cell_w = (p.width - bar_w) / cols, cell_h = (p.height - footer_h) / rows - label_h;
   if (cell_w < 16 || cell_h < 16)
     throw SettingsError("--size", "image size " + std::to_string(p.width) + "x" + std::to_string(p.height) + " is too small for " +
@@ -240,31 +380,41 @@ Image render_picture(const Picture& p) {
     return (l.label.empty() ? std::string() : l.label + " - ") + std::to_string(l.mesh->triangle_count()) + " triangles - " +
            p.views[r].name;
   };
-  int scale = 2;  // one text size for every label
+  // One text size for every title: the full titles at 2, else at 1, else without the counts.
+  int scale = 2;
+  bool counts = true;
   for (int r = 0; r < rows; ++r)
     for (int c = 0; c < cols; ++c)
       if (text_width(label_of(r, c), 2) > cell_w - 12) scale = 1;
+  for (int r = 0; r < rows && scale == 1; ++r)
+    for (int c = 0; c < cols; ++c)
+      if (text_width(label_of(r, c), 1) > cell_w - 12) counts = false;
+  const auto title_of = [&](int r, int c) {
+    if (counts) return label_of(r, c);
+    const Layer& l = p.layers[c];
+    return (l.label.empty() ? std::string() : l.label + " - ") + p.views[r].name;
+  };
+  // Panels side by side share one frame (the union of their boxes), so sizes compare.
+  Camera camera = p.camera;
+  if (p.same_frame && !camera.eye) {
+    Box3 all;
+    for (const Layer& l : p.layers)
+      for (VertexIndex v : l.mesh->triangles) all.extend(l.mesh->xyz.data() + 3 * std::size_t(v));
+    camera.frame = all;
+  }
   for (int r = 0; r < rows; ++r)
     for (int c = 0; c < cols; ++c) {
-      const RenderedView v = render_view(p.layers[c], p.views[r], p.camera, cell_w, cell_h);
+      const RenderedView v = render_view(p.layers[c], p.views[r], camera, cell_w, cell_h);
       const int x0 = c * cell_w, y0 = r * (cell_h + label_h);
       blit(&img, v.image, x0, y0 + label_h);
-      draw_text(&img, x0 + 6, y0 + (label_h - text_height(scale)) / 2, label_of(r, c), scale);
+      draw_text(&img, x0 + 6, y0 + (label_h - text_height(scale)) / 2, fit_text(title_of(r, c), cell_w - 12, scale), scale);
     }
   if (heat) {
-    std::vector<std::string> labels;
-    for (int i = 0; i <= 4; ++i) {
-      const double v = max_value * i / 4.0;
-      std::string s = fmt(v) + (p.value_unit.empty() ? "" : " " + p.value_unit);
-      if (p.relative_to > 0) s += " (" + fmt(100 * v / p.relative_to) + "%)";
-      if (i == 4) s = ">= " + s;
-      labels.push_back(s);
-    }
     const int bar_h = std::max(16, p.height - footer_h - 2 * label_h);
-    draw_colour_bar(&img, cols * cell_w + 12, label_h, 20, bar_h, labels);
+    draw_colour_bar(&img, cols * cell_w + 12, label_h, 20, bar_h, bar_labels);
   }
   for (std::size_t i = 0; i < p.footer.size(); ++i)
-    draw_text(&img, 8, p.height - footer_h + 6 + int(i) * (text_height(1) + 5), p.footer[i], 1);
+    draw_text(&img, 8, p.height - footer_h + 6 + int(i) * (text_height(1) + 5), fit_text(p.footer[i], p.width - 16, 1), 1);
   return img;
 }
 

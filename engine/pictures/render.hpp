@@ -37,6 +37,7 @@ View parse_view(const std::string& text);
 struct Camera {
   Vec3 up{0, 1, 0}, forward{0, 0, 1};  // the model's frame
   std::optional<Vec3> eye;             // explicit eye position (aimed at the bbox center)
+  std::optional<Box3> frame;           // the box to frame instead of the mesh's own
   double fov_degrees = 30;
 };
 
@@ -46,6 +47,7 @@ struct Layer {
   const std::vector<float>* values = nullptr;  // per vertex; null: plain grey
   double max_value = 1;                        // colour scale [0, max_value]
   std::string label;
+  const std::vector<Vec3>* points = nullptr;   // drawn as discs (feature points); may be null
 };
 
 struct RenderedView {
@@ -61,10 +63,13 @@ RenderedView render_view(const Layer& layer, const View& view, const Camera& cam
 // viridis at t in [0, 1].
 void viridis(double t, std::uint8_t rgb[3]);
 
-// Text (stb_easy_font, scaled): draws `text` with its top-left corner at (x, y); returns its width.
+// Text (DejaVu Sans through stb_truetype, anti-aliased; stb_easy_font without the font file):
+// draws `text` with its top-left corner at (x, y); returns its width. Scale 1: 14 px, 2: 19 px.
 int draw_text(Image* img, int x, int y, const std::string& text, int scale = 2, const std::uint8_t rgb[3] = nullptr);
 int text_height(int scale = 2);
 int text_width(const std::string& text, int scale = 2);
+// `text`, or its longest start that fits `width` pixels followed by "...".
+std::string fit_text(const std::string& text, int width, int scale = 2);
 void blit(Image* dst, const Image& src, int x, int y);
 // A vertical colour bar (viridis, 0 at the bottom) with `ticks` labels from `labels`.
 void draw_colour_bar(Image* img, int x, int y, int w, int h, const std::vector<std::string>& labels);
@@ -80,6 +85,7 @@ struct Picture {
   std::vector<std::string> footer;
   std::string value_unit;            // label suffix of the colour bar
   double relative_to = 0;            // > 0: colour-bar labels also in % of this length
+  bool same_frame = true;            // every panel framed on the union of the layers' boxes
 };
 Image render_picture(const Picture& p);
 

@@ -24,7 +24,8 @@ DistanceStats one_way(const TriangleMesh& from, const SurfaceQuery& to) {
   every.reserve(n);
   for (std::size_t i = 0; i < n; ++i)
     if (used[i]) every.push_back(static_cast<std::uint32_t>(i));
-  const std::vector<std::uint32_t> idx = morton_order(from.xyz.data(), every);
+  std::vector<std::uint32_t> idx = morton_order(from.xyz.data(), every);  // positions into every
+  for (std::uint32_t& k : idx) k = every[k];                                  // now vertices
   // Distances in parallel, summed in vertex order: the figures are the same bits on every run.
   Buffer<double> d(n);
   parallel_for(idx.size(), 1024, [&](const IndexRange& r) {
