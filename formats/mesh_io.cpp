@@ -86,6 +86,12 @@ TriangleMesh read_mesh(const std::string& path) {
   throw InputError(path, "", "unknown mesh format (expected .ply, .obj, .stl or .drc)");
 }
 
+TriangleMesh read_valid_mesh(const std::string& path) {
+  TriangleMesh m = read_mesh(path);
+  validate_mesh(m, path);
+  return m;
+}
+
 void check_mesh_output(const std::string& path) {
   const std::string e = extension(path);
   if (e != "ply" && e != "obj" && e != "stl" && e != "drc")

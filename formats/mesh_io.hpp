@@ -27,6 +27,9 @@ TriangleMesh read_mesh(const std::string& path);
 // repeated for meshes built in memory); throws InputError naming `name`.
 void validate_mesh(const TriangleMesh& m, const std::string& name);
 
+// read_mesh, then validate_mesh: a mesh ready for the engine. Throws InputError.
+TriangleMesh read_valid_mesh(const std::string& path);
+
 // Refuses (SettingsError, exit 2) an output name whose extension is not a mesh format.
 void check_mesh_output(const std::string& path);
 

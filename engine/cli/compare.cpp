@@ -18,10 +18,8 @@ Run attach_compare(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     const auto t0 = Clock::now();
-    const TriangleMesh a = read_mesh(o->a);
-    validate_mesh(a, o->a);
-    const TriangleMesh b = read_mesh(o->b);
-    validate_mesh(b, o->b);
+    const TriangleMesh a = read_valid_mesh(o->a);
+    const TriangleMesh b = read_valid_mesh(o->b);
     if (a.triangle_count() == 0) throw InputError(o->a, "", "mesh has no triangles");
     if (b.triangle_count() == 0) throw InputError(o->b, "", "mesh has no triangles");
     const CompareReport r = compare_meshes(a, b);

@@ -22,9 +22,7 @@ Run attach_detail(CLI::App* app, Common& common) {
     const auto t0 = Clock::now();
     check_output(o->out, {o->refined, o->preliminary});
     require_extension(o->out, ".detail", "a skin detail");
-    const TriangleMesh r = read_mesh(o->refined), p = read_mesh(o->preliminary);
-    validate_mesh(r, o->refined);
-    validate_mesh(p, o->preliminary);
+    const TriangleMesh r = read_valid_mesh(o->refined), p = read_valid_mesh(o->preliminary);
     const Detail d = compute_detail(r, p, fingerprint_of(p), o->refined);
     write_detail(o->out, d);
     const double largest = largest_offset(d);

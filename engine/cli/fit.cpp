@@ -27,8 +27,7 @@ Run attach_fit(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     FitSettings& fs = o->fs;
-    check_output(fs.output_path, {fs.scan_path, fs.generic_path, fs.landmarks_path, fs.features_path});
-    check_mesh_output(fs.output_path);
+    check_mesh_verb_output(fs.output_path, {fs.scan_path, fs.generic_path, fs.landmarks_path, fs.features_path});
     if (!fs.placed_path.empty()) require_extension(fs.placed_path, ".csv", "the feature points");
     if (!fs.on_model_path.empty()) require_extension(fs.on_model_path, ".csv", "the feature points");
     fs.mode = o->mode == "displacements" ? RbfMode::kDisplacements : RbfMode::kPositions;

@@ -19,8 +19,7 @@ Run attach_generate(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     const auto t0 = Clock::now();
-    check_mesh_output(o->out);
-    check_output(o->out, {});
+    check_mesh_verb_output(o->out, {});
     const TriangleMesh m = generate_scan_like(o->triangles, o->seed);
     write_mesh(o->out, m, "dermis generate (procedural scan-like surface, derived data)");
     json j = {{"schema", "dermis.generate/1"}, {"output", o->out}, {"output_vertices", m.vertex_count()},

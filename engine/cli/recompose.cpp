@@ -18,10 +18,8 @@ Run attach_recompose(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     const auto t0 = Clock::now();
-    check_output(o->out, {o->preliminary, o->detail});
-    check_mesh_output(o->out);
-    const TriangleMesh p = read_mesh(o->preliminary);
-    validate_mesh(p, o->preliminary);
+    check_mesh_verb_output(o->out, {o->preliminary, o->detail});
+    const TriangleMesh p = read_valid_mesh(o->preliminary);
     const TriangleMesh r = recompose(p, fingerprint_of(p), read_detail(o->detail), o->detail);
     write_mesh(o->out, r, "dermis recompose");
     json j = {{"schema", "dermis.recompose/1"}, {"output", o->out}, {"subject_vertices", p.vertex_count()},

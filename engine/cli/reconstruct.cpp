@@ -26,8 +26,7 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     ReconstructSettings& rs = o->rs;
-    check_output(rs.output_path, {rs.skin_path, rs.control_path});
-    check_mesh_output(rs.output_path);
+    check_mesh_verb_output(rs.output_path, {rs.skin_path, rs.control_path});
     if (o->levels >= 0) rs.subdivide_levels = o->levels;
     if (!o->direction.empty()) rs.direction = parse_direction(o->direction);
     if (o->offsets == "control-size") rs.offset_scale = ReconstructSettings::OffsetScale::kControlSize;

@@ -25,8 +25,7 @@ Run attach_refine(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     RefineSettings& rf = o->rf;
-    check_output(rf.output_path, {rf.preliminary_path, rf.scan_path});
-    check_mesh_output(rf.output_path);
+    check_mesh_verb_output(rf.output_path, {rf.preliminary_path, rf.scan_path});
     rf.mode = o->mode == "normal" ? ProjectionMode::kVertexNormal : ProjectionMode::kCylindrical;
     if (!o->center.empty()) rf.center = Vec3{o->center[0], o->center[1], o->center[2]};
     if (!o->up.empty()) rf.up = {o->up[0], o->up[1], o->up[2]};

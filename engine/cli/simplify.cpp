@@ -25,10 +25,8 @@ Run attach_simplify(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     const auto t0 = Clock::now();
-    check_output(o->out, {o->in});
-    check_mesh_output(o->out);
-    TriangleMesh m = read_mesh(o->in);
-    validate_mesh(m, o->in);
+    check_mesh_verb_output(o->out, {o->in});
+    TriangleMesh m = read_valid_mesh(o->in);
     const double t_read = since(t0);
     std::size_t target = o->triangles;
     if (!target && o->fraction > 0) target = static_cast<std::size_t>(o->fraction * double(m.triangle_count()));

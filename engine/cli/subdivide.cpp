@@ -18,10 +18,8 @@ Run attach_subdivide(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     const auto t0 = Clock::now();
-    check_output(o->out, {o->in});
-    check_mesh_output(o->out);
-    TriangleMesh m = read_mesh(o->in);
-    validate_mesh(m, o->in);
+    check_mesh_verb_output(o->out, {o->in});
+    TriangleMesh m = read_valid_mesh(o->in);
     const TriangleMesh out = loop_subdivide(m, o->levels, tbb_for);
     write_mesh(o->out, out, "dermis subdivide --levels " + std::to_string(o->levels));
     json j = {{"schema", "dermis.subdivide/1"}, {"input", o->in}, {"output", o->out}, {"subject_vertices", m.vertex_count()}, {"subject_triangles", m.triangle_count()},

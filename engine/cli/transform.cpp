@@ -21,10 +21,8 @@ Run attach_transform(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     const auto t0 = Clock::now();
-    check_output(o->out, {o->in});
-    check_mesh_output(o->out);
-    TriangleMesh m = read_mesh(o->in);
-    validate_mesh(m, o->in);
+    check_mesh_verb_output(o->out, {o->in});
+    TriangleMesh m = read_valid_mesh(o->in);
     Similarity t;
     t.scale = o->scale;
     if (!o->rotate.empty()) t.rotate_degrees = {o->rotate[0], o->rotate[1], o->rotate[2]};

@@ -13,6 +13,7 @@
 
 #include "formats/error.hpp"
 #include "formats/interrupt.hpp"
+#include "formats/mesh_io.hpp"
 #include "formats/text.hpp"
 
 namespace dermis::cli {
@@ -78,6 +79,11 @@ void check_output(const std::string& out, std::initializer_list<std::string> inp
   for (const std::string& in : inputs)
     if (!in.empty() && fs::equivalent(out, in, ec))
       throw WriteError("refusing to overwrite the input " + in + " with the output");
+}
+
+void check_mesh_verb_output(const std::string& out, std::initializer_list<std::string> inputs) {
+  check_output(out, inputs);
+  check_mesh_output(out);
 }
 
 void require_extension(const std::string& path, const char* extension, const char* what) {

@@ -49,6 +49,9 @@ int thread_count();
 // the OUT.part-PID left beside it by a process that no longer runs (a SIGKILL, a power cut).
 void check_output(const std::string& out, std::initializer_list<std::string> inputs);
 
+// check_output, then check_mesh_output: the checks of a verb that writes a mesh.
+void check_mesh_verb_output(const std::string& out, std::initializer_list<std::string> inputs);
+
 // Refuses (SettingsError, exit 2) an output name that does not end in `extension` (".png").
 void require_extension(const std::string& path, const char* extension, const char* what);
 

@@ -19,8 +19,7 @@ namespace dermis {
 
 FitReport fit_feature_model(const FitSettings& s) {
   const auto t0 = Clock::now();
-  const TriangleMesh scan = read_mesh(s.scan_path);
-  validate_mesh(scan, s.scan_path);
+  const TriangleMesh scan = read_valid_mesh(s.scan_path);
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   const SurfaceQuery surface(scan);
   FitReport rep = fit_feature_model(s, scan, surface);
@@ -31,8 +30,7 @@ FitReport fit_feature_model(const FitSettings& s) {
 FitReport fit_feature_model(const FitSettings& s, const TriangleMesh& scan, const SurfaceQuery& surface) {
   const auto t0 = Clock::now();
   FitReport rep;
-  const TriangleMesh generic = read_mesh(s.generic_path);
-  validate_mesh(generic, s.generic_path);
+  const TriangleMesh generic = read_valid_mesh(s.generic_path);
   const std::vector<FeaturePoint> features = read_features(s.features_path, generic.vertex_count());
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   const std::vector<Landmark> marks = read_landmarks(s.landmarks_path);

@@ -147,8 +147,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   // The scene is released before the 3D skins (the skin on the high level is the run's peak of
   // memory); the skins cut their tiles from the scan in memory.
   auto t = Clock::now();
-  const TriangleMesh scan = read_mesh(s.scan_path);
-  validate_mesh(scan, s.scan_path);
+  const TriangleMesh scan = read_valid_mesh(s.scan_path);
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   const double diag = bounding_box(scan.xyz).diagonal();
   auto scan_scene_owner = std::make_unique<TriangleScene>(scan);

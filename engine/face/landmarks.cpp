@@ -20,10 +20,8 @@ namespace dermis {
 
 AlignReport derive_landmarks(const AlignSettings& s) {
   const auto t0 = Clock::now();
-  const TriangleMesh scan = read_mesh(s.scan_path);
-  validate_mesh(scan, s.scan_path);
-  const TriangleMesh generic = read_mesh(s.generic_path);
-  validate_mesh(generic, s.generic_path);
+  const TriangleMesh scan = read_valid_mesh(s.scan_path);
+  const TriangleMesh generic = read_valid_mesh(s.generic_path);
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   if (generic.vertex_count() < 4) throw InputError(s.generic_path, "", "generic model has fewer than 4 vertices");
   const std::vector<FeaturePoint> features = read_features(s.features_path, generic.vertex_count());

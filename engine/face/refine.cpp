@@ -34,10 +34,8 @@ double nearest_hit(RTCScene scene, const Vec3& o, const Vec3& dir, double tfar, 
 
 RefineReport refine_model(const RefineSettings& s) {
   const auto t0 = Clock::now();
-  const TriangleMesh pre = read_mesh(s.preliminary_path);
-  validate_mesh(pre, s.preliminary_path);
-  const TriangleMesh scan = read_mesh(s.scan_path);
-  validate_mesh(scan, s.scan_path);
+  const TriangleMesh pre = read_valid_mesh(s.preliminary_path);
+  const TriangleMesh scan = read_valid_mesh(s.scan_path);
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   const TriangleScene scene(scan);
   RefineReport rep = refine_model(s, pre, scan, scene);

@@ -44,8 +44,7 @@ void parse_image_size(const std::string& text, int* width, int* height) {
 namespace {
 
 TriangleMesh read_drawable(const std::string& path, const char* what) {
-  TriangleMesh m = read_mesh(path);
-  validate_mesh(m, path);
+  TriangleMesh m = read_valid_mesh(path);
   if (m.triangle_count() == 0) throw InputError(path, "", what);
   return m;
 }

@@ -107,8 +107,7 @@ class Page {
 };
 
 TriangleMesh load(const std::string& path) {
-  TriangleMesh m = read_mesh(path);
-  validate_mesh(m, path);
+  TriangleMesh m = read_valid_mesh(path);
   return m;
 }
 

@@ -92,8 +92,7 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   rep.subdivide_levels = s.subdivide_levels.value_or(static_cast<int>(h.params.subdivide_levels));
 
   auto t = Clock::now();
-  const TriangleMesh base = read_mesh(s.control_path);
-  validate_mesh(base, s.control_path);
+  const TriangleMesh base = read_valid_mesh(s.control_path);
   rep.seconds_read_control = since(t);
   t = Clock::now();
   const Control control = prepare_control(base, rep.subdivide_levels, h.params.normals);
