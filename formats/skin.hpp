@@ -29,7 +29,8 @@
 namespace dermis {
 
 constexpr std::uint16_t kSkinMajor = 1;
-// 1.1: the control's face hash is over its face list renumbered by first use (1.0: as listed).
+// 1.1: the control's face hash is that of the control before subdivision, its face list
+// renumbered by first use, followed by the level count (1.0: the subdivided face list as listed).
 constexpr std::uint16_t kSkinMinor = 1;
 constexpr std::uint32_t kSkinEncodingFloat32 = 1;
 

@@ -67,7 +67,15 @@ Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting we
   // than the main one hold at most 64 MB).
   tbb::task_group side;
   side.run([&] {
-    c.fingerprint = fingerprint_of(c.mesh);
+    // The subdivided structure follows from the base's and the level count: hashing the base
+    // (4^levels times smaller) instead of the subdivided face list costs a 16th of it at 2 levels.
+    c.fingerprint = fingerprint_of(c.base);
+    c.fingerprint.vertices = c.mesh.vertex_count();
+    c.fingerprint.triangles = c.mesh.triangle_count();
+    if (levels > 0) {
+      const std::uint32_t l = static_cast<std::uint32_t>(levels);
+      c.fingerprint.face_hash = fnv1a64(&l, sizeof l, c.fingerprint.face_hash);
+    }
     c.diagonal = bounding_box(c.mesh.xyz).diagonal();
   });
   side.run([&] {

@@ -43,7 +43,9 @@ std::uint64_t face_hash_as_listed(const TriangleMesh& m);
 bool same_structure(const ControlFingerprint& recorded, std::uint16_t skin_minor, const TriangleMesh& mesh,
                     const ControlFingerprint& fingerprint);
 
-// Subdivides `base` `levels` times (Loop) and computes normals and fingerprint.
+// Subdivides `base` `levels` times (Loop) and computes normals and fingerprint: the subdivided
+// counts, and fingerprint_of(base)'s hash with the level count hashed after it (levels > 0), the
+// subdivided structure being a function of those two.
 Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting);
 
 // The mapping data (kernels/mapping.hpp) of triangle t of the subdivided control, and of all of
