@@ -203,7 +203,7 @@ struct SkinReader::Impl {
 
 SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   Impl& m = *impl_;
-  if (m.src.size() == 0) m.fail(0, "empty file");
+  if (m.src.size() == 0) m.fail(0, "empty file, not a dermis skin (nothing was written to it)");
   if (m.src.size() < 16) m.fail(0, "too short for a dermis skin (" + std::to_string(m.src.size()) + " bytes)");
   const unsigned char* p = m.src.need(16, "skin header");
   if (std::memcmp(p, kMagic, 8) != 0) m.fail(0, "wrong magic number: not a dermis .skin file");

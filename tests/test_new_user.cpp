@@ -529,3 +529,537 @@ TEST_CASE("new user: preview --camera inside the mesh's bounding box exits 2 nam
   CHECK(contains(r.err, "--camera"));
   CHECK_FALSE(exists(t.path("p.png")));
 }
+
+// ---- Issue 16, parts 2 and 3 (412a226, 1406782): unknown verbs, short skins, stdin, names in
+// the JSON, the README's step-by-step recipe, ICP convergence, preview --landmarks, one frame for
+// panels side by side, stale .part-PID, pictures that fit, quiet interrupts, simplify copies. ----
+
+#include <unistd.h>
+
+#include <set>
+
+#include "engine/pictures/render.hpp"
+#include "formats/landmarks.hpp"
+
+namespace {
+
+constexpr std::uint8_t kBackgroundGrey = 246;  // the pictures' background (engine/pictures/render.cpp)
+
+bool background(const Image& img, int x, int y) {
+  const std::uint8_t* p = img.at(x, y);
+  return p[0] == kBackgroundGrey && p[1] == kBackgroundGrey && p[2] == kBackgroundGrey;
+}
+
+// Pixels other than the background in [x0, x1) x [y0, y1).
+std::size_t inked(const Image& img, int x0, int y0, int x1, int y1) {
+  std::size_t n = 0;
+  for (int y = y0; y < y1; ++y)
+    for (int x = x0; x < x1; ++x) n += background(img, x, y) ? 0 : 1;
+  return n;
+}
+
+// About the landmark discs' fill (225, 35, 35).
+bool landmark_red(const Image& img, int x, int y) {
+  const std::uint8_t* p = img.at(x, y);
+  return std::abs(int(p[0]) - 225) <= 12 && std::abs(int(p[1]) - 35) <= 12 && std::abs(int(p[2]) - 35) <= 12;
+}
+
+// Groups of landmark-red pixels touching (8-neighbours): one per visible disc, unless two overlap.
+std::size_t red_blobs(const Image& img, std::size_t* pixels) {
+  std::vector<char> seen(std::size_t(img.width) * img.height, 0);
+  std::size_t blobs = 0;
+  *pixels = 0;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x) {
+      if (seen[std::size_t(y) * img.width + x] || !landmark_red(img, x, y)) continue;
+      ++blobs;
+      std::vector<std::pair<int, int>> stack = {{x, y}};
+      seen[std::size_t(y) * img.width + x] = 1;
+      while (!stack.empty()) {
+        const auto [cx, cy] = stack.back();
+        stack.pop_back();
+        ++*pixels;
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int nx = cx + dx, ny = cy + dy;
+            if (nx < 0 || ny < 0 || nx >= img.width || ny >= img.height) continue;
+            char& s = seen[std::size_t(ny) * img.width + nx];
+            if (s || !landmark_red(img, nx, ny)) continue;
+            s = 1;
+            stack.push_back({nx, ny});
+          }
+      }
+    }
+  return blobs;
+}
+
+// The colour bar's left column, found on row `y` (between two of its labels) from the right:
+// the first run of pixels other than the background.
+int colour_bar_left(const Image& img, int y, int* width) {
+  int x = img.width - 1;
+  while (x >= 0 && background(img, x, y)) --x;
+  const int right = x;
+  while (x >= 0 && !background(img, x, y)) --x;
+  *width = right - x;
+  return x + 1;
+}
+
+// Runs dermis with `bytes` on its stdin through a pipe (what `cat FILE | dermis ...` does).
+RunResult run_dermis_piped(const std::vector<std::string>& args, const std::string& bytes) {
+  TempDir io;
+  int fds[2];
+  REQUIRE(::pipe(fds) == 0);
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_adddup2(&fa, fds[0], 0);
+  posix_spawn_file_actions_addclose(&fa, fds[0]);
+  posix_spawn_file_actions_addclose(&fa, fds[1]);
+  posix_spawn_file_actions_addopen(&fa, 1, io.path("stdout").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&fa, 2, io.path("stderr").c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::vector<std::string> all = {DERMIS_BINARY};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, DERMIS_BINARY, &fa, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  ::close(fds[0]);
+  REQUIRE(rc == 0);
+  // The child reads while we write; a reader that stops early gives EPIPE, which ends the feed.
+  struct sigaction ignore {}, old {};
+  ignore.sa_handler = SIG_IGN;
+  sigaction(SIGPIPE, &ignore, &old);
+  for (std::size_t done = 0; done < bytes.size();) {
+    const ssize_t n = ::write(fds[1], bytes.data() + done, bytes.size() - done);
+    if (n <= 0) break;
+    done += std::size_t(n);
+  }
+  ::close(fds[1]);
+  sigaction(SIGPIPE, &old, nullptr);
+  int status = 0;
+  REQUIRE(waitpid(pid, &status, 0) == pid);
+  RunResult r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
+  r.out = read_file(io.path("stdout"));
+  r.err = read_file(io.path("stderr"));
+  return r;
+}
+
+// The PID of a process that ran and is gone (spawned, waited for and reaped).
+pid_t finished_pid() {
+  pid_t pid = -1;
+  char t[] = "/bin/true";
+  char* argv[] = {t, nullptr};
+  REQUIRE(posix_spawn(&pid, t, nullptr, nullptr, argv, environ) == 0);
+  int status = 0;
+  REQUIRE(waitpid(pid, &status, 0) == pid);
+  return pid;
+}
+
+std::size_t csv_rows(const std::string& path) { return read_landmarks(path).size(); }
+
+}  // namespace
+
+TEST_CASE("new user: an unknown verb is named, with the verbs there are, exit 2", "[newuser][cli]") {
+  for (const std::vector<std::string>& args : {std::vector<std::string>{"frobnicate"}, std::vector<std::string>{"frobnicate", "x.ply", "--json"}}) {
+    INFO("dermis " << args.size() << " arguments");
+    const RunResult r = run_dermis(args);
+    CHECK(r.exit_code == 2);
+    CHECK(contains(r.err, "frobnicate"));  // was "A subcommand is required"
+    CHECK_FALSE(contains(r.err, "A subcommand is required"));
+    for (const char* verb : {"simplify", "subdivide", "compare", "info", "fit", "refine", "preview", "landmarks", "hierarchy", "transform"})
+      CHECK(contains(r.err, verb));
+    CHECK(r.out.empty());
+  }
+}
+
+TEST_CASE("new user: info on an empty or a 4-byte .skin says the skin is empty or truncated, exit 3", "[newuser][info]") {
+  TempDir t;
+  write_file(t.path("empty.skin"), "");
+  write_file(t.path("four.skin"), "DRMS");
+  for (const char* name : {"empty.skin", "four.skin"}) {
+    INFO(name);
+    const RunResult r = run_dermis({"info", t.path(name)});
+    INFO(r.err);
+    CHECK(r.exit_code == 3);
+    CHECK(contains(r.err, name));
+    CHECK_FALSE(contains(r.err, "unknown mesh format"));  // it is a skin, not a mesh
+    // What is said of it, the file's name left out (it holds "empty" itself).
+    std::string said = r.err;
+    for (std::size_t at; (at = said.find(t.path(name))) != std::string::npos;) said.erase(at, t.path(name).size());
+    if (std::string(name) == "empty.skin")
+      CHECK(contains(said, "empty"));
+    else
+      CHECK((contains(said, "too short") || contains(said, "truncated")));
+  }
+  const RunResult r = run_dermis({"info", t.path("four.skin")});
+  CHECK(contains(r.err, "4 bytes"));
+  CHECK(contains(r.err, "dermis skin"));
+}
+
+TEST_CASE("new user: the JSON of transform and subdivide names input and output; preview's lists every mesh drawn", "[newuser][json]") {
+  TempDir t;
+  RunResult r = run_dermis({"transform", kSmallControl, "--scale", "2", "-o", t.path("t.ply"), "--json"});
+  REQUIRE(r.exit_code == 0);
+  json j = last_json(r);
+  CHECK(j.value("input", "") == kSmallControl);
+  CHECK(j.value("output", "") == t.path("t.ply"));
+
+  r = run_dermis({"subdivide", kSmallControl, "--levels", "1", "-o", t.path("s.ply"), "--json"});
+  REQUIRE(r.exit_code == 0);
+  j = last_json(r);
+  CHECK(j.value("input", "") == kSmallControl);
+  CHECK(j.value("output", "") == t.path("s.ply"));
+
+  // Two meshes against a reference: three meshes drawn, the reference last.
+  r = run_dermis({"preview", kSmallControl, t.path("s.ply"), "--against", kSmallScan, "--compare", "--size", "900x300", "-o",
+                  t.path("p.png"), "--json"});
+  REQUIRE(r.exit_code == 0);
+  j = last_json(r);
+  REQUIRE(j.contains("meshes"));
+  REQUIRE(j["meshes"].size() == 3);
+  const std::vector<std::string> files = {kSmallControl, t.path("s.ply"), kSmallScan};
+  for (std::size_t k = 0; k < 3; ++k) {
+    INFO(files[k]);
+    const json info = info_of(files[k]);
+    CHECK(j["meshes"][k]["file"] == files[k]);
+    CHECK(j["meshes"][k]["vertices"] == info["stats"]["vertices"]);
+    CHECK(j["meshes"][k]["triangles"] == info["stats"]["triangles"]);
+  }
+  // One mesh alone: one entry.
+  r = run_dermis({"preview", kSmallScan, "--size", "300x200", "-o", t.path("one.png"), "--json"});
+  REQUIRE(r.exit_code == 0);
+  j = last_json(r);
+  REQUIRE(j.contains("meshes"));
+  REQUIRE(j["meshes"].size() == 1);
+  CHECK(j["meshes"][0]["file"] == kSmallScan);
+  CHECK(j["meshes"][0]["triangles"] == 1092);
+}
+
+TEST_CASE("new user: the README's step-by-step recipe gives hierarchy's low, medium and high levels exactly", "[newuser][hierarchy][recipe]") {
+  TempDir t;
+  const std::string scan = ict("identity003"), lm = ict_landmarks("identity003");
+  const RunResult h = run_dermis({"hierarchy", scan, "--landmarks", lm, "--generic", generic_mesh(), "--features", generic_features(),
+                                  "--no-skins", "-o", t.path("H"), "-q"});
+  REQUIRE(h.exit_code == 0);
+  // README.md, "The face hierarchy ... step by step", with high as medium is made from low.
+  const std::vector<std::vector<std::string>> recipe = {
+      {"fit", scan, "--landmarks", lm, "--generic", generic_mesh(), "--features", generic_features(), "--border-rings", "4", "--on-model",
+       t.path("fp.csv"), "-o", t.path("feature_based.ply")},
+      {"subdivide", t.path("feature_based.ply"), "--levels", "1", "-o", t.path("preliminary_low.ply")},
+      {"refine", t.path("preliminary_low.ply"), "--scan", scan, "--landmarks", t.path("fp.csv"), "-o", t.path("low.ply")},
+      {"subdivide", t.path("low.ply"), "--levels", "2", "-o", t.path("preliminary_medium.ply")},
+      {"refine", t.path("preliminary_medium.ply"), "--scan", scan, "--landmarks", t.path("fp.csv"), "-o", t.path("medium.ply")},
+      {"subdivide", t.path("medium.ply"), "--levels", "2", "-o", t.path("preliminary_high.ply")},
+      {"refine", t.path("preliminary_high.ply"), "--scan", scan, "--landmarks", t.path("fp.csv"), "-o", t.path("high.ply")},
+  };
+  for (const auto& args : recipe) {
+    INFO("dermis " + args[0] + " -o " + args.back());
+    const RunResult r = run_dermis(args);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+  }
+  for (const char* level : {"feature_based", "low", "medium", "high"}) {
+    INFO(level);
+    const TriangleMesh mine = load(t.path(std::string(level) + ".ply")), theirs = load(t.path("H/" + std::string(level) + ".ply"));
+    REQUIRE(mine.vertex_count() == theirs.vertex_count());
+    CHECK((mine.triangles == theirs.triangles));
+    CHECK((mine.xyz == theirs.xyz));  // every vertex position, to the bit
+  }
+}
+
+TEST_CASE("new user: landmarks says whether ICP converged; --max-iterations 1 does not", "[newuser][landmarks]") {
+  TempDir t;
+  const std::string scan = ict("identity003");
+  const std::vector<std::string> common = {"landmarks", scan, "--generic", generic_mesh(), "--features", generic_features()};
+  const auto run = [&](const std::string& iterations, const std::string& out) {
+    std::vector<std::string> a = common;
+    a.insert(a.end(), {"--max-iterations", iterations, "-o", t.path(out), "--json"});
+    return run_dermis(a);
+  };
+  // The default run says one or the other, and the JSON agrees with the text.
+  std::vector<std::string> a = common;
+  a.insert(a.end(), {"-o", t.path("default.csv"), "--json"});
+  RunResult r = run_dermis(a);
+  REQUIRE(r.exit_code == 0);
+  json j = last_json(r);
+  CHECK(j.contains("converged"));
+  if (j.contains("converged")) CHECK(contains(r.out, "without converging") == !j["converged"].get<bool>());
+
+  // Settles in about 220 iterations.
+  r = run("1000", "settled.csv");
+  REQUIRE(r.exit_code == 0);
+  j = last_json(r);
+  REQUIRE(j.contains("converged"));
+  CHECK(j["converged"] == true);
+  CHECK(j["iterations"].get<int>() < 1000);
+  CHECK(contains(r.out, "converged"));
+  CHECK_FALSE(contains(r.out, "without converging"));
+
+  r = run("1", "one.csv");
+  REQUIRE(r.exit_code == 0);
+  j = last_json(r);
+  REQUIRE(j.contains("converged"));
+  CHECK(j["converged"] == false);
+  CHECK(j["iterations"] == 1);
+  CHECK(contains(r.out, "without converging"));
+  CHECK(csv_rows(t.path("one.csv")) == 68);  // the points are still written
+}
+
+TEST_CASE("new user: preview --landmarks draws the points, red discs on the face; the JSON counts them", "[newuser][preview]") {
+  TempDir t;
+  const std::string scan = ict("identity003"), lm = ict_landmarks("identity003");
+  const std::size_t points = csv_rows(lm);
+  REQUIRE(points == 68);
+  RunResult r = run_dermis({"preview", scan, "--size", "600x500", "-o", t.path("plain.png"), "--json"});
+  REQUIRE(r.exit_code == 0);
+  r = run_dermis({"preview", scan, "--landmarks", lm, "--size", "600x500", "-o", t.path("points.png"), "--json"});
+  REQUIRE(r.exit_code == 0);
+  const json j = last_json(r);
+  CHECK(j.value("landmarks", std::size_t(0)) == points);
+  const Image plain = read_png(t.path("plain.png")), marked = read_png(t.path("points.png"));
+  REQUIRE(plain.width == marked.width);
+  REQUIRE(plain.height == marked.height);
+  CHECK((plain.rgb != marked.rgb));
+  std::size_t plain_red = 0, red = 0;
+  red_blobs(plain, &plain_red);
+  const std::size_t blobs = red_blobs(marked, &red);
+  INFO(blobs << " red discs, " << red << " red pixels");
+  CHECK(plain_red == 0);         // a grey face has none
+  CHECK(blobs >= points / 3);    // most points seen from the front, a few merged or hidden (rings)
+  CHECK(blobs <= points);
+  CHECK(red >= 9 * blobs);       // discs, not stray pixels
+  // Each disc on the face: inside the box of the face's pixels in the plain picture (the same
+  // frame; the picture with points only adds a footer line, so the face is a little smaller).
+  int lo_x = plain.width, hi_x = -1, lo_y = plain.height, hi_y = -1;
+  for (int y = 40; y < plain.height; ++y)
+    for (int x = 0; x < plain.width; ++x)
+      if (!background(plain, x, y)) {
+        lo_x = std::min(lo_x, x), hi_x = std::max(hi_x, x);
+        lo_y = std::min(lo_y, y), hi_y = std::max(hi_y, y);
+      }
+  std::size_t outside = 0;
+  for (int y = 0; y < marked.height; ++y)
+    for (int x = 0; x < marked.width; ++x)
+      if (landmark_red(marked, x, y) && (x < lo_x - 5 || x > hi_x + 5 || y < lo_y - 5 || y > hi_y + 5)) ++outside;
+  CHECK(outside == 0);
+
+  // One point on the camera's axis in front of the face (front view: aimed at the box's center
+  // along +z): one disc, at the middle of the picture's width.
+  Box3 box;
+  const TriangleMesh face = load(scan);
+  for (VertexIndex v : face.triangles) box.extend(face.xyz.data() + 3 * std::size_t(v));
+  const double cx = 0.5 * (double(box.lo[0]) + box.hi[0]), cy = 0.5 * (double(box.lo[1]) + box.hi[1]);
+  const double z = double(box.hi[2]) + 0.02 * box.diagonal();
+  char row[160];
+  std::snprintf(row, sizeof row, "name,x,y,z\non_axis,%.6f,%.6f,%.6f\n", cx, cy, z);
+  write_file(t.path("one.csv"), row);
+  r = run_dermis({"preview", scan, "--landmarks", t.path("one.csv"), "--size", "600x500", "-o", t.path("one.png"), "--json"});
+  REQUIRE(r.exit_code == 0);
+  CHECK(last_json(r)["landmarks"] == 1);
+  const Image one = read_png(t.path("one.png"));
+  std::size_t one_red = 0;
+  CHECK(red_blobs(one, &one_red) == 1);
+  double sx = 0, sy = 0;
+  for (int y = 0; y < one.height; ++y)
+    for (int x = 0; x < one.width; ++x)
+      if (landmark_red(one, x, y)) sx += x, sy += y;
+  REQUIRE(one_red > 0);
+  INFO("disc at " << sx / one_red << ", " << sy / one_red);
+  CHECK(std::fabs(sx / one_red - (one.width / 2.0 - 0.5)) < 1.5);
+  CHECK(sy / one_red > 0.4 * one.height);
+  CHECK(sy / one_red < 0.6 * one.height);
+}
+
+TEST_CASE("new user: panels side by side share one frame: a mesh scaled 1.2 covers about 1.44 times the pixels", "[newuser][preview]") {
+  TempDir t;
+  const std::string a = t.path("a.ply"), big = t.path("a_scaled_1.2.ply");
+  REQUIRE(run_dermis({"transform", kSmallScan, "-o", a, "-q"}).exit_code == 0);
+  REQUIRE(run_dermis({"transform", kSmallScan, "--scale", "1.2", "-o", big, "-q"}).exit_code == 0);
+  const auto coverage_ratio = [&](const std::vector<std::string>& more) {
+    std::vector<std::string> args = {"preview", a, big, "--size", "800x400", "-o", t.path("p.png"), "-q"};
+    args.insert(args.end(), more.begin(), more.end());
+    const RunResult r = run_dermis(args);
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    const Image img = read_png(t.path("p.png"));
+    const int half = img.width / 2, top = 40;  // below the titles
+    const double first = double(inked(img, 0, top, half, img.height)), second = double(inked(img, half, top, img.width, img.height));
+    REQUIRE(first > 1000);
+    return second / first;
+  };
+  const double shared = coverage_ratio({});
+  INFO("one frame: the scaled mesh covers " << shared << " times the pixels");
+  CHECK(shared > 1.3);
+  CHECK(shared < 1.6);
+  const double own = coverage_ratio({"--own-frames"});
+  INFO("own frames: " << own);
+  CHECK(own > 0.9);
+  CHECK(own < 1.1);
+}
+
+TEST_CASE("new user: '-' reads stdin: info and compare on a piped mesh give the file's figures", "[newuser][stdin]") {
+  const std::string bytes = read_file(kSmallScan);
+  RunResult r = run_dermis_piped({"info", "-", "--json"}, bytes);
+  INFO(r.err);
+  CHECK(r.exit_code == 0);
+  if (r.exit_code == 0) {
+    const json piped = last_json(r), file = info_of(kSmallScan);
+    CHECK(piped["stats"] == file["stats"]);
+    CHECK(piped["subject_triangles"] == 1092);
+  }
+
+  // An OBJ through the pipe too (told apart by its bytes).
+  TempDir t;
+  REQUIRE(run_dermis({"transform", kSmallControl, "-o", t.path("c.obj"), "-q"}).exit_code == 0);
+  r = run_dermis_piped({"info", "-", "--json"}, read_file(t.path("c.obj")));
+  INFO(r.err);
+  CHECK(r.exit_code == 0);
+  if (r.exit_code == 0) CHECK(last_json(r)["stats"]["triangles"] == 125);
+
+  r = run_dermis_piped({"compare", "-", kSmallControl, "--json"}, bytes);
+  INFO(r.err);
+  CHECK(r.exit_code == 0);
+  if (r.exit_code == 0) {
+    const json from_pipe = last_json(r);
+    r = run_dermis({"compare", kSmallScan, kSmallControl, "--json"});
+    REQUIRE(r.exit_code == 0);
+    const json from_file = last_json(r);
+    CHECK(from_pipe["a_to_b"] == from_file["a_to_b"]);
+    CHECK(from_pipe["b_to_a"] == from_file["b_to_a"]);
+    CHECK(from_pipe["subject_vertices"] == from_file["subject_vertices"]);
+  }
+}
+
+TEST_CASE("new user: a .part-PID of a process that no longer runs is removed with a note; a running one's is kept", "[newuser][staging]") {
+  TempDir t;
+  const std::string out = t.path("moved.ply");
+  const std::string gone = out + ".part-" + std::to_string(finished_pid()), never = out + ".part-999999",
+                    mine = out + ".part-" + std::to_string(::getpid()), other = t.path("other.ply.part-999999");
+  for (const std::string& p : {gone, never, mine, other}) write_file(p, "half a mesh");
+  RunResult r = run_dermis({"transform", kSmallControl, "--scale", "2", "-o", out, "-q"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(exists(out));
+  CHECK_FALSE(exists(gone));
+  CHECK_FALSE(exists(never));
+  CHECK(contains(r.err, fs::path(gone).filename().string()));
+  CHECK(contains(r.err, fs::path(never).filename().string()));
+  CHECK(exists(mine));   // this test process runs: its file is not stale
+  CHECK_FALSE(contains(r.err, fs::path(mine).filename().string()));
+  CHECK(exists(other));  // beside another output: not this run's business
+  fs::remove(mine);
+  fs::remove(other);
+
+  // A hierarchy's staging folder, OUT.part-PID/.
+  const std::string h = t.path("H"), stale_dir = h + ".part-" + std::to_string(finished_pid()), live_dir = h + ".part-" + std::to_string(::getpid());
+  for (const std::string& d : {stale_dir, live_dir}) {
+    fs::create_directory(d);
+    write_file(d + "/low.ply", read_file(kSmallControl));
+  }
+  r = run_dermis({"hierarchy", ict("identity000"), "--landmarks", ict_landmarks("identity000"), "--generic", generic_mesh(), "--features",
+                  generic_features(), "--no-skins", "-o", h, "-q"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(exists(h + "/manifest.json"));
+  CHECK_FALSE(exists(stale_dir));
+  CHECK(contains(r.err, fs::path(stale_dir).filename().string()));
+  CHECK(exists(live_dir + "/low.ply"));
+  fs::remove_all(live_dir);
+}
+
+TEST_CASE("new user: pictures: colour-bar labels inside the image, titles that do not overprint, anti-aliased text", "[newuser][preview][pictures]") {
+  TempDir t;
+  REQUIRE(run_dermis({"simplify", kSmallScan, "--triangles", "300", "-o", t.path("coarse.ply"), "-q"}).exit_code == 0);
+  REQUIRE(run_dermis({"transform", kSmallControl, "--translate", "0", "0", "0.05", "-o", t.path("moved_control_with_a_long_name.ply"), "-q"})
+              .exit_code == 0);
+
+  // A heat map: the top label (">= ... (...%)") ends inside the picture, and so does every
+  // footer line: the last columns are background, top to bottom.
+  for (const std::string& size : {std::string("1200x800"), std::string("640x400")}) {
+    INFO("--size " << size);
+    const RunResult r = run_dermis({"preview", t.path("coarse.ply"), "--against", kSmallScan, "--size", size, "-o", t.path("heat.png"), "-q"});
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    const Image img = read_png(t.path("heat.png"));
+    CHECK(inked(img, img.width - 4, 0, img.width, img.height) == 0);
+    int bar_width = 0;
+    const int bar = colour_bar_left(img, img.height / 3, &bar_width);
+    CHECK(bar_width == 20);
+    // The labels right of the bar: ink there, all of it before the last columns.
+    CHECK(inked(img, bar + 26, 0, img.width - 4, img.height / 2) > 0);
+  }
+
+  // Two meshes with --compare at the default size: reference | mesh | error | mesh | error.
+  const RunResult r = run_dermis({"preview", t.path("coarse.ply"), t.path("moved_control_with_a_long_name.ply"), "--against", kSmallScan,
+                                  "--compare", "-o", t.path("compare.png"), "--json"});
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  const json j = last_json(r);
+  const int cols = j["panels"].get<int>();
+  REQUIRE(cols == 5);
+  const Image img = read_png(t.path("compare.png"));
+  int bar_width = 0;
+  const int bar = colour_bar_left(img, img.height / 3, &bar_width);
+  REQUIRE(bar_width == 20);
+  const int cell_w = (bar - 12) / cols;  // render_picture: the bar 12 pixels right of the panels
+  const int title_rows = 28;             // within every title row, whatever the font
+  for (int c = 0; c < cols; ++c) {
+    INFO("panel " << c << " at x " << c * cell_w);
+    const int x0 = c * cell_w;
+    CHECK(inked(img, x0 + 6, 0, x0 + cell_w - 6, title_rows) > 0);       // a title
+    if (c > 0) CHECK(inked(img, x0 - 4, 0, x0 + 4, title_rows) == 0);  // background between it and the title before
+  }
+  // Anti-aliased TrueType: many grey levels in the titles, not just ink and background.
+  std::set<int> greys;
+  for (int y = 0; y < title_rows; ++y)
+    for (int x = 0; x < cols * cell_w; ++x) {
+      const std::uint8_t* p = img.at(x, y);
+      greys.insert(p[0] * 65536 + p[1] * 256 + p[2]);
+    }
+  INFO(greys.size() << " colours in the title rows");
+  CHECK(greys.size() >= 10);
+}
+
+TEST_CASE("new user: interrupted info and compare print nothing on stdout", "[newuser][interrupt]") {
+  const std::vector<std::vector<std::string>> runs = {
+      {"info", kSmallScan}, {"info", kSmallScan, "--json"}, {"compare", kSmallScan, kSmallControl}, {"compare", kSmallScan, kSmallControl, "--json"}};
+  for (const auto& args : runs) {
+    INFO("dermis " << args[0] << " " << args.back());
+    const RunResult r = run_signalled_from_start(args, SIGINT);
+    CHECK(r.exit_code == 130);
+    CHECK(r.out.empty());
+    CHECK(contains(r.err, "interrupted"));
+  }
+}
+
+TEST_CASE("new user: simplify --triangles at or above the input's count copies it, border extension added, \"copied\": true", "[newuser][simplify]") {
+  TempDir t;
+  const TriangleMesh in = load(kSmallScan);
+  REQUIRE(in.triangle_count() == 1092);
+  const std::size_t boundary = info_of(kSmallScan)["stats"]["boundary_edges"].get<std::size_t>();
+  // The input's own count, one more, and just under the input plus its border ring (these were
+  // simplified below the input to make room for the ring).
+  for (const std::size_t n : {std::size_t(1092), std::size_t(1093), 1092 + 2 * boundary - 1, 1092 + 2 * boundary, std::size_t(5000)}) {
+    INFO("--triangles " << n);
+    RunResult r = run_dermis({"simplify", kSmallScan, "--triangles", std::to_string(n), "-o", t.path("c.ply"), "--json"});
+    REQUIRE(r.exit_code == 0);
+    json j = last_json(r);
+    CHECK(j["copied"] == true);
+    const TriangleMesh out = load(t.path("c.ply"));
+    CHECK(j["border_triangles"] == 2 * boundary);
+    CHECK(out.triangle_count() == in.triangle_count() + 2 * boundary);
+    CHECK(j["output_triangles"] == out.triangle_count());
+    // The input's triangles first, corner for corner, then the ring.
+    TriangleMesh core = out;
+    core.triangles.resize(in.triangles.size());
+    CHECK(same_triangles(core, in));
+
+    r = run_dermis({"simplify", kSmallScan, "--triangles", std::to_string(n), "--border-extension", "0", "-o", t.path("c0.ply"), "--json"});
+    REQUIRE(r.exit_code == 0);
+    j = last_json(r);
+    CHECK(j["copied"] == true);
+    CHECK(same_triangles(load(t.path("c0.ply")), in));
+  }
+}

@@ -18,6 +18,7 @@ Run attach_compare(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     const auto t0 = Clock::now();
+    if (o->a == "-" && o->b == "-") throw SettingsError("compare", "stdin ('-') can be only one of the two meshes");
     const TriangleMesh a = read_valid_mesh(o->a);
     const TriangleMesh b = read_valid_mesh(o->b);
     if (a.triangle_count() == 0) throw InputError(o->a, "", "mesh has no triangles");
