@@ -90,7 +90,7 @@ TEST_CASE("the grid search and the sweep choose exactly the mappings of the lite
         MappingSettings mr = ms;
         if (variant > 0) {
           mr.expansion_retries = 8;
-          mr.expansion *= 0.05;  // so that some vertices need more than 16e: the deep retries and the fallback run
+          mr.expansion *= 0.02;  // so that some vertices need more than 16e: the deep retries and the fallback run
         }
         mr.nearest_fallback = variant >= 2;
         if (variant == 3) mr.fallback_after = 0;
