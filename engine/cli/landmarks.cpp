@@ -11,15 +11,15 @@ Run attach_landmarks(CLI::App* app, Common& common) {
     std::vector<double> up, forward;
   };
   auto o = std::make_shared<Options>();
-  AlignSettings& al = o->al;
-  app->add_option("scan", al.scan_path, "Scan")->required();
-  app->add_option("--generic", al.generic_path, "Generic model")->required();
-  app->add_option("--features", al.features_path, "Generic model feature points (name,vertex,kind)")->required();
-  app->add_option("-o,--output", al.output_path, "Output landmarks (name,x,y,z)")->required();
+  AlignSettings& cfg = o->al;
+  app->add_option("scan", cfg.scan_path, "Scan")->required();
+  app->add_option("--generic", cfg.generic_path, "Generic model")->required();
+  app->add_option("--features", cfg.features_path, "Generic model feature points (name,vertex,kind)")->required();
+  app->add_option("-o,--output", cfg.output_path, "Output landmarks (name,x,y,z)")->required();
   app->add_option("--up", o->up, "Up axis of both models (default 0 1 0)")->expected(3);
   app->add_option("--forward", o->forward, "Where the faces look (default 0 0 1)")->expected(3);
-  app->add_option("--max-iterations", al.max_iterations, "ICP iterations at most")->check(CLI::Range(1, 100000))->capture_default_str();
-  app->add_option("--trim", al.trim, "Drop ICP pairs farther than this many median distances")->check(CLI::Range(1.0, 100.0))->capture_default_str();
+  app->add_option("--max-iterations", cfg.max_iterations, "ICP iterations at most")->check(CLI::Range(1, 100000))->capture_default_str();
+  app->add_option("--trim", cfg.trim, "Drop ICP pairs farther than this many median distances")->check(CLI::Range(1.0, 100.0))->capture_default_str();
   add_common(app, common);
   return [o, &common] {
     AlignSettings& al = o->al;

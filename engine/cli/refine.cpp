@@ -12,16 +12,16 @@ Run attach_refine(CLI::App* app, Common& common) {
     std::vector<double> center, up, forward;
   };
   auto o = std::make_shared<Options>();
-  RefineSettings& rf = o->rf;
-  app->add_option("preliminary", rf.preliminary_path, "Preliminary model (a subdivided feature-based or lower model)")->required();
-  app->add_option("--scan", rf.scan_path, "Scan (or a simplified scan)")->required();
-  app->add_option("-o,--output", rf.output_path, "Refined model (.ply)")->required();
+  RefineSettings& cfg = o->rf;
+  app->add_option("preliminary", cfg.preliminary_path, "Preliminary model (a subdivided feature-based or lower model)")->required();
+  app->add_option("--scan", cfg.scan_path, "Scan (or a simplified scan)")->required();
+  app->add_option("-o,--output", cfg.output_path, "Refined model (.ply)")->required();
   app->add_option("--projection", o->mode, "cylindrical (thesis) or normal")->check(CLI::IsMember({"cylindrical", "normal"}))->capture_default_str();
   app->add_option("--center", o->center, "A point of the center axis (default: the model's bbox center)")->expected(3);
   app->add_option("--up", o->up, "Up axis of the model (default 0 1 0)")->expected(3);
   app->add_option("--forward", o->forward, "Where the face looks (default 0 0 1)")->expected(3);
-  app->add_option("--landmarks", rf.landmarks_path, "Scan feature points (nose_bridge3, nose_base0/4 give the nose axis, eq. 3.6)");
-  app->add_option("--max-displacement", rf.max_displacement, "Displacement threshold, relative to the scan's diagonal")->capture_default_str();
+  app->add_option("--landmarks", cfg.landmarks_path, "Scan feature points (nose_bridge3, nose_base0/4 give the nose axis, eq. 3.6)");
+  app->add_option("--max-displacement", cfg.max_displacement, "Displacement threshold, relative to the scan's diagonal")->capture_default_str();
   add_common(app, common);
   return [o, &common] {
     RefineSettings& rf = o->rf;

@@ -264,9 +264,9 @@ int text_width(const std::string& text, int scale) {
   for (std::size_t i = 0; i < text.size(); ++i) {
     int advance = 0, bearing = 0;
     stbtt_GetCodepointHMetrics(&f.info, static_cast<unsigned char>(text[i]), &advance, &bearing);
-    x += advance * sc;
+    x += static_cast<float>(advance) * sc;
     if (i + 1 < text.size())
-      x += sc * stbtt_GetCodepointKernAdvance(&f.info, static_cast<unsigned char>(text[i]), static_cast<unsigned char>(text[i + 1]));
+      x += sc * static_cast<float>(stbtt_GetCodepointKernAdvance(&f.info, static_cast<unsigned char>(text[i]), static_cast<unsigned char>(text[i + 1])));
   }
   return static_cast<int>(std::ceil(x));
 }
@@ -281,7 +281,7 @@ int draw_text(Image* img, int x, int y, const std::string& text, int scale, cons
   const float sc = stbtt_ScaleForPixelHeight(&f.info, pixel_height(scale));
   int ascent = 0, descent = 0, gap = 0;
   stbtt_GetFontVMetrics(&f.info, &ascent, &descent, &gap);
-  const int baseline = y + static_cast<int>(std::lround(ascent * sc)) + (text_height(scale) - static_cast<int>(std::lround((ascent - descent) * sc))) / 2;
+  const int baseline = y + static_cast<int>(std::lround(static_cast<float>(ascent) * sc)) + (text_height(scale) - static_cast<int>(std::lround(static_cast<float>(ascent - descent) * sc))) / 2;
   float pen = static_cast<float>(x);
   std::vector<unsigned char> glyph;
   for (std::size_t i = 0; i < text.size(); ++i) {
@@ -303,8 +303,8 @@ int draw_text(Image* img, int x, int y, const std::string& text, int scale, cons
           for (int k = 0; k < 3; ++k) px[k] = static_cast<std::uint8_t>((rgb[k] * a + px[k] * (255 - a) + 127) / 255);
         }
     }
-    pen += advance * sc;
-    if (i + 1 < text.size()) pen += sc * stbtt_GetCodepointKernAdvance(&f.info, cp, static_cast<unsigned char>(text[i + 1]));
+    pen += static_cast<float>(advance) * sc;
+    if (i + 1 < text.size()) pen += sc * static_cast<float>(stbtt_GetCodepointKernAdvance(&f.info, cp, static_cast<unsigned char>(text[i + 1])));
   }
   return static_cast<int>(std::ceil(pen)) - x;
 }
