@@ -437,7 +437,7 @@ TEST_CASE("nearest triangles: the lowest index among equally near ones, in any o
   CHECK(agree_many == ids.size());
 }
 
-TEST_CASE("compare: brute force on a real scan and a perturbed, holed copy; the offset of a shifted plane", "[engine][compare]") {
+TEST_CASE("compare: brute force on a real scan and a perturbed holed copy and the offset of a shifted plane", "[engine][compare]") {
   // A: a real scan (closed, 1,839 vertices). B: a copy made independently of the code under
   // test, every vertex moved along its normal by a random amount up to 1 % of the diagonal,
   // the whole shifted, and every 7th triangle dropped (so the two directions differ).
@@ -459,7 +459,10 @@ TEST_CASE("compare: brute force on a real scan and a perturbed, holed copy; the 
   // distance, no acceleration structure and no search order.
   const auto brute_force = [](const TriangleMesh& from, const TriangleMesh& to) {
     DistanceStats st;
+    std::vector<char> on_surface(from.vertex_count(), 0);  // a vertex in no triangle is not measured
+    for (VertexIndex v : from.triangles) on_surface[v] = 1;
     for (std::size_t i = 0; i < from.vertex_count(); ++i) {
+      if (!on_surface[i]) continue;
       const Vec3 p = load3(from.xyz.data(), i);
       double best = std::numeric_limits<double>::infinity();
       for (std::size_t t = 0; t < to.triangle_count(); ++t) {

@@ -31,7 +31,7 @@ namespace {
 // (all three corners mapped). A first pass over the skin, so the output has no unreferenced
 // vertex (thesis 4.4's first course removes an unmapped vertex with its triangles; a mapped
 // vertex whose triangles all went with them is removed too).
-std::vector<bool> referenced_vertices(const std::string& skin_path, const SkinHeader& h) {
+std::vector<bool> referenced_vertices(const std::string& skin_path) {
   SkinReader skin = SkinReader::open(skin_path);
   std::vector<bool> mapped, kept;
   SkinChunk c;
@@ -48,7 +48,6 @@ std::vector<bool> referenced_vertices(const std::string& skin_path, const SkinHe
     }
   }
   if (kept.empty()) kept.assign(mapped.size(), false);
-  (void)h;
   return kept;
 }
 
@@ -111,7 +110,7 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
-  const std::vector<bool> kept = referenced_vertices(s.skin_path, h);
+  const std::vector<bool> kept = referenced_vertices(s.skin_path);
   std::uint64_t kept_vertices = 0;
   for (bool k : kept) kept_vertices += k;
   rep.unreferenced_vertices = h.mapped_vertices - kept_vertices;
