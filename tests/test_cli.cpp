@@ -93,7 +93,7 @@ TEST_CASE("CLI: simplify, parameterize, reconstruct on an edited control, compar
   CHECK(no_part_files(t.dir()));
 }
 
-TEST_CASE("CLI: every verb has --help; usage errors exit 2", "[cli]") {
+TEST_CASE("CLI: every verb has --help - usage errors exit 2", "[cli]") {
   // The verbs as the program lists them (`dermis --help`, "Subcommands:"), which must be
   // exactly the verbs the README documents: a verb added to engine/cli/main.cpp's table without
   // a line here, or one dropped from it, fails.
@@ -136,7 +136,7 @@ TEST_CASE("CLI: every verb has --help; usage errors exit 2", "[cli]") {
   CHECK(run_dermis({"simplify", "a.ply", "-o", "b.ply", "--bogus"}).exit_code == 2);
 }
 
-TEST_CASE("CLI: bad inputs exit 3 and leave no output; unwritable outputs exit 4", "[cli][bad]") {
+TEST_CASE("CLI: bad inputs exit 3 and leave no output - unwritable outputs exit 4", "[cli][bad]") {
   TempDir t;
   std::size_t n = 0;
   for (const auto& e : std::filesystem::directory_iterator(test_data("bad"))) {

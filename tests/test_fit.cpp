@@ -22,7 +22,7 @@ Vec3 smooth(const Vec3& p) {  // a smooth, non-affine deformation
 }
 }  // namespace
 
-TEST_CASE("RBF: stiffness is the distance to the nearest other center; exact at the centers", "[rbf]") {
+TEST_CASE("RBF: stiffness is the distance to the nearest other center - exact at the centers", "[rbf]") {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> U(-1, 1);
   std::vector<Vec3> c, t;

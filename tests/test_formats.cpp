@@ -81,7 +81,7 @@ TEST_CASE("PLY ascii, binary little and big endian, any property order, doubles,
   check_reference(parse(crlf));
 }
 
-TEST_CASE("PLY polygons are fan-triangulated; triangle strips restart at -1 and drop joins", "[formats][ply]") {
+TEST_CASE("PLY polygons are fan-triangulated - triangle strips restart at -1 and drop joins", "[formats][ply]") {
   const std::string quad =
       "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
       "element face 2\nproperty list uchar int vertex_indices\nend_header\n"

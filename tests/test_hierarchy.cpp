@@ -106,7 +106,7 @@ void check_details_recompose(const nlohmann::json& m, const std::string& out_dir
 }
 }  // namespace
 
-TEST_CASE("hierarchy: two people's levels share their structure; levels approach the scan; details recompose exactly",
+TEST_CASE("hierarchy: two people's levels share their structure - levels approach the scan - details recompose exactly",
           "[hierarchy]") {
   TempDir t;
   nlohmann::json m[2];
@@ -163,7 +163,7 @@ TEST_CASE("hierarchy: a real scan with 7 landmarks gets every level, the nose ax
   }
 }
 
-TEST_CASE("hierarchy with 3D skins on ICT faces: every skin covers 99.5 % and rebuilds the scan; one structure for two people",
+TEST_CASE("hierarchy with 3D skins on ICT faces: every skin covers 99.5 % and rebuilds the scan - one structure for two people",
           "[hierarchy][skins]") {
   TempDir t;
   nlohmann::json m[2];

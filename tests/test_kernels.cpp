@@ -160,7 +160,7 @@ TEST_CASE("mapping stores the same d whichever direction is chosen", "[kernels][
   }
 }
 
-TEST_CASE("a tangent vertex normal makes the triangle unusable; a flipped parallel triangle is no mapping", "[kernels][mapping]") {
+TEST_CASE("a tangent vertex normal makes the triangle unusable - a flipped parallel triangle is no mapping", "[kernels][mapping]") {
   const Vec3 a{0, 0, 0}, b{1, 0, 0}, c{0, 1, 0}, up{0, 0, 1};
   const MappingTriangle bad = make_mapping_triangle(a, b, c, up, Vec3{1, 0, 0}, up);
   CHECK(bad.usable == 0);

@@ -453,7 +453,7 @@ TEST_CASE("new user: compare ignores vertices in no triangle: a mesh is at dista
     }
 }
 
-TEST_CASE("new user: a hierarchy that fails leaves no folder; a rerun replaces the previous one whole", "[newuser][hierarchy]") {
+TEST_CASE("new user: a hierarchy that fails leaves no folder - a rerun replaces the previous one whole", "[newuser][hierarchy]") {
   TempDir t;
   const std::string scan = ict("identity000");
   const std::vector<std::string> common = {"--generic", generic_mesh(), "--features", generic_features(), "--no-skins", "-q"};
@@ -698,7 +698,7 @@ TEST_CASE("new user: info on an empty or a 4-byte .skin says the skin is empty o
   CHECK(contains(r.err, "dermis skin"));
 }
 
-TEST_CASE("new user: the JSON of transform and subdivide names input and output; preview's lists every mesh drawn", "[newuser][json]") {
+TEST_CASE("new user: the JSON of transform and subdivide names input and output - preview's lists every mesh drawn", "[newuser][json]") {
   TempDir t;
   RunResult r = run_dermis({"transform", kSmallControl, "--scale", "2", "-o", t.path("t.ply"), "--json"});
   REQUIRE(r.exit_code == 0);
@@ -769,7 +769,7 @@ TEST_CASE("new user: the README's step-by-step recipe gives hierarchy's low, med
   }
 }
 
-TEST_CASE("new user: landmarks says whether ICP converged; --max-iterations 1 does not", "[newuser][landmarks]") {
+TEST_CASE("new user: landmarks says whether ICP converged - --max-iterations 1 does not", "[newuser][landmarks]") {
   TempDir t;
   const std::string scan = ict("identity003");
   const std::vector<std::string> common = {"landmarks", scan, "--generic", generic_mesh(), "--features", generic_features()};
@@ -807,7 +807,7 @@ TEST_CASE("new user: landmarks says whether ICP converged; --max-iterations 1 do
   CHECK(csv_rows(t.path("one.csv")) == 68);  // the points are still written
 }
 
-TEST_CASE("new user: preview --landmarks draws the points, red discs on the face; the JSON counts them", "[newuser][preview]") {
+TEST_CASE("new user: preview --landmarks draws the points, red discs on the face - the JSON counts them", "[newuser][preview]") {
   TempDir t;
   const std::string scan = ict("identity003"), lm = ict_landmarks("identity003");
   const std::size_t points = csv_rows(lm);
@@ -866,10 +866,11 @@ TEST_CASE("new user: preview --landmarks draws the points, red discs on the face
     for (int x = 0; x < one.width; ++x)
       if (landmark_red(one, x, y)) sx += x, sy += y;
   REQUIRE(one_red > 0);
-  INFO("disc at " << sx / one_red << ", " << sy / one_red);
-  CHECK(std::fabs(sx / one_red - (one.width / 2.0 - 0.5)) < 1.5);
-  CHECK(sy / one_red > 0.4 * one.height);
-  CHECK(sy / one_red < 0.6 * one.height);
+  const double cx = sx / static_cast<double>(one_red), cy = sy / static_cast<double>(one_red);
+  INFO("disc at " << cx << ", " << cy);
+  CHECK(std::fabs(cx - (one.width / 2.0 - 0.5)) < 1.5);
+  CHECK(cy > 0.4 * one.height);
+  CHECK(cy < 0.6 * one.height);
 }
 
 TEST_CASE("new user: panels side by side share one frame: a mesh scaled 1.2 covers about 1.44 times the pixels", "[newuser][preview]") {
@@ -932,7 +933,7 @@ TEST_CASE("new user: '-' reads stdin: info and compare on a piped mesh give the 
   }
 }
 
-TEST_CASE("new user: a .part-PID of a process that no longer runs is removed with a note; a running one's is kept", "[newuser][staging]") {
+TEST_CASE("new user: a .part-PID of a process that no longer runs is removed with a note - a running one's is kept", "[newuser][staging]") {
   TempDir t;
   const std::string out = t.path("moved.ply");
   const std::string gone = out + ".part-" + std::to_string(finished_pid()), never = out + ".part-999999",

@@ -35,7 +35,7 @@ TriangleMesh round_mesh(double radius, int levels, double turn) {
 }
 }  // namespace
 
-TEST_CASE("refine: every hit vertex lands on the scan; rays perpendicular to the axis", "[refine]") {
+TEST_CASE("refine: every hit vertex lands on the scan - rays perpendicular to the axis", "[refine]") {
   TempDir t;
   const TriangleMesh scan = round_mesh(1.0, 5, 0.0);
   const TriangleMesh pre = round_mesh(0.8, 3, 0.05);

@@ -293,7 +293,7 @@ TEST_CASE("wrong magic, unknown major version, unknown encoding, and a triangle 
   CHECK_THAT(error_of(read_file(t.path("beyond.skin"))), Catch::Contains("beyond the control"));
 }
 
-TEST_CASE("every .skin in tests/data/bad is rejected; the golden v1 skin still decodes and rebuilds", "[skin][bad][golden]") {
+TEST_CASE("every .skin in tests/data/bad is rejected - the golden v1 skin still decodes and rebuilds", "[skin][bad][golden]") {
   std::size_t n = 0;
   for (const auto& e : std::filesystem::directory_iterator(test_data("bad"))) {
     if (e.path().extension() != ".skin") continue;
