@@ -866,11 +866,11 @@ TEST_CASE("new user: preview --landmarks draws the points, red discs on the face
     for (int x = 0; x < one.width; ++x)
       if (landmark_red(one, x, y)) sx += x, sy += y;
   REQUIRE(one_red > 0);
-  const double cx = sx / static_cast<double>(one_red), cy = sy / static_cast<double>(one_red);
-  INFO("disc at " << cx << ", " << cy);
-  CHECK(std::fabs(cx - (one.width / 2.0 - 0.5)) < 1.5);
-  CHECK(cy > 0.4 * one.height);
-  CHECK(cy < 0.6 * one.height);
+  const double mx = sx / static_cast<double>(one_red), my = sy / static_cast<double>(one_red);
+  INFO("disc at " << mx << ", " << my);
+  CHECK(std::fabs(mx - (one.width / 2.0 - 0.5)) < 1.5);
+  CHECK(my > 0.4 * one.height);
+  CHECK(my < 0.6 * one.height);
 }
 
 TEST_CASE("new user: panels side by side share one frame: a mesh scaled 1.2 covers about 1.44 times the pixels", "[newuser][preview]") {
