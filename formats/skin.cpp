@@ -60,7 +60,9 @@ std::vector<unsigned char> encode_header(const SkinHeader& h) {
   o.put<std::uint8_t>(static_cast<std::uint8_t>(h.params.normals));
   o.put<std::uint8_t>(static_cast<std::uint8_t>(h.params.direction));
   o.put<std::uint8_t>(static_cast<std::uint8_t>(h.params.unmapped));
-  o.put<std::uint8_t>(0);
+  o.put<std::uint8_t>(h.params.fallback == FallbackPolicy::kUnrecorded
+                          ? std::uint8_t(0)
+                          : static_cast<std::uint8_t>(static_cast<unsigned>(h.params.fallback) | (unsigned(h.params.fallback_after & 15) << 4)));
   o.put<double>(h.params.expansion);
   o.put<std::uint32_t>(h.params.expansion_retries);
   o.put<double>(h.params.alpha);
@@ -120,6 +122,13 @@ EncodedChunk finish_chunk(std::uint32_t chunk_tag, std::uint64_t first, std::uin
 }  // namespace
 
 const char* to_string(UnmappedPolicy) { return "remove"; }
+const char* to_string(FallbackPolicy p) {
+  switch (p) {
+    case FallbackPolicy::kNone: return "none";
+    case FallbackPolicy::kNearest: return "nearest";
+    default: return "not recorded";
+  }
+}
 
 EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> records, int level) {
   const std::size_t n = records.size();
@@ -227,8 +236,15 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
     m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) + " (this build reads 1 = float32 planes)");
   h.params.subdivide_levels = in.get<std::uint32_t>();
   const auto normals = in.get<std::uint8_t>(), direction = in.get<std::uint8_t>(), unmapped = in.get<std::uint8_t>();
-  in.get<std::uint8_t>();
+  const auto fallback = in.get<std::uint8_t>();
   if (normals > 1 || direction > 1 || unmapped > 0) m.fail(24, "unknown normal weighting, direction or unmapped policy code");
+  if (minor >= 2) {
+    if ((fallback & 15) > 1 || (fallback >> 4) > 8) m.fail(27, "unknown fallback policy code " + std::to_string(fallback));
+    h.params.fallback = static_cast<FallbackPolicy>(fallback & 15);
+    h.params.fallback_after = static_cast<std::uint8_t>(fallback >> 4);
+  } else {
+    h.params.fallback = FallbackPolicy::kUnrecorded;  // 1.0 and 1.1 kept this byte 0 whatever the capture did
+  }
   if (h.params.subdivide_levels > 8) m.fail(20, "subdivision level " + std::to_string(h.params.subdivide_levels) + " out of range (0..8)");
   h.params.normals = static_cast<NormalWeighting>(normals);
   h.params.direction = static_cast<Direction>(direction);

@@ -31,13 +31,23 @@ namespace dermis {
 constexpr std::uint16_t kSkinMajor = 1;
 // 1.1: the control's face hash is that of the control before subdivision, its face list
 // renumbered by first use, followed by the level count (1.0: the subdivided face list as listed).
-constexpr std::uint16_t kSkinMinor = 1;
+// 1.2: the byte after the unmapped policy (reserved, 0, before) records the fallback: low nibble
+// the policy (0 none, 1 nearest), high nibble the retry it follows (fallback_after).
+constexpr std::uint16_t kSkinMinor = 2;
 constexpr std::uint32_t kSkinEncodingFloat32 = 1;
 
 enum class UnmappedPolicy : std::uint8_t {
   kRemove = 0,  // thesis 4.4, first course: the vertex and its adjacent triangles are dropped
 };
 const char* to_string(UnmappedPolicy p);
+
+// What the capture did with a vertex its retries left unmapped (engine/skin/mapping.hpp).
+enum class FallbackPolicy : std::uint8_t {
+  kNone = 0,     // nothing: the vertex stays unmapped (the thesis)
+  kNearest = 1,  // the nearest control triangle's neighbourhood through the same heuristics
+  kUnrecorded = 0xff,  // a skin older than 1.2
+};
+const char* to_string(FallbackPolicy p);
 
 struct ControlFingerprint {
   std::uint64_t vertices = 0;
@@ -54,6 +64,8 @@ struct SkinParameters {
   NormalWeighting normals = NormalWeighting::kEqual;
   Direction direction = Direction::kThesis;  // used for the error heuristic; reconstruct's default
   UnmappedPolicy unmapped = UnmappedPolicy::kRemove;
+  FallbackPolicy fallback = FallbackPolicy::kNone;
+  std::uint8_t fallback_after = 0;  // the fallback runs after the retry with 2^fallback_after e
   double expansion = 0;          // absolute bounding-box expansion e
   std::uint32_t expansion_retries = 0;  // searches with 2e, 4e, ... for vertices left unmapped
   double alpha = -0.1, beta = 1.1;

@@ -12,7 +12,7 @@
 //
 // Eq. 4.5 is not the exact inverse of eq. 4.3: V - P is parallel to
 //   M = sum_i w_i N_i / (N_i . n)      (n the unit face normal, w = (1-u-v, u, v)),
-// not to N_P. Direction::kThesis uses N_P (eq. 4.5, the default); Direction::kExact uses M,
+// not to N_P. Direction::kThesis uses N_P (eq. 4.5); Direction::kExact (the default) uses M,
 // which rebuilds V exactly on the unmodified control. The stored d is the same in both.
 #pragma once
 

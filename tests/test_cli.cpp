@@ -58,7 +58,7 @@ TEST_CASE("CLI: simplify, parameterize, reconstruct on an edited control, compar
   REQUIRE(r.exit_code == 0);
   j = last_json(r);
   CHECK(j["subdivide_levels"] == 2);
-  CHECK(j["direction"] == "thesis-4.5");
+  CHECK(j["direction"] == "exact");  // the skin's, the default of parameterize
   const auto mapped = j["mapped_vertices"].get<long>();
   CHECK(j["output_vertices"].get<long>() == mapped);
 

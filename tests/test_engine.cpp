@@ -92,7 +92,7 @@ TEST_CASE("the grid search and the sweep choose exactly the mappings of the lite
           mr.expansion_retries = 8;
           mr.expansion *= 0.02;  // so that some vertices need more than 16e: the deep retries and the fallback run
         }
-        mr.nearest_fallback = variant >= 2;
+        mr.nearest_fallback = variant == 0 ? ms.nearest_fallback : variant >= 2;
         if (variant == 3) mr.fallback_after = 0;
         if (variant > 0) Mapper::map_brute_force(control, mr, sample.data(), n, slow.data());
         std::vector<MappingRecord> swept(n);
@@ -191,41 +191,60 @@ TEST_CASE("Loop subdivision and vertex normals give the serial bits when run in 
   }
 }
 
-TEST_CASE("round trips on real scans: coverage >= 99.9 %, exact rebuild within 1e-5 of the diagonal", "[engine][roundtrip][slow]") {
-  const std::vector<std::string> scans = {
-      "igea", "stanford_dragon_vrip", "rvcg_humface",
-      "facefuns_hires_avg_f18", "facefuns_hires_avg_f36", "facefuns_hires_avg_f56",
-      "facefuns_hires_avg_m18", "facefuns_hires_avg_m36", "facefuns_hires_avg_m56",
-      "ict_face_generic_neutral", "ict_face_identity000", "ict_face_identity001", "ict_face_identity002",
-      "ict_face_identity003", "ict_face_identity004", "ict_face_identity005", "ict_face_identity006",
-      "ict_face_identity007", "ict_face_identity008", "ict_face_identity009"};
+TEST_CASE("round trips on real scans: every vertex mapped and rebuilt within 1e-9 of the diagonal by default, the thesis's procedure within its bound", "[engine][roundtrip][slow]") {
+  // Every scan in ../shared/data/scans.
+  std::vector<std::string> scans;
+  for (const auto& e : std::filesystem::directory_iterator(std::filesystem::path(shared_scan("igea")).parent_path()))
+    if (e.path().extension() == ".ply") scans.push_back(e.path().stem().string());
+  std::sort(scans.begin(), scans.end());
+  REQUIRE(scans.size() >= 30);
   TempDir tmp;
+  std::size_t total_beyond = 0, total_vertices = 0;
   for (const std::string& name : scans) {
     const TriangleMesh scan = read_mesh(shared_scan(name));
     const double diag = bounding_box(scan.xyz).diagonal();
+    // The defaults (exact direction, the nearest fallback) on a 1 % control; the thesis's
+    // procedure (eq. 4.5, no fallback) on a 5 % one.
     for (double fraction : {0.01, 0.05}) {
-      INFO(name << " with a control of " << fraction * 100 << " % of its triangles, subdivided twice");
+      const bool defaults = fraction == 0.01;
+      INFO(name << " with a control of " << fraction * 100 << " % of its triangles, subdivided twice, "
+                << (defaults ? "default settings" : "--direction thesis --fallback none"));
       write_ply(tmp.path("control.ply"), control_for(scan, fraction));
       ParameterizeSettings ps;
       ps.scan_path = shared_scan(name);
       ps.control_path = tmp.path("control.ply");
       ps.output_path = tmp.path("scan.skin");
       ps.subdivide_levels = 2;
+      if (!defaults) {
+        ps.direction = Direction::kThesis;
+        ps.nearest_fallback = false;
+      }
       const ParameterizeReport pr = parameterize(ps);
       const SkinHeader& h = pr.header;
       REQUIRE(h.scan_vertices == scan.vertex_count());
       REQUIRE(h.scan_triangles == scan.triangle_count());
       const double coverage = double(h.mapped_vertices) / double(h.scan_vertices);
-      CHECK(coverage >= 0.999);
+      if (defaults) {
+        CHECK(h.mapped_vertices == h.scan_vertices);
+        CHECK(h.params.direction == Direction::kExact);
+        CHECK(h.params.fallback == FallbackPolicy::kNearest);
+      } else {
+        CHECK(coverage >= 0.999);
+        CHECK(h.params.fallback == FallbackPolicy::kNone);
+      }
       // Which vertices a rebuild keeps, from the skin itself and the scan's own triangles: the
       // mapped ones in at least one triangle whose three corners are mapped.
       std::vector<char> mapped;
+      std::vector<float> offset;  // |d| of each vertex
       {
         SkinReader r = SkinReader::open(ps.output_path);
         SkinChunk c;
         while (r.next(&c))
           if (c.type == SkinChunk::Type::kVertices)
-            for (const MappingRecord& m : c.records) mapped.push_back(m.triangle != kNoTriangle);
+            for (const MappingRecord& m : c.records) {
+              mapped.push_back(m.triangle != kNoTriangle);
+              offset.push_back(std::fabs(m.d));
+            }
       }
       std::vector<char> kept(mapped.size(), 0);
       for (std::size_t t = 0; t < scan.triangle_count(); ++t) {
@@ -234,6 +253,9 @@ TEST_CASE("round trips on real scans: coverage >= 99.9 %, exact rebuild within 1
       }
       const std::size_t kept_count = static_cast<std::size_t>(std::count(kept.begin(), kept.end(), 1));
       double worst[2] = {0, 0};
+      // Default rebuilds past 1e-9 of the diagonal, and whether each is within the float spacing
+      // of its coordinates or of its offset d (float32 u, v, d address no finer point).
+      std::size_t beyond = 0, beyond_float = 0;
       for (Direction dir : {Direction::kExact, Direction::kThesis}) {
         ReconstructSettings rs;
         rs.skin_path = ps.output_path;
@@ -253,7 +275,16 @@ TEST_CASE("round trips on real scans: coverage >= 99.9 %, exact rebuild within 1
         for (std::size_t i = 0; i < scan.vertex_count(); ++i) {
           if (!kept[i]) continue;
           remap[i] = k;
-          worst[int(dir)] = std::max(worst[int(dir)], norm(load3(out.xyz.data(), k) - load3(scan.xyz.data(), i)));
+          const double e = norm(load3(out.xyz.data(), k) - load3(scan.xyz.data(), i));
+          worst[int(dir)] = std::max(worst[int(dir)], e);
+          if (defaults && dir == Direction::kExact && e > 1e-9 * diag) {
+            ++beyond;
+            for (int c = 0; c < 3; ++c) {
+              const float x = std::max(std::fabs(scan.xyz[3 * i + c]), offset[i]);
+              const double spacing = double(std::nextafter(x, std::numeric_limits<float>::infinity())) - x;
+              beyond_float += std::fabs(double(out.xyz[3 * k + c]) - scan.xyz[3 * i + c]) > spacing;
+            }
+          }
           ++k;
         }
         // Connectivity: the scan's triangles with all corners mapped, renumbered, in order.
@@ -267,15 +298,30 @@ TEST_CASE("round trips on real scans: coverage >= 99.9 %, exact rebuild within 1
         }
         CHECK(same);
       }
-      CHECK(worst[int(Direction::kExact)] <= 1e-5 * diag);
-      // Eq. 4.5: bounded by the reconstruction-error heuristic (plus float storage of u, v, d).
-      CHECK(worst[int(Direction::kThesis)] <= h.params.max_error * 1.001 + 1e-5 * diag);
+      if (defaults) {
+        // Within 1e-9 of the diagonal but for a few vertices whose float32 (u, v, d) address no
+        // point that fine (far from the control, or on a coordinate whose float spacing is finer
+        // than u's and v's steps across the triangle): at most 1 % of a scan, 1 in 1,000 of all
+        // vertices (checked below), none beyond 5e-8.
+        INFO(beyond << " vertices beyond 1e-9 of the diagonal (" << beyond_float << " coordinates beyond a float spacing), worst "
+                    << worst[int(Direction::kExact)] / diag);
+        CHECK(beyond * 100 <= scan.vertex_count());
+        CHECK(worst[int(Direction::kExact)] <= 5e-8 * diag);
+        total_beyond += beyond;
+        total_vertices += scan.vertex_count();
+      } else {
+        CHECK(worst[int(Direction::kExact)] <= 1e-5 * diag);
+        // Eq. 4.5: bounded by the reconstruction-error heuristic (plus float storage of u, v, d).
+        CHECK(worst[int(Direction::kThesis)] <= h.params.max_error * 1.001 + 1e-5 * diag);
+      }
       std::cout << "roundtrip " << name << " control " << h.control.triangles << " tris: coverage "
                 << 100 * coverage << " %, unmapped " << h.scan_vertices - h.mapped_vertices << ", max error exact "
                 << worst[int(Direction::kExact)] / diag << ", thesis-4.5 " << worst[int(Direction::kThesis)] / diag
-                << " of the diagonal\n";
+                << " of the diagonal" << (defaults ? ", beyond 1e-9: " + std::to_string(beyond) : std::string()) << "\n";
     }
   }
+  std::cout << "default rebuilds beyond 1e-9 of the diagonal: " << total_beyond << " of " << total_vertices << " vertices\n";
+  CHECK(total_beyond * 1000 <= total_vertices);
 }
 
 namespace {

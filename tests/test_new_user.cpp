@@ -365,15 +365,25 @@ TEST_CASE("new user: a control saved as .drc, .obj or .stl still matches its ski
 TEST_CASE("new user: a skin or rebuild below --min-coverage exits 6, says why, and still prints its JSON", "[newuser][coverage]") {
   TempDir t;
   const std::string control = misplaced_control(t), scan = ict("identity000");
-  RunResult r = run_dermis({"parameterize", scan, "--control", control, "-o", t.path("s.skin"), "--json"});
+  // By default the nearest fallback maps every vertex; the searches' share is what is checked.
+  RunResult r = run_dermis({"parameterize", scan, "--control", control, "-o", t.path("f.skin"), "--json"});
   CHECK(r.exit_code == 6);
-  const json j = last_json(r);
+  json j = last_json(r);
+  CHECK(j["coverage"].get<double>() == 1.0);
+  CHECK(j["searched_coverage"].get<double>() < 0.99);
+  CHECK(j["searched_coverage"].get<double>() > 0.3);
+  CHECK(contains(r.err, "nearest fallback"));
+  CHECK(contains(r.err, "--min-coverage"));
+  // The thesis's holes.
+  r = run_dermis({"parameterize", scan, "--control", control, "-o", t.path("s.skin"), "--fallback", "none", "--json"});
+  CHECK(r.exit_code == 6);
+  j = last_json(r);
   CHECK(j["coverage"].get<double>() < 0.99);
   CHECK(j["coverage"].get<double>() > 0.3);
   CHECK(contains(r.err, "--min-coverage"));
   CHECK(exists(t.path("s.skin")));  // the outputs are kept
 
-  r = run_dermis({"parameterize", scan, "--control", control, "-o", t.path("s0.skin"), "--min-coverage", "0", "-q"});
+  r = run_dermis({"parameterize", scan, "--control", control, "-o", t.path("s0.skin"), "--fallback", "none", "--min-coverage", "0", "-q"});
   CHECK(r.exit_code == 0);
 
   r = run_dermis({"reconstruct", t.path("s.skin"), "--control", control, "-o", t.path("r.ply"), "--json"});
@@ -384,9 +394,14 @@ TEST_CASE("new user: a skin or rebuild below --min-coverage exits 6, says why, a
   r = run_dermis({"reconstruct", t.path("s.skin"), "--control", control, "-o", t.path("r0.ply"), "--min-coverage", "0", "-q"});
   CHECK(r.exit_code == 0);
 
-  // A control far away from the scan: nothing captured.
+  // A control far away from the scan: no search maps anything (the fallback maps every vertex,
+  // far off its triangle, and the verdict says so); without the fallback nothing is captured.
   REQUIRE(run_dermis({"transform", control, "--translate", "1000", "0", "0", "-o", t.path("far.ply"), "-q"}).exit_code == 0);
   r = run_dermis({"parameterize", scan, "--control", t.path("far.ply"), "-o", t.path("far.skin"), "--json"});
+  CHECK(r.exit_code == 6);
+  CHECK(last_json(r)["searched_coverage"] == 0);
+  CHECK(contains(r.err, "map 0.0000 %"));
+  r = run_dermis({"parameterize", scan, "--control", t.path("far.ply"), "-o", t.path("far0.skin"), "--fallback", "none", "--json"});
   CHECK(r.exit_code == 6);
   CHECK(last_json(r)["mapped_vertices"] == 0);
   CHECK(contains(r.err, "0.0000 %"));
@@ -400,7 +415,7 @@ TEST_CASE("new user: a rebuilt mesh has no unreferenced vertices", "[newuser][un
     std::string name, scan, control;
     std::vector<std::string> extra;
   };
-  const std::vector<Case> cases = {{"identity000 on a misplaced control", ict("identity000"), misplaced_control(t), {}},
+  const std::vector<Case> cases = {{"identity000 on a misplaced control", ict("identity000"), misplaced_control(t), {"--fallback", "none"}},
                                    {"small scan, --max-d 0.01", kSmallScan, kSmallControl, {"--max-d", "0.01"}}};
   for (const Case& c : cases) {
     INFO(c.name);

@@ -8,6 +8,12 @@ namespace dermis::cli {
 
 namespace {
 
+// The fraction of the scan's vertices the expanded-box searches mapped (the fallback's excluded).
+double searched_coverage(const ParameterizeReport& r) {
+  const std::uint64_t n = r.header.scan_vertices;
+  return n ? double(r.stats.mapped - r.stats.by_fallback) / double(n) : 0;
+}
+
 json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport& r) {
   const SkinHeader& h = r.header;
   const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
@@ -16,7 +22,7 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
           {"output_triangles", h.kept_triangles}, {"coverage", cov},
-          {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"mapped_by_fallback", r.stats.by_fallback}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
+          {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"mapped_by_fallback", r.stats.by_fallback}, {"searched_coverage", searched_coverage(r)}, {"mapped_out_of_range", r.stats.out_of_range}, {"records_polished", r.stats.polished}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
           {"control_vertices", r.control_base_vertices}, {"control_triangles", r.control_base_triangles},
           {"subdivided_control_vertices", h.control.vertices}, {"subdivided_control_triangles", h.control.triangles},
           {"roundtrip_error", {{"direction", to_string(h.params.direction)}, {"max", r.stats.max_error},
@@ -39,7 +45,7 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
 Run attach_parameterize(CLI::App* app, Common& common) {
   struct Options {
     ParameterizeSettings ps;
-    std::string normals = "equal", direction = "thesis", search = "auto", fallback = "none";
+    std::string normals = "equal", direction = "exact", search = "auto", fallback = "nearest";
     double min_coverage = 0.99;
   };
   auto o = std::make_shared<Options>();
@@ -49,7 +55,7 @@ Run attach_parameterize(CLI::App* app, Common& common) {
   app->add_option("-o,--output", cfg.output_path, "Output .skin")->required();
   app->add_option("--subdivide-control", cfg.subdivide_levels, "Loop-subdivide the control N times first (thesis 4.3.2)")->check(CLI::Range(0, 6));
   app->add_option("--normals", o->normals, "Vertex normals: equal (thesis: equal-weight face average) or angle")->check(CLI::IsMember({"equal", "angle"}));
-  app->add_option("--direction", o->direction, "Offset direction for the error heuristic and the default rebuild: thesis (eq. 4.5) or exact")->check(CLI::IsMember({"thesis", "exact"}));
+  app->add_option("--direction", o->direction, "Offset direction for the error heuristic and the default rebuild: exact (the exact inverse of the parallel-triangle mapping, sum w_i N_i / (N_i . n)) or thesis (eq. 4.5, V = P + d N_P / |N_P|)")->capture_default_str()->check(CLI::IsMember({"thesis", "exact"}));
   app->add_option("--expansion", cfg.expansion, "Bounding-box expansion e, absolute (default: --expansion-edges x mean control edge)");
   app->add_option("--expansion-edges", cfg.expansion_edges, "e relative to the mean edge length of the control before subdivision")->capture_default_str();
   app->add_option("--expansion-retries", cfg.expansion_retries, "Search again with 2e, 4e, ... for vertices the search with e leaves unmapped")->check(CLI::Range(0, 8))->capture_default_str();
@@ -58,7 +64,7 @@ Run attach_parameterize(CLI::App* app, Common& common) {
   app->add_option("--max-d", cfg.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)");
   app->add_option("--max-error", cfg.max_error_relative, "Reconstruction-error threshold relative to the control's bbox diagonal")->capture_default_str();
   app->add_option("--fallback-after", cfg.fallback_after, "The fallback runs after the retry with 2^N e (0: after the search with e); later retries follow it")->check(CLI::Range(0, 8))->capture_default_str();
-  app->add_option("--fallback", o->fallback, "After the retries: none, or nearest (the subdivided triangles of the control's nearest triangle and its neighbours, through the same heuristics)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
+  app->add_option("--fallback", o->fallback, "After the retries: nearest (the subdivided triangles of the control's nearest triangle and its neighbours, through the same heuristics: every vertex mapped) or none (the thesis: vertices no search maps stay holes)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
   app->add_option("--search", o->search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();
   app->add_option("--tile-vertices", cfg.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
   app->add_option("--zstd-level", cfg.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
@@ -86,7 +92,8 @@ Run attach_parameterize(CLI::App* app, Common& common) {
              "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal (" + to_string(h.params.direction) +
              "); skin " + std::to_string(r.skin_bytes) + " bytes; " + format_number("%.3f", r.seconds_total) + " s on " +
              std::to_string(thread_count()) + " threads\n");
-    return coverage_verdict("the skin", cov, o->min_coverage);
+    if (cov < o->min_coverage) return coverage_verdict("the skin", cov, o->min_coverage);
+    return searched_coverage_verdict(searched_coverage(r), cov, o->min_coverage);
   };
 }
 

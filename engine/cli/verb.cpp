@@ -24,6 +24,14 @@ void add_common(CLI::App* app, Common& c) {
   app->add_option("-j,--threads", c.threads, "Worker threads (default: all cores)")->check(CLI::Range(1, 1024));
 }
 
+int searched_coverage_verdict(double searched, double coverage, double minimum) {
+  if (searched >= minimum) return 0;
+  std::cerr << "dermis: the expanded-box searches map " << format_number("%.4f", 100 * searched) << " % of the scan's vertices and the nearest fallback "
+            << format_number("%.4f", 100 * (coverage - searched)) << " %: below --min-coverage " << format_number("%.4g", 100 * minimum)
+            << " %, the control may not lie over the scan (exit " << kExitLowCoverage << "; --min-coverage 0 accepts any)\n";
+  return kExitLowCoverage;
+}
+
 int coverage_verdict(const char* what, double coverage, double minimum) {
   if (coverage >= minimum) return 0;
   std::cerr << "dermis: " << what << " covers " << format_number("%.4f", 100 * coverage) << " % of the scan's vertices, below --min-coverage "
@@ -113,6 +121,8 @@ json header_json(const SkinHeader& h) {
           {"normals", to_string(h.params.normals)},
           {"direction", to_string(h.params.direction)},
           {"unmapped", to_string(h.params.unmapped)},
+          {"fallback", to_string(h.params.fallback)},
+          {"fallback_after", h.params.fallback == FallbackPolicy::kNearest ? json(h.params.fallback_after) : json(nullptr)},
           {"expansion", h.params.expansion},
           {"expansion_retries", h.params.expansion_retries},
           {"alpha", h.params.alpha},

@@ -23,6 +23,10 @@ constexpr int kExitLowCoverage = 6;
 
 // Prints on stderr why `coverage` (0..1) is below `minimum` and returns kExitLowCoverage, or 0.
 int coverage_verdict(const char* what, double coverage, double minimum);
+// The same for a capture whose nearest fallback mapped what the searches did not: `searched`,
+// the fraction the expanded-box searches mapped, must reach `minimum` (a control misplaced over
+// the scan leaves most vertices to the fallback).
+int searched_coverage_verdict(double searched, double coverage, double minimum);
 void add_min_coverage(CLI::App* app, double* minimum);
 
 // Flags of every verb.

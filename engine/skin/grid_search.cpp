@@ -188,7 +188,7 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
       have = map_with_retry(p, settings_.expansion * double(1 << level), &best, &s);
     }
     if (!have) try_fallback();
-    record_mapping(have ? &best : nullptr, have ? &triangles_[best.triangle] : nullptr, p, settings_.direction,
+    record_mapping(control_, have ? &best : nullptr, have ? &triangles_[best.triangle] : nullptr, p, settings_.direction,
                    level > 1, &s, out + i);  // level is one past the search that mapped it
   }
   stats->merge(s);
@@ -229,10 +229,10 @@ void Mapper::map_brute_force(const Control& control, const MappingSettings& sett
   }
   }
   run_fallback();
+  MappingStats unused;
   for (std::size_t i = 0; i < n; ++i)
-    out[i] = have[i] ? MappingRecord{incumbent[i].triangle, static_cast<float>(incumbent[i].u), static_cast<float>(incumbent[i].v),
-                                     static_cast<float>(incumbent[i].d)}
-                     : MappingRecord{kNoTriangle, 0, 0, 0};
+    record_mapping(control, have[i] ? &incumbent[i] : nullptr, have[i] ? &tris[incumbent[i].triangle] : nullptr, xyz + 3 * i,
+                   settings.direction, false, &unused, out + i);
 }
 
 

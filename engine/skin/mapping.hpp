@@ -35,6 +35,8 @@ struct MappingStats {
   std::uint64_t candidates = 0;  // (vertex, triangle) pairs in expanded boxes
   std::uint64_t retried = 0;
   std::uint64_t by_fallback = 0;  // vertices mapped only by the nearest fallback
+  std::uint64_t out_of_range = 0;  // of those, mapped by its last resort (heuristic 2 waived)
+  std::uint64_t polished = 0;      // records moved off the rounded (u, v, d) to rebuild the vertex exactly
   std::uint64_t visited = 0;     // grid list entries visited     // vertices mapped only by a search with a larger e
   double max_error = 0, sum_error = 0;              // with the chosen direction
   double max_error_thesis = 0, max_error_exact = 0;  // both reconstructions of the chosen mapping
@@ -43,8 +45,17 @@ struct MappingStats {
 };
 
 // Writes the record of one vertex (best: null when unmapped; t: best's mapping data) and adds it
-// to the statistics, with the reconstruction error of the other direction.
-void record_mapping(const Candidate* best, const MappingTriangle* t, const float* p, Direction chosen, bool retried,
-                    MappingStats* s, MappingRecord* out);
+// to the statistics, with the reconstruction error of the other direction. With the exact
+// direction the record is polished (polished_record) against `control`'s triangle, so that the
+// rebuild on the unmodified control gives the vertex's own float coordinates wherever float
+// u, v, d can.
+void record_mapping(const Control& control, const Candidate* best, const MappingTriangle* t, const float* p,
+                    Direction chosen, bool retried, MappingStats* s, MappingRecord* out);
+
+// The float record (triangle, u, v, d) whose rebuild along the exact direction on `control`
+// (reconstruct_point, as `dermis reconstruct` computes it) comes closest to p: the candidate's
+// (u, v, d) refined by Newton steps in double, rounded, then the neighbouring floats tried when
+// the rounded rebuild still misses p's coordinates. `error`: the distance to p of the rebuild stored as float.
+MappingRecord polished_record(const Control& control, const Candidate& best, const float* p, double* error, bool* moved);
 
 }  // namespace dermis

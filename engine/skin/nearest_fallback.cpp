@@ -23,6 +23,36 @@ namespace dermis {
 // D_O-H: 1 ring maps 736 of the 837 vertices the retries leave, 2 rings 2).
 constexpr int kFallbackRings = 2;
 
+namespace {
+// How far u, v or u + v lie outside [alpha, beta] (0: heuristic 2 passes).
+double range_violation(const Candidate& c, const HeuristicSettings& h) {
+  const double w = c.u + c.v;
+  return std::max({0.0, h.alpha - c.u, c.u - h.beta, h.alpha - c.v, c.v - h.beta, h.alpha - w, w - h.beta});
+}
+// The fallback's last resort, for a point no candidate of its rings passes: heuristic 2 waived,
+// the candidate whose (u, v) lies least far outside the accepted range (then the smallest |d|),
+// among those passing the |d| and error thresholds. `each(fn)` calls fn(mapping data, id) for
+// the candidates.
+template <class ForEach>
+bool last_resort(ForEach&& each, const Vec3& V, const MappingSettings& settings, Candidate* best) {
+  const HeuristicSettings& h = settings.heuristics;
+  double best_violation = std::numeric_limits<double>::infinity();
+  bool have = false;
+  each([&](const MappingTriangle& mt, TriangleIndex t) {
+    Candidate c;
+    if (!map_point(mt, t, V, settings.direction, &c)) return;
+    if (std::fabs(c.d) > h.max_abs_d || c.error > h.max_error) return;
+    const double violation = range_violation(c, h);
+    if (violation < best_violation || (violation == best_violation && std::fabs(c.d) < std::fabs(best->d))) {
+      best_violation = violation;
+      *best = c;
+      have = true;
+    }
+  });
+  return have;
+}
+}  // namespace
+
 struct NearestFallback::Impl {
   std::once_flag once;
   std::unique_ptr<SurfaceQuery> own;             // over the control as given, unless it has one
@@ -92,6 +122,15 @@ bool NearestFallback::map(const float* p, const MappingSettings& settings, Candi
         have = true;
       }
     }
+  if (!have) {
+    const auto each = [&](auto&& fn) {
+      for (BaseTriangle ct : coarse)
+        for (std::uint64_t t = first_child(ct, control_.levels).value(), e = t + im.children; t < e; ++t)
+          fn(mapping_triangle(control_, static_cast<TriangleIndex>(t)), static_cast<TriangleIndex>(t));
+    };
+    have = last_resort(each, V, settings, best);
+    s->out_of_range += have;
+  }
   return have;
 }
 
@@ -169,6 +208,15 @@ void NearestFallback::map_many(const float* xyz, const std::vector<std::uint32_t
             mapped = true;
           }
         }
+      }
+      if (!mapped) {
+        const auto each = [&](auto&& fn) {
+          for (std::size_t g = 0; g < coarse.size(); ++g)
+            for (std::size_t c = 0; c < children; ++c)
+              fn(group[g][c], static_cast<TriangleIndex>(first_child(coarse[g], control_.levels).value() + c));
+        };
+        mapped = last_resort(each, V, settings, &incumbent);
+        s.out_of_range += mapped;
       }
       if (mapped) {
         best[id] = incumbent;

@@ -169,6 +169,8 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   h.params.normals = s.normals;
   h.params.direction = s.direction;
   h.params.unmapped = UnmappedPolicy::kRemove;
+  h.params.fallback = ms.nearest_fallback ? FallbackPolicy::kNearest : FallbackPolicy::kNone;
+  h.params.fallback_after = static_cast<std::uint8_t>(ms.nearest_fallback ? ms.fallback_after : 0);
   h.params.expansion = ms.expansion;
   h.params.expansion_retries = static_cast<std::uint32_t>(ms.expansion_retries);
   h.params.alpha = s.alpha;

@@ -18,13 +18,13 @@ struct ParameterizeSettings {
   std::string scan_path, control_path, output_path;
   int subdivide_levels = 0;
   NormalWeighting normals = NormalWeighting::kEqual;
-  Direction direction = Direction::kThesis;
+  Direction direction = Direction::kExact;  // the exact inverse of the mapping; kThesis: eq. 4.5
   double expansion = 0;           // absolute e; <= 0: expansion_edges * mean control edge length
   // e relative to the mean edge length of the control as given (before subdivision): the scale
   // of how far a scan strays from a coarse control, which subdivision does not reduce.
   double expansion_edges = 0.25;
   int expansion_retries = 4;  // searches with 2e, 4e, 8e, 16e for vertices the search with e leaves out
-  bool nearest_fallback = false;  // MappingSettings::nearest_fallback
+  bool nearest_fallback = true;   // MappingSettings::nearest_fallback (false: the thesis's holes)
   int fallback_after = 4;         // MappingSettings::fallback_after
   double alpha = -0.1, beta = 1.1;
   double max_abs_d = std::numeric_limits<double>::infinity();  // absolute; infinity = no |d| threshold

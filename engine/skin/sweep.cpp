@@ -305,11 +305,11 @@ void SweepMapper::map(const float* xyz, std::size_t n, MappingRecord* out, Mappi
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       ps.by_fallback += by_fallback[i];
       if (!have[i]) {
-        record_mapping(nullptr, nullptr, xyz + 3 * i, settings_.direction, false, &ps, out + i);
+        record_mapping(control_, nullptr, nullptr, xyz + 3 * i, settings_.direction, false, &ps, out + i);
         continue;
       }
       const MappingTriangle mt = mapping_triangle(control_, best[i].triangle);
-      record_mapping(&best[i], &mt, xyz + 3 * i, settings_.direction, retried[i] != 0 || by_fallback[i] != 0, &ps, out + i);
+      record_mapping(control_, &best[i], &mt, xyz + 3 * i, settings_.direction, retried[i] != 0 || by_fallback[i] != 0, &ps, out + i);
     }
   });
   part.combine_each([&](const MappingStats& ps) { s.merge(ps); });
