@@ -74,6 +74,7 @@ add_library(dermis_engine
   engine/skin/grid_search.cpp
   engine/skin/nearest_fallback.cpp
   engine/skin/sweep.cpp
+  engine/skin/record_store.cpp
   engine/skin/parameterize.cpp
   engine/skin/reconstruct.cpp
   engine/mesh/simplify.cpp

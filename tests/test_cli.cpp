@@ -167,23 +167,24 @@ TEST_CASE("CLI: bad inputs exit 3 and leave no output - unwritable outputs exit 
   CHECK(same.exit_code == 4);
 }
 
-TEST_CASE("CLI: an interrupted parameterize exits 130 and leaves nothing under the output name", "[cli][interrupt]") {
+TEST_CASE("CLI: an interrupted parameterize exits 130 and leaves nothing under the output name, nor its spill folder", "[cli][interrupt]") {
   TempDir t;
   RunResult g = run_dermis({"generate", "--triangles", "3000000", "-o", t.path("big.ply")});
   REQUIRE(g.exit_code == 0);
   REQUIRE(run_dermis({"simplify", t.path("big.ply"), "--triangles", "3000", "-o", t.path("c.ply")}).exit_code == 0);
   std::vector<std::string> args = {DERMIS_BINARY, "parameterize", t.path("big.ply"), "--control", t.path("c.ply"),
-                                   "--subdivide-control", "3", "-o", t.path("big.skin"), "-j", "1"};
+                                   "--subdivide-control", "3", "-o", t.path("big.skin"), "-j", "1", "--memory-limit", "8M"};
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
   pid_t pid;
   REQUIRE(posix_spawn(&pid, DERMIS_BINARY, nullptr, nullptr, argv.data(), nullptr) == 0);
-  // Wait until the temporary output exists (the stream has started), then interrupt.
+  // Wait until the temporary output and the spill folder (8 MB: the 1.5M records spill) exist,
+  // then interrupt.
   bool started = false;
   for (int i = 0; i < 3000 && !started; ++i) {  // up to 30 s (sanitizer builds are slow)
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    started = !no_part_files(t.dir());
+    started = !no_part_files(t.dir()) && exists(t.path("big.skin.spill-" + std::to_string(pid)));
   }
   ::kill(pid, SIGINT);
   int status = 0;
@@ -193,4 +194,5 @@ TEST_CASE("CLI: an interrupted parameterize exits 130 and leaves nothing under t
   CHECK(WEXITSTATUS(status) == 130);
   CHECK_FALSE(exists(t.path("big.skin")));
   CHECK(no_part_files(t.dir()));
+  CHECK_FALSE(exists(t.path("big.skin.spill-" + std::to_string(pid))));
 }

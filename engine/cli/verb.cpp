@@ -39,6 +39,27 @@ int coverage_verdict(const char* what, double coverage, double minimum) {
   return kExitLowCoverage;
 }
 
+std::uint64_t parse_bytes(const char* flag, const std::string& text) {
+  std::size_t used = 0;
+  double v = 0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  std::string unit = text.substr(used);
+  if (!unit.empty() && (unit.back() == 'B' || unit.back() == 'b')) unit.pop_back();
+  double scale = 0;
+  if (unit.empty()) scale = 1;
+  else if (unit == "K" || unit == "k") scale = 1024.0;
+  else if (unit == "M" || unit == "m") scale = 1024.0 * 1024;
+  else if (unit == "G" || unit == "g") scale = 1024.0 * 1024 * 1024;
+  else if (unit == "T" || unit == "t") scale = 1024.0 * 1024 * 1024 * 1024;
+  if (used == 0 || scale == 0 || !(v > 0) || v * scale > 1e18)
+    throw SettingsError(flag, "'" + text + "' is not a byte count (a positive number, optionally followed by K, M, G or T)");
+  return static_cast<std::uint64_t>(v * scale);
+}
+
 void add_min_coverage(CLI::App* app, double* minimum) {
   app->add_option("--min-coverage", *minimum, "Smallest acceptable fraction of the scan's vertices (below it: exit 6, outputs kept, JSON printed)")
       ->check(CLI::Range(0.0, 1.0))
@@ -63,11 +84,13 @@ void remove_stale_parts(const std::string& out) {
   fs::path p = fs::path(out).lexically_normal();
   if (p.filename().empty()) p = p.parent_path();
   const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
-  const std::string prefix = p.filename().string() + ".part-";
+  // OUT.part-PID (an uncommitted output) and OUT.spill-PID (a capture's spill folder).
+  const std::string part = p.filename().string() + ".part-", spill = p.filename().string() + ".spill-";
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string name = it->path().filename().string();
-    if (name.compare(0, prefix.size(), prefix) != 0) continue;
-    const std::string digits = name.substr(prefix.size());
+    const std::size_t plen = name.compare(0, part.size(), part) == 0 ? part.size() : name.compare(0, spill.size(), spill) == 0 ? spill.size() : 0;
+    if (plen == 0) continue;
+    const std::string digits = name.substr(plen);
     if (digits.empty() || digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
     const pid_t pid = static_cast<pid_t>(std::stol(digits));
     if (pid == ::getpid() || ::kill(pid, 0) == 0 || errno != ESRCH) continue;

@@ -4,9 +4,16 @@
 #include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <deque>
 #include <memory>
 #include <mutex>
+
+#include "engine/skin/record_store.hpp"
 
 #include "formats/interrupt.hpp"
 #include "engine/skin/grid_search.hpp"
@@ -81,13 +88,112 @@ class ScanSource {
   std::size_t pos_v_ = 0, pos_t_ = 0;
 };
 
+// Scan vertices of one spatial tile (their indices ascending) and their records.
 struct Tile {
-  PlyReader::Batch batch;
+  std::vector<std::uint32_t> ids;
+  std::vector<float> xyz;
   std::vector<MappingRecord> records;
-  EncodedChunk chunk;
   MappingStats stats;
-  std::uint64_t first_triangle = 0;
   double map_seconds = 0;
+};
+
+// Spatial tiles: the cells of a grid over the control's box (a vertex outside it goes to the
+// nearest cell), about `tile_vertices` scan vertices per cell on a scan as dense as its control's
+// area suggests. Vertices are appended to their cell's tile as the file streams; a full tile is
+// handed on at once, the rest at the end of the vertices in cell order, and when the vertices
+// waiting exceed `pending_limit` the largest tile is handed on before it fills. Which tile a
+// vertex lands in changes no mapping (each vertex is mapped on its own): only the cost.
+class TileBuilder {
+ public:
+  TileBuilder(const Box3& box, double area, std::uint64_t scan_vertices, std::size_t tile_vertices, std::uint64_t pending_limit)
+      : tile_vertices_(tile_vertices), pending_limit_(std::max<std::uint64_t>(pending_limit, tile_vertices)) {
+    const double tiles = std::max(1.0, std::ceil(double(scan_vertices) / double(tile_vertices)));
+    double cell = std::max(std::sqrt(std::max(area, 0.0) / tiles), 1e-30);
+    double extent[3];
+    for (int k = 0; k < 3; ++k) {
+      origin_[k] = box.valid() ? box.lo[k] : 0;
+      extent[k] = box.valid() ? std::max(double(box.hi[k]) - box.lo[k], 0.0) : 0;
+    }
+    for (;;) {
+      double cells = 1;
+      for (int k = 0; k < 3; ++k) cells *= std::floor(extent[k] / cell) + 1;
+      if (cells <= double(kMaxCells)) break;
+      cell *= 1.25;
+    }
+    for (int k = 0; k < 3; ++k) dims_[k] = static_cast<int>(std::floor(extent[k] / cell)) + 1;
+    inv_cell_ = 1.0 / cell;
+    slot_.assign(std::size_t(dims_[0]) * dims_[1] * dims_[2], kNone);
+  }
+  std::size_t cells() const { return slot_.size(); }
+
+  // Appends a batch of vertices (indices first, first + 1, ...); full tiles go to `ready`.
+  void add(std::uint64_t first, const float* xyz, std::size_t n, std::deque<std::unique_ptr<Tile>>* ready) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const float* p = xyz + 3 * i;
+      const std::size_t c = cell_of(p);
+      if (slot_[c] == kNone) {
+        slot_[c] = static_cast<std::uint32_t>(open_.size());
+        open_.push_back({c, std::make_unique<Tile>()});
+        open_.back().tile->ids.reserve(std::min<std::size_t>(tile_vertices_, 4096));
+      }
+      Tile& t = *open_[slot_[c]].tile;
+      t.ids.push_back(static_cast<std::uint32_t>(first + i));
+      t.xyz.insert(t.xyz.end(), p, p + 3);
+      ++pending_;
+      if (t.ids.size() >= tile_vertices_) hand_on(slot_[c], ready);
+    }
+    while (pending_ > pending_limit_) {
+      std::uint32_t largest = 0;
+      for (std::uint32_t k = 1; k < open_.size(); ++k)
+        if (open_[k].tile->ids.size() > open_[largest].tile->ids.size()) largest = k;
+      hand_on(largest, ready);
+      ++flushed_early_;
+    }
+  }
+  // The tiles not yet handed on, in cell order.
+  void finish(std::deque<std::unique_ptr<Tile>>* ready) {
+    std::sort(open_.begin(), open_.end(), [](const Open& a, const Open& b) { return a.cell < b.cell; });
+    for (Open& o : open_) {
+      pending_ -= o.tile->ids.size();
+      ready->push_back(std::move(o.tile));
+    }
+    open_.clear();
+    std::fill(slot_.begin(), slot_.end(), kNone);
+  }
+  std::size_t flushed_early() const { return flushed_early_; }
+
+ private:
+  static constexpr std::uint32_t kNone = 0xffffffffu;
+  static constexpr std::size_t kMaxCells = std::size_t(1) << 21;
+  struct Open {
+    std::size_t cell;
+    std::unique_ptr<Tile> tile;
+  };
+  std::size_t cell_of(const float* p) const {
+    std::size_t c[3];
+    for (int k = 0; k < 3; ++k) {
+      const double x = (double(p[k]) - origin_[k]) * inv_cell_;
+      c[k] = !(x > 0) ? 0 : x >= dims_[k] - 1 ? std::size_t(dims_[k] - 1) : static_cast<std::size_t>(x);
+    }
+    return (c[2] * std::size_t(dims_[1]) + c[1]) * std::size_t(dims_[0]) + c[0];
+  }
+  void hand_on(std::uint32_t k, std::deque<std::unique_ptr<Tile>>* ready) {
+    pending_ -= open_[k].tile->ids.size();
+    slot_[open_[k].cell] = kNone;
+    ready->push_back(std::move(open_[k].tile));
+    if (k + 1 != open_.size()) {
+      open_[k] = std::move(open_.back());
+      slot_[open_[k].cell] = k;
+    }
+    open_.pop_back();
+  }
+  std::size_t tile_vertices_;
+  std::uint64_t pending_limit_, pending_ = 0;
+  double origin_[3] = {0, 0, 0}, inv_cell_ = 1;
+  int dims_[3] = {1, 1, 1};
+  std::vector<std::uint32_t> slot_;  // per cell: its open tile, or kNone
+  std::vector<Open> open_;
+  std::size_t flushed_early_ = 0;
 };
 
 }  // namespace
@@ -98,6 +204,12 @@ const char* to_string(SearchMode m) {
     case SearchMode::kSweep: return "sweep";
     default: return "auto";
   }
+}
+
+std::uint64_t default_memory_limit() {
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
+  const std::uint64_t ram = pages > 0 && page > 0 ? std::uint64_t(pages) * std::uint64_t(page) : std::uint64_t(8) << 30;
+  return std::max<std::uint64_t>(ram / 16, std::uint64_t(64) << 20);
 }
 
 MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c) {
@@ -185,68 +297,170 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   h.chunk_vertices = static_cast<std::uint32_t>(tile_n);
   SkinWriter writer(s.output_path, h);
 
-  std::vector<std::uint8_t> mapped(scan.vertices(), 0);
+  // 1. The vertices, into spatial tiles, mapped as the tiles fill; records stored by index.
+  rep.memory_limit = s.memory_limit ? s.memory_limit : default_memory_limit();
+  SpillFolder spill(s.output_path);
+  RecordStore store(nv, rep.memory_limit / 2, &spill);
+  rep.spill_bytes = store.file_bytes();
+  Box3 control_box;
+  for (std::size_t i = 0; i < control.mesh.vertex_count(); ++i) control_box.extend(control.mesh.xyz.data() + 3 * i);
+  TileBuilder tiles(control_box, control.size * control.size, nv, tile_n,
+                    rep.memory_limit / 4 / (sizeof(std::uint32_t) + 3 * sizeof(float)));
   Box3 scan_box;
-  std::uint64_t triangles = 0, kept = 0;
+  std::uint64_t triangles = 0, kept = 0, vertices_read = 0;
   double map_cpu = 0, write_s = 0;
   const std::size_t tokens = 2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()) + 2;
   const int level = s.zstd_level;
+  std::deque<std::unique_ptr<Tile>> ready;
+  PlyReader::Batch batch;
+  bool vertices_done = false, have_held = false;
+  const std::size_t read_n = std::max<std::size_t>(tile_n, std::size_t(1) << 16);
   tbb::parallel_pipeline(
       tokens,
       tbb::make_filter<void, std::shared_ptr<Tile>>(
           tbb::filter_mode::serial_in_order,
           [&](tbb::flow_control& fc) -> std::shared_ptr<Tile> {
-            if (interrupt_requested()) throw Interrupted();
-            auto tile = std::make_shared<Tile>();
-            if (!scan.next(&tile->batch, rep.tile_vertices)) {
+            while (ready.empty() && !vertices_done) {
+              if (interrupt_requested()) throw Interrupted();
+              if (!scan.next(&batch, read_n) || batch.kind != PlyReader::Batch::Kind::kVertices) {
+                have_held = batch.kind == PlyReader::Batch::Kind::kTriangles && !batch.triangles.empty();
+                vertices_done = true;
+                tiles.finish(&ready);
+                break;
+              }
+              const std::size_t n = batch.xyz.size() / 3;
+              if (batch.first != vertices_read) throw InputError(s.scan_path, "", "vertex batches out of order");
+              for (std::size_t i = 0; i < n; ++i) scan_box.extend(batch.xyz.data() + 3 * i);
+              tiles.add(batch.first, batch.xyz.data(), n, &ready);
+              vertices_read += n;
+              if (s.progress) s.progress(scan.fraction());
+            }
+            if (ready.empty()) {
               fc.stop();
               return nullptr;
             }
-            if (tile->batch.kind == PlyReader::Batch::Kind::kTriangles) {
-              tile->first_triangle = triangles;
-              triangles += tile->batch.triangles.size() / 3;
-            }
-            if (s.progress) s.progress(scan.fraction());
-            return tile;
+            std::shared_ptr<Tile> next_tile(ready.front().release());
+            ready.pop_front();
+            return next_tile;
           }) &
           tbb::make_filter<std::shared_ptr<Tile>, std::shared_ptr<Tile>>(
               tbb::filter_mode::parallel,
               [&](std::shared_ptr<Tile> tile) {
                 const auto t0 = Clock::now();
-                PlyReader::Batch& b = tile->batch;
-                if (b.kind == PlyReader::Batch::Kind::kVertices) {
-                  const std::size_t n = b.xyz.size() / 3;
-                  tile->records.resize(n);
-                  if (grid_mapper)
-                    grid_mapper->map(b.xyz.data(), n, tile->records.data(), &tile->stats);
-                  else
-                    sweep_mapper->map(b.xyz.data(), n, tile->records.data(), &tile->stats);
-                  tile->map_seconds = since(t0);
-                  tile->chunk = encode_vertex_chunk(b.first, tile->records, level);
-                } else if (!b.triangles.empty()) {
-                  tile->chunk = encode_triangle_chunk(tile->first_triangle, b.triangles, level);
-                }
+                const std::size_t n = tile->ids.size();
+                tile->records.resize(n);
+                if (grid_mapper)
+                  grid_mapper->map(tile->xyz.data(), n, tile->records.data(), &tile->stats);
+                else
+                  sweep_mapper->map(tile->xyz.data(), n, tile->records.data(), &tile->stats);
+                store.put(tile->ids.data(), tile->records.data(), n);
+                tile->map_seconds = since(t0);
+                std::vector<float>().swap(tile->xyz);
                 return tile;
               }) &
           tbb::make_filter<std::shared_ptr<Tile>, void>(
               tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Tile> tile) {
+                rep.stats.merge(tile->stats);
+                map_cpu += tile->map_seconds;
+                ++rep.tiles;
+              }));
+  throw_if_interrupted();
+  rep.tiles_flushed_early = tiles.flushed_early();
+  if (vertices_read != nv) throw InputError(s.scan_path, "", "the scan holds " + std::to_string(vertices_read) + " vertices, its header " + std::to_string(nv));
+
+  // 2. The records in vertex order, encoded in parallel, written in order.
+  const auto t_enc = Clock::now();
+  std::vector<std::uint64_t> mapped((nv + 63) / 64, 0);  // one bit per vertex
+  {
+    std::uint64_t next = 0;
+    struct Chunk {
+      std::uint64_t first = 0;
+      std::vector<MappingRecord> records;
+      EncodedChunk encoded;
+    };
+    tbb::parallel_pipeline(
+        tokens,
+        tbb::make_filter<void, std::shared_ptr<Chunk>>(
+            tbb::filter_mode::serial_in_order,
+            [&](tbb::flow_control& fc) -> std::shared_ptr<Chunk> {
+              if (interrupt_requested()) throw Interrupted();
+              if (next >= nv) {
+                fc.stop();
+                return nullptr;
+              }
+              auto c = std::make_shared<Chunk>();
+              c->first = next;
+              c->records.resize(static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - next)));
+              store.get(next, c->records.size(), c->records.data());
+              next += c->records.size();
+              return c;
+            }) &
+            tbb::make_filter<std::shared_ptr<Chunk>, std::shared_ptr<Chunk>>(
+                tbb::filter_mode::parallel,
+                [&](std::shared_ptr<Chunk> c) {
+                  c->encoded = encode_vertex_chunk(c->first, c->records, level);
+                  return c;
+                }) &
+            tbb::make_filter<std::shared_ptr<Chunk>, void>(
+                tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Chunk> c) {
+                  const auto t0 = Clock::now();
+                  for (std::size_t i = 0; i < c->records.size(); ++i)
+                    if (c->records[i].triangle != kNoTriangle) {
+                      const std::uint64_t v = c->first + i;
+                      mapped[v >> 6] |= std::uint64_t(1) << (v & 63);
+                    }
+                  writer.write(c->encoded);
+                  write_s += since(t0);
+                }));
+  }
+  throw_if_interrupted();
+  rep.seconds_encode = since(t_enc);
+  const auto is_mapped = [&](VertexIndex v) { return (mapped[v >> 6] >> (v & 63)) & 1; };
+
+  // 3. The scan's triangles, streamed as they are read.
+  struct Tris {
+    std::uint64_t first = 0;
+    std::vector<VertexIndex> triangles;
+    EncodedChunk encoded;
+  };
+  tbb::parallel_pipeline(
+      tokens,
+      tbb::make_filter<void, std::shared_ptr<Tris>>(
+          tbb::filter_mode::serial_in_order,
+          [&](tbb::flow_control& fc) -> std::shared_ptr<Tris> {
+            if (interrupt_requested()) throw Interrupted();
+            if (!have_held) {
+              if (!scan.next(&batch, read_n)) {
+                fc.stop();
+                return nullptr;
+              }
+              if (batch.kind != PlyReader::Batch::Kind::kTriangles)
+                throw InputError(s.scan_path, "", "vertices after the faces");
+            }
+            have_held = false;
+            auto c = std::make_shared<Tris>();
+            c->first = triangles;
+            c->triangles.swap(batch.triangles);
+            triangles += c->triangles.size() / 3;
+            if (s.progress) s.progress(scan.fraction());
+            return c;
+          }) &
+          tbb::make_filter<std::shared_ptr<Tris>, std::shared_ptr<Tris>>(
+              tbb::filter_mode::parallel,
+              [&](std::shared_ptr<Tris> c) {
+                if (!c->triangles.empty()) c->encoded = encode_triangle_chunk(c->first, c->triangles, level);
+                return c;
+              }) &
+          tbb::make_filter<std::shared_ptr<Tris>, void>(
+              tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Tris> c) {
                 const auto t0 = Clock::now();
-                const PlyReader::Batch& b = tile->batch;
-                if (b.kind == PlyReader::Batch::Kind::kVertices) {
-                  for (std::size_t i = 0; i < tile->records.size(); ++i) {
-                    mapped[b.first + i] = tile->records[i].triangle != kNoTriangle;
-                    scan_box.extend(b.xyz.data() + 3 * i);
-                  }
-                  rep.stats.merge(tile->stats);
-                  map_cpu += tile->map_seconds;
-                } else {
-                  for (std::size_t i = 0; i < b.triangles.size(); i += 3) {
-                    const VertexIndex x = b.triangles[i], y = b.triangles[i + 1], z = b.triangles[i + 2];
-                    kept += mapped[x] && mapped[y] && mapped[z];
-                    rep.scan_repeated_index_triangles += x == y || y == z || x == z;
-                  }
+                const std::vector<VertexIndex>& tr = c->triangles;
+                for (std::size_t i = 0; i < tr.size(); i += 3) {
+                  const VertexIndex x = tr[i], y = tr[i + 1], z = tr[i + 2];
+                  kept += is_mapped(x) && is_mapped(y) && is_mapped(z);
+                  rep.scan_repeated_index_triangles += x == y || y == z || x == z;
                 }
-                if (!tile->chunk.bytes.empty()) writer.write(tile->chunk);
+                if (!c->encoded.bytes.empty()) writer.write(c->encoded);
                 write_s += since(t0);
               }));
   throw_if_interrupted();

@@ -36,6 +36,11 @@ struct ParameterizeSettings {
   // vertices, else the grid.
   SearchMode search = SearchMode::kAuto;
   int zstd_level = 1;
+  // Bytes the capture may hold for scan vertices waiting in their tiles and for the records
+  // before they are encoded in vertex order (the control and its search structures are apart);
+  // past it, tiles are mapped before they fill and the records spill to a folder beside the
+  // output (OUT.spill-PID). 0: default_memory_limit().
+  std::uint64_t memory_limit = 0;
   std::function<void(double)> progress;  // fraction of the scan file read
   // A pipeline that has the control in memory: used instead of reading control_path (which
   // still names it in errors), with a closest-point query over it for the nearest fallback
@@ -59,7 +64,15 @@ struct ParameterizeReport {
   SearchMode search = SearchMode::kGrid;  // the one used
   std::size_t tile_vertices = 0;           // the one used
   bool streamed = true;  // false when the scan was given in memory or had to be loaded whole (non-PLY, faces before vertices)
+  std::uint64_t memory_limit = 0;     // the one used
+  std::size_t tiles = 0;              // spatial tiles mapped (a tile flushed before it filled counts each time)
+  std::size_t tiles_flushed_early = 0;  // of those, mapped before they filled, to stay within the limit
+  std::uint64_t spill_bytes = 0;      // records written to the spill folder (0: kept in memory)
+  double seconds_encode = 0;          // the records encoded in vertex order and written
 };
+
+// A sixteenth of the machine's physical memory.
+std::uint64_t default_memory_limit();
 
 ParameterizeReport parameterize(const ParameterizeSettings& s);
 
