@@ -57,6 +57,7 @@ add_library(dermis_formats
   formats/mesh_io.cpp
   formats/skin.cpp
   formats/checksum.cpp
+  formats/mesh_stream.cpp
   formats/landmarks.cpp
   formats/detail.cpp)
 target_include_directories(dermis_formats PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -204,6 +204,12 @@ bool PlyReader::next(Batch* b, std::size_t max_records) {
       record_ = 0;
       continue;
     }
+    const bool is_faces = e.name == "face" || e.name == "tristrips";
+    if ((e.name == "vertex" && !want_vertices_) || (is_faces && !want_faces_)) {
+      skip_element(e);
+      record_ = e.count;
+      continue;
+    }
     if (e.name == "vertex") {
       b->kind = Batch::Kind::kVertices;
       b->first = record_;
@@ -501,6 +507,19 @@ void PlyReader::skip_element(const PlyElement& e) {
     return;
   }
   const bool swap = header_.format == PlyFormat::kBinaryBigEndian;
+  bool fixed = true;
+  std::uint64_t record = 0;
+  for (const PlyProperty& prop : e.properties) {
+    fixed = fixed && !prop.is_list;
+    record += type_size(prop.type);
+  }
+  if (fixed) {  // fixed-size records: skipped at once
+    std::uint64_t bytes = record * e.count;
+    if (record != 0 && bytes / record != e.count) bytes = ~std::uint64_t(0);
+    if (bytes > src_.remaining()) throw InputError(file, at_byte(src_.offset()), "file ends early inside element '" + e.name + "'");
+    while (bytes) { const std::size_t step = static_cast<std::size_t>(std::min<std::uint64_t>(bytes, src_.window() / 2)); src_.need(step, e.name.c_str()); src_.consume(step); bytes -= step; }
+    return;
+  }
   for (std::uint64_t i = 0; i < e.count; ++i) {
     for (const PlyProperty& prop : e.properties) {
       std::uint64_t bytes = type_size(prop.type);

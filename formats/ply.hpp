@@ -71,6 +71,12 @@ class PlyReader {
     std::vector<VertexIndex> triangles;    // kTriangles: 3 per triangle, after triangulation
   };
   bool next(Batch* batch, std::size_t max_records);
+  // Which elements next() returns (the others are skipped): a PLY with its faces first streams
+  // through two readers over the same file, one for the vertices and then one for the faces.
+  void select(bool vertices, bool faces) {
+    want_vertices_ = vertices;
+    want_faces_ = faces;
+  }
   // True unless a face element precedes the vertex element (then streaming needs buffering).
   bool vertices_before_faces() const;
   std::uint64_t bytes_read() const { return src_.offset(); }
@@ -82,6 +88,7 @@ class PlyReader {
   std::size_t read_face_element(const PlyElement& e, bool strips, std::size_t max_records, std::vector<VertexIndex>& out);
   void skip_element(const PlyElement& e);
 
+  bool want_vertices_ = true, want_faces_ = true;
   std::size_t element_ = 0;    // cursor: current element
   std::uint64_t record_ = 0;   // cursor: records of it already read
   std::vector<std::int64_t> poly_;

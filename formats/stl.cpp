@@ -4,7 +4,7 @@
 #include <charconv>
 #include <cstdio>
 #include <cstring>
-#include <unordered_map>
+#include <vector>
 
 #include "formats/atomic_file.hpp"
 #include "formats/error.hpp"
@@ -14,32 +14,49 @@ namespace dermis {
 
 namespace {
 
+// Welds corners with equal coordinates (-0 == +0) into one vertex, numbered by first use. The
+// table is open addressing over the vertex indices themselves (the keys are read back from the
+// vertex list): 4 bytes per slot, at most half full, so about 8 bytes per welded vertex, 4 per
+// triangle, beyond the welded mesh itself.
 struct Welder {
-  struct Key {
-    float x, y, z;
-    bool operator==(const Key& o) const { return std::memcmp(this, &o, sizeof(Key)) == 0; }
-  };
-  struct Hash {
-    std::size_t operator()(const Key& k) const {
-      std::uint32_t b[3];
-      std::memcpy(b, &k, 12);
-      return (std::size_t(b[0]) * 73856093u) ^ (std::size_t(b[1]) * 19349663u) ^ (std::size_t(b[2]) * 83492791u);
-    }
-  };
-  std::unordered_map<Key, VertexIndex, Hash> map;
   TriangleMesh mesh;
-  void add(const float p[3]) {
-    Key k{p[0] == 0 ? 0.0f : p[0], p[1] == 0 ? 0.0f : p[1], p[2] == 0 ? 0.0f : p[2]};  // -0 == +0
-    auto it = map.find(k);
-    if (it == map.end()) {
-      it = map.emplace(k, static_cast<VertexIndex>(mesh.vertex_count())).first;
-      mesh.xyz.insert(mesh.xyz.end(), {k.x, k.y, k.z});
+  std::vector<std::uint32_t> slots = std::vector<std::uint32_t>(1024, 0);  // vertex index + 1; 0: empty
+  static std::size_t hash(const float* k) {
+    std::uint32_t b[3];
+    std::memcpy(b, k, 12);
+    std::uint64_t h = (std::uint64_t(b[0]) * 0x9E3779B97F4A7C15ull) ^ (std::uint64_t(b[1]) * 0xC2B2AE3D27D4EB4Full) ^
+                      (std::uint64_t(b[2]) * 0x165667B19E3779F9ull);
+    return static_cast<std::size_t>(h ^ (h >> 29));
+  }
+  void grow() {
+    std::vector<std::uint32_t> bigger(slots.size() * 2, 0);
+    const std::size_t mask = bigger.size() - 1;
+    for (std::uint32_t s : slots) {
+      if (!s) continue;
+      std::size_t i = hash(&mesh.xyz[3 * std::size_t(s - 1)]) & mask;
+      while (bigger[i]) i = (i + 1) & mask;
+      bigger[i] = s;
     }
-    mesh.triangles.push_back(it->second);
+    slots.swap(bigger);
+  }
+  void add(const float p[3]) {
+    const float k[3] = {p[0] == 0 ? 0.0f : p[0], p[1] == 0 ? 0.0f : p[1], p[2] == 0 ? 0.0f : p[2]};  // -0 == +0
+    const std::size_t mask = slots.size() - 1;
+    std::size_t i = hash(k) & mask;
+    for (; slots[i]; i = (i + 1) & mask) {
+      const float* q = &mesh.xyz[3 * std::size_t(slots[i] - 1)];
+      if (std::memcmp(q, k, 12) == 0) {
+        mesh.triangles.push_back(slots[i] - 1);
+        return;
+      }
+    }
+    const VertexIndex v = static_cast<VertexIndex>(mesh.vertex_count());
+    mesh.xyz.insert(mesh.xyz.end(), k, k + 3);
+    slots[i] = v + 1;
+    mesh.triangles.push_back(v);
+    if (2 * std::size_t(v + 1) > slots.size()) grow();
   }
 };
-
-
 }  // namespace
 
 TriangleMesh read_stl(ByteSource src) {

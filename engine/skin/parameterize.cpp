@@ -21,72 +21,13 @@
 #include "engine/timing.hpp"
 #include "formats/error.hpp"
 #include "formats/mesh_io.hpp"
+#include "formats/mesh_stream.hpp"
 #include "formats/ply.hpp"
 
 namespace dermis {
 
 namespace {
 
-
-// Batches of the scan in file order: streamed from a PLY, or cut from a mesh in memory.
-class ScanSource {
- public:
-  // `given`: the scan already in memory (not copied; it must outlive the source).
-  ScanSource(const std::string& path, const TriangleMesh* given) {
-    if (given) {
-      mem_ = given;
-      vertices_ = given->vertex_count();
-      return;
-    }
-    if (detect_mesh_format(path) == MeshFormat::kPly) {
-      ply_ = std::make_unique<PlyReader>(ByteSource::open_file(path));
-      if (ply_->vertices_before_faces()) {
-        vertices_ = ply_->vertex_count();
-        return;
-      }
-      ply_.reset();
-    }
-    mesh_ = read_mesh(path);
-    validate_mesh(mesh_, path);
-    mem_ = &mesh_;
-    vertices_ = mesh_.vertex_count();
-  }
-  ScanSource(const ScanSource&) = delete;
-  ScanSource& operator=(const ScanSource&) = delete;
-  bool streamed() const { return ply_ != nullptr; }
-  std::uint64_t vertices() const { return vertices_; }
-  double fraction() const {
-    if (ply_) return double(ply_->bytes_read()) / double(std::max<std::uint64_t>(1, ply_->file_size()));
-    return double(pos_v_ + pos_t_) / double(std::max<std::size_t>(1, mem_->vertex_count() + mem_->triangle_count()));
-  }
-  bool next(PlyReader::Batch* b, std::size_t max) {
-    if (ply_) return ply_->next(b, max);
-    if (pos_v_ < mem_->vertex_count()) {
-      const std::size_t n = std::min(max, mem_->vertex_count() - pos_v_);
-      b->kind = PlyReader::Batch::Kind::kVertices;
-      b->first = pos_v_;
-      b->xyz.assign(mem_->xyz.begin() + 3 * pos_v_, mem_->xyz.begin() + 3 * (pos_v_ + n));
-      pos_v_ += n;
-      return true;
-    }
-    if (pos_t_ < mem_->triangle_count()) {
-      const std::size_t n = std::min(max, mem_->triangle_count() - pos_t_);
-      b->kind = PlyReader::Batch::Kind::kTriangles;
-      b->first = pos_t_;
-      b->triangles.assign(mem_->triangles.begin() + 3 * pos_t_, mem_->triangles.begin() + 3 * (pos_t_ + n));
-      pos_t_ += n;
-      return true;
-    }
-    return false;
-  }
-
- private:
-  std::unique_ptr<PlyReader> ply_;
-  TriangleMesh mesh_;                  // read whole (not a PLY with vertices first)
-  const TriangleMesh* mem_ = nullptr;  // the scan in memory: mesh_ or the caller's
-  std::uint64_t vertices_ = 0;
-  std::size_t pos_v_ = 0, pos_t_ = 0;
-};
 
 // Scan vertices of one spatial tile (their indices ascending) and their records.
 struct Tile {
@@ -247,10 +188,11 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
-  ScanSource scan(s.scan_path, s.scan_mesh);
+  const std::unique_ptr<MeshStream> scan_stream = MeshStream::open(s.scan_path, s.scan_mesh);
+  MeshStream& scan = *scan_stream;
   rep.streamed = scan.streamed();
   rep.seconds_open_scan = since(t);
-  const std::uint64_t nv = scan.vertices();
+  const std::uint64_t nv = scan.vertex_count();
   rep.search = s.search != SearchMode::kAuto ? s.search
                : control.mesh.triangle_count() > nv ? SearchMode::kSweep : SearchMode::kGrid;
   std::size_t tile_n = s.tile_vertices;
@@ -293,7 +235,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   h.control = control.fingerprint;
   h.control_diagonal = control.diagonal;
   h.control_size = control.size;
-  h.scan_vertices = scan.vertices();
+  h.scan_vertices = scan.vertex_count();
   h.chunk_vertices = static_cast<std::uint32_t>(tile_n);
   SkinWriter writer(s.output_path, h);
 

@@ -63,7 +63,7 @@ struct ParameterizeReport {
   std::uint64_t scan_repeated_index_triangles = 0;  // degenerate by index (valid input, kept)
   SearchMode search = SearchMode::kGrid;  // the one used
   std::size_t tile_vertices = 0;           // the one used
-  bool streamed = true;  // false when the scan was given in memory or had to be loaded whole (non-PLY, faces before vertices)
+  bool streamed = true;  // false when the scan was given in memory or loaded whole (STL, DRC, an OBJ with a vertex after a face)
   std::uint64_t memory_limit = 0;     // the one used
   std::size_t tiles = 0;              // spatial tiles mapped (a tile flushed before it filled counts each time)
   std::size_t tiles_flushed_early = 0;  // of those, mapped before they filled, to stay within the limit
