@@ -14,7 +14,8 @@
 // the hierarchy's and the render's peak RSS among their "seconds" (now "peak_rss_mb").
 //
 //   dermis_bench [--quick] [--repeat N] [--json FILE] [--cache DIR] [--datasets a,b,...]
-//   --datasets takes scan names, "hierarchy" and "render".
+//   --datasets takes scan names, "hierarchy" and "render", and "large" (only when named: the
+//   100M-triangle scan on two controls, coherent and shuffled, and the blob on a dense control).
 #include <nlohmann/json.hpp>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -166,6 +167,14 @@ json child_command(const std::string& what, const std::string& scan_path, const 
     j["skin_mb"] = double(r.skin_bytes) / 1048576.0;
     j["search"] = to_string(r.search);
     j["tile_vertices"] = r.tile_vertices;
+    j["stages"] = {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide}, {"build", r.seconds_build},
+                   {"stream", r.seconds_stream}, {"encode", r.seconds_encode}};
+    j["tiles"] = r.tiles;
+    j["spill_bytes"] = r.spill_bytes;
+    j["memory_limit"] = r.memory_limit;
+    j["vertices"] = r.header.scan_vertices;
+    j["mapped"] = r.header.mapped_vertices;
+    j["control_triangles"] = r.header.control.triangles;
   } else if (what == "reconstruct") {
     ReconstructSettings rs;
     rs.skin_path = skin_path;
@@ -174,6 +183,19 @@ json child_command(const std::string& what, const std::string& scan_path, const 
     const ReconstructReport r = reconstruct(rs);
     j["seconds"] = since(t);
     j["compute"] = r.compute_seconds;
+    j["output_bytes"] = std::filesystem::file_size(out_path);
+  } else if (what == "durable") {  // a durable write of as many bytes as `out_path` holds
+    const std::uint64_t bytes = std::filesystem::file_size(out_path);
+    const std::string path = skin_path + ".durable";
+    std::FILE* f = std::fopen(path.c_str(), "wb");
+    std::vector<char> buf(std::size_t(8) << 20, 1);
+    for (std::uint64_t w = 0; w < bytes; w += buf.size()) std::fwrite(buf.data(), 1, static_cast<std::size_t>(std::min<std::uint64_t>(buf.size(), bytes - w)), f);
+    std::fflush(f);
+    ::fsync(::fileno(f));
+    std::fclose(f);
+    std::filesystem::remove(path);
+    j["seconds"] = since(t);
+    j["bytes"] = bytes;
   } else {  // the control alone: the RSS baseline
     const Control control = prepare_control(read_mesh(control_path), levels, NormalWeighting::kEqual);
     ParameterizeSettings ps;
@@ -246,7 +268,8 @@ struct Options {
   bool quick = false;
   int repeat = 3;
   std::string json_path, cache = "out/bench", only;  // only: ",a,b," or empty for all
-  bool wants(const std::string& name) const { return only.empty() || only.find("," + name + ",") != std::string::npos; }
+  bool wants(const std::string& name) const { return only.empty() || named(name); }
+  bool named(const std::string& name) const { return only.find("," + name + ",") != std::string::npos; }  // opt-in sets
 };
 
 // False on a usage error.
@@ -498,6 +521,110 @@ json render_rows(const std::string& self, const Options& o) {
   return json::array({row});
 }
 
+// Issue 11's large cases (only with --datasets large; minutes, and ~6 GB of cache files):
+//  * the generated scan of 100M triangles (dermis generate, streamed) and a vertex-shuffled copy
+//    of it, on a control of 20,600 triangles simplified from the same surface generated at 2.2M
+//    triangles (the surface is one function at every size), Loop x2 (330K) and x3 (5.3M);
+//  * reconstruct of the x2 skin against a durable write (fsync) of as many bytes;
+//  * the 2.2M blob (generated_2m) on its 55K simplification and on that Loop x2 given as a file
+//    (881K triangles, so e is a quarter of the dense control's edge), beside Blender's Surface
+//    Deform binding the same pairs (7.5 s and 8.9 s, measured in issue 11).
+json large_rows(const std::string& self, const Options& o) {
+  namespace fs = std::filesystem;
+  const std::string big = o.cache + "/generated_100m.ply", shuffled = o.cache + "/generated_100m_shuffled.ply";
+  const std::string control = o.cache + "/generated_100m_control.ply";
+  if (!fs::exists(big)) write_scan_like_ply(big, scan_like_grid(100000000, 1), "derived: dermis generate --triangles 100000000");
+  if (!fs::exists(control)) {
+    SimplifySettings ss;
+    ss.target_triangles = 20600;
+    write_ply(control, simplify_mesh(generate_scan_like(2200000, 1), ss), false, "derived: generated 2.2M simplified to 20.6K");
+  }
+  if (!fs::exists(shuffled)) {
+    TriangleMesh m = read_mesh(big);
+    std::vector<VertexIndex> perm(m.vertex_count());
+    for (std::size_t i = 0; i < perm.size(); ++i) perm[i] = static_cast<VertexIndex>(i);
+    std::uint64_t x = 88172645463325252ull;  // xorshift64: a fixed shuffle
+    for (std::size_t i = perm.size(); i > 1; --i) {
+      x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+      std::swap(perm[i - 1], perm[x % i]);
+    }
+    Buffer<float> xyz(m.xyz.size());
+    for (std::size_t i = 0; i < perm.size(); ++i) std::copy_n(&m.xyz[3 * i], 3, &xyz[3 * std::size_t(perm[i])]);
+    m.xyz.swap(xyz);
+    for (VertexIndex& v : m.triangles) v = perm[v];
+    write_ply(shuffled, m, false, "derived: generated_100m with its vertices shuffled (faces renumbered)");
+  }
+  json rows = json::array();
+  std::printf("\nlarge: parameterize on 2 threads, median of %d (seconds; peak RSS MB; skin bytes per vertex)\n", o.repeat);
+  std::printf("%-28s %-14s %8s %8s %8s %8s %8s %9s %8s %7s %6s\n", "scan", "control", "build", "stream", "encode", "command", "rss_MB",
+              "B/vertex", "tiles", "spillMB", "map%");
+  const std::string skin = o.cache + "/large.skin", out = o.cache + "/large_rebuilt.ply";
+  for (const auto& [name, path] : {std::pair<std::string, std::string>{"generated_100m", big}, {"generated_100m_shuffled", shuffled}}) {
+    for (int levels : {2, 3}) {
+      std::map<std::string, std::vector<double>> m;
+      json last;
+      for (int r = 0; r < o.repeat; ++r) {
+        last = run_child(self, {"--child", "parameterize", "2", path, control, std::to_string(levels), skin, out});
+        m["command"].push_back(last["seconds"]);
+        m["rss"].push_back(last["rss_mb"]);
+        for (const char* k : {"build", "stream", "encode"}) m[k].push_back(last["stages"][k]);
+      }
+      const double bpv = last["skin_mb"].get<double>() * 1048576.0 / last["vertices"].get<double>();
+      const std::string label = "20.6K x" + std::to_string(1 << (2 * levels)) + "=" + std::to_string(last["control_triangles"].get<std::uint64_t>() / 1000) + "K";
+      std::printf("%-28s %-14s %8.2f %8.2f %8.2f %8.2f %8.0f %9.2f %8zu %7.0f %5.1f%%\n", name.c_str(), label.c_str(), median(m["build"]),
+                  median(m["stream"]), median(m["encode"]), median(m["command"]), median(m["rss"]), bpv, last["tiles"].get<std::size_t>(),
+                  last["spill_bytes"].get<double>() / 1048576.0, 100.0 * last["mapped"].get<double>() / last["vertices"].get<double>());
+      std::fflush(stdout);
+      rows.push_back({{"dataset", name}, {"control", label}, {"control_triangles", last["control_triangles"]}, {"threads", 2},
+                      {"vertices", last["vertices"]}, {"mapped", last["mapped"]},
+                      {"seconds", {{"build", median(m["build"])}, {"stream", median(m["stream"])}, {"encode", median(m["encode"])},
+                                   {"parameterize_command", median(m["command"])}}},
+                      {"peak_rss_mb", median(m["rss"])}, {"skin_bytes_per_vertex", bpv}, {"tiles", last["tiles"]},
+                      {"spill_bytes", last["spill_bytes"]}, {"memory_limit", last["memory_limit"]}, {"repeat", o.repeat}});
+      if (name == "generated_100m" && levels == 2) {
+        std::vector<double> rc, rr, dw;
+        for (int r = 0; r < o.repeat; ++r) {
+          const json c = run_child(self, {"--child", "reconstruct", "2", path, control, "2", skin, out});
+          rc.push_back(c["seconds"]);
+          rr.push_back(c["rss_mb"]);
+          dw.push_back(run_child(self, {"--child", "durable", "2", path, control, "2", skin, out})["seconds"]);
+        }
+        std::printf("%-28s %-14s reconstruct %.2f s, %.0f MB; a durable write of its %.0f MB output %.2f s: ratio %.2f\n", name.c_str(),
+                    label.c_str(), median(rc), median(rr), double(fs::file_size(out)) / 1048576.0, median(dw), median(rc) / median(dw));
+        rows.push_back({{"dataset", name}, {"control", label}, {"reconstruct_seconds", median(rc)}, {"reconstruct_peak_rss_mb", median(rr)},
+                        {"durable_write_seconds", median(dw)}, {"output_bytes", fs::file_size(out)}, {"ratio", median(rc) / median(dw)}});
+      }
+    }
+  }
+  // The blob on a dense control.
+  const std::string blob = o.cache + "/generated_2m.ply", c55 = o.cache + "/generated_2m_55k_blob_control.ply",
+                    c881 = o.cache + "/generated_2m_55k_x2_as_is.ply";
+  if (!fs::exists(blob)) write_ply(blob, generate_scan_like(2200000, 1), false, "derived: dermis generate 2.2M");
+  if (!fs::exists(c55) || !fs::exists(c881)) {
+    SimplifySettings ss;
+    ss.target_triangles = 55232;
+    const TriangleMesh c = simplify_mesh(read_mesh(blob), ss);
+    write_ply(c55, c);
+    write_ply(c881, loop_subdivide(loop_subdivide(c)), false, "derived: the 55K control Loop x2, given as is");
+  }
+  std::printf("\nblob (generated_2m) whole parameterize command, 2 threads, median of %d; Blender Surface Deform binds the same pairs in 8.9 s (881K) and 7.5 s (55K)\n", o.repeat);
+  for (const auto& [label, path] : {std::pair<std::string, std::string>{"55K x4^2 as is (881K)", c881}, {"55K", c55}}) {
+    std::vector<double> t, rss;
+    json last;
+    for (int r = 0; r < o.repeat; ++r) {
+      last = run_child(self, {"--child", "parameterize", "2", blob, path, "0", skin, out});
+      t.push_back(last["seconds"]);
+      rss.push_back(last["rss_mb"]);
+    }
+    std::printf("  %-24s %6.3f s  %5.0f MB  build %.3f s  coverage %.4f %%\n", label.c_str(), median(t), median(rss),
+                last["stages"]["build"].get<double>(), 100.0 * last["mapped"].get<double>() / last["vertices"].get<double>());
+    rows.push_back({{"dataset", "generated_2m"}, {"control", label}, {"control_triangles", last["control_triangles"]},
+                    {"parameterize_command_seconds", median(t)}, {"peak_rss_mb", median(rss)}, {"build_seconds", last["stages"]["build"]},
+                    {"mapped", last["mapped"]}, {"vertices", last["vertices"]}});
+  }
+  return rows;
+}
+
 // --child MODE THREADS SCAN CONTROL LEVELS SKIN OUT [SEARCH TILE]
 int child_main(const std::vector<std::string>& a) {
   if (a.size() < 8) {
@@ -531,10 +658,11 @@ int main(int argc, char** argv) {
   const json rows = scan_rows(self, data, o);
   const json hierarchy = !o.quick && o.wants("hierarchy") ? hierarchy_rows(self, data, o) : json::array();
   const json render = !o.quick && o.wants("render") ? render_rows(self, o) : json::array();
+  const json large = o.named("large") ? large_rows(self, o) : json::array();
   char host[256] = {};
   gethostname(host, sizeof host);
   json result = {{"schema", "dermis.bench/2"}, {"machine", {{"cores", std::thread::hardware_concurrency()}, {"host", host}}},
-                 {"rows", rows}, {"hierarchy", hierarchy}, {"render", render}};
+                 {"rows", rows}, {"hierarchy", hierarchy}, {"render", render}, {"large", large}};
   if (!o.json_path.empty()) {
     std::ofstream f(o.json_path);
     f << result.dump(2) << "\n";

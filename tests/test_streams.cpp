@@ -4,6 +4,7 @@
 
 #include <cstring>
 
+#include "engine/mesh/generate.hpp"
 #include "engine/mesh/simplify.hpp"
 #include "engine/skin/parameterize.hpp"
 #include "formats/error.hpp"
@@ -138,4 +139,20 @@ TEST_CASE("readers that stream: a faces-first PLY with a bad index and an OBJ cu
     CHECK(std::string(e.what()).find("cut.obj") != std::string::npos);
     CHECK(std::string(e.what()).find("line 4") != std::string::npos);
   }
+}
+
+TEST_CASE("dermis generate streams a PLY band by band: the same mesh as the one built whole", "[formats][stream][generate]") {
+  TempDir t;
+  const RunResult r = run_dermis({"generate", "--triangles", "300000", "--seed", "4", "-o", t.path("g.ply"), "--json"});
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out.find("\"streamed\":true") != std::string::npos);
+  const TriangleMesh streamed = read_mesh(t.path("g.ply"));
+  const TriangleMesh whole = generate_scan_like(300000, 4);
+  CHECK((streamed.xyz == whole.xyz));
+  CHECK((streamed.triangles == whole.triangles));
+  // Another format is written whole, the same mesh.
+  REQUIRE(run_dermis({"generate", "--triangles", "300000", "--seed", "4", "-o", t.path("g.obj"), "-q"}).exit_code == 0);
+  const TriangleMesh obj = read_mesh(t.path("g.obj"));
+  CHECK((obj.triangles == whole.triangles));
+  CHECK((obj.xyz == whole.xyz));
 }

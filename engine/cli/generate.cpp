@@ -2,6 +2,7 @@
 #include "engine/cli/verbs.hpp"
 #include "engine/mesh/generate.hpp"
 #include "engine/timing.hpp"
+#include "formats/error.hpp"
 #include "formats/mesh_io.hpp"
 
 namespace dermis::cli {
@@ -20,11 +21,19 @@ Run attach_generate(CLI::App* app, Common& common) {
   return [o, &common] {
     const auto t0 = Clock::now();
     check_mesh_verb_output(o->out, {});
-    const TriangleMesh m = generate_scan_like(o->triangles, o->seed);
-    write_mesh(o->out, m, "dermis generate (procedural scan-like surface, derived data)");
-    json j = {{"schema", "dermis.generate/1"}, {"output", o->out}, {"output_vertices", m.vertex_count()},
-              {"output_triangles", m.triangle_count()}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
-    emit(common, j, "wrote " + o->out + ": " + std::to_string(m.vertex_count()) + " vertices, " + std::to_string(m.triangle_count()) + " triangles\n");
+    const ScanLikeGrid g = scan_like_grid(o->triangles, o->seed);
+    if (g.vertices() >= kNoTriangle) throw SettingsError("--triangles", std::to_string(o->triangles) + " needs more than 2^32 - 1 vertices");
+    const char* comment = "dermis generate (procedural scan-like surface, derived data)";
+    bool streamed = false;
+    if (detect_mesh_format(o->out) == MeshFormat::kPly) {
+      write_scan_like_ply(o->out, g, comment);  // streamed: one band of rows in memory
+      streamed = true;
+    } else {
+      write_mesh(o->out, generate_scan_like(o->triangles, o->seed), comment);
+    }
+    json j = {{"schema", "dermis.generate/1"}, {"output", o->out}, {"output_vertices", g.vertices()},
+              {"output_triangles", g.triangles()}, {"streamed", streamed}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
+    emit(common, j, "wrote " + o->out + ": " + std::to_string(g.vertices()) + " vertices, " + std::to_string(g.triangles()) + " triangles\n");
     return 0;
   };
 }
