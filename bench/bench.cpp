@@ -560,7 +560,7 @@ json large_rows(const std::string& self, const Options& o) {
               "B/vertex", "tiles", "spillMB", "map%");
   const std::string skin = o.cache + "/large.skin", out = o.cache + "/large_rebuilt.ply";
   for (const auto& [name, path] : {std::pair<std::string, std::string>{"generated_100m", big}, {"generated_100m_shuffled", shuffled}}) {
-    for (int levels : {2, 3}) {
+    for (int levels : {2, 4}) {  // 330K and 5.3M triangles
       std::map<std::string, std::vector<double>> m;
       json last;
       for (int r = 0; r < o.repeat; ++r) {

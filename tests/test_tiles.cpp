@@ -104,7 +104,7 @@ TEST_CASE("spatial tiles: a memory limit that forces spilling gives the same ski
   CHECK(whole.tiles_flushed_early == 0);
   // 1 MB: the 134,345 records (2.1 MB) spill, and tiles go on before they fill.
   const ParameterizeReport tight = capture(shared_scan("igea"), control, t.path("tight.skin"), 1 << 20);
-  CHECK(tight.spill_bytes == scan.vertex_count() * sizeof(MappingRecord));
+  CHECK(tight.spill_bytes == scan.vertex_count() * (sizeof(std::uint32_t) + sizeof(MappingRecord)));  // (index, record) entries
   CHECK(tight.tiles_flushed_early > 0);
   CHECK(read_file(t.path("whole.skin")) == read_file(t.path("tight.skin")));
   CHECK(nothing_spilled_beside(t.dir()));

@@ -34,10 +34,10 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
           {"scan_repeated_index_triangles", r.scan_repeated_index_triangles},
           {"settings", header_json(h)}, {"skin_bytes", r.skin_bytes}, {"streamed", r.streamed},
           {"search", to_string(r.search)}, {"tile_vertices", r.tile_vertices},
-          {"memory_limit_bytes", r.memory_limit}, {"tiles", r.tiles}, {"tiles_flushed_early", r.tiles_flushed_early},
+          {"memory_limit_bytes", r.memory_limit}, {"tiles", r.tiles}, {"tiles_flushed_early", r.tiles_flushed_early}, {"tiles_flushed_idle", r.tiles_flushed_idle},
           {"spill_bytes", r.spill_bytes},
           {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide}, {"open_scan", r.seconds_open_scan}, {"build", r.seconds_build},
-                       {"stream", r.seconds_stream}, {"encode", r.seconds_encode}, {"map_cpu", r.map_cpu_seconds}, {"write", r.write_seconds},
+                       {"stream", r.seconds_stream}, {"tiles", r.seconds_tiles}, {"encode", r.seconds_encode}, {"triangles", r.seconds_triangles}, {"map_cpu", r.map_cpu_seconds}, {"write", r.write_seconds},
                        {"total", r.seconds_total}}},
           {"threads", thread_count()}};
 }
@@ -71,7 +71,7 @@ Run attach_parameterize(CLI::App* app, Common& common) {
   app->add_option("--search", o->search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();
   app->add_option("--tile-vertices", cfg.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
   app->add_option("--zstd-level", cfg.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
-  app->add_option("--memory-limit", o->memory_limit, "Bytes (K, M, G suffixes) for scan vertices waiting in their spatial tiles and records waiting to be encoded in vertex order; past it tiles are mapped before they fill and the records spill to OUT.spill-PID beside the output, removed at the end (default: a sixteenth of RAM)");
+  app->add_option("--memory-limit", o->memory_limit, "Bytes (K, M, G suffixes) for scan vertices waiting in their spatial tiles and records waiting to be encoded in vertex order; past it tiles are mapped before they fill and the records spill to OUT.spill-PID beside the output, removed at the end (default: a thirty-second of RAM)");
   add_min_coverage(app, &o->min_coverage);
   add_common(app, common);
   return [o, &common] {

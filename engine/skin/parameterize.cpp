@@ -69,19 +69,31 @@ class TileBuilder {
 
   // Appends a batch of vertices (indices first, first + 1, ...); full tiles go to `ready`.
   void add(std::uint64_t first, const float* xyz, std::size_t n, std::deque<std::unique_ptr<Tile>>* ready) {
+    ++batch_;
     for (std::size_t i = 0; i < n; ++i) {
       const float* p = xyz + 3 * i;
       const std::size_t c = cell_of(p);
       if (slot_[c] == kNone) {
         slot_[c] = static_cast<std::uint32_t>(open_.size());
-        open_.push_back({c, std::make_unique<Tile>()});
+        open_.push_back({c, std::make_unique<Tile>(), batch_});
         open_.back().tile->ids.reserve(std::min<std::size_t>(tile_vertices_, 4096));
       }
+      open_[slot_[c]].last = batch_;
       Tile& t = *open_[slot_[c]].tile;
       t.ids.push_back(static_cast<std::uint32_t>(first + i));
       t.xyz.insert(t.xyz.end(), p, p + 3);
       ++pending_;
       if (t.ids.size() >= tile_vertices_) hand_on(slot_[c], ready);
+    }
+    // A tile no vertex reached in the last two batches is likely complete (a file in scanner or
+    // row order has moved on): handed on, so that such files keep few vertices waiting.
+    for (std::uint32_t k = 0; k < open_.size();) {
+      if (open_[k].last + 2 <= batch_) {
+        hand_on(k, ready);  // moves the last open tile to k
+        ++flushed_idle_;
+      } else {
+        ++k;
+      }
     }
     while (pending_ > pending_limit_) {
       std::uint32_t largest = 0;
@@ -102,6 +114,7 @@ class TileBuilder {
     std::fill(slot_.begin(), slot_.end(), kNone);
   }
   std::size_t flushed_early() const { return flushed_early_; }
+  std::size_t flushed_idle() const { return flushed_idle_; }
 
  private:
   static constexpr std::uint32_t kNone = 0xffffffffu;
@@ -109,6 +122,7 @@ class TileBuilder {
   struct Open {
     std::size_t cell;
     std::unique_ptr<Tile> tile;
+    std::uint64_t last = 0;  // the last batch that added to it
   };
   std::size_t cell_of(const float* p) const {
     std::size_t c[3];
@@ -134,7 +148,8 @@ class TileBuilder {
   int dims_[3] = {1, 1, 1};
   std::vector<std::uint32_t> slot_;  // per cell: its open tile, or kNone
   std::vector<Open> open_;
-  std::size_t flushed_early_ = 0;
+  std::size_t flushed_early_ = 0, flushed_idle_ = 0;
+  std::uint64_t batch_ = 0;
 };
 
 }  // namespace
@@ -150,7 +165,7 @@ const char* to_string(SearchMode m) {
 std::uint64_t default_memory_limit() {
   const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGE_SIZE);
   const std::uint64_t ram = pages > 0 && page > 0 ? std::uint64_t(pages) * std::uint64_t(page) : std::uint64_t(8) << 30;
-  return std::max<std::uint64_t>(ram / 16, std::uint64_t(64) << 20);
+  return std::max<std::uint64_t>(ram / 32, std::uint64_t(64) << 20);
 }
 
 MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c) {
@@ -242,12 +257,11 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   // 1. The vertices, into spatial tiles, mapped as the tiles fill; records stored by index.
   rep.memory_limit = s.memory_limit ? s.memory_limit : default_memory_limit();
   SpillFolder spill(s.output_path);
-  RecordStore store(nv, rep.memory_limit / 2, &spill);
-  rep.spill_bytes = store.file_bytes();
+  RecordStore store(nv, rep.memory_limit / 2, &spill, tile_n);
   Box3 control_box;
   for (std::size_t i = 0; i < control.mesh.vertex_count(); ++i) control_box.extend(control.mesh.xyz.data() + 3 * i);
   TileBuilder tiles(control_box, control.size * control.size, nv, tile_n,
-                    rep.memory_limit / 4 / (sizeof(std::uint32_t) + 3 * sizeof(float)));
+                    rep.memory_limit / 8 / (sizeof(std::uint32_t) + 3 * sizeof(float)));
   Box3 scan_box;
   std::uint64_t triangles = 0, kept = 0, vertices_read = 0;
   double map_cpu = 0, write_s = 0;
@@ -308,8 +322,10 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
               }));
   throw_if_interrupted();
   rep.tiles_flushed_early = tiles.flushed_early();
+  rep.tiles_flushed_idle = tiles.flushed_idle();
   if (vertices_read != nv) throw InputError(s.scan_path, "", "the scan holds " + std::to_string(vertices_read) + " vertices, its header " + std::to_string(nv));
 
+  rep.seconds_tiles = since(t);
   // 2. The records in vertex order, encoded in parallel, written in order.
   const auto t_enc = Clock::now();
   std::vector<std::uint64_t> mapped((nv + 63) / 64, 0);  // one bit per vertex
@@ -357,9 +373,11 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   }
   throw_if_interrupted();
   rep.seconds_encode = since(t_enc);
+  rep.spill_bytes = store.file_bytes();
   const auto is_mapped = [&](VertexIndex v) { return (mapped[v >> 6] >> (v & 63)) & 1; };
 
   // 3. The scan's triangles, streamed as they are read.
+  const auto t_tris = Clock::now();
   struct Tris {
     std::uint64_t first = 0;
     std::vector<VertexIndex> triangles;
@@ -406,6 +424,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
                 write_s += since(t0);
               }));
   throw_if_interrupted();
+  rep.seconds_triangles = since(t_tris);
   h.scan_triangles = triangles;
   h.mapped_vertices = rep.stats.mapped;
   h.kept_triangles = kept;

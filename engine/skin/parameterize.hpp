@@ -67,11 +67,14 @@ struct ParameterizeReport {
   std::uint64_t memory_limit = 0;     // the one used
   std::size_t tiles = 0;              // spatial tiles mapped (a tile flushed before it filled counts each time)
   std::size_t tiles_flushed_early = 0;  // of those, mapped before they filled, to stay within the limit
+  std::size_t tiles_flushed_idle = 0;   // mapped before they filled, no vertex having reached them in two batches
   std::uint64_t spill_bytes = 0;      // records written to the spill folder (0: kept in memory)
+  double seconds_tiles = 0;           // the vertices read, bucketed and mapped (within seconds_stream)
   double seconds_encode = 0;          // the records encoded in vertex order and written
+  double seconds_triangles = 0;       // the triangles read, encoded and written
 };
 
-// A sixteenth of the machine's physical memory.
+// A thirty-second of the machine's physical memory (at least 64 MB).
 std::uint64_t default_memory_limit();
 
 ParameterizeReport parameterize(const ParameterizeSettings& s);

@@ -28,26 +28,36 @@ class SpillFolder {
   std::string output_, path_;
 };
 
-// n records, by vertex index.
+// n records, by vertex index: put() in any order (tiles arrive in spatial order), get() in
+// index order (chunks of the skin). A distribution pass: the index range is cut into slices of
+// about 2^18 records, each a log of (index, record) entries, appended as tiles arrive, so that
+// writes stay sequential whatever the file's vertex order; get() places a slice's entries at
+// their indices once (in cache: 4 MB). The logs stay in memory when n entries fit in the
+// budget; else each is a file in the spill folder, written through a 256 KB buffer.
 class RecordStore {
  public:
-  // In memory when n records take at most `memory_bytes`; else a file in `spill`.
-  RecordStore(std::uint64_t n, std::uint64_t memory_bytes, SpillFolder* spill);
+  // In memory when n entries (20 bytes each) take at most `memory_bytes`; else in `spill`.
+  // Slices are a multiple of `align` records.
+  RecordStore(std::uint64_t n, std::uint64_t memory_bytes, SpillFolder* spill, std::size_t align);
   RecordStore(const RecordStore&) = delete;
   RecordStore& operator=(const RecordStore&) = delete;
   ~RecordStore();
-  // Stores records[k] at index ids[k] (ids ascending; calls for disjoint ids may run concurrently).
+  // Stores records[k] at index ids[k]; concurrent calls are safe.
   void put(const std::uint32_t* ids, const MappingRecord* records, std::size_t n);
-  // Reads records [first, first + n) into out.
-  void get(std::uint64_t first, std::size_t n, MappingRecord* out) const;
-  bool spilled() const { return fd_ >= 0; }
-  std::uint64_t file_bytes() const { return spilled() ? n_ * sizeof(MappingRecord) : 0; }
+  // Reads records [first, first + n) into out; calls in ascending order of `first`, each range
+  // inside one slice (n <= align and first a multiple of align do that). Not concurrent.
+  void get(std::uint64_t first, std::size_t n, MappingRecord* out);
+  bool spilled() const { return spilled_; }
+  std::uint64_t file_bytes() const;  // bytes written to the spill
 
  private:
-  std::uint64_t n_ = 0;
+  struct Slice;
+  void flush(Slice& s);
+  std::uint64_t n_ = 0, slice_len_ = 0;
   std::vector<MappingRecord> memory_;
-  int fd_ = -1;
-  std::string file_;
+  std::vector<std::unique_ptr<Slice>> slices_;
+  std::uint64_t loaded_ = ~std::uint64_t(0);  // the slice placed in memory_
+  bool spilled_ = false;
 };
 
 }  // namespace dermis
