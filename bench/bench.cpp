@@ -524,7 +524,7 @@ json render_rows(const std::string& self, const Options& o) {
 // Issue 11's large cases (only with --datasets large; minutes, and ~6 GB of cache files):
 //  * the generated scan of 100M triangles (dermis generate, streamed) and a vertex-shuffled copy
 //    of it, on a control of 20,600 triangles simplified from the same surface generated at 2.2M
-//    triangles (the surface is one function at every size), Loop x2 (330K) and x3 (5.3M);
+//    triangles (the surface is one function at every size), Loop x2 (330K) and x4 (5.3M);
 //  * reconstruct of the x2 skin against a durable write (fsync) of as many bytes;
 //  * the 2.2M blob (generated_2m) on its 55K simplification and on that Loop x2 given as a file
 //    (881K triangles, so e is a quarter of the dense control's edge), beside Blender's Surface

@@ -14,9 +14,10 @@ mkdir -p "$out"
 "$d" simplify "$out/scan.ply" --fraction 0.01 -o "$out/control.ply"
 "$d" parameterize "$out/scan.ply" --control "$out/control.ply" --subdivide-control 2 -o "$out/scan.skin"
 "$d" info "$out/scan.skin" -q --json | tail -n 1
-"$d" reconstruct "$out/scan.skin" --control "$out/control.ply" -o "$out/rebuilt.ply"
+# Eq. 4.5 (the thesis's rebuild) and the exact inverse (the default): the scan back to float precision.
+"$d" reconstruct "$out/scan.skin" --control "$out/control.ply" --direction thesis -o "$out/rebuilt.ply"
 "$d" compare "$out/rebuilt.ply" "$out/scan.ply"
-"$d" reconstruct "$out/scan.skin" --control "$out/control.ply" --direction exact -o "$out/rebuilt_exact.ply"
+"$d" reconstruct "$out/scan.skin" --control "$out/control.ply" -o "$out/rebuilt_exact.ply"
 "$d" compare "$out/rebuilt_exact.ply" "$out/scan.ply"
 # An edited control of the same structure: turned, moved and enlarged; the skin follows it.
 "$d" transform "$out/control.ply" --scale 1.2 --rotate 0 30 0 --translate 0.5 0 0 -o "$out/control_edited.ply"
