@@ -156,18 +156,42 @@ bool Mapper::map_with_grid(const float* p, Candidate* best, MappingStats* s) con
 
 void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingStats* stats) const {
   MappingStats s;
-  // Vertices are visited cell by cell, so each cell's list is read from cache by all the vertices
-  // in it; every vertex is mapped on its own, so the order changes no result.
+  // Vertices are visited in Morton order of their positions (13 bits per axis over the batch's
+  // box), so consecutive vertices share grid cells and candidate triangles whatever the file's
+  // order (a shuffled batch in index order mapped 30-40 % slower); every vertex is mapped on its
+  // own, so the order changes no result.
   std::vector<std::uint64_t> order(n);
-  for (std::size_t i = 0; i < n; ++i) order[i] = (std::uint64_t(grid_.cell_of(xyz + 3 * i)) << 24) | i;
   if (n < (std::size_t(1) << 24)) {
+    Box3 box;
+    for (std::size_t i = 0; i < n; ++i) box.extend(xyz + 3 * i);
+    double scale = 0;
+    for (int k = 0; k < 3; ++k) scale = std::max(scale, double(box.hi[k]) - box.lo[k]);
+    const double q = scale > 0 ? 8191.0 / scale : 0;
+    const auto spread = [](std::uint64_t v) {  // 13 bits to every third of 39
+      std::uint64_t r = 0;
+      for (int b = 0; b < 13; ++b) r |= ((v >> b) & 1) << (3 * b);
+      return r;
+    };
+    for (std::size_t i = 0; i < n; ++i) {
+      const float* p = xyz + 3 * i;
+      std::uint64_t c[3];
+      for (int k = 0; k < 3; ++k) c[k] = static_cast<std::uint64_t>(std::clamp((double(p[k]) - box.lo[k]) * q, 0.0, 8191.0));
+      order[i] = ((spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2) << 24) | i;
+    }
     std::sort(order.begin(), order.end());
   } else {
-    for (std::size_t i = 0; i < n; ++i) order[i] = i;  // tiles this large keep file order
+    for (std::size_t i = 0; i < n; ++i) order[i] = i;  // batches this large keep their order
+  }
+  // The positions gathered in that order and the records written in it, then put back: the
+  // loop reads and writes memory in sequence.
+  std::vector<float> local(3 * n);
+  std::vector<MappingRecord> records(n);
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t i = static_cast<std::size_t>(order[k] & 0xffffff);
+    std::copy_n(xyz + 3 * (n < (std::size_t(1) << 24) ? i : k), 3, &local[3 * k]);
   }
   for (std::size_t k = 0; k < n; ++k) {
-    const std::size_t i = n < (std::size_t(1) << 24) ? static_cast<std::size_t>(order[k] & 0xffffff) : k;
-    const float* p = xyz + 3 * i;
+    const float* p = &local[3 * k];
     Candidate best;
     bool have = map_with_grid(p, &best, &s);
     int level = 1;
@@ -189,8 +213,9 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
     }
     if (!have) try_fallback();
     record_mapping(control_, have ? &best : nullptr, have ? &triangles_[best.triangle] : nullptr, p, settings_.direction,
-                   level > 1, &s, out + i);  // level is one past the search that mapped it
+                   level > 1, &s, &records[k]);  // level is one past the search that mapped it
   }
+  for (std::size_t k = 0; k < n; ++k) out[n < (std::size_t(1) << 24) ? static_cast<std::size_t>(order[k] & 0xffffff) : k] = records[k];
   stats->merge(s);
 }
 
