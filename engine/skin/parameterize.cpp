@@ -12,6 +12,7 @@
 #include <deque>
 #include <memory>
 #include <mutex>
+#include <unordered_map>
 
 #include "engine/skin/record_store.hpp"
 
@@ -28,6 +29,31 @@ namespace dermis {
 
 namespace {
 
+
+// Items in flight through a tbb::parallel_pipeline, owned here: a pipeline cancelled by an
+// exception (bad input, an interrupt) does not destroy the items between its filters, so they
+// travel as raw pointers and the pool frees whatever is left when it goes out of scope.
+template <class T>
+class InFlight {
+ public:
+  T* add(std::unique_ptr<T> p) {
+    std::lock_guard<std::mutex> g(m_);
+    T* raw = p.get();
+    items_.emplace(raw, std::move(p));
+    return raw;
+  }
+  void done(T* p) {
+    std::unique_ptr<T> gone;
+    std::lock_guard<std::mutex> g(m_);
+    auto it = items_.find(p);
+    gone = std::move(it->second);
+    items_.erase(it);
+  }
+
+ private:
+  std::mutex m_;
+  std::unordered_map<T*, std::unique_ptr<T>> items_;
+};
 
 // Scan vertices of one spatial tile (their indices ascending) and their records.
 struct Tile {
@@ -268,14 +294,15 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   const std::size_t tokens = 2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()) + 2;
   const int level = s.zstd_level;
   std::deque<std::unique_ptr<Tile>> ready;
+  InFlight<Tile> tiles_in_flight;
   PlyReader::Batch batch;
   bool vertices_done = false, have_held = false;
   const std::size_t read_n = std::max<std::size_t>(tile_n, std::size_t(1) << 16);
   tbb::parallel_pipeline(
       tokens,
-      tbb::make_filter<void, std::shared_ptr<Tile>>(
+      tbb::make_filter<void, Tile*>(
           tbb::filter_mode::serial_in_order,
-          [&](tbb::flow_control& fc) -> std::shared_ptr<Tile> {
+          [&](tbb::flow_control& fc) -> Tile* {
             while (ready.empty() && !vertices_done) {
               if (interrupt_requested()) throw Interrupted();
               if (!scan.next(&batch, read_n) || batch.kind != PlyReader::Batch::Kind::kVertices) {
@@ -295,13 +322,13 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
               fc.stop();
               return nullptr;
             }
-            std::shared_ptr<Tile> next_tile(ready.front().release());
+            Tile* next_tile = tiles_in_flight.add(std::move(ready.front()));
             ready.pop_front();
             return next_tile;
           }) &
-          tbb::make_filter<std::shared_ptr<Tile>, std::shared_ptr<Tile>>(
+          tbb::make_filter<Tile*, Tile*>(
               tbb::filter_mode::parallel,
-              [&](std::shared_ptr<Tile> tile) {
+              [&](Tile* tile) {
                 const auto t0 = Clock::now();
                 const std::size_t n = tile->ids.size();
                 tile->records.resize(n);
@@ -314,11 +341,12 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
                 std::vector<float>().swap(tile->xyz);
                 return tile;
               }) &
-          tbb::make_filter<std::shared_ptr<Tile>, void>(
-              tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Tile> tile) {
+          tbb::make_filter<Tile*, void>(
+              tbb::filter_mode::serial_in_order, [&](Tile* tile) {
                 rep.stats.merge(tile->stats);
                 map_cpu += tile->map_seconds;
                 ++rep.tiles;
+                tiles_in_flight.done(tile);
               }));
   throw_if_interrupted();
   rep.tiles_flushed_early = tiles.flushed_early();
@@ -336,31 +364,32 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       std::vector<MappingRecord> records;
       EncodedChunk encoded;
     };
+    InFlight<Chunk> in_flight;
     tbb::parallel_pipeline(
         tokens,
-        tbb::make_filter<void, std::shared_ptr<Chunk>>(
+        tbb::make_filter<void, Chunk*>(
             tbb::filter_mode::serial_in_order,
-            [&](tbb::flow_control& fc) -> std::shared_ptr<Chunk> {
+            [&](tbb::flow_control& fc) -> Chunk* {
               if (interrupt_requested()) throw Interrupted();
               if (next >= nv) {
                 fc.stop();
                 return nullptr;
               }
-              auto c = std::make_shared<Chunk>();
+              Chunk* c = in_flight.add(std::make_unique<Chunk>());
               c->first = next;
               c->records.resize(static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - next)));
               store.get(next, c->records.size(), c->records.data());
               next += c->records.size();
               return c;
             }) &
-            tbb::make_filter<std::shared_ptr<Chunk>, std::shared_ptr<Chunk>>(
+            tbb::make_filter<Chunk*, Chunk*>(
                 tbb::filter_mode::parallel,
-                [&](std::shared_ptr<Chunk> c) {
+                [&](Chunk* c) {
                   c->encoded = encode_vertex_chunk(c->first, c->records, level);
                   return c;
                 }) &
-            tbb::make_filter<std::shared_ptr<Chunk>, void>(
-                tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Chunk> c) {
+            tbb::make_filter<Chunk*, void>(
+                tbb::filter_mode::serial_in_order, [&](Chunk* c) {
                   const auto t0 = Clock::now();
                   for (std::size_t i = 0; i < c->records.size(); ++i)
                     if (c->records[i].triangle != kNoTriangle) {
@@ -369,6 +398,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
                     }
                   writer.write(c->encoded);
                   write_s += since(t0);
+                  in_flight.done(c);
                 }));
   }
   throw_if_interrupted();
@@ -383,11 +413,12 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     std::vector<VertexIndex> triangles;
     EncodedChunk encoded;
   };
+  InFlight<Tris> tris_in_flight;
   tbb::parallel_pipeline(
       tokens,
-      tbb::make_filter<void, std::shared_ptr<Tris>>(
+      tbb::make_filter<void, Tris*>(
           tbb::filter_mode::serial_in_order,
-          [&](tbb::flow_control& fc) -> std::shared_ptr<Tris> {
+          [&](tbb::flow_control& fc) -> Tris* {
             if (interrupt_requested()) throw Interrupted();
             if (!have_held) {
               if (!scan.next(&batch, read_n)) {
@@ -398,21 +429,21 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
                 throw InputError(s.scan_path, "", "vertices after the faces");
             }
             have_held = false;
-            auto c = std::make_shared<Tris>();
+            Tris* c = tris_in_flight.add(std::make_unique<Tris>());
             c->first = triangles;
             c->triangles.swap(batch.triangles);
             triangles += c->triangles.size() / 3;
             if (s.progress) s.progress(scan.fraction());
             return c;
           }) &
-          tbb::make_filter<std::shared_ptr<Tris>, std::shared_ptr<Tris>>(
+          tbb::make_filter<Tris*, Tris*>(
               tbb::filter_mode::parallel,
-              [&](std::shared_ptr<Tris> c) {
+              [&](Tris* c) {
                 if (!c->triangles.empty()) c->encoded = encode_triangle_chunk(c->first, c->triangles, level);
                 return c;
               }) &
-          tbb::make_filter<std::shared_ptr<Tris>, void>(
-              tbb::filter_mode::serial_in_order, [&](std::shared_ptr<Tris> c) {
+          tbb::make_filter<Tris*, void>(
+              tbb::filter_mode::serial_in_order, [&](Tris* c) {
                 const auto t0 = Clock::now();
                 const std::vector<VertexIndex>& tr = c->triangles;
                 for (std::size_t i = 0; i < tr.size(); i += 3) {
@@ -422,6 +453,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
                 }
                 if (!c->encoded.bytes.empty()) writer.write(c->encoded);
                 write_s += since(t0);
+                tris_in_flight.done(c);
               }));
   throw_if_interrupted();
   rep.seconds_triangles = since(t_tris);
