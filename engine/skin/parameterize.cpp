@@ -55,6 +55,35 @@ class InFlight {
   std::unordered_map<T*, std::unique_ptr<T>> items_;
 };
 
+// A pipeline of items of type T: produce(T&) fills the next one (false: no more), serially;
+// work(T&) runs in parallel; consume(T&) sees them in production order. At most `tokens` in
+// flight; an interrupt stops it between items (Interrupted).
+template <class T, class Produce, class Work, class Consume>
+void run_in_order(std::size_t tokens, Produce&& produce, Work&& work, Consume&& consume) {
+  InFlight<T> in_flight;
+  tbb::parallel_pipeline(
+      tokens,
+      tbb::make_filter<void, T*>(tbb::filter_mode::serial_in_order,
+                                 [&](tbb::flow_control& fc) -> T* {
+                                   if (interrupt_requested()) throw Interrupted();
+                                   auto item = std::make_unique<T>();
+                                   if (!produce(*item)) {
+                                     fc.stop();
+                                     return nullptr;
+                                   }
+                                   return in_flight.add(std::move(item));
+                                 }) &
+          tbb::make_filter<T*, T*>(tbb::filter_mode::parallel,
+                                   [&](T* item) {
+                                     work(*item);
+                                     return item;
+                                   }) &
+          tbb::make_filter<T*, void>(tbb::filter_mode::serial_in_order, [&](T* item) {
+            consume(*item);
+            in_flight.done(item);
+          }));
+}
+
 // Scan vertices of one spatial tile (their indices ascending) and their records.
 struct Tile {
   std::vector<std::uint32_t> ids;
@@ -284,9 +313,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   rep.memory_limit = s.memory_limit ? s.memory_limit : default_memory_limit();
   SpillFolder spill(s.output_path);
   RecordStore store(nv, rep.memory_limit / 2, &spill, tile_n);
-  Box3 control_box;
-  for (std::size_t i = 0; i < control.mesh.vertex_count(); ++i) control_box.extend(control.mesh.xyz.data() + 3 * i);
-  TileBuilder tiles(control_box, control.size * control.size, nv, tile_n,
+  TileBuilder tiles(bounding_box(control.mesh.xyz), control.size * control.size, nv, tile_n,
                     rep.memory_limit / 8 / (sizeof(std::uint32_t) + 3 * sizeof(float)));
   Box3 scan_box;
   std::uint64_t triangles = 0, kept = 0, vertices_read = 0;
@@ -294,60 +321,50 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   const std::size_t tokens = 2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()) + 2;
   const int level = s.zstd_level;
   std::deque<std::unique_ptr<Tile>> ready;
-  InFlight<Tile> tiles_in_flight;
   PlyReader::Batch batch;
   bool vertices_done = false, have_held = false;
   const std::size_t read_n = std::max<std::size_t>(tile_n, std::size_t(1) << 16);
-  tbb::parallel_pipeline(
+  run_in_order<Tile>(
       tokens,
-      tbb::make_filter<void, Tile*>(
-          tbb::filter_mode::serial_in_order,
-          [&](tbb::flow_control& fc) -> Tile* {
-            while (ready.empty() && !vertices_done) {
-              if (interrupt_requested()) throw Interrupted();
-              if (!scan.next(&batch, read_n) || batch.kind != PlyReader::Batch::Kind::kVertices) {
-                have_held = batch.kind == PlyReader::Batch::Kind::kTriangles && !batch.triangles.empty();
-                vertices_done = true;
-                tiles.finish(&ready);
-                break;
-              }
-              const std::size_t n = batch.xyz.size() / 3;
-              if (batch.first != vertices_read) throw InputError(s.scan_path, "", "vertex batches out of order");
-              for (std::size_t i = 0; i < n; ++i) scan_box.extend(batch.xyz.data() + 3 * i);
-              tiles.add(batch.first, batch.xyz.data(), n, &ready);
-              vertices_read += n;
-              if (s.progress) s.progress(scan.fraction());
-            }
-            if (ready.empty()) {
-              fc.stop();
-              return nullptr;
-            }
-            Tile* next_tile = tiles_in_flight.add(std::move(ready.front()));
-            ready.pop_front();
-            return next_tile;
-          }) &
-          tbb::make_filter<Tile*, Tile*>(
-              tbb::filter_mode::parallel,
-              [&](Tile* tile) {
-                const auto t0 = Clock::now();
-                const std::size_t n = tile->ids.size();
-                tile->records.resize(n);
-                if (grid_mapper)
-                  grid_mapper->map(tile->xyz.data(), n, tile->records.data(), &tile->stats);
-                else
-                  sweep_mapper->map(tile->xyz.data(), n, tile->records.data(), &tile->stats);
-                store.put(tile->ids.data(), tile->records.data(), n);
-                tile->map_seconds = since(t0);
-                std::vector<float>().swap(tile->xyz);
-                return tile;
-              }) &
-          tbb::make_filter<Tile*, void>(
-              tbb::filter_mode::serial_in_order, [&](Tile* tile) {
-                rep.stats.merge(tile->stats);
-                map_cpu += tile->map_seconds;
-                ++rep.tiles;
-                tiles_in_flight.done(tile);
-              }));
+      [&](Tile& tile) {
+        while (ready.empty() && !vertices_done) {
+          if (interrupt_requested()) throw Interrupted();
+          if (!scan.next(&batch, read_n) || batch.kind != PlyReader::Batch::Kind::kVertices) {
+            have_held = batch.kind == PlyReader::Batch::Kind::kTriangles && !batch.triangles.empty();
+            vertices_done = true;
+            tiles.finish(&ready);
+            break;
+          }
+          const std::size_t n = batch.xyz.size() / 3;
+          if (batch.first != vertices_read) throw InputError(s.scan_path, "", "vertex batches out of order");
+          for (std::size_t i = 0; i < n; ++i) scan_box.extend(batch.xyz.data() + 3 * i);
+          tiles.add(batch.first, batch.xyz.data(), n, &ready);
+          vertices_read += n;
+          if (s.progress) s.progress(scan.fraction());
+        }
+        if (ready.empty()) return false;
+        tile = std::move(*ready.front());
+        ready.pop_front();
+        return true;
+      },
+      [&](Tile& tile) {
+        const auto t0 = Clock::now();
+        const std::size_t n = tile.ids.size();
+        tile.records.resize(n);
+        if (grid_mapper)
+          grid_mapper->map(tile.xyz.data(), n, tile.records.data(), &tile.stats);
+        else
+          sweep_mapper->map(tile.xyz.data(), n, tile.records.data(), &tile.stats);
+        store.put(tile.ids.data(), tile.records.data(), n);
+        tile.map_seconds = since(t0);
+        std::vector<float>().swap(tile.xyz);  // freed before the tile waits for its turn
+        std::vector<MappingRecord>().swap(tile.records);
+      },
+      [&](Tile& tile) {
+        rep.stats.merge(tile.stats);
+        map_cpu += tile.map_seconds;
+        ++rep.tiles;
+      });
   throw_if_interrupted();
   rep.tiles_flushed_early = tiles.flushed_early();
   rep.tiles_flushed_idle = tiles.flushed_idle();
@@ -364,42 +381,27 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       std::vector<MappingRecord> records;
       EncodedChunk encoded;
     };
-    InFlight<Chunk> in_flight;
-    tbb::parallel_pipeline(
+    run_in_order<Chunk>(
         tokens,
-        tbb::make_filter<void, Chunk*>(
-            tbb::filter_mode::serial_in_order,
-            [&](tbb::flow_control& fc) -> Chunk* {
-              if (interrupt_requested()) throw Interrupted();
-              if (next >= nv) {
-                fc.stop();
-                return nullptr;
-              }
-              Chunk* c = in_flight.add(std::make_unique<Chunk>());
-              c->first = next;
-              c->records.resize(static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - next)));
-              store.get(next, c->records.size(), c->records.data());
-              next += c->records.size();
-              return c;
-            }) &
-            tbb::make_filter<Chunk*, Chunk*>(
-                tbb::filter_mode::parallel,
-                [&](Chunk* c) {
-                  c->encoded = encode_vertex_chunk(c->first, c->records, level);
-                  return c;
-                }) &
-            tbb::make_filter<Chunk*, void>(
-                tbb::filter_mode::serial_in_order, [&](Chunk* c) {
-                  const auto t0 = Clock::now();
-                  for (std::size_t i = 0; i < c->records.size(); ++i)
-                    if (c->records[i].triangle != kNoTriangle) {
-                      const std::uint64_t v = c->first + i;
-                      mapped[v >> 6] |= std::uint64_t(1) << (v & 63);
-                    }
-                  writer.write(c->encoded);
-                  write_s += since(t0);
-                  in_flight.done(c);
-                }));
+        [&](Chunk& c) {
+          if (next >= nv) return false;
+          c.first = next;
+          c.records.resize(static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - next)));
+          store.get(next, c.records.size(), c.records.data());
+          next += c.records.size();
+          return true;
+        },
+        [&](Chunk& c) { c.encoded = encode_vertex_chunk(c.first, c.records, level); },
+        [&](Chunk& c) {
+          const auto t0 = Clock::now();
+          for (std::size_t i = 0; i < c.records.size(); ++i)
+            if (c.records[i].triangle != kNoTriangle) {
+              const std::uint64_t v = c.first + i;
+              mapped[v >> 6] |= std::uint64_t(1) << (v & 63);
+            }
+          writer.write(c.encoded);
+          write_s += since(t0);
+        });
   }
   throw_if_interrupted();
   rep.seconds_encode = since(t_enc);
@@ -413,48 +415,34 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     std::vector<VertexIndex> triangles;
     EncodedChunk encoded;
   };
-  InFlight<Tris> tris_in_flight;
-  tbb::parallel_pipeline(
+  run_in_order<Tris>(
       tokens,
-      tbb::make_filter<void, Tris*>(
-          tbb::filter_mode::serial_in_order,
-          [&](tbb::flow_control& fc) -> Tris* {
-            if (interrupt_requested()) throw Interrupted();
-            if (!have_held) {
-              if (!scan.next(&batch, read_n)) {
-                fc.stop();
-                return nullptr;
-              }
-              if (batch.kind != PlyReader::Batch::Kind::kTriangles)
-                throw InputError(s.scan_path, "", "vertices after the faces");
-            }
-            have_held = false;
-            Tris* c = tris_in_flight.add(std::make_unique<Tris>());
-            c->first = triangles;
-            c->triangles.swap(batch.triangles);
-            triangles += c->triangles.size() / 3;
-            if (s.progress) s.progress(scan.fraction());
-            return c;
-          }) &
-          tbb::make_filter<Tris*, Tris*>(
-              tbb::filter_mode::parallel,
-              [&](Tris* c) {
-                if (!c->triangles.empty()) c->encoded = encode_triangle_chunk(c->first, c->triangles, level);
-                return c;
-              }) &
-          tbb::make_filter<Tris*, void>(
-              tbb::filter_mode::serial_in_order, [&](Tris* c) {
-                const auto t0 = Clock::now();
-                const std::vector<VertexIndex>& tr = c->triangles;
-                for (std::size_t i = 0; i < tr.size(); i += 3) {
-                  const VertexIndex x = tr[i], y = tr[i + 1], z = tr[i + 2];
-                  kept += is_mapped(x) && is_mapped(y) && is_mapped(z);
-                  rep.scan_repeated_index_triangles += x == y || y == z || x == z;
-                }
-                if (!c->encoded.bytes.empty()) writer.write(c->encoded);
-                write_s += since(t0);
-                tris_in_flight.done(c);
-              }));
+      [&](Tris& c) {
+        if (!have_held) {
+          if (!scan.next(&batch, read_n)) return false;
+          if (batch.kind != PlyReader::Batch::Kind::kTriangles) throw InputError(s.scan_path, "", "vertices after the faces");
+        }
+        have_held = false;
+        c.first = triangles;
+        c.triangles.swap(batch.triangles);
+        triangles += c.triangles.size() / 3;
+        if (s.progress) s.progress(scan.fraction());
+        return true;
+      },
+      [&](Tris& c) {
+        if (!c.triangles.empty()) c.encoded = encode_triangle_chunk(c.first, c.triangles, level);
+      },
+      [&](Tris& c) {
+        const auto t0 = Clock::now();
+        const std::vector<VertexIndex>& tr = c.triangles;
+        for (std::size_t i = 0; i < tr.size(); i += 3) {
+          const VertexIndex x = tr[i], y = tr[i + 1], z = tr[i + 2];
+          kept += is_mapped(x) && is_mapped(y) && is_mapped(z);
+          rep.scan_repeated_index_triangles += x == y || y == z || x == z;
+        }
+        if (!c.encoded.bytes.empty()) writer.write(c.encoded);
+        write_s += since(t0);
+      });
   throw_if_interrupted();
   rep.seconds_triangles = since(t_tris);
   h.scan_triangles = triangles;
