@@ -1079,3 +1079,17 @@ TEST_CASE("new user: simplify --triangles at or above the input's count copies i
     CHECK(same_triangles(load(t.path("c0.ply")), in));
   }
 }
+
+TEST_CASE("new user: a scan's own vertices in no triangle do not count against reconstruct's --min-coverage", "[newuser][coverage]") {
+  TempDir t;
+  // The bunny holds 1,113 vertices in no triangle (CATALOG.md): no rebuild keeps them.
+  const std::string scan = shared_scan("stanford_bunny_common3d");
+  REQUIRE(run_dermis({"simplify", scan, "--fraction", "0.02", "-o", t.path("c.ply"), "-q"}).exit_code == 0);
+  REQUIRE(run_dermis({"parameterize", scan, "--control", t.path("c.ply"), "--subdivide-control", "2", "-o", t.path("s.skin"), "-q"}).exit_code == 0);
+  const RunResult r = run_dermis({"reconstruct", t.path("s.skin"), "--control", t.path("c.ply"), "-o", t.path("r.ply"), "--json"});
+  CHECK(r.exit_code == 0);
+  const json j = last_json(r);
+  CHECK(j["scan_vertices_in_no_triangle"] == 1113);
+  CHECK(j["output_vertices"].get<long>() == 35947 - 1113);
+  CHECK(contains(r.out, "in no triangle of the scan"));
+}

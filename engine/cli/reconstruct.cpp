@@ -40,6 +40,7 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
               {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
               {"output_vertices", r.output_vertices}, {"output_triangles", r.output_triangles},
               {"unreferenced_vertices_dropped", r.unreferenced_vertices},
+              {"scan_vertices_in_no_triangle", r.scan_vertices_in_no_triangle},
               {"direction", to_string(r.direction)}, {"subdivide_levels", r.subdivide_levels},
               {"offset_scale", o->offsets}, {"offset_factor", r.offset_factor},
               {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide},
@@ -47,9 +48,13 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
               {"threads", thread_count()}};
     emit(common, j, "rebuilt " + std::to_string(r.output_vertices) + " vertices, " + std::to_string(r.output_triangles) +
                         " triangles (" + std::to_string(h.scan_vertices - h.mapped_vertices) + " unmapped vertices removed" +
-                        (r.unreferenced_vertices ? ", " + std::to_string(r.unreferenced_vertices) + " mapped ones in no kept triangle" : "") +
+                        (r.unreferenced_vertices ? ", " + std::to_string(r.unreferenced_vertices) + " mapped ones in no kept triangle" +
+                                                       (r.scan_vertices_in_no_triangle ? " (" + std::to_string(r.scan_vertices_in_no_triangle) + " of them in no triangle of the scan)" : std::string())
+                                                 : "") +
                         ") in " + format_number("%.3f", r.seconds_total) + " s\n");
-    const double cov = h.scan_vertices ? double(r.output_vertices) / double(h.scan_vertices) : 0;
+    // Coverage of the scan's surface: its own vertices in no triangle (which no rebuild keeps) are not counted.
+    const std::uint64_t surface = h.scan_vertices - r.scan_vertices_in_no_triangle;
+    const double cov = surface ? double(r.output_vertices) / double(surface) : 0;
     return coverage_verdict("the rebuild", cov, o->min_coverage);
   };
 }

@@ -31,9 +31,10 @@ namespace {
 // (all three corners mapped). A first pass over the skin, so the output has no unreferenced
 // vertex (thesis 4.4's first course removes an unmapped vertex with its triangles; a mapped
 // vertex whose triangles all went with them is removed too).
-std::vector<bool> referenced_vertices(const std::string& skin_path) {
+// `in_scan_triangles`: how many scan vertices lie in any of the scan's triangles at all.
+std::vector<bool> referenced_vertices(const std::string& skin_path, std::uint64_t* in_scan_triangles) {
   SkinReader skin = SkinReader::open(skin_path);
-  std::vector<bool> mapped, kept;
+  std::vector<bool> mapped, kept, used;
   SkinChunk c;
   while (skin.next(&c)) {
     throw_if_interrupted();
@@ -42,12 +43,16 @@ std::vector<bool> referenced_vertices(const std::string& skin_path) {
       continue;
     }
     if (kept.empty()) kept.assign(mapped.size(), false);
+    if (used.empty()) used.assign(mapped.size(), false);
     for (std::size_t i = 0; i + 2 < c.triangles.size(); i += 3) {
       const VertexIndex* t = c.triangles.data() + i;
+      used[t[0]] = used[t[1]] = used[t[2]] = true;
       if (mapped[t[0]] && mapped[t[1]] && mapped[t[2]]) kept[t[0]] = kept[t[1]] = kept[t[2]] = true;
     }
   }
   if (kept.empty()) kept.assign(mapped.size(), false);
+  *in_scan_triangles = 0;
+  for (bool u : used) *in_scan_triangles += u;
   return kept;
 }
 
@@ -110,7 +115,9 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
-  const std::vector<bool> kept = referenced_vertices(s.skin_path);
+  std::uint64_t in_scan_triangles = 0;
+  const std::vector<bool> kept = referenced_vertices(s.skin_path, &in_scan_triangles);
+  rep.scan_vertices_in_no_triangle = h.scan_vertices - in_scan_triangles;
   std::uint64_t kept_vertices = 0;
   for (bool k : kept) kept_vertices += k;
   rep.unreferenced_vertices = h.mapped_vertices - kept_vertices;

@@ -30,6 +30,7 @@ struct ReconstructReport {
   int subdivide_levels = 0;
   std::uint64_t output_vertices = 0, output_triangles = 0;
   std::uint64_t unreferenced_vertices = 0;  // mapped, but in no kept triangle: left out
+  std::uint64_t scan_vertices_in_no_triangle = 0;  // of those, in no triangle of the scan at all (the scan's own unreferenced vertices)
   double seconds_read_control = 0, seconds_subdivide = 0, seconds_stream = 0, seconds_total = 0;
   double compute_seconds = 0;  // reconstruction arithmetic only
   double offset_factor = 1;    // applied to every d
