@@ -69,6 +69,7 @@ add_library(dermis_engine
   engine/spatial/triangle_scene.cpp
   engine/spatial/surface_query.cpp
   engine/spatial/compare.cpp
+  engine/spatial/triangle_bins.cpp
   engine/skin/candidate_grid.cpp
   engine/skin/control.cpp
   engine/skin/mapping.cpp

@@ -1,20 +1,8 @@
-// The grid search: candidate grid build, the search with e, the Embree retries.
+// The grid search: per-tile candidate grids, the search with e, the retries, the fallback.
 #include "engine/skin/grid_search.hpp"
-
-#include <tbb/combinable.h>
-#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <cmath>
-#include <exception>
-#include <unordered_map>
-
-#include "engine/parallel.hpp"
-#include "engine/spatial/surface_query.hpp"
-#include "engine/spatial/triangle_scene.hpp"
-#include "formats/checksum.hpp"
-#include "formats/error.hpp"
-#include "kernels/mesh_stats.hpp"
 
 namespace dermis {
 
@@ -32,138 +20,193 @@ int search_slices(const MappingTriangle& t, const Box3& expanded, const Heuristi
   return accepted_region_boxes(t, b, heuristics.alpha, heuristics.beta, k, out);
 }
 
-CandidateGrid build_candidate_grid(const Control& control, const std::vector<MappingTriangle>& triangles_,
-                                   double expansion, const HeuristicSettings& heuristics) {
-  // The grid lists each triangle under the cells of its search boxes: its expanded box clipped
-  // to where heuristic 2 can pass, in height slices about as tall as the triangle is wide
-  // (kernels/mapping.hpp: accepted_region_boxes). Candidates are still tested against the full
-  // expanded box, so the chosen mapping is the exhaustive search's.
-  std::vector<Box3> expanded = expanded_triangle_boxes(control.mesh.xyz, control.mesh.triangles, expansion);
-  const std::size_t nt = expanded.size();
-  const auto slices_of = [&](std::size_t i, Box3* out) { return search_slices(triangles_[i], expanded[i], heuristics, out); };
-  // Slices are computed once, block by block, then joined in triangle order.
-  constexpr std::size_t kBlock = 8192;
-  const std::size_t blocks = (nt + kBlock - 1) / kBlock;
-  std::vector<std::vector<Box3>> block_boxes(blocks);
-  std::vector<std::uint32_t> offsets(nt + 1, 0);
-  parallel_each(blocks, [&](std::size_t k) {
-    Box3 tmp[kMaxSearchSlices];
-    std::vector<Box3>& out = block_boxes[k];
-    for (std::size_t i = k * kBlock; i < std::min(nt, (k + 1) * kBlock); ++i) {
-      const int n = slices_of(i, tmp);
-      offsets[i + 1] = static_cast<std::uint32_t>(n);
-      out.insert(out.end(), tmp, tmp + n);
-    }
-  });
-  for (std::size_t i = 0; i < nt; ++i) offsets[i + 1] += offsets[i];
-  std::vector<Box3> search;
-  search.reserve(offsets[nt]);
-  for (auto& b : block_boxes) {
-    search.insert(search.end(), b.begin(), b.end());
-    std::vector<Box3>().swap(b);
-  }
-  return CandidateGrid::build(std::move(expanded), search, offsets);
-}
-
-// The retries are rare (vertices far from the control), so they do without a grid: an Embree BVH
-// over the control's triangles, built on first use, answers "which triangles lie within L-inf
-// distance e of V" through a point query of radius e * sqrt(3), whose callback applies the exact
-// expanded-box test; the triangles found are then visited in ascending order, as the bins would.
-struct Mapper::Retry {
-  std::once_flag once;
-  std::unique_ptr<TriangleScene> scene;
-};
-
-namespace {
-struct RetryQuery {
-  const float* xyz;
-  const VertexIndex* triangles;
-  const float* p;
-  float e;
-  std::vector<TriangleIndex>* found;
-};
-bool retry_callback(RTCPointQueryFunctionArguments* args) {
-  const RetryQuery* q = static_cast<const RetryQuery*>(args->userPtr);
-  if (expanded_triangle_box(q->xyz, q->triangles + 3 * std::size_t(args->primID), q->e).contains(q->p))
-    q->found->push_back(args->primID);
-  return false;
-}
-}  // namespace
-
 Mapper::Mapper(const Control& control, const MappingSettings& settings)
     : control_(control),
       settings_(settings),
-      triangles_(mapping_triangles(control)),
-      grid_(build_candidate_grid(control, triangles_, settings.expansion, settings.heuristics)),
-      retry_(std::make_unique<Retry>()),
+      bins_(control.mesh.xyz, control.mesh.triangles),
       fallback_(control) {}
 
 Mapper::~Mapper() = default;
 
-bool Mapper::map_with_retry(const float* p, double expansion, Candidate* best, MappingStats* s) const {
-  Retry& r = *retry_;
-  // Built from inside a task of the mapping pipeline. Embree commits with TBB tasks that would
-  // belong to the pipeline's task group: if the pipeline were cancelled (bad input further on)
-  // the build would stop half done and a query abort. run_isolated cuts it off from that group.
-  std::call_once(r.once, [&] {
-    run_isolated([&] {
-      r.scene = std::make_unique<TriangleScene>(control_.mesh);
-    });
-  });
+std::size_t Mapper::memory_bytes() const { return bins_.memory_bytes(); }
+
+namespace {
+// `box` grown by e and a little more: a triangle whose box expanded by e (in float) meets `box`
+// has its plain box meeting this one.
+Box3 grown(const Box3& box, double expansion) {
+  const float pad = static_cast<float>(expansion * (1 + 1e-4)) + 1e-30f;
+  Box3 reach = box;
+  for (int k = 0; k < 3; ++k) {
+    const float m = pad + 1e-6f * std::max(std::fabs(box.lo[k]), std::fabs(box.hi[k]));
+    reach.lo[k] -= m;
+    reach.hi[k] += m;
+  }
+  return reach;
+}
+}  // namespace
+
+Mapper::Local Mapper::local_search(const Box3& box, double expansion) const {
+  Local local;
+  if (!box.valid()) return local;
+  // Triangles whose box expanded by e meets `box` (the exact test follows).
+  const float ef = static_cast<float>(expansion);
   std::vector<TriangleIndex> found;
-  RetryQuery q{control_.mesh.xyz.data(), control_.mesh.triangles.data(), p, static_cast<float>(expansion), &found};
-  RTCPointQuery pq;
-  pq.x = p[0];
-  pq.y = p[1];
-  pq.z = p[2];
-  pq.time = 0;
-  pq.radius = static_cast<float>(expansion * 1.7320508075688772 * (1 + 1e-5)) + 1e-30f;
-  RTCPointQueryContext ctx;
-  rtcInitPointQueryContext(&ctx);
-  rtcPointQuery(r.scene->get(), &pq, &ctx, retry_callback, &q);
-  std::sort(found.begin(), found.end());
-  found.erase(std::unique(found.begin(), found.end()), found.end());
+  bins_.gather(grown(box, expansion), &found);
+  std::vector<Box3> expanded, search;
+  std::vector<std::uint32_t> offsets(1, 0);
+  local.ids.reserve(found.size());
+  local.triangles.reserve(found.size());
+  expanded.reserve(found.size());
+  const float* X = control_.mesh.xyz.data();
+  const VertexIndex* T = control_.mesh.triangles.data();
+  Box3 slices[kMaxSearchSlices];
+  for (TriangleIndex t : found) {
+    const Box3 eb = expanded_triangle_box(X, T + 3 * std::size_t(t), ef);
+    if (!boxes_meet(eb, box)) continue;
+    const MappingTriangle mt = mapping_triangle(control_, t);
+    const int n = search_slices(mt, eb, settings_.heuristics, slices);
+    // Only the part of each search box inside `box` can hold a vertex of this tile.
+    std::size_t kept = 0;
+    for (int i = 0; i < n; ++i) {
+      Box3 c = slices[i];
+      for (int k = 0; k < 3; ++k) {
+        c.lo[k] = std::max(c.lo[k], box.lo[k]);
+        c.hi[k] = std::min(c.hi[k], box.hi[k]);
+      }
+      if (c.valid()) {
+        search.push_back(c);
+        ++kept;
+      }
+    }
+    if (kept == 0) continue;  // heuristic 2 rejects it for every vertex of the tile
+    local.ids.push_back(t);
+    local.triangles.push_back(mt);
+    expanded.push_back(eb);
+    offsets.push_back(static_cast<std::uint32_t>(search.size()));
+  }
+  local.grid = CandidateGrid::build(std::move(expanded), search, offsets);
+  return local;
+}
+
+bool Mapper::map_with(const Local& local, const float* p, Candidate* best, MappingStats* s) const {
   const Vec3 V = load3(p);
   Candidate cand;
   bool have = false;
-  for (TriangleIndex t : found) {
+  s->visited += local.grid.for_each_candidate(p, [&](TriangleIndex i) {
     ++s->candidates;
-    if (!map_point(triangles_[t], t, V, settings_.direction, &cand, &settings_.heuristics)) continue;
+    if (!map_point(local.triangles[i], local.ids[i], V, settings_.direction, &cand, &settings_.heuristics)) return;
     if (heuristics_accept(settings_.heuristics, have ? best : nullptr, cand)) {
       *best = cand;
       have = true;
     }
-  }
+  });
   return have;
 }
 
-std::size_t Mapper::memory_bytes() const { return triangles_.size() * sizeof(MappingTriangle) + grid_.memory_bytes(); }
-
-bool Mapper::map_with_grid(const float* p, Candidate* best, MappingStats* s) const {
-  const Vec3 V = load3(p);
+void Mapper::sweep(const float* points, std::vector<std::uint32_t>* left, double expansion, MappingRecord* records,
+                   MappingStats* s) const {
+  std::vector<std::uint32_t>& ids = *left;
+  if (ids.empty()) return;
+  Box3 box;
+  for (std::uint32_t k : ids) box.extend(points + 3 * std::size_t(k));
+  std::vector<TriangleIndex> found;
+  bins_.gather(grown(box, expansion), &found);
+  // The points in a uniform grid of cells about 2e wide (at most twice as many cells as points
+  // plus 4096), listed per cell.
+  double extent[3], cell = std::max(2 * expansion, 1e-30);
+  for (int k = 0; k < 3; ++k) extent[k] = std::max(double(box.hi[k]) - box.lo[k], 0.0);
+  const double max_cells = 2.0 * double(ids.size()) + 4096;
+  int dims[3];
+  for (;;) {
+    double cells = 1;
+    for (int k = 0; k < 3; ++k) cells *= std::floor(extent[k] / cell) + 1;
+    if (cells <= max_cells) break;
+    cell *= 1.25;
+  }
+  for (int k = 0; k < 3; ++k) dims[k] = static_cast<int>(std::floor(extent[k] / cell)) + 1;
+  const double inv = 1.0 / cell;
+  const auto coord = [&](int k, float x) {
+    const double c = std::floor((double(x) - box.lo[k]) * inv);
+    return static_cast<int>(std::clamp(c, 0.0, double(dims[k] - 1)));
+  };
+  const auto cell_index = [&](int x, int y, int z) { return (std::size_t(z) * dims[1] + y) * dims[0] + x; };
+  const std::size_t ncell = static_cast<std::size_t>(dims[0]) * dims[1] * dims[2];
+  std::vector<std::uint32_t> offsets(ncell + 1, 0), slots(ids.size());
+  std::vector<std::uint32_t> cell_of(ids.size());
+  for (std::size_t j = 0; j < ids.size(); ++j) {
+    const float* p = points + 3 * std::size_t(ids[j]);
+    cell_of[j] = static_cast<std::uint32_t>(cell_index(coord(0, p[0]), coord(1, p[1]), coord(2, p[2])));
+    ++offsets[cell_of[j] + 1];
+  }
+  for (std::size_t c = 0; c + 1 < offsets.size(); ++c) offsets[c + 1] += offsets[c];
+  {
+    std::vector<std::uint32_t> fill(offsets.begin(), offsets.end() - 1);
+    for (std::size_t j = 0; j < ids.size(); ++j) slots[fill[cell_of[j]]++] = static_cast<std::uint32_t>(j);
+  }
+  // The literal bins: triangles ascending, each with the points inside its expanded box.
+  std::vector<Candidate> best(ids.size());
+  std::vector<char> have(ids.size(), 0);
+  const float ef = static_cast<float>(expansion);
+  const float* X = control_.mesh.xyz.data();
+  const VertexIndex* T = control_.mesh.triangles.data();
+  MappingTriangle mt;
   Candidate cand;
-  bool have = false;
-  s->visited += grid_.for_each_candidate(p, [&](TriangleIndex t) {
-    ++s->candidates;
-    if (!map_point(triangles_[t], t, V, settings_.direction, &cand, &settings_.heuristics)) return;
-    if (heuristics_accept(settings_.heuristics, have ? best : nullptr, cand)) {
-      *best = cand;
-      have = true;
+  for (TriangleIndex t : found) {
+    const Box3 eb = expanded_triangle_box(X, T + 3 * std::size_t(t), ef);
+    if (!boxes_meet(eb, box)) continue;
+    int lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = coord(k, eb.lo[k]);
+      hi[k] = coord(k, eb.hi[k]);
     }
-  });
-  return have;
+    bool ready = false;
+    for (int z = lo[2]; z <= hi[2]; ++z)
+      for (int y = lo[1]; y <= hi[1]; ++y)
+        for (int x = lo[0]; x <= hi[0]; ++x) {
+          const std::size_t c = cell_index(x, y, z);
+          s->visited += offsets[c + 1] - offsets[c];
+          for (std::uint32_t i = offsets[c]; i < offsets[c + 1]; ++i) {
+            const std::uint32_t j = slots[i];
+            const float* p = points + 3 * std::size_t(ids[j]);
+            if (!eb.contains(p)) continue;
+            if (!ready) {
+              mt = mapping_triangle(control_, t);
+              ready = true;
+            }
+            ++s->candidates;
+            if (!map_point(mt, t, load3(p), settings_.direction, &cand, &settings_.heuristics)) continue;
+            if (heuristics_accept(settings_.heuristics, have[j] ? &best[j] : nullptr, cand)) {
+              best[j] = cand;
+              have[j] = 1;
+            }
+          }
+        }
+  }
+  std::size_t kept = 0;
+  for (std::size_t j = 0; j < ids.size(); ++j) {
+    const std::uint32_t k = ids[j];
+    if (have[j]) {
+      const MappingTriangle m = mapping_triangle(control_, best[j].triangle);
+      record_mapping(control_, &best[j], &m, points + 3 * std::size_t(k), settings_.direction, true, s, &records[k]);
+    } else {
+      ids[kept++] = k;
+    }
+  }
+  ids.resize(kept);
 }
 
 void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingStats* stats) const {
+  if (n == 0) return;
   MappingStats s;
   // Vertices are visited in Morton order of their positions (13 bits per axis over the batch's
   // box), so consecutive vertices share grid cells and candidate triangles whatever the file's
   // order (a shuffled batch in index order mapped 30-40 % slower); every vertex is mapped on its
   // own, so the order changes no result.
+  Box3 box;
+  for (std::size_t i = 0; i < n; ++i) box.extend(xyz + 3 * i);
+  const bool sorted = n < (std::size_t(1) << 24);
   std::vector<std::uint64_t> order(n);
-  if (n < (std::size_t(1) << 24)) {
-    Box3 box;
-    for (std::size_t i = 0; i < n; ++i) box.extend(xyz + 3 * i);
+  if (sorted) {
     double scale = 0;
     for (int k = 0; k < 3; ++k) scale = std::max(scale, double(box.hi[k]) - box.lo[k]);
     const double q = scale > 0 ? 8191.0 / scale : 0;
@@ -182,40 +225,59 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
   } else {
     for (std::size_t i = 0; i < n; ++i) order[i] = i;  // batches this large keep their order
   }
+  const auto index = [&](std::size_t k) { return sorted ? static_cast<std::size_t>(order[k] & 0xffffff) : k; };
   // The positions gathered in that order and the records written in it, then put back: the
   // loop reads and writes memory in sequence.
   std::vector<float> local(3 * n);
   std::vector<MappingRecord> records(n);
-  for (std::size_t k = 0; k < n; ++k) {
-    const std::size_t i = static_cast<std::size_t>(order[k] & 0xffffff);
-    std::copy_n(xyz + 3 * (n < (std::size_t(1) << 24) ? i : k), 3, &local[3 * k]);
-  }
-  for (std::size_t k = 0; k < n; ++k) {
-    const float* p = &local[3 * k];
-    Candidate best;
-    bool have = map_with_grid(p, &best, &s);
-    int level = 1;
-    bool fell_back = false;
-    const auto try_fallback = [&] {
-      if (!settings_.nearest_fallback || fell_back) return;
-      fell_back = true;
-      if (fallback_.map(p, settings_, &best, &s)) {
-        have = true;
-        ++s.by_fallback;
+  for (std::size_t k = 0; k < n; ++k) std::copy_n(xyz + 3 * index(k), 3, &local[3 * k]);
+  const Direction dir = settings_.direction;
+  const auto point = [&](std::uint32_t k) { return &local[3 * std::size_t(k)]; };
+  // The search with e over the whole tile; `left`: the vertices it does not map.
+  std::vector<std::uint32_t> left;
+  {
+    const Local l = local_search(box, settings_.expansion);
+    for (std::size_t j = 0; j < n; ++j) {
+      const std::uint32_t k = static_cast<std::uint32_t>(j);
+      Candidate best;
+      if (map_with(l, point(k), &best, &s)) {
+        const std::size_t i = static_cast<std::size_t>(std::lower_bound(l.ids.begin(), l.ids.end(), best.triangle) - l.ids.begin());
+        record_mapping(control_, &best, &l.triangles[i], point(k), dir, false, &s, &records[k]);
+      } else {
+        left.push_back(k);
       }
-    };
-    for (; level <= settings_.expansion_retries && !have; ++level) {
-      if (level == settings_.fallback_after + 1) {
-        try_fallback();
-        if (have) break;
-      }
-      have = map_with_retry(p, settings_.expansion * double(1 << level), &best, &s);
     }
-    if (!have) try_fallback();
-    record_mapping(control_, have ? &best : nullptr, have ? &triangles_[best.triangle] : nullptr, p, settings_.direction,
-                   level > 1, &s, &records[k]);  // level is one past the search that mapped it
   }
-  for (std::size_t k = 0; k < n; ++k) out[n < (std::size_t(1) << 24) ? static_cast<std::size_t>(order[k] & 0xffffff) : k] = records[k];
+  // The vertices it left: retries with 2e, 4e, ... swept over their own box, and the nearest fallback
+  // after the retry with 2^fallback_after e. Each vertex meets the searches in the thesis's
+  // order; which vertices share a search changes no result.
+  bool fell_back = false;
+  const auto fallback = [&] {
+    fell_back = true;
+    if (!settings_.nearest_fallback) return;
+    std::size_t kept = 0;
+    for (std::uint32_t k : left) {
+      Candidate best;
+      if (fallback_.map(point(k), settings_, &best, &s)) {
+        ++s.by_fallback;
+        const MappingTriangle mt = mapping_triangle(control_, best.triangle);
+        record_mapping(control_, &best, &mt, point(k), dir, true, &s, &records[k]);
+      } else {
+        left[kept++] = k;
+      }
+    }
+    left.resize(kept);
+  };
+  for (int level = 1; level <= settings_.expansion_retries && !left.empty(); ++level) {
+    if (level == settings_.fallback_after + 1) {
+      fallback();
+      if (left.empty()) break;
+    }
+    sweep(local.data(), &left, settings_.expansion * double(1 << level), records.data(), &s);
+  }
+  if (!fell_back && !left.empty()) fallback();
+  for (std::uint32_t k : left) record_mapping(control_, nullptr, nullptr, point(k), dir, false, &s, &records[k]);
+  for (std::size_t k = 0; k < n; ++k) out[index(k)] = records[k];
   stats->merge(s);
 }
 

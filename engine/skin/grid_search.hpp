@@ -1,6 +1,11 @@
-// The capture's default search (section 4.3.1): the control's triangles indexed in a candidate
-// grid (engine/skin/candidate_grid.hpp) by the part of their expanded box where heuristic 2 can
-// pass; retries with 2e, 4e, ... through an Embree BVH; then the nearest fallback.
+// The capture's default search (section 4.3.1), built per spatial tile: the control's triangles
+// whose expanded box reaches the tile's vertices, found through a coarse grid over the whole
+// control (engine/spatial/triangle_bins.hpp), get their mapping data and a candidate grid
+// (engine/skin/candidate_grid.hpp) for that tile alone, indexed by the part of their expanded box
+// where heuristic 2 can pass. The vertices the search with e leaves are searched again with 2e,
+// 4e, ... the same way, over the box of those vertices only; then the nearest fallback. A control
+// of any density costs the coarse grid (about 4 bytes per triangle) and, per tile in flight, the
+// structures of the triangles that can reach it.
 #pragma once
 
 #include <memory>
@@ -9,6 +14,7 @@
 #include "engine/skin/candidate_grid.hpp"
 #include "engine/skin/mapping.hpp"
 #include "engine/skin/nearest_fallback.hpp"
+#include "engine/spatial/triangle_bins.hpp"
 
 namespace dermis {
 
@@ -24,19 +30,27 @@ class Mapper {
   Mapper(const Mapper&) = delete;
   Mapper& operator=(const Mapper&) = delete;
   ~Mapper();
-  // The search grid of expansion e.
-  const CandidateGrid& grid() const { return grid_; }
+  // Bytes held for the whole control (the coarse grid); per-tile structures come and go.
   std::size_t memory_bytes() const;
 
+  // The search structures of one tile: the triangles whose box expanded by `expansion` meets
+  // `box`, ascending, their mapping data, and their candidate grid (local indices).
+  struct Local {
+    std::vector<TriangleIndex> ids;
+    std::vector<MappingTriangle> triangles;
+    CandidateGrid grid;
+  };
+  Local local_search(const Box3& box, double expansion) const;
+
  private:
-  bool map_with_grid(const float* p, Candidate* best, MappingStats* s) const;
-  bool map_with_retry(const float* p, double expansion, Candidate* best, MappingStats* s) const;
-  struct Retry;
+  // The retries: the literal bins over the triangles near the points left[] (indices into
+  // `points`, packed xyz), swept in ascending order; records the mapped ones, keeps the rest.
+  void sweep(const float* points, std::vector<std::uint32_t>* left, double expansion, MappingRecord* records,
+             MappingStats* s) const;
+  bool map_with(const Local& local, const float* p, Candidate* best, MappingStats* s) const;
   const Control& control_;
   MappingSettings settings_;
-  std::vector<MappingTriangle> triangles_;
-  CandidateGrid grid_;
-  std::unique_ptr<Retry> retry_;  // Embree BVH over the control for the searches with 2e, 4e, ...
+  TriangleBins bins_;
   NearestFallback fallback_;
 };
 
@@ -46,8 +60,5 @@ class Mapper {
 constexpr int kMaxSearchSlices = 8;
 int search_slices(const MappingTriangle& t, const Box3& expanded, const HeuristicSettings& heuristics, Box3* out);
 
-// The search grid of one expansion (exposed for tests and benchmarks).
-CandidateGrid build_candidate_grid(const Control& control, const std::vector<MappingTriangle>& triangles,
-                                   double expansion, const HeuristicSettings& heuristics);
 
 }  // namespace dermis
