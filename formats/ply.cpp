@@ -575,14 +575,22 @@ void PlyWriter::write_vertices(const float* xyz, std::size_t count) {
   impl_->vertices_written += count;
 }
 
-void PlyWriter::write_triangles(const VertexIndex* t, std::size_t count) {
-  auto& b = impl_->buf;
+void encode_ply_faces(const VertexIndex* t, std::size_t count, std::vector<unsigned char>* out) {
+  auto& b = *out;
   b.resize(13 * count);
   for (std::size_t i = 0; i < count; ++i) {
     b[13 * i] = 3;
     std::memcpy(&b[13 * i + 1], t + 3 * i, 12);
   }
-  impl_->file.write(b.data(), b.size());
+}
+
+void PlyWriter::write_triangles(const VertexIndex* t, std::size_t count) {
+  encode_ply_faces(t, count, &impl_->buf);
+  write_encoded_triangles(impl_->buf, count);
+}
+
+void PlyWriter::write_encoded_triangles(const std::vector<unsigned char>& bytes, std::size_t count) {
+  impl_->file.write(bytes.data(), bytes.size());
   impl_->triangles_written += count;
 }
 

@@ -111,12 +111,17 @@ class PlyWriter {
   ~PlyWriter();
   void write_vertices(const float* xyz, std::size_t count);
   void write_triangles(const VertexIndex* triangles, std::size_t count);
+  // Faces already encoded by encode_ply_faces (so that encoding can run in parallel).
+  void write_encoded_triangles(const std::vector<unsigned char>& bytes, std::size_t count);
   void commit();  // throws WriteError if the counts written differ from those declared
 
  private:
   struct Impl;
   Impl* impl_;
 };
+
+// The binary face records PlyWriter writes for `count` triangles (13 bytes each).
+void encode_ply_faces(const VertexIndex* triangles, std::size_t count, std::vector<unsigned char>* out);
 
 // Writes a whole mesh; `ascii` selects the ascii format (for interchange and tests).
 void write_ply(const std::string& path, const TriangleMesh& mesh, bool ascii = false,

@@ -205,7 +205,7 @@ struct SkinReader::Impl {
   std::uint64_t next_vertex = 0, next_triangle = 0, mapped = 0, kept = 0;
   std::vector<char> vertex_mapped;  // mapped flag per scan vertex, for the kept-triangle count
   bool ended = false;
-  std::vector<unsigned char> raw, stored;
+  std::uint64_t end_at = 0;
   explicit Impl(ByteSource s) : src(std::move(s)) {}
   [[noreturn]] void fail(std::uint64_t at, const std::string& why) const { throw InputError(src.name(), at_byte(at), why); }
 };
@@ -279,7 +279,7 @@ SkinReader::~SkinReader() = default;
 const SkinHeader& SkinReader::header() const { return impl_->h; }
 std::uint64_t SkinReader::file_size() const { return impl_->src.size(); }
 
-bool SkinReader::next(SkinChunk* chunk) {
+bool SkinReader::next_stored(StoredChunk* chunk) {
   Impl& m = *impl_;
   const SkinHeader& h = m.h;
   if (m.ended) return false;
@@ -302,8 +302,8 @@ bool SkinReader::next(SkinChunk* chunk) {
   m.src.consume(kChunkHeader);
   const std::uint64_t payload_at = m.src.offset();
   p = m.src.need(stored_size, "chunk payload");
-  if (crc32(p, stored_size) != payload_crc) m.fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
   if (chunk_tag == kTagEnd) {
+    if (crc32(p, stored_size) != payload_crc) m.fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
     if (stored_size != 32) m.fail(at, "END! trailer has the wrong size");
     In t{p, 32};
     const auto v = t.get<std::uint64_t>(), tr = t.get<std::uint64_t>(), mp = t.get<std::uint64_t>(), kp = t.get<std::uint64_t>();
@@ -313,10 +313,9 @@ bool SkinReader::next(SkinChunk* chunk) {
     if (m.next_vertex != h.scan_vertices || m.next_triangle != h.scan_triangles)
       m.fail(at, "END! after " + std::to_string(m.next_vertex) + " vertices and " + std::to_string(m.next_triangle) +
                      " triangles; the header declares " + std::to_string(h.scan_vertices) + " and " + std::to_string(h.scan_triangles));
-    if (m.mapped != h.mapped_vertices || m.kept != h.kept_triangles)
-      m.fail(at, "mapped-vertex or kept-triangle count disagrees with the header");
     if (m.src.remaining() != 0) m.fail(m.src.offset(), std::to_string(m.src.remaining()) + " unexpected bytes after the END! trailer");
     m.ended = true;
+    m.end_at = at;
     return false;
   }
   if (encoding != kSkinEncodingFloat32) m.fail(at, "unknown chunk encoding " + std::to_string(encoding));
@@ -325,28 +324,47 @@ bool SkinReader::next(SkinChunk* chunk) {
     if (first != m.next_vertex) m.fail(at, "vertex chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_vertex));
     if (count == 0 || std::uint64_t(count) > h.scan_vertices - first) m.fail(at, "vertex chunk count " + std::to_string(count) + " out of range");
     if (raw_size != std::uint64_t(count) * kRecordBytes) m.fail(at, "vertex chunk raw size disagrees with its count");
+    m.next_vertex += count;
   } else if (chunk_tag == kTagTriangles) {
     if (m.next_vertex != h.scan_vertices) m.fail(at, "triangle chunk before all vertex chunks");
     if (first != m.next_triangle) m.fail(at, "triangle chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_triangle));
     if (count == 0 || std::uint64_t(count) > h.scan_triangles - first) m.fail(at, "triangle chunk count " + std::to_string(count) + " out of range");
     if (raw_size != std::uint64_t(count) * 12) m.fail(at, "triangle chunk raw size disagrees with its count");
+    m.next_triangle += count;
   } else {
     m.fail(at, "unknown chunk tag");
   }
-  m.raw.resize(raw_size);
-  const std::size_t got = ZSTD_decompress(m.raw.data(), m.raw.size(), p, stored_size);
-  if (ZSTD_isError(got)) m.fail(payload_at, std::string("zstd: ") + ZSTD_getErrorName(got));
-  if (got != raw_size) m.fail(payload_at, "chunk decompresses to " + std::to_string(got) + " bytes, header says " + std::to_string(raw_size));
-  m.src.consume(stored_size);
+  chunk->vertices = chunk_tag == kTagVertices;
+  chunk->tag = chunk_tag;
   chunk->first = first;
-  if (chunk_tag == kTagVertices) {
-    const std::size_t n = count;
+  chunk->count = count;
+  chunk->raw_size = raw_size;
+  chunk->payload_crc = payload_crc;
+  chunk->at = at;
+  chunk->payload_at = payload_at;
+  chunk->payload.assign(p, p + stored_size);
+  m.src.consume(stored_size);
+  return true;
+}
+
+void SkinReader::decode(const StoredChunk& c, SkinChunk* chunk) const {
+  const Impl& m = *impl_;
+  const SkinHeader& h = m.h;
+  const std::uint64_t payload_at = c.payload_at, first = c.first;
+  if (crc32(c.payload.data(), c.payload.size()) != c.payload_crc)
+    m.fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
+  std::vector<unsigned char> raw(c.raw_size);
+  const std::size_t got = ZSTD_decompress(raw.data(), raw.size(), c.payload.data(), c.payload.size());
+  if (ZSTD_isError(got)) m.fail(payload_at, std::string("zstd: ") + ZSTD_getErrorName(got));
+  if (got != c.raw_size) m.fail(payload_at, "chunk decompresses to " + std::to_string(got) + " bytes, header says " + std::to_string(c.raw_size));
+  chunk->first = first;
+  if (c.tag == kTagVertices) {
+    const std::size_t n = c.count;
     chunk->type = SkinChunk::Type::kVertices;
     chunk->records.resize(n);
-    m.vertex_mapped.resize(first + n, 0);
     std::vector<std::uint32_t> plane(n);
     for (int f = 0; f < 4; ++f) {
-      from_planes(m.raw.data() + 4 * n * static_cast<std::size_t>(f), n, reinterpret_cast<unsigned char*>(plane.data()));
+      from_planes(raw.data() + 4 * n * static_cast<std::size_t>(f), n, reinterpret_cast<unsigned char*>(plane.data()));
       for (std::size_t i = 0; i < n; ++i) {
         MappingRecord& r = chunk->records[i];
         switch (f) {
@@ -359,41 +377,61 @@ bool SkinReader::next(SkinChunk* chunk) {
     }
     for (std::size_t i = 0; i < n; ++i) {
       const MappingRecord& r = chunk->records[i];
-      const unsigned char flags = m.raw[16 * n + i];
-      const std::string vid = "vertex " + std::to_string(first + i);
-      if (flags > 1) m.fail(payload_at, vid + " has unknown flags " + std::to_string(flags));
-      if ((flags & 1) != (r.triangle != kNoTriangle)) m.fail(payload_at, vid + ": mapped flag disagrees with its triangle id");
+      const unsigned char flags = raw[16 * n + i];
+      const auto vid = [&] { return "vertex " + std::to_string(first + i); };
+      if (flags > 1) m.fail(payload_at, vid() + " has unknown flags " + std::to_string(flags));
+      if ((flags & 1) != (r.triangle != kNoTriangle)) m.fail(payload_at, vid() + ": mapped flag disagrees with its triangle id");
       if (flags & 1) {
         if (r.triangle >= h.control.triangles)
-          m.fail(payload_at, vid + " refers to triangle " + std::to_string(r.triangle) + " beyond the control's " +
+          m.fail(payload_at, vid() + " refers to triangle " + std::to_string(r.triangle) + " beyond the control's " +
                                  std::to_string(h.control.triangles));
-        if (!std::isfinite(r.u) || !std::isfinite(r.v) || !std::isfinite(r.d)) m.fail(payload_at, vid + " has non-finite parameters");
+        if (!std::isfinite(r.u) || !std::isfinite(r.v) || !std::isfinite(r.d)) m.fail(payload_at, vid() + " has non-finite parameters");
+      }
+    }
+    return;
+  }
+  chunk->type = SkinChunk::Type::kTriangles;
+  chunk->triangles.resize(3 * std::size_t(c.count));
+  from_planes(raw.data(), 3 * std::size_t(c.count), reinterpret_cast<unsigned char*>(chunk->triangles.data()));
+  for (std::size_t i = 0; i < chunk->triangles.size(); ++i) {
+    const VertexIndex v = chunk->triangles[i];
+    if (v >= h.scan_vertices)
+      m.fail(payload_at, "triangle " + std::to_string(first + i / 3) + " refers to vertex " + std::to_string(v) + " of " +
+                             std::to_string(h.scan_vertices));
+  }
+}
+
+void SkinReader::account(const SkinChunk& chunk) {
+  Impl& m = *impl_;
+  if (chunk.type == SkinChunk::Type::kVertices) {
+    m.vertex_mapped.resize(chunk.first + chunk.records.size(), 0);
+    for (std::size_t i = 0; i < chunk.records.size(); ++i)
+      if (chunk.records[i].triangle != kNoTriangle) {
         ++m.mapped;
-        m.vertex_mapped[first + i] = 1;
+        m.vertex_mapped[chunk.first + i] = 1;
       }
-    }
-    m.next_vertex += n;
-    return true;
+    return;
   }
-  if (chunk_tag == kTagTriangles) {
-    chunk->type = SkinChunk::Type::kTriangles;
-    chunk->triangles.resize(3 * std::size_t(count));
-    from_planes(m.raw.data(), 3 * std::size_t(count), reinterpret_cast<unsigned char*>(chunk->triangles.data()));
-    for (std::size_t i = 0; i < chunk->triangles.size(); i += 3) {
-      bool keep = true;
-      for (int k = 0; k < 3; ++k) {
-        const VertexIndex v = chunk->triangles[i + k];
-        if (v >= h.scan_vertices)
-          m.fail(payload_at, "triangle " + std::to_string(first + i / 3) + " refers to vertex " + std::to_string(v) + " of " +
-                                 std::to_string(h.scan_vertices));
-        keep = keep && m.vertex_mapped[v];
-      }
-      m.kept += keep;
-    }
-    m.next_triangle += count;
-    return true;
+  const std::vector<VertexIndex>& t = chunk.triangles;
+  for (std::size_t i = 0; i + 2 < t.size(); i += 3) m.kept += m.vertex_mapped[t[i]] && m.vertex_mapped[t[i + 1]] && m.vertex_mapped[t[i + 2]];
+}
+
+void SkinReader::finish() {
+  const Impl& m = *impl_;
+  if (!m.ended) m.fail(m.src.offset(), "internal: finish() before the END! trailer");
+  if (m.mapped != m.h.mapped_vertices || m.kept != m.h.kept_triangles)
+    m.fail(m.end_at, "mapped-vertex or kept-triangle count disagrees with the header");
+}
+
+bool SkinReader::next(SkinChunk* chunk) {
+  StoredChunk stored;
+  if (!next_stored(&stored)) {
+    finish();
+    return false;
   }
-  return false;  // unreachable: the tag was checked above
+  decode(stored, chunk);
+  account(*chunk);
+  return true;
 }
 
 }  // namespace dermis

@@ -117,6 +117,16 @@ struct SkinChunk {
 
 // Reads and validates a skin: every chunk's checksums, sizes, order and values (triangle ids
 // below the control's count, finite parameters, scan indices in range). Throws InputError.
+// A chunk as stored: framed and in order, payload not yet checked or decoded.
+struct StoredChunk {
+  bool vertices = false;  // VREC (else TRIS)
+  std::uint32_t tag = 0;
+  std::uint64_t first = 0;
+  std::uint32_t count = 0, raw_size = 0, payload_crc = 0;
+  std::uint64_t at = 0, payload_at = 0;  // file offsets of the chunk and of its payload
+  std::vector<unsigned char> payload;
+};
+
 class SkinReader {
  public:
   explicit SkinReader(ByteSource source);
@@ -127,6 +137,16 @@ class SkinReader {
   // Next chunk in file order; false after the END! trailer (which is verified).
   bool next(SkinChunk* chunk);
   std::uint64_t file_size() const;
+
+  // The same in three steps, for decoding in parallel: next_stored() frames the next chunk in
+  // file order (its header checksum, order, counts and sizes; false at END!, whose counts
+  // finish() checks); decode() checks its payload checksum and values and decodes it (const:
+  // any thread); account() takes the decoded chunks back in file order; finish() after the
+  // last. next() is next_stored + decode + account (+ finish).
+  bool next_stored(StoredChunk* chunk);
+  void decode(const StoredChunk& stored, SkinChunk* chunk) const;
+  void account(const SkinChunk& chunk);
+  void finish();
 
  private:
   struct Impl;

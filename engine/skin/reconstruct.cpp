@@ -6,7 +6,12 @@
 #include <filesystem>
 #include <memory>
 
+#include <tbb/task_arena.h>
+
+#include <atomic>
+
 #include "engine/parallel.hpp"
+#include "engine/pipeline.hpp"
 #include "formats/interrupt.hpp"
 #include "engine/timing.hpp"
 #include "formats/text.hpp"
@@ -73,6 +78,12 @@ class MeshSink {
     if (ply_) return ply_->write_triangles(t, n);
     mesh_.triangles.insert(mesh_.triangles.end(), t, t + 3 * n);
   }
+  bool streams() const { return ply_ != nullptr; }
+  // `encoded`: the same triangles through encode_ply_faces (when streams()).
+  void write_triangles(const VertexIndex* t, std::size_t n, const std::vector<unsigned char>& encoded) {
+    if (ply_) return ply_->write_encoded_triangles(encoded, n);
+    write_triangles(t, n);
+  }
   void commit() {
     if (ply_) return ply_->commit();
     write_mesh(path_, mesh_, comment_);
@@ -83,6 +94,123 @@ class MeshSink {
   std::unique_ptr<PlyWriter> ply_;
   TriangleMesh mesh_;
 };
+
+// The rebuild in one pass over the skin, chunks decoded, rebuilt and encoded in parallel and
+// written in order, on the assumption that every mapped vertex lies in a kept triangle (so the
+// output's vertices are the mapped ones, known from the header). Returns false, leaving no
+// output, when a mapped vertex turns out to lie in no kept triangle: the caller then runs the two
+// passes of referenced_vertices.
+bool reconstruct_in_one_pass(const ReconstructSettings& s, const Control& control, ReconstructReport* rep) {
+  SkinReader skin = SkinReader::open(s.skin_path);
+  const SkinHeader& h = skin.header();
+  const std::uint64_t nv = h.scan_vertices;
+  // Every vertex mapped: every triangle is kept and the output numbering is the scan's.
+  const bool all_mapped = h.mapped_vertices == nv;
+  auto out = std::make_unique<MeshSink>(s.output_path, h.mapped_vertices, h.kept_triangles,
+                                        std::string("dermis reconstruct, direction ") + to_string(rep->direction));
+  const bool encode = out->streams();
+  // Per scan vertex: bit 0 in a scan triangle, bit 1 in a kept one (relaxed stores from the
+  // workers when every vertex is mapped; the in-order stage otherwise). Allocated once every
+  // vertex chunk has been framed, so its size is one the file has shown it holds.
+  std::unique_ptr<std::atomic<std::uint8_t>[]> used;
+  const auto allocate_used = [&] {
+    if (used) return;
+    used.reset(new std::atomic<std::uint8_t>[nv]);
+    parallel_for(nv, 1 << 20, [&](const IndexRange& r) {
+      for (std::size_t i = r.begin(); i < r.end(); ++i) used[i].store(0, std::memory_order_relaxed);
+    });
+  };
+  std::vector<OutputVertex> remap;  // scan vertex -> output vertex, unless all are mapped
+  if (!all_mapped) remap.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(nv, skin.file_size())));
+  struct Item {
+    StoredChunk stored;
+    SkinChunk chunk;
+    std::vector<float> xyz;               // the chunk's mapped vertices, rebuilt
+    std::vector<VertexIndex> kept;        // its kept triangles, renumbered (not all mapped)
+    std::vector<unsigned char> encoded;   // its faces as the PLY stores them
+    double compute_seconds = 0;
+  };
+  VertexIndex next_out = 0;
+  std::uint64_t done_vertices = 0;
+  const std::size_t tokens = 2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()) + 2;
+  run_in_order<Item>(
+      tokens,
+      [&](Item& it) {
+        if (!skin.next_stored(&it.stored)) return false;
+        if (!it.stored.vertices) allocate_used();
+        return true;
+      },
+      [&](Item& it) {
+        skin.decode(it.stored, &it.chunk);
+        std::vector<unsigned char>().swap(it.stored.payload);
+        if (it.chunk.type == SkinChunk::Type::kVertices) {
+          const std::vector<MappingRecord>& rec = it.chunk.records;
+          const auto t0 = Clock::now();
+          std::vector<MappingRecord> mapped;
+          const std::vector<MappingRecord>* src = &rec;
+          if (!all_mapped) {
+            mapped.reserve(rec.size());
+            for (const MappingRecord& r : rec)
+              if (r.triangle != kNoTriangle) mapped.push_back(r);
+            src = &mapped;
+          }
+          it.xyz.resize(3 * src->size());
+          reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, *src, rep->direction, it.xyz,
+                             rep->offset_factor);
+          it.compute_seconds = since(t0);
+        } else if (all_mapped) {
+          const std::vector<VertexIndex>& t = it.chunk.triangles;
+          for (VertexIndex v : t) used[v].store(3, std::memory_order_relaxed);
+          if (encode) encode_ply_faces(t.data(), t.size() / 3, &it.encoded);
+        }
+      },
+      [&](Item& it) {
+        skin.account(it.chunk);
+        if (it.chunk.type == SkinChunk::Type::kVertices) {
+          const std::vector<MappingRecord>& rec = it.chunk.records;
+          if (!all_mapped)
+            for (const MappingRecord& r : rec) remap.push_back(r.triangle != kNoTriangle ? OutputVertex(next_out++) : kRemovedVertex);
+          out->write_vertices(it.xyz.data(), it.xyz.size() / 3);
+          rep->compute_seconds += it.compute_seconds;
+          done_vertices += rec.size();
+        } else {
+          const std::vector<VertexIndex>& t = it.chunk.triangles;
+          if (all_mapped) {
+            out->write_triangles(t.data(), t.size() / 3, it.encoded);
+            rep->output_triangles += t.size() / 3;
+          } else {
+            it.kept.clear();
+            for (std::size_t i = 0; i + 2 < t.size(); i += 3) {
+              const OutputVertex a = remap[t[i]], b = remap[t[i + 1]], d = remap[t[i + 2]];
+              const bool keep = a != kRemovedVertex && b != kRemovedVertex && d != kRemovedVertex;
+              const std::uint8_t mark = keep ? 3 : 1;
+              for (int k = 0; k < 3; ++k) used[t[i + k]].fetch_or(mark, std::memory_order_relaxed);
+              if (keep) it.kept.insert(it.kept.end(), {a.value(), b.value(), d.value()});
+            }
+            if (encode) encode_ply_faces(it.kept.data(), it.kept.size() / 3, &it.encoded);
+            out->write_triangles(it.kept.data(), it.kept.size() / 3, it.encoded);
+            rep->output_triangles += it.kept.size() / 3;
+          }
+        }
+        if (s.progress) s.progress(double(done_vertices) / double(std::max<std::uint64_t>(1, nv)));
+      });
+  throw_if_interrupted();
+  skin.finish();
+  allocate_used();
+  // Every mapped vertex in a kept triangle, or the assumption fails.
+  std::uint64_t unreferenced = 0, in_no_triangle = 0;
+  for (std::uint64_t v = 0; v < nv; ++v) {
+    const std::uint8_t u = used[v].load(std::memory_order_relaxed);
+    in_no_triangle += (u & 1) == 0;
+    unreferenced += (u & 2) == 0 && (all_mapped || remap[v] != kRemovedVertex);
+  }
+  if (unreferenced != 0) return false;  // `out` goes without a trace
+  rep->scan_vertices_in_no_triangle = in_no_triangle;
+  rep->unreferenced_vertices = 0;
+  rep->output_vertices = h.mapped_vertices;
+  out->commit();
+  return true;
+}
 
 }  // namespace
 
@@ -115,6 +243,13 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
+  if (reconstruct_in_one_pass(s, control, &rep)) {
+    rep.seconds_stream = since(t);
+    rep.seconds_total = since(t_start);
+    return rep;
+  }
+  rep.compute_seconds = 0;
+  rep.output_triangles = 0;
   std::uint64_t in_scan_triangles = 0;
   const std::vector<bool> kept = referenced_vertices(s.skin_path, &in_scan_triangles);
   rep.scan_vertices_in_no_triangle = h.scan_vertices - in_scan_triangles;
