@@ -87,9 +87,12 @@ class TileBuilder {
       if (t.ids.size() >= tile_vertices_) hand_on(slot_[c], ready);
     }
     // A tile no vertex reached in the last two batches is likely complete (a file in scanner or
-    // row order has moved on): handed on, so that such files keep few vertices waiting.
+    // row order has moved on): handed on, so that such files keep few vertices waiting. A small
+    // one waits longer: in a shuffled file the cells the surface barely crosses miss a batch now
+    // and then, and handing each of them on in slivers would build its search again and again.
     for (std::uint32_t k = 0; k < open_.size();) {
-      if (open_[k].last + 2 <= batch_) {
+      const std::uint64_t idle = open_[k].tile->ids.size() >= tile_vertices_ / 16 ? 2 : 64;
+      if (open_[k].last + idle <= batch_) {
         hand_on(k, ready);  // moves the last open tile to k
         ++flushed_idle_;
       } else {
