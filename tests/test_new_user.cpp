@@ -1093,3 +1093,70 @@ TEST_CASE("new user: a scan's own vertices in no triangle do not count against r
   CHECK(j["output_vertices"].get<long>() == 35947 - 1113);
   CHECK(contains(r.out, "in no triangle of the scan"));
 }
+
+TEST_CASE("new user: a scan with vertices and no faces is refused with exit 3, and writes no skin", "[newuser][pointset]") {
+  TempDir t;
+  TriangleMesh points = read_mesh(kSmallScan);
+  points.triangles.clear();
+  for (const std::string ext : {".ply", ".obj"}) {
+    const std::string path = t.path("points" + ext);
+    write_mesh(path, points);
+    INFO("a point set as " + ext);
+    const RunResult r = run_dermis({"parameterize", path, "--control", kSmallControl, "-o", t.path("p.skin")});
+    CHECK(r.exit_code == 3);
+    CHECK(contains(r.err, "points" + ext));
+    CHECK(contains(r.err, "no triangles"));
+    CHECK_FALSE(exists(t.path("p.skin")));
+    CHECK(no_staging_left(t.dir()));
+  }
+}
+
+TEST_CASE("new user: -o naming a folder exits 4 at once - a wrong extension exits 2 even when -o is an input", "[newuser][formats]") {
+  TempDir t;
+  fs::create_directory(t.path("s.skin"));
+  fs::create_directory(t.path("r.ply"));
+  REQUIRE(run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("ok.skin"), "-q"}).exit_code == 0);
+  RunResult r = run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("s.skin")});
+  CHECK(r.exit_code == 4);
+  CHECK(contains(r.err, "a folder has that name"));
+  r = run_dermis({"reconstruct", t.path("ok.skin"), "--control", kSmallControl, "-o", t.path("r.ply")});
+  CHECK(r.exit_code == 4);
+  CHECK(contains(r.err, "a folder has that name"));
+  CHECK(fs::is_directory(t.path("s.skin")));
+  CHECK(fs::is_directory(t.path("r.ply")));
+  // The scan itself given as the output of parameterize: the name is wrong first (exit 2).
+  const std::string copy = t.path("scan.ply");
+  fs::copy_file(kSmallScan, copy);
+  r = run_dermis({"parameterize", copy, "--control", kSmallControl, "-o", copy});
+  CHECK(r.exit_code == 2);
+  CHECK(contains(r.err, ".skin"));
+  CHECK(fs::file_size(copy) == fs::file_size(kSmallScan));
+}
+
+TEST_CASE("new user: preview --range auto of an exact rebuild scales to at least 1e-9 of the diagonal", "[newuser][preview]") {
+  TempDir t;
+  REQUIRE(run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("s.skin"), "-q"}).exit_code == 0);
+  REQUIRE(run_dermis({"reconstruct", t.path("s.skin"), "--control", kSmallControl, "-o", t.path("r.ply"), "-q"}).exit_code == 0);
+  const RunResult r = run_dermis({"preview", t.path("r.ply"), "--against", kSmallScan, "--size", "200x150", "-o", t.path("p.png"), "--json"});
+  REQUIRE(r.exit_code == 0);
+  const double diag = bounding_box(read_mesh(kSmallScan).xyz).diagonal();
+  const double range = last_json(r)["range"].get<double>();
+  CHECK(range >= 1e-9 * diag * (1 - 1e-12));
+  CHECK(range < 1e-3 * diag);
+}
+
+TEST_CASE("new user: parameterize says how the vertices were mapped when the searches with e did not map them all", "[newuser][summary]") {
+  TempDir t;
+  // A control moved off the scan: the retries and the fallback have work to do.
+  TriangleMesh c = read_mesh(kSmallControl);
+  const double diag = bounding_box(c.xyz).diagonal();
+  for (std::size_t i = 2; i < c.xyz.size(); i += 3) c.xyz[i] += static_cast<float>(0.03 * diag);
+  write_mesh(t.path("moved.ply"), c);
+  const RunResult r = run_dermis({"parameterize", kSmallScan, "--control", t.path("moved.ply"), "-o", t.path("s.skin"), "--min-coverage", "0", "--json"});
+  REQUIRE((r.exit_code == 0 || r.exit_code == 6));
+  const json j = last_json(r);
+  const long retried = j["mapped_by_retry"].get<long>(), fallback = j["mapped_by_fallback"].get<long>();
+  REQUIRE(retried + fallback > 0);
+  CHECK(contains(r.out, std::to_string(fallback) + " by the nearest fallback"));
+  CHECK(contains(r.out, std::to_string(retried - fallback) + " by the retries with larger e"));
+}

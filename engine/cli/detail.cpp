@@ -20,8 +20,8 @@ Run attach_detail(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     const auto t0 = Clock::now();
-    check_output(o->out, {o->refined, o->preliminary});
     require_extension(o->out, ".detail", "a skin detail");
+    check_output(o->out, {o->refined, o->preliminary});
     const TriangleMesh r = read_valid_mesh(o->refined), p = read_valid_mesh(o->preliminary);
     const Detail d = compute_detail(r, p, fingerprint_of(p), o->refined);
     write_detail(o->out, d);

@@ -23,8 +23,8 @@ Run attach_landmarks(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     AlignSettings& al = o->al;
-    check_output(al.output_path, {al.scan_path, al.generic_path, al.features_path});
     require_extension(al.output_path, ".csv", "feature points");
+    check_output(al.output_path, {al.scan_path, al.generic_path, al.features_path});
     if (!o->up.empty()) al.up = {o->up[0], o->up[1], o->up[2]};
     if (!o->forward.empty()) al.forward = {o->forward[0], o->forward[1], o->forward[2]};
     const AlignReport r = derive_landmarks(al);

@@ -14,6 +14,17 @@ double searched_coverage(const ParameterizeReport& r) {
   return n ? double(r.stats.mapped - r.stats.by_fallback) / double(n) : 0;
 }
 
+// Which course mapped the vertices (the human summary), when any needed more than the search with e.
+std::string how_mapped(const ParameterizeReport& r) {
+  const MappingStats& m = r.stats;
+  if (m.retried == 0 && m.by_fallback == 0) return "";
+  const std::uint64_t retries = m.retried - m.by_fallback;
+  std::string s = std::to_string(m.mapped - m.retried) + " mapped by the search with e, " + std::to_string(retries) +
+                  " by the retries with larger e, " + std::to_string(m.by_fallback) + " by the nearest fallback";
+  if (m.out_of_range) s += " (" + std::to_string(m.out_of_range) + " of them outside heuristic 2's range, as a last resort)";
+  return s + "\n";
+}
+
 json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport& r) {
   const SkinHeader& h = r.header;
   const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
@@ -76,8 +87,8 @@ Run attach_parameterize(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     ParameterizeSettings& ps = o->ps;
-    check_output(ps.output_path, {ps.scan_path, ps.control_path});
     require_extension(ps.output_path, ".skin", "a 3D skin");
+    check_output(ps.output_path, {ps.scan_path, ps.control_path});
     ps.normals = parse_normals(o->normals);
     ps.direction = parse_direction(o->direction);
     ps.nearest_fallback = o->fallback == "nearest";
@@ -94,6 +105,7 @@ Run attach_parameterize(CLI::App* app, Common& common) {
          "captured " + std::to_string(h.mapped_vertices) + " of " + std::to_string(h.scan_vertices) + " vertices (" +
              format_number("%.4f", 100 * cov) + " %) on a control of " + std::to_string(h.control.triangles) + " triangles; " +
              std::to_string(h.kept_triangles) + " of " + std::to_string(h.scan_triangles) + " triangles kept\n" +
+             how_mapped(r) +
              "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal (" + to_string(h.params.direction) +
              "); skin " + std::to_string(r.skin_bytes) + " bytes; " + format_number("%.3f", r.seconds_total) + " s on " +
              std::to_string(thread_count()) + " threads\n");

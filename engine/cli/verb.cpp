@@ -112,9 +112,18 @@ void check_output(const std::string& out, std::initializer_list<std::string> inp
       throw WriteError("refusing to overwrite the input " + in + " with the output");
 }
 
+namespace {
+// A file output whose name is taken by a folder fails now, not at the final rename.
+void refuse_folder(const std::string& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw WriteError("cannot write " + path + ": a folder has that name (the output is a file)");
+}
+}  // namespace
+
 void check_mesh_verb_output(const std::string& out, std::initializer_list<std::string> inputs) {
+  check_mesh_output(out);  // a wrong name is a settings error (exit 2) before anything else
+  refuse_folder(out);
   check_output(out, inputs);
-  check_mesh_output(out);
 }
 
 void require_extension(const std::string& path, const char* extension, const char* what) {
@@ -123,6 +132,7 @@ void require_extension(const std::string& path, const char* extension, const cha
   if (e != extension)
     throw SettingsError("-o", path + ": " + what + " is written as " + extension +
                                   (e.empty() ? std::string(" (the name has no extension)") : ", not " + e));
+  refuse_folder(path);
 }
 
 json stats_json(const DistanceStats& s, double diag) {

@@ -1,6 +1,7 @@
 // Preview pictures: meshes read, distances to a reference, Metro footers, PNG.
 #include "engine/pictures/preview.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -96,7 +97,9 @@ PreviewReport preview(const PreviewSettings& s) {
       rep.metro.push_back({s.meshes[k], c.a_to_b, c.b_to_a, c.hausdorff(), ref_diag});
     }
     switch (s.range.kind) {
-      case HeatRange::Kind::kAuto: rep.range = auto_range(all, s.percentile); break;
+      // At least 1e-9 of the diagonal (as the report's): an exact rebuild's distances are all
+      // zero or rounding, and a scale of 0 .. 1e-30 would say nothing.
+      case HeatRange::Kind::kAuto: rep.range = std::max(auto_range(all, s.percentile), 1e-9 * ref_diag); break;
       case HeatRange::Kind::kAbsolute: rep.range = s.range.value; break;
       case HeatRange::Kind::kPercentOfDiagonal: rep.range = s.range.value * ref_diag / 100; break;
     }

@@ -393,6 +393,9 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
         write_s += since(t0);
       });
   throw_if_interrupted();
+  // A point set (vertices, no faces) has no surface to rebuild: its skin would rebuild nothing.
+  if (triangles == 0)
+    throw InputError(s.scan_path, "", "the scan has " + std::to_string(nv) + " vertices and no triangles (a point set): a 3D skin captures a surface");
   rep.seconds_triangles = since(t_tris);
   h.scan_triangles = triangles;
   h.mapped_vertices = rep.stats.mapped;

@@ -222,6 +222,8 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   rep.header = h;
   rep.direction = s.direction.value_or(h.params.direction);
   rep.subdivide_levels = s.subdivide_levels.value_or(static_cast<int>(h.params.subdivide_levels));
+  if (h.scan_triangles == 0)
+    throw InputError(s.skin_path, "", "the skin holds no triangles (its scan was a point set): nothing to rebuild");
 
   auto t = Clock::now();
   const TriangleMesh base = read_valid_mesh(s.control_path);
