@@ -11,6 +11,7 @@ endif()
 option(DERMIS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(DERMIS_BUILD_TESTS "Build the Catch2 tests" ON)
 option(DERMIS_BUILD_BENCH "Build the benchmark harness" ON)
+option(DERMIS_FUZZ "Build the libFuzzer targets fuzz_* (CXX=clang++; ASan and UBSan included)" OFF)
 
 find_package(embree 3 REQUIRED)
 find_package(TBB REQUIRED)
@@ -28,6 +29,14 @@ add_library(dermis_warnings INTERFACE)
 target_compile_options(dermis_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
 if(DERMIS_SANITIZE)
   target_compile_options(dermis_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(dermis_warnings INTERFACE -fsanitize=address,undefined)
+endif()
+if(DERMIS_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "DERMIS_FUZZ needs clang's libFuzzer: configure with CXX=clang++ (scripts/fuzz.sh does)")
+  endif()
+  target_compile_options(dermis_warnings INTERFACE -fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                                                   -fno-sanitize-recover=undefined)
   target_link_options(dermis_warnings INTERFACE -fsanitize=address,undefined)
 endif()
 
@@ -50,6 +59,7 @@ add_library(dermis_formats
   formats/error.cpp
   formats/byte_source.cpp
   formats/atomic_file.cpp
+  formats/zstd_frame.cpp
   formats/ply.cpp
   formats/obj.cpp
   formats/stl.cpp
@@ -115,4 +125,7 @@ endif()
 if(DERMIS_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(DERMIS_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

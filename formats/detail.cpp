@@ -8,6 +8,7 @@
 #include "formats/atomic_file.hpp"
 #include "formats/byte_source.hpp"
 #include "formats/checksum.hpp"
+#include "formats/zstd_frame.hpp"
 #include "formats/error.hpp"
 
 namespace dermis {
@@ -40,8 +41,10 @@ void write_detail(const std::string& path, const Detail& d) {
   write_file_atomic(path, out);
 }
 
-Detail read_detail(const std::string& path) {
-  ByteSource src = ByteSource::open_file(path);
+Detail read_detail(const std::string& path) { return read_detail(ByteSource::open_file(path)); }
+
+Detail read_detail(ByteSource src) {
+  const std::string path = src.name();
   const std::uint64_t size = src.size();
   if (size == 0) throw InputError(path, at_byte(0), "empty file");
   if (size < kHeader + 8) throw InputError(path, at_byte(0), "too short for a dermis detail file");
@@ -66,11 +69,12 @@ Detail read_detail(const std::string& path) {
   std::uint32_t fcrc;
   std::memcpy(&fcrc, f + stored, 4);
   if (crc32(f, stored) != fcrc) throw InputError(path, at_byte(kHeader + 4), "offsets checksum mismatch (corrupted data)");
-  const unsigned long long raw = ZSTD_getFrameContentSize(f, stored);
-  if (raw != d.structure.vertices * 24) throw InputError(path, at_byte(kHeader + 4), "offsets frame does not hold 3 doubles per vertex");
+  // The vertex count is a claim: the offsets are decompressed as the frame produces them.
+  std::vector<unsigned char> raw;
+  const std::string why = zstd_decompress_exact(f, stored, static_cast<std::size_t>(d.structure.vertices * 24), &raw);
+  if (!why.empty()) throw InputError(path, at_byte(kHeader + 4), "offsets frame does not hold 3 doubles per vertex: " + why);
   d.offsets.resize(3 * d.structure.vertices);
-  const std::size_t got = ZSTD_decompress(d.offsets.data(), raw, f, stored);
-  if (ZSTD_isError(got) || got != raw) throw InputError(path, at_byte(kHeader + 4), "cannot decompress the offsets");
+  std::memcpy(d.offsets.data(), raw.data(), raw.size());
   for (double v : d.offsets)
     if (!std::isfinite(v)) throw InputError(path, at_byte(kHeader + 4), "non-finite offset");
   return d;

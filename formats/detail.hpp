@@ -10,6 +10,8 @@
 // exact in double, so recomposition returns the refined floats bit for bit.
 #pragma once
 
+#include "formats/byte_source.hpp"
+
 #include <string>
 #include <vector>
 
@@ -25,5 +27,6 @@ struct Detail {
 
 void write_detail(const std::string& path, const Detail& d);
 Detail read_detail(const std::string& path);
+Detail read_detail(ByteSource source);  // its name stands for the path in errors
 
 }  // namespace dermis

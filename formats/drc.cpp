@@ -20,8 +20,103 @@ TriangleMesh read_drc(const std::string& path) {
   return read_drc_bytes(path, bytes);
 }
 
+namespace {
+
+// Draco sizes its decoder's arrays from counts in the stream before it reads what they count (a
+// 73-byte file found by fuzz_drc made it reserve 2.1 GB). The counts are read here first, along
+// Draco's own layout (header, metadata, the connectivity's opening fields), and a count above 64
+// per byte of the file is refused: no real mesh codes a face or a vertex in less than an eighth
+// of a bit (Draco's edgebreaker spends 1-2 bits per face, positions more).
+class DracoCounts {
+ public:
+  DracoCounts(const std::string& path, std::string_view b) : path_(path), b_(b) {}
+  void check() {
+    if (b_.size() < 11 || b_.substr(0, 5) != "DRACO") return;  // the library says what is wrong
+    const unsigned major = u8(), minor = (at_ = 6, u8());
+    const unsigned type = u8(), method = u8();
+    const unsigned flags = u16();
+    version_ = major * 256 + minor;
+    if (version_ >= 0x0103 && (flags & 0x8000)) {  // metadata (1.3 on): per attribute, then the geometry's
+      const std::uint64_t n = count("attribute metadata", 2);
+      for (std::uint64_t i = 0; i < n; ++i) {
+        (void)varint();  // attribute id
+        skip_metadata(0);
+      }
+      skip_metadata(0);
+    }
+    if (type != 1) return;  // a point cloud: refused by the caller
+    if (method == 1) {      // edgebreaker
+      (void)u8();           // traversal decoder
+      if (version_ < 0x0202) (void)u32();  // new vertices
+      bound(version_ < 0x0200 ? u32() : varint(), "vertices");
+      bound(version_ < 0x0200 ? u32() : varint(), "faces");
+    } else if (method == 0) {  // sequential
+      bound(version_ < 0x0202 ? u32() : varint(), "faces");
+      bound(version_ < 0x0202 ? u32() : varint(), "points");
+    }
+  }
+
+ private:
+  [[noreturn]] void fail(const std::string& why) const { throw InputError(path_, at_byte(at_), why); }
+  unsigned u8() {
+    if (at_ >= b_.size()) fail("Draco stream ends inside its header");
+    return static_cast<unsigned char>(b_[at_++]);
+  }
+  unsigned u16() { const unsigned a = u8(); return a | u8() << 8; }
+  std::uint64_t u32() {
+    std::uint64_t v = 0;
+    for (int k = 0; k < 4; ++k) v |= std::uint64_t(u8()) << (8 * k);
+    return v;
+  }
+  std::uint64_t varint() {  // LEB128, as Draco's DecodeVarint
+    std::uint64_t v = 0;
+    for (int shift = 0; shift < 64; shift += 7) {
+      const unsigned c = u8();
+      v |= std::uint64_t(c & 0x7f) << shift;
+      if (!(c & 0x80)) return v;
+    }
+    fail("Draco varint too long");
+  }
+  // A count of items of at least `min_bytes` each: no more than the bytes left can hold.
+  std::uint64_t count(const char* what, std::size_t min_bytes) {
+    const std::uint64_t n = varint();
+    if (n > (b_.size() - at_) / min_bytes) fail(std::string("Draco ") + what + " count " + std::to_string(n) + " exceeds what the file holds");
+    return n;
+  }
+  void skip_bytes(std::size_t n) {
+    if (n > b_.size() - at_) fail("Draco metadata runs past the end of the file");
+    at_ += n;
+  }
+  void skip_metadata(int depth) {
+    if (depth > 32) fail("Draco metadata nested too deep");
+    const std::uint64_t entries = count("metadata entry", 2);
+    for (std::uint64_t i = 0; i < entries; ++i) {
+      skip_bytes(u8());  // key
+      skip_bytes(u8());  // value
+    }
+    const std::uint64_t subs = count("sub-metadata", 2);
+    for (std::uint64_t i = 0; i < subs; ++i) {
+      skip_bytes(u8());  // name
+      skip_metadata(depth + 1);
+    }
+  }
+  void bound(std::uint64_t n, const char* what) {
+    const std::uint64_t limit = 64 * std::uint64_t(b_.size()) + 4096;
+    if (n > limit)
+      fail("Draco header declares " + std::to_string(n) + " " + what + ", more than a " + std::to_string(b_.size()) +
+           "-byte file can hold");
+  }
+  const std::string& path_;
+  std::string_view b_;
+  std::size_t at_ = 5;
+  unsigned version_ = 0;
+};
+
+}  // namespace
+
 TriangleMesh read_drc_bytes(const std::string& path, std::string_view bytes) {
   if (bytes.empty()) throw InputError(path, at_byte(0), "empty file");
+  DracoCounts(path, bytes).check();
   draco::DecoderBuffer buffer;
   buffer.Init(bytes.data(), bytes.size());
   const auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
@@ -33,6 +128,10 @@ TriangleMesh read_drc_bytes(const std::string& path, std::string_view bytes) {
   const std::unique_ptr<draco::Mesh> mesh = std::move(decoded).value();
   const draco::PointAttribute* pos = mesh->GetNamedAttribute(draco::GeometryAttribute::POSITION);
   if (!pos || pos->num_components() < 3) throw InputError(path, "", "Draco mesh has no 3-component POSITION attribute");
+  // Positions are numbers; a bool attribute's bytes need not be 0 or 1 (fuzz_drc: reading one as
+  // bool is undefined behaviour inside Draco's conversion).
+  if (pos->data_type() == draco::DT_BOOL || pos->data_type() == draco::DT_INVALID || pos->data_type() >= draco::DT_TYPES_COUNT)
+    throw InputError(path, "", "Draco POSITION attribute is not numeric (data type " + std::to_string(int(pos->data_type())) + ")");
   TriangleMesh m;
   const std::uint32_t np = mesh->num_points();
   m.xyz.resize(3 * std::size_t(np));

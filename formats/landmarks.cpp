@@ -109,8 +109,10 @@ void check_unique(const std::string& path, const std::vector<std::string>& names
 
 }  // namespace
 
-std::vector<Landmark> read_landmarks(const std::string& path) {
-  ByteSource src = ByteSource::open_file(path);
+std::vector<Landmark> read_landmarks(const std::string& path) { return read_landmarks(ByteSource::open_file(path)); }
+
+std::vector<Landmark> read_landmarks(ByteSource src) {
+  const std::string path = src.name();
   if (src.size() == 0) throw InputError(path, at_byte(0), "empty file");
   std::vector<Landmark> out;
   const bool pp = path.size() >= 3 && path.compare(path.size() - 3, 3, ".pp") == 0;
@@ -138,7 +140,11 @@ std::vector<Landmark> read_landmarks(const std::string& path) {
 }
 
 std::vector<FeaturePoint> read_features(const std::string& path, std::size_t vertex_count) {
-  ByteSource src = ByteSource::open_file(path);
+  return read_features(ByteSource::open_file(path), vertex_count);
+}
+
+std::vector<FeaturePoint> read_features(ByteSource src, std::size_t vertex_count) {
+  const std::string path = src.name();
   if (src.size() == 0) throw InputError(path, at_byte(0), "empty file");
   std::vector<FeaturePoint> out;
   for_each_csv_row(path, src, 3, "name,vertex,kind", [&](const std::vector<std::string_view>& f, std::uint64_t ln) {

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "formats/byte_source.hpp"
 #include "kernels/types.hpp"
 
 namespace dermis {
@@ -27,6 +28,9 @@ struct FeaturePoint {
 
 std::vector<Landmark> read_landmarks(const std::string& path);
 std::vector<FeaturePoint> read_features(const std::string& path, std::size_t vertex_count);
+// The same on any byte source (its name stands for the path in errors and picks `.pp`).
+std::vector<Landmark> read_landmarks(ByteSource source);
+std::vector<FeaturePoint> read_features(ByteSource source, std::size_t vertex_count);
 void write_landmarks(const std::string& path, const std::vector<Landmark>& points);
 
 }  // namespace dermis

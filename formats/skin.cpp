@@ -7,6 +7,7 @@
 
 #include "formats/atomic_file.hpp"
 #include "formats/checksum.hpp"
+#include "formats/zstd_frame.hpp"
 #include "formats/error.hpp"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
@@ -353,10 +354,10 @@ void SkinReader::decode(const StoredChunk& c, SkinChunk* chunk) const {
   const std::uint64_t payload_at = c.payload_at, first = c.first;
   if (crc32(c.payload.data(), c.payload.size()) != c.payload_crc)
     m.fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
-  std::vector<unsigned char> raw(c.raw_size);
-  const std::size_t got = ZSTD_decompress(raw.data(), raw.size(), c.payload.data(), c.payload.size());
-  if (ZSTD_isError(got)) m.fail(payload_at, std::string("zstd: ") + ZSTD_getErrorName(got));
-  if (got != c.raw_size) m.fail(payload_at, "chunk decompresses to " + std::to_string(got) + " bytes, header says " + std::to_string(c.raw_size));
+  // The chunk's raw size is a claim: the buffer grows only as the frame produces bytes.
+  std::vector<unsigned char> raw;
+  const std::string why = zstd_decompress_exact(c.payload.data(), c.payload.size(), c.raw_size, &raw);
+  if (!why.empty()) m.fail(payload_at, "chunk payload: " + why + " (the chunk header says " + std::to_string(c.raw_size) + " bytes)");
   chunk->first = first;
   if (c.tag == kTagVertices) {
     const std::size_t n = c.count;

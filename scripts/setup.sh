@@ -8,7 +8,9 @@ if [ "${1:-}" = "--deps-only" ]; then deps_only=1; shift; fi
 build=${1:-"$here/build"}
 pkgs=(build-essential cmake pkg-config libembree-dev libtbb-dev libdraco-dev libzstd-dev
       libeigen3-dev catch2 libmeshoptimizer-dev libcli11-dev nlohmann-json3-dev libstb-dev
-      chromium fonts-dejavu-core)  # chromium: the report's browser test (headless)
+      chromium fonts-dejavu-core   # chromium: the report's browser test (headless)
+      clang libclang-rt-14-dev     # libFuzzer for the fuzz targets (scripts/fuzz.sh)
+      time)                        # /usr/bin/time: the tests' peak-RSS measurements
 missing=()
 for p in "${pkgs[@]}"; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds dermis and runs the whole test suite with ctest (Release build, then an ASan+UBSan build
-# of the fast tests unless DERMIS_NO_SANITIZE=1).
+# of the fast tests unless DERMIS_NO_SANITIZE=1), then every fuzz target for
+# DERMIS_FUZZ_SECONDS (default 30) each, unless DERMIS_NO_FUZZ=1 (scripts/fuzz.sh).
 # Usage: scripts/test.sh
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -16,4 +17,7 @@ if [ "${DERMIS_NO_SANITIZE:-0}" != 1 ]; then
   # 3D skins ([skins]) and the report built on one; everything else runs under ASan+UBSan.
   (cd "$here/build-asan" && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
      ctest --output-on-failure -j"$jobs" -E "round trips on real scans|hierarchy with 3D skins|report: a hierarchy folder")
+fi
+if [ "${DERMIS_NO_FUZZ:-0}" != 1 ]; then
+  "$here/scripts/fuzz.sh" all "${DERMIS_FUZZ_SECONDS:-30}"
 fi

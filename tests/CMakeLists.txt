@@ -17,6 +17,8 @@ add_executable(dermis_tests
   test_hierarchy.cpp
   test_render.cpp
   test_new_user.cpp
+  test_fuzz_replay.cpp
+  test_untrusted_sizes.cpp
   support.cpp)
 target_link_libraries(dermis_tests PRIVATE dermis_engine dermis_process dermis_warnings Catch2::Catch2WithMain nlohmann_json::nlohmann_json)
 target_compile_definitions(dermis_tests PRIVATE

@@ -47,7 +47,8 @@ void write_file(const std::string& path, const std::string& bytes) {
 }
 bool exists(const std::string& path) { return std::filesystem::exists(path); }
 
-RunResult run_dermis(const std::vector<std::string>& args) {
+namespace {
+RunResult run_program(const std::string& program, const std::vector<std::string>& args) {
   TempDir io;
   const std::string out = io.path("stdout"), err = io.path("stderr");
   posix_spawn_file_actions_t fa;
@@ -55,20 +56,37 @@ RunResult run_dermis(const std::vector<std::string>& args) {
   posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_addopen(&fa, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-  std::vector<std::string> all = {DERMIS_BINARY};
+  std::vector<std::string> all = {program};
   all.insert(all.end(), args.begin(), args.end());
   std::vector<char*> argv;
   for (auto& a : all) argv.push_back(a.data());
   argv.push_back(nullptr);
   pid_t pid;
   RunResult r;
-  if (posix_spawn(&pid, DERMIS_BINARY, &fa, nullptr, argv.data(), environ) != 0) throw std::runtime_error("spawn failed");
+  if (posix_spawn(&pid, program.c_str(), &fa, nullptr, argv.data(), environ) != 0) throw std::runtime_error("spawn failed: " + program);
   posix_spawn_file_actions_destroy(&fa);
   int status = 0;
   waitpid(pid, &status, 0);
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   r.out = read_file(out);
   r.err = read_file(err);
+  return r;
+}
+}  // namespace
+
+RunResult run_dermis(const std::vector<std::string>& args) { return run_program(DERMIS_BINARY, args); }
+
+RunResult run_dermis_measured(const std::vector<std::string>& args) {
+  if (!exists("/usr/bin/time")) throw std::runtime_error("/usr/bin/time is missing (Debian package time; scripts/setup.sh installs it)");
+  TempDir t;
+  std::vector<std::string> all = {"-f", "%M", "-o", t.path("rss"), DERMIS_BINARY};
+  all.insert(all.end(), args.begin(), args.end());
+  RunResult r = run_program("/usr/bin/time", all);
+  // time exits with the program's status; its file ends with the figure (after a line saying
+  // "Command exited with non-zero status N" when there is one).
+  std::string text = read_file(t.path("rss"));
+  while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
+  r.peak_rss_kb = std::stol(text.substr(text.find_last_of('\n') + 1));
   return r;
 }
 

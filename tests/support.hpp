@@ -30,9 +30,14 @@ class TempDir {
 struct RunResult {
   int exit_code = -1;
   std::string out, err;
+  long peak_rss_kb = -1;  // run_dermis_measured only
 };
 // Runs the dermis binary with the given arguments (no shell), capturing stdout and stderr.
 RunResult run_dermis(const std::vector<std::string>& args);
+// The same through /usr/bin/time (Debian's `time`, which scripts/setup.sh installs), for the
+// program's own peak RSS: a child spawned by this (large) test process would carry the test's
+// high-water mark in its rusage, a grandchild forked by `time` does not.
+RunResult run_dermis_measured(const std::vector<std::string>& args);
 
 std::string read_file(const std::string& path);
 void write_file(const std::string& path, const std::string& bytes);
