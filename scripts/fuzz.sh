@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets (clang, ASan + UBSan) into build-fuzz/ and runs them.
 # Usage: scripts/fuzz.sh [TARGET|all] [SECONDS]      e.g. scripts/fuzz.sh skin 600
+#   DERMIS_FUZZ_SEED=N fixes libFuzzer's seed (scripts/test.sh sets 1, so that CI's short runs
+#   explore the same mutations each time; a local run without it draws a fresh seed).
 #   TARGET: ply obj stl drc skin detail landmarks (default all); SECONDS per target (default 30).
 # Each target starts from a corpus seeded with tests/data (and the regression inputs of
 # tests/data/fuzz/TARGET) and kept in build-fuzz/corpus/TARGET between runs. A crash, a sanitizer
@@ -44,7 +46,8 @@ for t in "${targets[@]}"; do
   while read -r f; do [ -f "$f" ] && cp -n "$f" "$corpus/" 2>/dev/null || true; done < <(seeds "$t")
   d=$(dict "$t")
   echo "fuzz_$t: ${seconds} s from $(ls "$corpus" | wc -l) inputs"
-  if ! "$out/tests/fuzz/fuzz_$t" "$corpus" $d -max_total_time="$seconds" -malloc_limit_mb=512 -rss_limit_mb=2048 \
+  seed=""; [ -n "${DERMIS_FUZZ_SEED:-}" ] && seed="-seed=$DERMIS_FUZZ_SEED"
+  if ! "$out/tests/fuzz/fuzz_$t" "$corpus" $d $seed -max_total_time="$seconds" -malloc_limit_mb=512 -rss_limit_mb=2048 \
         -timeout=10 -max_len=65536 -artifact_prefix="$crashes/" -print_final_stats=1 > "$out/fuzz_$t.log" 2>&1; then
     echo "fuzz_$t FAILED: $(ls -t "$crashes" | head -1) (log: $out/fuzz_$t.log)" >&2
     grep -E "ERROR|SUMMARY|==[0-9]+==" "$out/fuzz_$t.log" | head -5 >&2 || true

@@ -19,5 +19,5 @@ if [ "${DERMIS_NO_SANITIZE:-0}" != 1 ]; then
      ctest --output-on-failure -j"$jobs" -E "round trips on real scans|hierarchy with 3D skins|report: a hierarchy folder")
 fi
 if [ "${DERMIS_NO_FUZZ:-0}" != 1 ]; then
-  "$here/scripts/fuzz.sh" all "${DERMIS_FUZZ_SECONDS:-30}"
+  DERMIS_FUZZ_SEED=${DERMIS_FUZZ_SEED:-1} "$here/scripts/fuzz.sh" all "${DERMIS_FUZZ_SECONDS:-30}"
 fi
