@@ -23,7 +23,9 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)  # Debian's libstb-dev: stb_image(_write), stb_easy_font
+pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
+pkg_check_modules(ARCHIVE REQUIRED IMPORTED_TARGET libarchive)  # Debian's libarchive-dev: archives read in place (batch)
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)    # Debian's libxxhash-dev: input identities (batch ledger)  # Debian's libstb-dev: stb_image(_write), stb_easy_font
 
 add_library(dermis_warnings INTERFACE)
 target_compile_options(dermis_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
@@ -59,6 +61,7 @@ add_library(dermis_formats
   formats/error.cpp
   formats/byte_source.cpp
   formats/atomic_file.cpp
+  formats/archive.cpp
   formats/zstd_frame.cpp
   formats/ply.cpp
   formats/obj.cpp
@@ -71,7 +74,7 @@ add_library(dermis_formats
   formats/landmarks.cpp
   formats/detail.cpp)
 target_include_directories(dermis_formats PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnings draco::draco zstd::libzstd_shared)
+target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnings draco::draco zstd::libzstd_shared PkgConfig::ARCHIVE)
 
 # engine: the library behind the program, one folder per concern. It starts no threads of its
 # own (TBB's workers do the parallel work) and reads no environment variables.
@@ -89,6 +92,7 @@ add_library(dermis_engine
   engine/skin/record_store.cpp
   engine/skin/parameterize.cpp
   engine/skin/reconstruct.cpp
+  engine/skin/capture.cpp
   engine/mesh/simplify.cpp
   engine/mesh/generate.cpp
   engine/face/fit.cpp
@@ -98,9 +102,13 @@ add_library(dermis_engine
   engine/face/hierarchy.cpp
   engine/pictures/render.cpp
   engine/pictures/preview.cpp
-  engine/pictures/report.cpp)
+  engine/pictures/report.cpp
+  engine/batch/items.cpp
+  engine/batch/ledger.cpp
+  engine/batch/run.cpp
+  engine/batch/slurm.cpp)
 target_include_directories(dermis_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dermis_engine PUBLIC dermis_formats dermis_kernels TBB::tbb PRIVATE dermis_warnings embree meshoptimizer::meshoptimizer Eigen3::Eigen nlohmann_json::nlohmann_json PkgConfig::STB)
+target_link_libraries(dermis_engine PUBLIC dermis_formats dermis_kernels TBB::tbb PRIVATE dermis_warnings embree meshoptimizer::meshoptimizer Eigen3::Eigen nlohmann_json::nlohmann_json PkgConfig::STB PkgConfig::XXHASH)
 
 # process: what belongs to a program, not to the library (malloc tunables by re-exec, the heap
 # warmer thread, signal handlers, the progress bar); linked by dermis and dermis_bench.

@@ -57,4 +57,41 @@ void write_file_atomic(const std::string& path, const std::string& bytes) {
   f.commit();
 }
 
+StagingFolder::StagingFolder(const std::string& out) : out_(std::filesystem::path(out).lexically_normal()) {
+  namespace fs = std::filesystem;
+  if (out_.filename().empty()) out_ = out_.parent_path();
+  work_ = out_;
+  work_ += ".part-" + std::to_string(::getpid());
+  std::error_code ec;
+  fs::remove_all(work_, ec);
+  if (!out_.parent_path().empty()) fs::create_directories(out_.parent_path(), ec);
+  if (!fs::create_directory(work_, ec) || ec) throw WriteError("cannot create " + work_.string() + ": " + (ec ? ec.message() : "it exists"));
+}
+
+StagingFolder::~StagingFolder() {
+  std::error_code ec;
+  if (!committed_) std::filesystem::remove_all(work_, ec);
+}
+
+void StagingFolder::commit() {
+  throw_if_interrupted();
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path old;
+  if (fs::exists(out_, ec)) {
+    if (!fs::is_directory(out_, ec)) throw WriteError("cannot write the folder " + out_.string() + ": it is a file");
+    old = out_;
+    old += ".old-" + std::to_string(::getpid());
+    fs::rename(out_, old, ec);
+    if (ec) throw WriteError("cannot replace " + out_.string() + ": " + ec.message());
+  }
+  fs::rename(work_, out_, ec);
+  if (ec) {
+    if (!old.empty()) fs::rename(old, out_, ec);
+    throw WriteError("cannot rename " + work_.string() + " to " + out_.string() + ": " + ec.message());
+  }
+  committed_ = true;
+  if (!old.empty()) fs::remove_all(old, ec);
+}
+
 }  // namespace dermis

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdio>
+#include <filesystem>
 #include <string>
 
 namespace dermis {
@@ -28,6 +29,25 @@ class AtomicFile {
   std::string path_, temp_;
   std::FILE* file_ = nullptr;
   std::uint64_t written_ = 0;
+  bool committed_ = false;
+};
+
+// A folder of outputs that appears under its name only when complete: files are written in
+// OUT.part-PID beside OUT, removed unless committed; commit() puts it in OUT's place (an OUT from
+// an earlier run is replaced whole), so OUT is either the previous complete folder or the new
+// one, never a mix or a half. Throws WriteError.
+class StagingFolder {
+ public:
+  explicit StagingFolder(const std::string& out);
+  ~StagingFolder();
+  StagingFolder(const StagingFolder&) = delete;
+  StagingFolder& operator=(const StagingFolder&) = delete;
+  std::string path(const std::string& name) const { return (work_ / name).string(); }
+  const std::filesystem::path& work() const { return work_; }
+  void commit();  // throws Interrupted when one was requested, WriteError
+
+ private:
+  std::filesystem::path out_, work_;
   bool committed_ = false;
 };
 

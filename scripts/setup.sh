@@ -10,6 +10,8 @@ pkgs=(build-essential cmake pkg-config libembree-dev libtbb-dev libdraco-dev lib
       libeigen3-dev catch2 libmeshoptimizer-dev libcli11-dev nlohmann-json3-dev libstb-dev
       chromium fonts-dejavu-core   # chromium: the report's browser test (headless)
       clang libclang-rt-14-dev     # libFuzzer for the fuzz targets (scripts/fuzz.sh)
+      libarchive-dev libxxhash-dev # batch: archives read in place, input identities
+      slurm-wlm munge slurmctld slurmd slurm-client  # batch --slurm's tests (../shared/tools/slurm-local)
       time)                        # /usr/bin/time: the tests' peak-RSS measurements
 missing=()
 for p in "${pkgs[@]}"; do dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "ok installed" || missing+=("$p"); done

@@ -17,11 +17,12 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
     std::string projection = "cylindrical", rbf = "positions", fallback = "nearest";
     std::vector<double> up, forward;
     double min_coverage = 0.99;
+    std::string input_name;
   };
   auto o = std::make_shared<Options>();
   HierarchySettings& cfg = o->hs;
   app->add_option("scan", cfg.scan_path, "Scan")->required();
-  app->add_option("--landmarks", cfg.landmarks_path, "Scan feature points (CSV or .pp)")->required();
+  app->add_option("--landmarks", cfg.landmarks_path, "Scan feature points (CSV or .pp); without it they are derived from the generic model (dermis landmarks) and written to OUT/landmarks.csv");
   app->add_option("--generic", cfg.generic_path, "Generic model")->required();
   app->add_option("--features", cfg.features_path, "Generic model feature points")->required();
   app->add_option("-o,--output", cfg.out_dir, "Output folder")->required();
@@ -37,10 +38,17 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
   app->add_option("--skin-retries", cfg.skin_retries, "Expansion retries of the 3D skins (2e ... 2^N e)")->check(CLI::Range(0, 8))->capture_default_str();
   app->add_option("--skin-fallback", o->fallback, "After the retries: nearest or none (parameterize --fallback)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
   add_min_coverage(app, &o->min_coverage);
+  add_input_name(app, &o->input_name);
   add_common(app, common);
   return [o, &common] {
     HierarchySettings& hs = o->hs;
     check_output(hs.out_dir, {hs.scan_path, hs.landmarks_path, hs.generic_path, hs.features_path});
+    TriangleMesh scan;
+    if (!o->input_name.empty()) {
+      scan = read_scan_input(hs.scan_path, o->input_name);
+      hs.scan_path = o->input_name;
+      hs.scan_mesh = &scan;
+    }
     hs.high_from_low = o->low4;
     hs.skin_fallback = o->fallback == "nearest";
     hs.projection = o->projection == "normal" ? ProjectionMode::kVertexNormal : ProjectionMode::kCylindrical;

@@ -1,6 +1,6 @@
 // The dermis program: a table of verbs (engine/cli/<verb>.cpp, each a thin layer over one
 // library call) and the one edge where errors become exit codes: 0 ok, 2 usage or a setting
-// (SettingsError), 3 bad input (InputError), 4 cannot write (WriteError), 130 interrupted
+// (SettingsError), 3 bad input (InputError), 4 cannot write (WriteError), 5 some items of a batch failed, 6 low coverage, 130 interrupted
 // (143 on SIGTERM), 1 anything else. Process plumbing (engine/process/) is set up here.
 #include <tbb/global_control.h>
 
@@ -26,6 +26,7 @@ constexpr int kExitUsage = 2, kExitInput = 3, kExitWrite = 4, kExitInterrupted =
 const Verb kVerbs[] = {
     {"simplify", "Make a control model from a scan (meshoptimizer, quadric edge collapse)", attach_simplify},
     {"subdivide", "Loop subdivision (Loop 1987; crease rules on boundary and non-manifold edges)", attach_subdivide},
+    {"capture", "Simplify a scan into a control and capture it as a 3D skin on it, into one folder (the unit of batch capture)", attach_capture},
     {"parameterize", "Capture a scan as a 3D skin on a control model (thesis 4.2-4.3)", attach_parameterize},
     {"reconstruct", "Rebuild a scan from its 3D skin on a (possibly edited) control (thesis 4.4)", attach_reconstruct},
     {"compare", "Metro-style distances between two meshes, both ways, and Hausdorff", attach_compare},
@@ -39,6 +40,7 @@ const Verb kVerbs[] = {
     {"detail", "Skin detail: offsets refined - preliminary (thesis eq. 3.10, 3.11)", attach_detail},
     {"recompose", "Preliminary model + skin detail (thesis eq. 3.12)", attach_recompose},
     {"transform", "Scale, then rotate (degrees about x, y, z), both about the origin, then translate a mesh: an edited control", attach_transform},
+    {"batch", "capture or hierarchy over many scans (folders, lists, archives): resumable ledger, --jobs, Slurm arrays", attach_batch},
     {"generate", "Write a procedural scan-like surface (for demos and derived benchmarks)", attach_generate},
 };
 

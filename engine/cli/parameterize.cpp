@@ -6,16 +6,14 @@
 
 namespace dermis::cli {
 
-namespace {
-
 // The fraction of the scan's vertices the expanded-box searches mapped (the fallback's excluded).
-double searched_coverage(const ParameterizeReport& r) {
+static double searched_coverage(const ParameterizeReport& r) {
   const std::uint64_t n = r.header.scan_vertices;
   return n ? double(r.stats.mapped - r.stats.by_fallback) / double(n) : 0;
 }
 
 // Which course mapped the vertices (the human summary), when any needed more than the search with e.
-std::string how_mapped(const ParameterizeReport& r) {
+static std::string how_mapped(const ParameterizeReport& r) {
   const MappingStats& m = r.stats;
   if (m.retried == 0 && m.by_fallback == 0) return "";
   const std::uint64_t retries = m.retried - m.by_fallback;
@@ -53,20 +51,8 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
           {"threads", thread_count()}};
 }
 
-}  // namespace
-
-Run attach_parameterize(CLI::App* app, Common& common) {
-  struct Options {
-    ParameterizeSettings ps;
-    std::string normals = "equal", direction = "exact", search = "auto", fallback = "nearest";
-    double min_coverage = 0.99;
-    std::string memory_limit;
-  };
-  auto o = std::make_shared<Options>();
+void add_parameterize_options(CLI::App* app, ParameterizeOptions* o) {
   ParameterizeSettings& cfg = o->ps;
-  app->add_option("scan", cfg.scan_path, "Scan (subject model): .ply streamed; .obj .stl .drc loaded")->required();
-  app->add_option("--control", cfg.control_path, "Control model")->required();
-  app->add_option("-o,--output", cfg.output_path, "Output .skin")->required();
   app->add_option("--subdivide-control", cfg.subdivide_levels, "Loop-subdivide the control N times first (thesis 4.3.2)")->check(CLI::Range(0, 6));
   app->add_option("--normals", o->normals, "Vertex normals: equal (thesis: equal-weight face average) or angle")->check(CLI::IsMember({"equal", "angle"}));
   app->add_option("--direction", o->direction, "Offset direction for the error heuristic and the default rebuild: exact (the exact inverse of the parallel-triangle mapping, sum w_i N_i / (N_i . n)) or thesis (eq. 4.5, V = P + d N_P / |N_P|)")->capture_default_str()->check(CLI::IsMember({"thesis", "exact"}));
@@ -84,33 +70,56 @@ Run attach_parameterize(CLI::App* app, Common& common) {
   app->add_option("--zstd-level", cfg.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
   app->add_option("--memory-limit", o->memory_limit, "Bytes (K, M, G suffixes) for scan vertices waiting in their spatial tiles and records waiting to be encoded in vertex order; past it tiles are mapped before they fill and the records spill to OUT.spill-PID beside the output, removed at the end (default: a thirty-second of RAM)");
   add_min_coverage(app, &o->min_coverage);
-  add_common(app, common);
-  return [o, &common] {
-    ParameterizeSettings& ps = o->ps;
-    require_extension(ps.output_path, ".skin", "a 3D skin");
-    check_output(ps.output_path, {ps.scan_path, ps.control_path});
-    ps.normals = parse_normals(o->normals);
-    ps.direction = parse_direction(o->direction);
-    ps.nearest_fallback = o->fallback == "nearest";
-    if (!o->memory_limit.empty()) ps.memory_limit = parse_bytes("--memory-limit", o->memory_limit);
-    ps.search = o->search == "grid" ? SearchMode::kGrid : o->search == "sweep" ? SearchMode::kSweep : SearchMode::kAuto;
-    ProgressBar bar("parameterize", !common.quiet);
-    ps.progress = [&](double f) { bar.update(f); };
-    const ParameterizeReport r = parameterize(ps);
-    bar.done();
-    const SkinHeader& h = r.header;
-    const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
-    const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
-    emit(common, parameterize_json(ps, r),
-         "captured " + std::to_string(h.mapped_vertices) + " of " + std::to_string(h.scan_vertices) + " vertices (" +
+}
+
+void resolve_parameterize_options(ParameterizeOptions* o) {
+  ParameterizeSettings& ps = o->ps;
+  ps.normals = parse_normals(o->normals);
+  ps.direction = parse_direction(o->direction);
+  ps.nearest_fallback = o->fallback == "nearest";
+  if (!o->memory_limit.empty()) ps.memory_limit = parse_bytes("--memory-limit", o->memory_limit);
+  ps.search = o->search == "grid" ? SearchMode::kGrid : o->search == "sweep" ? SearchMode::kSweep : SearchMode::kAuto;
+}
+
+std::string parameterize_summary(const ParameterizeReport& r) {
+  const SkinHeader& h = r.header;
+  const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
+  const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
+  return   "captured " + std::to_string(h.mapped_vertices) + " of " + std::to_string(h.scan_vertices) + " vertices (" +
              format_number("%.4f", 100 * cov) + " %) on a control of " + std::to_string(h.control.triangles) + " triangles; " +
              std::to_string(h.kept_triangles) + " of " + std::to_string(h.scan_triangles) + " triangles kept\n" +
              how_mapped(r) +
              "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal (" + to_string(h.params.direction) +
              "); skin " + std::to_string(r.skin_bytes) + " bytes; " + format_number("%.3f", r.seconds_total) + " s on " +
-             std::to_string(thread_count()) + " threads\n");
-    if (cov < o->min_coverage) return coverage_verdict("the skin", cov, o->min_coverage);
-    return searched_coverage_verdict(searched_coverage(r), cov, o->min_coverage);
+             std::to_string(thread_count()) + " threads\n";
+}
+
+int parameterize_verdict(const ParameterizeReport& r, double min_coverage) {
+  const SkinHeader& h = r.header;
+  const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
+  if (cov < min_coverage) return coverage_verdict("the skin", cov, min_coverage);
+  return searched_coverage_verdict(searched_coverage(r), cov, min_coverage);
+}
+
+Run attach_parameterize(CLI::App* app, Common& common) {
+  auto o = std::make_shared<ParameterizeOptions>();
+  ParameterizeSettings& cfg = o->ps;
+  app->add_option("scan", cfg.scan_path, "Scan (subject model): .ply streamed; .obj .stl .drc loaded")->required();
+  app->add_option("--control", cfg.control_path, "Control model")->required();
+  app->add_option("-o,--output", cfg.output_path, "Output .skin")->required();
+  add_parameterize_options(app, o.get());
+  add_common(app, common);
+  return [o, &common] {
+    ParameterizeSettings& ps = o->ps;
+    require_extension(ps.output_path, ".skin", "a 3D skin");
+    check_output(ps.output_path, {ps.scan_path, ps.control_path});
+    resolve_parameterize_options(o.get());
+    ProgressBar bar("parameterize", !common.quiet);
+    ps.progress = [&](double f) { bar.update(f); };
+    const ParameterizeReport r = parameterize(ps);
+    bar.done();
+    emit(common, parameterize_json(ps, r), parameterize_summary(r));
+    return parameterize_verdict(r, o->min_coverage);
   };
 }
 

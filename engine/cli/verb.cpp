@@ -135,6 +135,17 @@ void require_extension(const std::string& path, const char* extension, const cha
   refuse_folder(path);
 }
 
+TriangleMesh read_scan_input(const std::string& path, const std::string& name) {
+  if (name.empty()) return read_valid_mesh(path);
+  TriangleMesh m = read_mesh_bytes(name, read_stream(path));
+  validate_mesh(m, name);
+  return m;
+}
+
+void add_input_name(CLI::App* app, std::string* name) {
+  app->add_option("--input-name", *name, "What the scan is called in errors and outputs, its extension the format (for a scan read from '-', stdin: dermis batch feeds archive members so)");
+}
+
 json stats_json(const DistanceStats& s, double diag) {
   return {{"min", s.min}, {"max", s.max}, {"mean", s.mean()}, {"rms", s.rms()},
           {"min_rel", s.min / diag}, {"max_rel", s.max / diag}, {"mean_rel", s.mean() / diag}, {"rms_rel", s.rms() / diag}};

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "formats/skin.hpp"
+#include "kernels/loop_subdivision.hpp"
 #include "kernels/mesh_stats.hpp"
 #include "kernels/metrics.hpp"
 #include "kernels/normals.hpp"
@@ -60,6 +61,12 @@ void check_mesh_verb_output(const std::string& out, std::initializer_list<std::s
 
 // Refuses (SettingsError, exit 2) an output name that does not end in `extension` (".png").
 void require_extension(const std::string& path, const char* extension, const char* what);
+
+// The scan of a verb that reads it whole: from `path`, or with `name` (--input-name) from `path`
+// ("-": stdin, which batch feeds an archive member through) under that name: errors name it and
+// its extension gives the format. Validated (formats/mesh_io.hpp).
+TriangleMesh read_scan_input(const std::string& path, const std::string& name);
+void add_input_name(CLI::App* app, std::string* name);
 
 json stats_json(const DistanceStats& s, double diag);
 json mesh_stats_json(const MeshStats& s);

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "engine/cli/verb.hpp"
+#include "engine/skin/parameterize.hpp"
 
 namespace dermis::cli {
 
@@ -24,5 +25,20 @@ Run attach_detail(CLI::App* app, Common& common);
 Run attach_recompose(CLI::App* app, Common& common);
 Run attach_transform(CLI::App* app, Common& common);
 Run attach_generate(CLI::App* app, Common& common);
+Run attach_capture(CLI::App* app, Common& common);
+Run attach_batch(CLI::App* app, Common& common);
+
+// The options parameterize shares with capture (and batch capture forwards): all but the paths.
+struct ParameterizeOptions {
+  ParameterizeSettings ps;
+  std::string normals = "equal", direction = "exact", search = "auto", fallback = "nearest";
+  double min_coverage = 0.99;
+  std::string memory_limit;
+};
+void add_parameterize_options(CLI::App* app, ParameterizeOptions* o);
+void resolve_parameterize_options(ParameterizeOptions* o);  // the strings into o->ps; SettingsError
+json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport& r);
+std::string parameterize_summary(const ParameterizeReport& r);
+int parameterize_verdict(const ParameterizeReport& r, double min_coverage);  // 0 or kExitLowCoverage
 
 }  // namespace dermis::cli

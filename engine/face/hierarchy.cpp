@@ -13,6 +13,7 @@
 #include "engine/skin/control.hpp"
 #include "engine/spatial/triangle_scene.hpp"
 #include "engine/face/fit.hpp"
+#include "engine/face/landmarks.hpp"
 #include "engine/parallel.hpp"
 #include "engine/skin/parameterize.hpp"
 #include "engine/timing.hpp"
@@ -76,7 +77,7 @@ json settings_json(const HierarchySettings& s) {
   namespace fs = std::filesystem;
   return {{"generic", fs::absolute(s.generic_path).lexically_normal().string()},
           {"features", fs::absolute(s.features_path).lexically_normal().string()},
-          {"landmarks", fs::absolute(s.landmarks_path).lexically_normal().string()},
+          {"landmarks", s.landmarks_path.empty() ? std::string("derived") : fs::absolute(s.landmarks_path).lexically_normal().string()},
           {"rbf", s.rbf == RbfMode::kPositions ? "positions" : "displacements"},
           {"projection", s.projection == ProjectionMode::kCylindrical ? "cylindrical" : "normal"},
           {"high_from", s.high_from_low ? "low x4" : "medium x2"}, {"max_displacement", s.max_displacement},
@@ -84,53 +85,6 @@ json settings_json(const HierarchySettings& s) {
           {"up", {s.up.x, s.up.y, s.up.z}}, {"forward", {s.forward.x, s.forward.y, s.forward.z}}};
 }
 
-// The folder a hierarchy is built in: OUT.part-PID beside OUT, removed unless committed; commit()
-// puts it in OUT's place (an OUT from an earlier run is replaced whole), so OUT is either the
-// previous complete hierarchy or the new one, never a mix or a half.
-class StagingFolder {
- public:
-  explicit StagingFolder(const std::string& out) : out_(std::filesystem::path(out).lexically_normal()) {
-    if (out_.filename().empty()) out_ = out_.parent_path();
-    work_ = out_;
-    work_ += ".part-" + std::to_string(::getpid());
-    std::error_code ec;
-    std::filesystem::remove_all(work_, ec);
-    if (!out_.parent_path().empty()) std::filesystem::create_directories(out_.parent_path(), ec);
-    if (!std::filesystem::create_directory(work_, ec) || ec)
-      throw WriteError("cannot create " + work_.string() + ": " + (ec ? ec.message() : "it exists"));
-  }
-  ~StagingFolder() {
-    std::error_code ec;
-    if (!committed_) std::filesystem::remove_all(work_, ec);
-  }
-  StagingFolder(const StagingFolder&) = delete;
-  StagingFolder& operator=(const StagingFolder&) = delete;
-  std::string path(const std::string& name) const { return (work_ / name).string(); }
-  void commit() {
-    throw_if_interrupted();
-    namespace fs = std::filesystem;
-    std::error_code ec;
-    fs::path old;
-    if (fs::exists(out_, ec)) {
-      if (!fs::is_directory(out_, ec)) throw WriteError("cannot write the hierarchy to " + out_.string() + ": it is a file");
-      old = out_;
-      old += ".old-" + std::to_string(::getpid());
-      fs::rename(out_, old, ec);
-      if (ec) throw WriteError("cannot replace " + out_.string() + ": " + ec.message());
-    }
-    fs::rename(work_, out_, ec);
-    if (ec) {
-      if (!old.empty()) fs::rename(old, out_, ec);
-      throw WriteError("cannot rename " + work_.string() + " to " + out_.string() + ": " + ec.message());
-    }
-    committed_ = true;
-    if (!old.empty()) fs::remove_all(old, ec);
-  }
-
- private:
-  std::filesystem::path out_, work_;
-  bool committed_ = false;
-};
 
 }  // namespace
 
@@ -147,7 +101,9 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   // The scene is released before the 3D skins (the skin on the high level is the run's peak of
   // memory); the skins cut their tiles from the scan in memory.
   auto t = Clock::now();
-  const TriangleMesh scan = read_valid_mesh(s.scan_path);
+  TriangleMesh scan_read;
+  if (!s.scan_mesh) scan_read = read_valid_mesh(s.scan_path);
+  const TriangleMesh& scan = s.scan_mesh ? *s.scan_mesh : scan_read;
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   const double diag = bounding_box(scan.xyz).diagonal();
   auto scan_scene_owner = std::make_unique<TriangleScene>(scan);
@@ -160,6 +116,22 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   FitSettings f;
   f.scan_path = s.scan_path;
   f.landmarks_path = s.landmarks_path;
+  if (f.landmarks_path.empty()) {
+    t = Clock::now();
+    AlignSettings al;
+    al.scan_path = s.scan_path;
+    al.scan_mesh = &scan;
+    al.generic_path = s.generic_path;
+    al.features_path = s.features_path;
+    al.up = s.up;
+    al.forward = s.forward;
+    const AlignReport ar = derive_landmarks(al);
+    f.landmarks_path = path("landmarks.csv");
+    write_landmarks(f.landmarks_path, ar.points);
+    files["landmarks"] = {{"file", "landmarks.csv"}, {"derived", true}, {"points", ar.points.size()}, {"icp_iterations", ar.iterations}, {"converged", ar.converged}, {"rms_rel", ar.rms}};
+    steps["landmarks"] = since(t);
+    t = Clock::now();
+  }
   f.generic_path = s.generic_path;
   f.features_path = s.features_path;
   f.output_path = path("feature_based.ply");

@@ -23,6 +23,10 @@ namespace dermis {
 
 struct HierarchySettings {
   std::string scan_path, landmarks_path, generic_path, features_path, out_dir;
+  // The scan in memory (validated; scan_path still names it), instead of reading scan_path.
+  const TriangleMesh* scan_mesh = nullptr;
+  // No landmarks_path: the scan's feature points are derived from the generic model first
+  // (engine/face/landmarks.hpp) and written to OUT/landmarks.csv.
   bool high_from_low = false;
   RbfMode rbf = RbfMode::kPositions;
   ProjectionMode projection = ProjectionMode::kCylindrical;

@@ -20,7 +20,9 @@ namespace dermis {
 
 AlignReport derive_landmarks(const AlignSettings& s) {
   const auto t0 = Clock::now();
-  const TriangleMesh scan = read_valid_mesh(s.scan_path);
+  TriangleMesh scan_read;
+  if (!s.scan_mesh) scan_read = read_valid_mesh(s.scan_path);
+  const TriangleMesh& scan = s.scan_mesh ? *s.scan_mesh : scan_read;
   const TriangleMesh generic = read_valid_mesh(s.generic_path);
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
   if (generic.vertex_count() < 4) throw InputError(s.generic_path, "", "generic model has fewer than 4 vertices");

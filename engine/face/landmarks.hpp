@@ -18,6 +18,7 @@ namespace dermis {
 
 struct AlignSettings {
   std::string scan_path, generic_path, features_path, output_path;
+  const TriangleMesh* scan_mesh = nullptr;  // in memory instead of scan_path (which still names it)
   Vec3 up{0, 1, 0}, forward{0, 0, 1};
   int max_iterations = 100;  // trimmed ICP settles in 107-220 on the ICT, rvcg and facefuns faces: reported as not converged
   double trim = 2.5;  // pairs farther than trim x the median distance are dropped
