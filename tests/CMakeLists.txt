@@ -19,8 +19,9 @@ add_executable(dermis_tests
   test_new_user.cpp
   test_fuzz_replay.cpp
   test_untrusted_sizes.cpp
+  test_batch.cpp
   support.cpp)
-target_link_libraries(dermis_tests PRIVATE dermis_engine dermis_process dermis_warnings Catch2::Catch2WithMain nlohmann_json::nlohmann_json)
+target_link_libraries(dermis_tests PRIVATE dermis_engine dermis_process dermis_warnings Catch2::Catch2WithMain nlohmann_json::nlohmann_json PkgConfig::ARCHIVE)
 target_compile_definitions(dermis_tests PRIVATE
   DERMIS_SHARED_DATA="${DERMIS_SHARED_DATA}"
   DERMIS_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"

@@ -283,11 +283,12 @@ std::vector<Item> collect_items(const std::vector<std::string>& scans, Verb verb
 }
 
 std::uint64_t memory_estimate(Verb verb, std::uint64_t vertices, std::uint64_t triangles) {
-  // Measured peaks (bench --datasets batch prints them): capture holds the scan, the simplifier's
-  // copy and the skin's tiles; hierarchy also the level models and three skins.
-  const std::uint64_t base = std::uint64_t(40) << 20;
-  if (verb == Verb::kCapture) return base + 110 * vertices + 40 * triangles;
-  return base + 200 * vertices + 80 * triangles;
+  // Fitted to peaks measured with /usr/bin/time on this machine (2 threads): capture 44 MB on
+  // facefuns (60K vertices), 94 MB on igea (134K), 154 MB on the dragon (437K), 377 MB on the
+  // generated 2M-triangle scan (1M); hierarchy 0.98-1.08 GB on ICT and facefuns faces, the
+  // skin on the high level (which depends on the generic model, not the scan) its peak.
+  if (verb == Verb::kCapture) return (std::uint64_t(32) << 20) + 160 * vertices + 100 * triangles;
+  return (std::uint64_t(1100) << 20) + 200 * vertices + 100 * triangles;
 }
 
 json item_json(const Item& it) {

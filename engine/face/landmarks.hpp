@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "formats/landmarks.hpp"
+#include "kernels/loop_subdivision.hpp"
 
 namespace dermis {
 
