@@ -15,7 +15,8 @@
 //
 //   dermis_bench [--quick] [--repeat N] [--json FILE] [--cache DIR] [--datasets a,b,...]
 //   --datasets takes scan names, "hierarchy" and "render", and "large" (only when named: the
-//   100M-triangle scan on two controls, coherent and shuffled, and the blob on a dense control).
+//   100M-triangle scan on two controls, coherent and shuffled, and the blob on a dense control)
+//   and "batch" (only when named: 200 derived scans through dermis batch, locally and on Slurm).
 #include <nlohmann/json.hpp>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -625,6 +626,107 @@ json large_rows(const std::string& self, const Options& o) {
   return rows;
 }
 
+// Issue 14's batch case (only with --datasets batch): 200 scans derived from ../shared/data
+// (every real scan below 140K vertices, each in up to 7 rigid variants: rotated about y by
+// 7 k degrees and scaled by 1 + k / 50, so the files differ) and one .tar.zst of them.
+// `dermis capture` on each, one after another, against `dermis batch capture` of the folder
+// with --jobs 1 (the per-item overhead: (batch - sum) / items), with the default jobs (2), of
+// the archive, an unchanged rerun, and the same folder through a Slurm job array on
+// ../shared/tools/slurm-local (submit to the merge job's end).
+json batch_rows(const std::string& self, const Options& o) {
+  namespace fs = std::filesystem;
+  const std::string dermis = (fs::path(self).parent_path() / "dermis").string();
+  const std::string data = shared_data();
+  const fs::path dir = fs::absolute(o.cache) / "batch200", scans = dir / "scans";
+  std::vector<std::string> names;
+  if (!fs::exists(scans / "0199.ply")) {
+    fs::create_directories(scans);
+    std::vector<fs::path> base;
+    for (const auto& e : fs::directory_iterator(fs::path(data) / "scans"))
+      if (e.path().extension() == ".ply" && read_mesh(e.path().string()).vertex_count() < 140000) base.push_back(e.path());
+    std::sort(base.begin(), base.end());
+    for (int i = 0; i < 200; ++i) {
+      const fs::path& src = base[std::size_t(i) % base.size()];
+      const int k = i / int(base.size());
+      TriangleMesh m = read_mesh(src.string());
+      const double a = 7.0 * k * 3.14159265358979 / 180, c = std::cos(a), sn = std::sin(a), sc = 1 + k / 50.0;
+      for (std::size_t v = 0; v < m.vertex_count(); ++v) {
+        const double x = m.xyz[3 * v], z = m.xyz[3 * v + 2];
+        m.xyz[3 * v] = float(sc * (c * x + sn * z));
+        m.xyz[3 * v + 1] = float(sc * m.xyz[3 * v + 1]);
+        m.xyz[3 * v + 2] = float(sc * (-sn * x + c * z));
+      }
+      char name[16];
+      std::snprintf(name, sizeof name, "%04d.ply", i);
+      write_ply((scans / name).string(), m, false, "derived: " + src.filename().string() + " rotated " + std::to_string(7 * k) + " degrees about y, scaled " + std::to_string(sc));
+    }
+  }
+  const std::string archive = (dir / "scans.tar.zst").string();
+  if (!fs::exists(archive)) {
+    const std::string cmd = "tar -C '" + scans.string() + "' --zstd -cf '" + archive + "' .";
+    if (std::system(cmd.c_str()) != 0) throw std::runtime_error("cannot write " + archive + " (tar --zstd)");
+  }
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(scans)) files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  const auto sh = [](const std::string& cmd) {
+    const auto t0 = Clock::now();
+    const int rc = std::system(cmd.c_str());
+    if (rc != 0 && WEXITSTATUS(rc) != 5) throw std::runtime_error("failed: " + cmd);
+    return since(t0);
+  };
+  const std::string flags = " --fraction 0.02 -q";
+  std::map<std::string, std::vector<double>> m;
+  for (int r = 0; r < o.repeat; ++r) {
+    std::error_code ec;
+    fs::remove_all(dir / "single", ec);
+    double sum = 0;
+    for (const fs::path& f : files) sum += sh("'" + dermis + "' capture '" + f.string() + "' -o '" + (dir / "single" / f.stem()).string() + "'" + flags);
+    m["single_sum"].push_back(sum);
+    for (const char* out : {"b1", "b2", "ba"}) fs::remove_all(dir / out, ec);
+    m["batch_jobs1"].push_back(sh("'" + dermis + "' batch capture '" + scans.string() + "' -o '" + (dir / "b1").string() + "' --jobs 1" + flags));
+    m["batch_jobs2"].push_back(sh("'" + dermis + "' batch capture '" + scans.string() + "' -o '" + (dir / "b2").string() + "'" + flags));
+    m["batch_archive"].push_back(sh("'" + dermis + "' batch capture '" + archive + "' -o '" + (dir / "ba").string() + "'" + flags));
+    m["rerun"].push_back(sh("'" + dermis + "' batch capture '" + scans.string() + "' -o '" + (dir / "b2").string() + "'" + flags));
+  }
+  // Slurm, once (the scheduler's cycle, not the work, dominates its variance).
+  double slurm_seconds = -1;
+  const std::string local = (fs::path(DERMIS_SOURCE_DIR) / ".." / "shared" / "tools" / "slurm-local").lexically_normal().string();
+  const std::string sdir = "/tmp/dermis-bench-slurm-" + std::to_string(::getpid());
+  if (fs::exists(local + "/start.sh") && std::system(("'" + local + "/start.sh' '" + sdir + "' >/dev/null 2>&1").c_str()) == 0) {
+    ::setenv("SLURM_CONF", (sdir + "/slurm.conf").c_str(), 1);
+    std::error_code ec;
+    fs::remove_all(dir / "bs", ec);
+    const auto t0 = Clock::now();
+    sh("'" + dermis + "' batch capture '" + scans.string() + "' -o '" + (dir / "bs").string() + "' --slurm --array-limit 2" + flags);
+    for (int i = 0; i < 6000; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      FILE* p = ::popen("squeue -h 2>/dev/null", "r");
+      char buf[256];
+      const bool any = p && std::fgets(buf, sizeof buf, p) != nullptr;
+      if (p) ::pclose(p);
+      if (!any) break;
+    }
+    slurm_seconds = since(t0);
+    (void)!std::system(("'" + local + "/stop.sh' '" + sdir + "' >/dev/null 2>&1").c_str());
+    fs::remove_all(sdir, ec);
+  }
+  const double n = double(files.size());
+  const double sum = median(m["single_sum"]), b1 = median(m["batch_jobs1"]), b2 = median(m["batch_jobs2"]), ba = median(m["batch_archive"]);
+  std::printf("\nbatch: %zu derived scans (%s), dermis capture --fraction 0.02 each; median of %d; 2 threads per single command\n", files.size(),
+              scans.string().c_str(), o.repeat);
+  std::printf("  %-44s %8.2f s  %6.1f items/min\n", "single commands, one after another (sum)", sum, 60 * n / sum);
+  std::printf("  %-44s %8.2f s  %6.1f items/min  overhead %+.1f ms/item\n", "batch capture folder --jobs 1", b1, 60 * n / b1, 1000 * (b1 - sum) / n);
+  std::printf("  %-44s %8.2f s  %6.1f items/min  (%.2fx the singles)\n", "batch capture folder (2 jobs x 1 thread)", b2, 60 * n / b2, sum / b2);
+  std::printf("  %-44s %8.2f s  %6.1f items/min\n", "batch capture scans.tar.zst (2 jobs)", ba, 60 * n / ba);
+  std::printf("  %-44s %8.3f s\n", "unchanged rerun (200 items skipped)", median(m["rerun"]));
+  if (slurm_seconds > 0) std::printf("  %-44s %8.2f s  %6.1f items/min (submit to the merge job's end)\n", "--slurm --array-limit 2 (slurm-local)", slurm_seconds, 60 * n / slurm_seconds);
+  else std::printf("  --slurm: slurm-local did not start (root and the slurm-wlm packages are needed)\n");
+  return json::array({{{"dataset", "batch200"}, {"items", files.size()}, {"repeat", o.repeat},
+                       {"seconds", {{"single_sum", sum}, {"batch_jobs1", b1}, {"batch_jobs2", b2}, {"batch_archive", ba}, {"rerun", median(m["rerun"])}, {"slurm", slurm_seconds}}},
+                       {"overhead_ms_per_item", 1000 * (b1 - sum) / n}, {"items_per_minute", {{"single", 60 * n / sum}, {"batch_jobs2", 60 * n / b2}, {"archive", 60 * n / ba}, {"slurm", slurm_seconds > 0 ? 60 * n / slurm_seconds : 0}}}}});
+}
+
 // --child MODE THREADS SCAN CONTROL LEVELS SKIN OUT [SEARCH TILE]
 int child_main(const std::vector<std::string>& a) {
   if (a.size() < 8) {
@@ -659,10 +761,11 @@ int main(int argc, char** argv) {
   const json hierarchy = !o.quick && o.wants("hierarchy") ? hierarchy_rows(self, data, o) : json::array();
   const json render = !o.quick && o.wants("render") ? render_rows(self, o) : json::array();
   const json large = o.named("large") ? large_rows(self, o) : json::array();
+  const json batch = o.named("batch") ? batch_rows(self, o) : json::array();
   char host[256] = {};
   gethostname(host, sizeof host);
   json result = {{"schema", "dermis.bench/2"}, {"machine", {{"cores", std::thread::hardware_concurrency()}, {"host", host}}},
-                 {"rows", rows}, {"hierarchy", hierarchy}, {"render", render}, {"large", large}};
+                 {"rows", rows}, {"hierarchy", hierarchy}, {"render", render}, {"large", large}, {"batch", batch}};
   if (!o.json_path.empty()) {
     std::ofstream f(o.json_path);
     f << result.dump(2) << "\n";
