@@ -103,6 +103,7 @@ add_library(dermis_engine
   engine/pictures/render.cpp
   engine/pictures/preview.cpp
   engine/pictures/report.cpp
+  engine/pictures/manifest.cpp
   engine/batch/items.cpp
   engine/batch/ledger.cpp
   engine/batch/run.cpp

@@ -3,7 +3,7 @@
 # Usage: scripts/fuzz.sh [TARGET|all] [SECONDS]      e.g. scripts/fuzz.sh skin 600
 #   DERMIS_FUZZ_SEED=N fixes libFuzzer's seed (scripts/test.sh sets 1, so that CI's short runs
 #   explore the same mutations each time; a local run without it draws a fresh seed).
-#   TARGET: ply obj stl drc skin detail landmarks (default all); SECONDS per target (default 30).
+#   TARGET: ply obj stl drc skin detail landmarks manifest ledger (default all); SECONDS per target (default 30).
 # Each target starts from a corpus seeded with tests/data (and the regression inputs of
 # tests/data/fuzz/TARGET) and kept in build-fuzz/corpus/TARGET between runs. A crash, a sanitizer
 # report, an allocation past 512 MB, a run past 10 s on one input or an exception other than the
@@ -15,7 +15,7 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 which=${1:-all}
 seconds=${2:-30}
 out="$here/build-fuzz"
-targets=(ply obj stl drc skin detail landmarks)
+targets=(ply obj stl drc skin detail landmarks manifest ledger)
 [ "$which" = all ] || targets=("$which")
 cxx=$(command -v clang++ || command -v clang++-14 || true)
 [ -n "$cxx" ] || { echo "fuzz.sh: clang++ not found (scripts/setup.sh installs clang)" >&2; exit 2; }

@@ -16,6 +16,7 @@
 #include <functional>
 #include <map>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace dermis::batch {
@@ -102,6 +103,8 @@ class LedgerWriter {
 // skipped; any other unreadable line is an InputError naming the file and line.
 std::vector<json> read_ledgers(const std::string& out_dir);
 std::vector<json> read_ledger(const std::string& path);
+// The same on bytes (`name` in errors): every entry the states read checked for its type.
+std::vector<json> parse_ledger(std::string_view text, const std::string& name);
 
 // ---- status ----
 

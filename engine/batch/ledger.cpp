@@ -52,24 +52,48 @@ void LedgerWriter::append(const json& record) {
   if (::fsync(fd_) != 0) throw WriteError("cannot write the ledger " + path_ + ": " + std::strerror(errno));
 }
 
-std::vector<json> read_ledger(const std::string& path) {
+namespace {
+
+// The types of the entries the states are computed from; others are the record's own.
+const char* record_problem(const json& j) {
+  if (!j.is_object()) return "not a JSON object";
+  if (!j.contains("source") || !j["source"].is_string()) return "no source";
+  if (!j.contains("status") || !j["status"].is_string()) return "no status";
+  for (const char* k : {"name", "version", "settings_hash", "hash", "message", "array", "merge"})
+    if (j.contains(k) && !j[k].is_string()) return "an entry that should be a string is not";
+  for (const char* k : {"time", "seconds"})
+    if (j.contains(k) && !j[k].is_number()) return "an entry that should be a number is not";
+  for (const char* k : {"size", "peak_rss"})
+    if (j.contains(k) && !j[k].is_number_unsigned()) return "an entry that should be a count is not";
+  for (const char* k : {"mtime", "exit"})
+    if (j.contains(k) && !j[k].is_number_integer()) return "an entry that should be an integer is not";
+  return nullptr;
+}
+
+}  // namespace
+
+std::vector<json> parse_ledger(std::string_view text, const std::string& name) {
   std::vector<json> out;
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return out;
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   std::size_t pos = 0;
   for (int n = 1; pos < text.size(); ++n) {
     const std::size_t end = text.find('\n', pos);
-    if (end == std::string::npos) break;  // torn by a kill: the record being written is lost
-    const std::string line = text.substr(pos, end - pos);
+    if (end == std::string_view::npos) break;  // torn by a kill: the record being written is lost
+    const std::string_view line = text.substr(pos, end - pos);
     pos = end + 1;
     if (line.empty()) continue;
-    json j = json::parse(line, nullptr, false);
-    if (j.is_discarded() || !j.is_object() || !j.contains("source") || !j.contains("status") || !j["source"].is_string() || !j["status"].is_string())
-      throw InputError(path, "line " + std::to_string(n), "not a ledger record");
+    json j = json::parse(line.begin(), line.end(), nullptr, false);
+    const char* problem = j.is_discarded() ? "not JSON" : record_problem(j);
+    if (problem) throw InputError(name, "line " + std::to_string(n), std::string("not a ledger record: ") + problem);
     out.push_back(std::move(j));
   }
   return out;
+}
+
+std::vector<json> read_ledger(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return {};
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return parse_ledger(text, path);
 }
 
 std::vector<json> read_ledgers(const std::string& out_dir) {

@@ -110,13 +110,17 @@ SlurmSubmission submit_slurm(const RunSettings& s, const SlurmSettings& slurm, c
 RunReport run_slurm_task(const std::string& out_dir, const std::string& plan_path, int task, const std::string& program,
                          const std::function<void(const Progress&)>& progress) {
   const json plan = read_json(plan_path);
-  const std::size_t tasks = plan.at("tasks").get<std::size_t>();
   std::vector<Item> mine;
-  const json& items = plan.at("items");
-  for (std::size_t i = 0; i < items.size(); ++i)
-    if (tasks && i % tasks == std::size_t(task)) mine.push_back(item_from_json(items[i]));
   RunSettings s;
-  s.request = Request::from_json(plan.at("request"));
+  try {
+    const std::size_t tasks = plan.at("tasks").get<std::size_t>();
+    const json& items = plan.at("items");
+    for (std::size_t i = 0; i < items.size(); ++i)
+      if (tasks && i % tasks == std::size_t(task)) mine.push_back(item_from_json(items[i]));
+    s.request = Request::from_json(plan.at("request"));
+  } catch (const json::exception& e) {
+    throw InputError(plan_path, "", std::string("not a batch plan: ") + e.what());
+  }
   s.out_dir = out_dir;
   s.program = program;
   s.jobs = 1;
@@ -129,7 +133,20 @@ RunReport run_slurm_task(const std::string& out_dir, const std::string& plan_pat
   return run_items(s, mine, progress);
 }
 
+namespace {
+json merge_ledgers_of(const std::string& out_dir);
+}
+
 json merge_ledgers(const std::string& out_dir) {
+  try {
+    return merge_ledgers_of(out_dir);
+  } catch (const json::exception& e) {
+    throw InputError(out_dir, "", std::string("a plan or batch.json that is not batch's: ") + e.what());
+  }
+}
+
+namespace {
+json merge_ledgers_of(const std::string& out_dir) {
   const fs::path out(out_dir);
   std::vector<json> records = read_ledgers(out_dir);
   std::map<std::string, std::string> last_status;
@@ -171,6 +188,7 @@ json merge_ledgers(const std::string& out_dir) {
   write_file_atomic((out / "summary.json").string(), status.dump(1) + "\n");
   return status;
 }
+}  // namespace
 
 bool slurm_jobs_active(const std::string& out_dir) {
   std::vector<json> jobs;

@@ -252,8 +252,14 @@ int run_status(const std::vector<std::string>& raw) {
   add_common(&b, common);
   std::vector<std::string> rev(raw.rbegin(), raw.rend());
   b.parse(rev);
-  const json desc = read_json_file((fs::path(out) / "batch.json").string());
-  const batch::Request req = batch::Request::from_json(desc["request"]);
+  const std::string desc_path = (fs::path(out) / "batch.json").string();
+  const json desc = read_json_file(desc_path);
+  batch::Request req;
+  try {
+    req = batch::Request::from_json(desc["request"]);
+  } catch (const json::exception& e) {
+    throw InputError(desc_path, "", std::string("not a batch description: ") + e.what());
+  }
   const std::vector<batch::Item> items = batch::collect_items(req.scans, req.verb);
   const bool live = batch_running(out) || batch::slurm_jobs_active(out);
   const json st = batch::status_json(batch::item_states(items, batch::read_ledgers(out), req.settings_hash(), live), out);

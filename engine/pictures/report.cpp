@@ -15,6 +15,7 @@
 #include "engine/spatial/compare.hpp"
 #include "engine/skin/control.hpp"
 #include "engine/skin/reconstruct.hpp"
+#include "engine/pictures/manifest.hpp"
 #include "engine/pictures/render.hpp"
 #include "formats/atomic_file.hpp"
 #include "engine/timing.hpp"
@@ -296,19 +297,13 @@ ReportSummary write_report(const std::string& folder, const std::string& output_
   const fs::path manifest = fs::path(folder) / "manifest.json";
   std::string title;
   if (fs::exists(manifest)) {
-    std::ifstream in(manifest);
-    json m;
-    try {
-      m = json::parse(in);
-    } catch (const json::exception& e) {
-      throw InputError(manifest.string(), "", std::string("not valid JSON: ") + e.what());
-    }
-    if (m.value("schema", "") != "dermis.hierarchy/1")
-      throw InputError(manifest.string(), "", "schema '" + m.value("schema", "") + "' is not one this report knows (dermis.hierarchy/1)");
+    std::ifstream in(manifest, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const json m = parse_hierarchy_manifest(bytes, manifest.string());
     try {
       hierarchy_report(folder, m, manifest.string(), &page);
     } catch (const json::exception& e) {
-      throw InputError(manifest.string(), "", std::string("missing or malformed entry: ") + e.what());
+      throw InputError(manifest.string(), "", std::string("malformed entry: ") + e.what());
     }
     s.kind = "hierarchy";
     title = "dermis hierarchy: " + fs::path(m["scan"]["file"].get<std::string>()).filename().string();
