@@ -249,7 +249,7 @@ TEST_CASE("batch: an unchanged rerun runs nothing; a changed input or setting ma
 TEST_CASE("batch: the memory budget runs items one at a time when two do not fit", "[batch]") {
   TempDir t;
   small_folder(t.path("scans"));
-  REQUIRE(run_dermis({"batch", "capture", t.path("scans"), "-o", t.path("out"), "--fraction", "0.05", "-q", "--jobs", "2", "--memory-limit", "1M"}).exit_code == 0);
+  REQUIRE(run_dermis({"batch", "capture", t.path("scans"), "-o", t.path("out"), "--fraction", "0.05", "-q", "--jobs", "2", "--memory-budget", "1M"}).exit_code == 0);
   int running = 0, most = 0;
   for (const json& r : ledger(t.path("out"))) {
     running += r["status"] == "running" ? 1 : -1;
@@ -376,4 +376,89 @@ TEST_CASE("batch --slurm: a job array of 2-way concurrency on a real local Slurm
   CHECK(last_json(retry)["items"] == 1);
   REQUIRE(wait_idle());
   CHECK(last_json(run_dermis({"batch", "status", t.path("out"), "--json"}))["failed"] == 1);
+}
+
+TEST_CASE("batch: what a first trial found - loops, bytes that are not UTF-8, its own outputs, lost outputs, another batch's OUT, damaged archives, equal settings spelt otherwise", "[batch]") {
+  TempDir t;
+  const std::string bunny = shared_scan("npm_bunny");
+  // A list that includes itself: exit 3, naming it.
+  write_file(t.path("loop.txt"), "loop.txt\n");
+  const RunResult loop = run_dermis({"batch", "capture", t.path("loop.txt"), "-o", t.path("o_loop")});
+  CHECK(loop.exit_code == 3);
+  CHECK_THAT(loop.err, Catch::Contains("includes itself"));
+  // A Latin-1 file name and an OBJ of random bytes: the first done and skipped next time, the second failed.
+  fs::create_directories(t.path("odd"));
+  fs::copy_file(bunny, t.path("odd/caf\xe9.ply"));
+  std::string noise(3000, '\0');
+  std::uint32_t x = 2463534242u;
+  for (char& c : noise) c = char((x ^= x << 13, x ^= x >> 17, x ^= x << 5) & 0xff);
+  write_file(t.path("odd/random.obj"), noise);
+  fs::create_symlink(t.path("odd/nowhere.ply"), t.path("odd/dangling.ply"));
+  const std::vector<std::string> odd = {"batch", "capture", t.path("odd"), "-o", t.path("odd/out"), "-q", "--json"};
+  const RunResult o1 = run_dermis(odd);
+  INFO(o1.out << o1.err);
+  CHECK(o1.exit_code == 5);
+  const json j1 = last_json(o1);
+  CHECK(j1["done"] == 1);
+  CHECK(j1["failed"] == 2);
+  for (const json& it : j1["items"]) {
+    const std::string in = it["input"].get<std::string>();
+    if (in.find("random.obj") != std::string::npos) CHECK_THAT(it["message"].get<std::string>(), Catch::Contains("random.obj") && Catch::Contains("line 1"));
+    if (in.find("dangling") != std::string::npos) CHECK_THAT(it["message"].get<std::string>(), Catch::Contains("does not exist"));
+    if (in.find("caf") != std::string::npos) CHECK(in == t.path("odd/caf\\xe9.ply"));
+  }
+  CHECK(exists(t.path("odd/out/caf\xe9/scan.skin")));
+  // Run again (OUT lies inside the scanned folder): nothing new, nothing of OUT taken for a scan.
+  const json j2 = last_json(run_dermis(odd));
+  CHECK(j2["ran"] == 0);
+  CHECK(j2["items"].size() == 3);
+  // An output folder deleted: pending again, "output missing", and rebuilt.
+  fs::remove_all(t.path("odd/out/caf\xe9"));
+  const json st = last_json(run_dermis({"batch", "status", t.path("odd/out"), "--json"}));
+  CHECK(st["pending"] == 1);
+  CHECK_THAT(st.dump(), Catch::Contains("output missing"));
+  CHECK(last_json(run_dermis(odd))["ran"] == 1);
+  // The default spelt out, in another spelling, or flags in another order: the same settings.
+  fs::create_directories(t.path("one"));
+  fs::create_symlink(bunny, t.path("one/bunny.ply"));
+  const std::string out = t.path("one_out");
+  REQUIRE(last_json(run_dermis({"batch", "capture", t.path("one"), "-o", out, "-q", "--json"}))["ran"] == 1);
+  CHECK(last_json(run_dermis({"batch", "capture", t.path("one"), "-o", out, "-q", "--json", "--fraction=2e-2"}))["ran"] == 0);
+  CHECK(last_json(run_dermis({"batch", "capture", t.path("one"), "-o", out, "--subdivide-control", "2", "-q", "--json", "--fraction", "0.020"}))["ran"] == 0);
+  CHECK(last_json(run_dermis({"batch", "capture", t.path("one"), "-o", out, "-q", "--json", "--subdivide-control", "1"}))["ran"] == 1);
+  // Another batch's OUT is not taken over.
+  fs::create_directories(t.path("two"));
+  fs::create_symlink(shared_scan("goast_smile"), t.path("two/bunny.ply"));
+  const RunResult other = run_dermis({"batch", "capture", t.path("two"), "-o", out});
+  CHECK(other.exit_code == 2);
+  CHECK_THAT(other.err, Catch::Contains("other scans"));
+  // More scans on the same OUT are fine.
+  CHECK(last_json(run_dermis({"batch", "capture", t.path("one"), t.path("two"), "-o", out, "-q", "--json", "--subdivide-control", "1"}))["ran"] == 1);
+  // A truncated archive beside good scans: the scans done, the archive failed with the reason.
+  const std::string good = read_file(shared_scan("igea"));
+  write_archive(t.path("whole.tar.gz"), {{"igea.ply", good}, {"npm_bunny.ply", read_file(bunny)}});
+  const std::string whole = read_file(t.path("whole.tar.gz"));
+  write_file(t.path("cut.tar.gz"), whole.substr(0, whole.size() / 2));
+  const RunResult cut = run_dermis({"batch", "capture", t.path("one"), t.path("cut.tar.gz"), "-o", t.path("cut_out"), "-q", "--json"});
+  CHECK(cut.exit_code == 5);
+  const json jc = last_json(cut);
+  CHECK(jc["done"].get<int>() >= 1);
+  CHECK_THAT(jc.dump(), Catch::Contains("cut.tar.gz"));
+}
+
+TEST_CASE("batch hierarchy: changed feature points beside a scan make it pending again", "[batch][hierarchy]") {
+  TempDir t;
+  fs::create_directories(t.path("faces"));
+  fs::create_symlink(shared_scan("ict_face_identity000"), t.path("faces/ict_face_identity000.ply"));
+  write_file(t.path("faces/ict_face_identity000.csv"), read_file(shared_landmarks("ict_face_identity000")));
+  const std::vector<std::string> run = {"batch", "hierarchy", t.path("faces"), "-o", t.path("out"), "--generic", generic_mesh(),
+                                        "--features", generic_features(), "--no-skins", "-q", "--json"};
+  REQUIRE(last_json(run_dermis(run))["done"] == 1);
+  CHECK(last_json(run_dermis(run))["ran"] == 0);
+  std::string csv = read_file(t.path("faces/ict_face_identity000.csv"));
+  write_file(t.path("faces/ict_face_identity000.csv"), csv.substr(0, csv.rfind('\n', csv.size() - 2) + 1));  // one point fewer
+  const json st = last_json(run_dermis({"batch", "status", t.path("out"), "--json"}));
+  CHECK(st["pending"] == 1);
+  CHECK(st["items"][0]["message"] == "feature points changed");
+  CHECK(last_json(run_dermis(run))["ran"] == 1);
 }

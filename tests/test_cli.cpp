@@ -99,7 +99,7 @@ TEST_CASE("CLI: every verb has --help - usage errors exit 2", "[cli]") {
   // a line here, or one dropped from it, fails.
   const std::set<std::string> documented = {"simplify",  "subdivide", "parameterize", "reconstruct", "compare",   "info",
                                             "fit",       "refine",    "preview",      "report",      "landmarks", "hierarchy",
-                                            "detail",    "recompose", "transform",    "generate"};
+                                            "detail",    "recompose", "transform",    "generate",    "capture",   "batch"};
   const RunResult top = run_dermis({"--help"});
   REQUIRE(top.exit_code == 0);
   std::set<std::string> listed;
@@ -121,7 +121,7 @@ TEST_CASE("CLI: every verb has --help - usage errors exit 2", "[cli]") {
     }
   }
   CHECK(listed == documented);
-  CHECK(listed.size() == 16);
+  CHECK(listed.size() == 18);
   for (const std::string& verb : listed) {
     const RunResult r = run_dermis({verb, "--help"});
     INFO(verb);

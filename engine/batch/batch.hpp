@@ -38,15 +38,19 @@ struct Item {
   std::uint64_t size = 0;
   std::int64_t mtime = 0;        // nanoseconds for a file, seconds (the member's header) for a member
   std::string landmarks;         // a sidecar file of feature points (a path, or a member of the same archive)
+  std::uint64_t landmarks_size = 0;
+  std::int64_t landmarks_mtime = 0;
   std::string problem;           // set: the item fails without running (not a mesh, listed but missing)
   std::uint64_t vertices = 0, triangles = 0;  // estimated from the header or the size
   std::uint64_t memory_estimate = 0;          // bytes the item's process is expected to peak at
 };
 
-// Expands SCANS (files, folders walked recursively, list files of paths, archives) into items in
-// a stable order with unique folder names. Throws InputError (an argument that does not exist,
-// a damaged archive).
-std::vector<Item> collect_items(const std::vector<std::string>& scans, Verb verb);
+// Expands SCANS (files, folders walked recursively, following links to folders, list files of
+// paths, archives) into items in a stable order with unique folder names; `exclude` (the batch's
+// OUT) is not walked. Files that cannot be scans (dangling links, damaged archives, members named
+// twice, other file types) are items with a problem, which fail without running. Throws
+// InputError (an argument that does not exist, a list that includes itself).
+std::vector<Item> collect_items(const std::vector<std::string>& scans, Verb verb, const std::string& exclude = "");
 json item_json(const Item& it);
 Item item_from_json(const json& j);
 
@@ -55,7 +59,11 @@ Item item_from_json(const json& j);
 struct Request {
   Verb verb = Verb::kCapture;
   std::vector<std::string> scans;      // absolute
-  std::vector<std::string> forwarded;  // flags of the item verb
+  std::vector<std::string> forwarded;  // flags of the item verb, as given
+  // Every setting of the item verb, given or default, as NAME=VALUE in name order with numbers
+  // in one spelling: what the settings hash is over, so that "--fraction 0.02", "--fraction=2e-2"
+  // and nothing (the default) are one setting.
+  std::vector<std::string> canonical;
   std::string generic, features;       // hierarchy; absolute
   json to_json() const;
   static Request from_json(const json& j);
@@ -124,8 +132,9 @@ struct ItemStatus {
 
 // Each item's state from the ledgers' last record about it. `live`: records marked running are
 // of a batch that still runs (else they were cut off by a kill: pending).
+// An item done whose folder is gone, or whose feature points changed, is pending again.
 std::vector<ItemStatus> item_states(const std::vector<Item>& items, const std::vector<json>& records,
-                                    const std::string& settings_hash, bool live);
+                                    const std::string& settings_hash, bool live, const std::string& out_dir);
 json status_json(const std::vector<ItemStatus>& states, const std::string& out_dir);
 
 // ---- running (engine/batch/run.cpp) ----
@@ -150,7 +159,8 @@ struct Progress {
 
 struct RunReport {
   std::vector<ItemStatus> states;  // every item, after the run
-  std::size_t ran = 0, skipped = 0;
+  std::size_t ran = 0, skipped = 0;  // skipped: done before, or failed before (without --retry-failed)
+  std::size_t skipped_failed = 0;
   double seconds = 0;
 };
 

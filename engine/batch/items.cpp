@@ -58,7 +58,7 @@ bool is_ignored_name(const std::string& name) {
   const std::string base = fs::path(name).filename().string();
   if (base.empty() || base[0] == '.') return true;
   const std::string e = extension_of(name);
-  for (const char* x : {".csv", ".pp", ".md", ".json", ".jsonl", ".html", ".png", ".jpg", ".log", ".skin", ".detail"})
+  for (const char* x : {".csv", ".pp", ".md", ".txt", ".json", ".jsonl", ".html", ".png", ".jpg", ".log", ".skin", ".detail"})
     if (e == x) return true;
   return false;
 }
@@ -98,10 +98,83 @@ void estimate_counts(Item* it, const std::string& head) {
   it->triangles = t;
 }
 
+// Invalid UTF-8 bytes as \xNN: JSON holds only UTF-8, and an item's source must come back from
+// the ledger as it went in (a Latin-1 file name).
+bool valid_utf8(const std::string& s) {
+  for (std::size_t i = 0; i < s.size();) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    const int n = c < 0x80 ? 0 : (c >> 5) == 6 ? 1 : (c >> 4) == 14 ? 2 : (c >> 3) == 30 ? 3 : -1;
+    if (n < 0) return false;
+    for (int k = 1; k <= n; ++k)
+      if (i + std::size_t(k) >= s.size() || (static_cast<unsigned char>(s[i + std::size_t(k)]) >> 6) != 2) return false;
+    i += std::size_t(n) + 1;
+  }
+  return true;
+}
+
+std::string escape_invalid_utf8(const std::string& s) {
+  if (valid_utf8(s)) return s;
+  std::string r;
+  for (std::size_t i = 0; i < s.size();) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    const int n = c < 0x80 ? 0 : (c >> 5) == 6 ? 1 : (c >> 4) == 14 ? 2 : (c >> 3) == 30 ? 3 : -1;
+    bool ok = n >= 0;
+    for (int k = 1; ok && k <= n; ++k) ok = i + std::size_t(k) < s.size() && (static_cast<unsigned char>(s[i + std::size_t(k)]) >> 6) == 2;
+    if (ok) {
+      r.append(s, i, std::size_t(n) + 1);
+      i += std::size_t(n) + 1;
+    } else {
+      char b[8];
+      std::snprintf(b, sizeof b, "\\x%02x", c);
+      r += b;
+      ++i;
+    }
+  }
+  return r;
+}
+
+std::string to_hex(const std::string& s) {
+  std::string r;
+  char b[4];
+  for (unsigned char c : s) {
+    std::snprintf(b, sizeof b, "%02x", c);
+    r += b;
+  }
+  return r;
+}
+
+std::string from_hex(const std::string& h) {
+  std::string r;
+  for (std::size_t i = 0; i + 1 < h.size(); i += 2) r += char(std::strtoul(h.substr(i, 2).c_str(), nullptr, 16));
+  return r;
+}
+
+// A byte string into JSON: as it is when UTF-8, else shown escaped beside its bytes in hex.
+void put_bytes(json* j, const char* key, const std::string& v) {
+  (*j)[key] = escape_invalid_utf8(v);
+  if (!valid_utf8(v)) (*j)[std::string(key) + "_hex"] = to_hex(v);
+}
+
+std::string get_bytes(const json& j, const char* key) {
+  const std::string hex = std::string(key) + "_hex";
+  if (j.contains(hex) && j[hex].is_string()) return from_hex(j[hex].get<std::string>());
+  return j.value(key, std::string());
+}
+
+// dermis's own outputs inside a folder of scans are not scans: a batch's OUT, a capture's folder,
+// a hierarchy's.
+bool is_output_folder(const fs::path& d) {
+  std::error_code ec;
+  return fs::exists(d / ".batch.lock", ec) || (fs::exists(d / "scan.skin", ec) && fs::exists(d / "summary.json", ec)) ||
+         (fs::exists(d / "manifest.json", ec) && fs::exists(d / "feature_based.ply", ec));
+}
+
 struct Collector {
   Verb verb;
+  fs::path exclude;  // the batch's own output folder, when it lies inside a scanned one
   std::vector<Item> items;
   std::set<std::string> seen;  // sources
+  std::vector<std::string> lists;  // list files being expanded (a list that includes itself)
 
   void add(Item it) {
     if (!seen.insert(it.source).second) return;
@@ -111,7 +184,7 @@ struct Collector {
   void add_file(const fs::path& p, const std::string& relative, bool sidecars) {
     Item it;
     it.path = fs::absolute(p).lexically_normal().string();
-    it.source = it.path;
+    it.source = escape_invalid_utf8(it.path);
     it.member = "";
     it.name = relative;  // resolved into a folder name later
     struct stat st {};
@@ -125,11 +198,16 @@ struct Collector {
     in.read(head.data(), std::streamsize(head.size()));
     head.resize(std::size_t(in.gcount()));
     estimate_counts(&it, head);
-    if (sidecars) {
+    if (sidecars && verb == Verb::kHierarchy) {
       const std::string stem = (p.parent_path() / p.stem()).string();
       for (const char* ext : {".landmarks.csv", ".csv", ".pp"})
         if (fs::exists(stem + ext)) {
           it.landmarks = fs::absolute(stem + ext).lexically_normal().string();
+          struct stat ls {};
+          if (::stat(it.landmarks.c_str(), &ls) == 0) {
+            it.landmarks_size = std::uint64_t(ls.st_size);
+            it.landmarks_mtime = std::int64_t(ls.st_mtim.tv_sec) * 1000000000 + ls.st_mtim.tv_nsec;
+          }
           break;
         }
     }
@@ -137,13 +215,29 @@ struct Collector {
   }
 
   void add_folder(const fs::path& root) {
-    std::vector<fs::path> files;
+    std::vector<fs::path> files, dangling;
     std::error_code ec;
-    for (fs::recursive_directory_iterator i(root, fs::directory_options::skip_permission_denied, ec), end; i != end; i.increment(ec)) {
+    for (fs::recursive_directory_iterator i(root, fs::directory_options::skip_permission_denied | fs::directory_options::follow_directory_symlink, ec), end;
+         i != end; i.increment(ec)) {
       if (ec) throw InputError(root.string(), "", "cannot walk the folder: " + ec.message());
-      if (i->is_regular_file(ec)) files.push_back(i->path());
+      std::error_code e2;
+      if (i->is_directory(e2)) {
+        if (i.depth() >= 32 || (!exclude.empty() && fs::equivalent(i->path(), exclude, e2)) || is_output_folder(i->path())) i.disable_recursion_pending();
+        continue;
+      }
+      if (i->is_regular_file(e2)) files.push_back(i->path());
+      else if (i->is_symlink(e2) && !fs::exists(i->path(), e2)) dangling.push_back(i->path());
     }
     std::sort(files.begin(), files.end());
+    std::sort(dangling.begin(), dangling.end());
+    for (const fs::path& f : dangling) {
+      Item it;
+      it.path = fs::absolute(f).lexically_normal().string();
+      it.source = escape_invalid_utf8(it.path);
+      it.name = f.lexically_relative(root).string();
+      it.problem = "a symbolic link to " + fs::read_symlink(f, ec).string() + ", which does not exist";
+      if (is_mesh_name(it.name) || !is_ignored_name(it.name)) add(std::move(it));
+    }
     for (const fs::path& f : files) {
       const std::string rel = f.lexically_relative(root).string();
       if (is_mesh_name(rel) || !is_ignored_name(rel)) add_file(f, rel, true);
@@ -152,19 +246,22 @@ struct Collector {
 
   void add_archive(const std::string& path) {
     const std::string abs = fs::absolute(path).lexically_normal().string();
+    std::vector<Item> found;
+    std::map<std::string, ArchiveMember> landmark_members;
+    std::map<std::string, int> copies;
+    std::string head;
+    try {
     ArchiveReader ar(path);
     ArchiveMember m;
-    std::vector<Item> found;
-    std::set<std::string> landmark_members;
-    std::string head;
     while (ar.next(&m)) {
       if (!m.regular) continue;
-      if (is_landmark_name(m.name)) landmark_members.insert(m.name);
+      if (is_landmark_name(m.name)) landmark_members[m.name] = m;
+      if (++copies[m.name] > 1) continue;  // the first one names the item, which fails below
       if (!is_mesh_name(m.name) && is_ignored_name(m.name)) continue;
       Item it;
       it.path = abs;
       it.member = m.name;
-      it.source = abs + ":" + m.name;
+      it.source = escape_invalid_utf8(abs + ":" + m.name);
       it.name = m.name;
       it.size = m.size;
       it.mtime = m.mtime;
@@ -180,11 +277,28 @@ struct Collector {
       estimate_counts(&it, head);
       found.push_back(std::move(it));
     }
+    } catch (const InputError& e) {
+      // The members before the damage are items; the damage is one more, failed.
+      Item bad;
+      bad.path = abs;
+      bad.source = escape_invalid_utf8(abs);
+      bad.name = fs::path(abs).filename().string();
+      bad.problem = e.what();
+      found.push_back(std::move(bad));
+    }
     for (Item& it : found) {
+      if (it.member.empty()) {
+        add(std::move(it));
+        continue;
+      }
+      if (copies[it.member] > 1)
+        it.problem = "the archive holds " + std::to_string(copies[it.member]) + " members named " + it.member + ": which one is meant is ambiguous";
       const std::string stem = (fs::path(it.member).parent_path() / fs::path(it.member).stem()).string();
       for (const char* ext : {".landmarks.csv", ".csv", ".pp"})
-        if (landmark_members.count(stem + ext)) {
+        if (verb == Verb::kHierarchy && landmark_members.count(stem + ext)) {
           it.landmarks = stem + ext;
+          it.landmarks_size = landmark_members[stem + ext].size;
+          it.landmarks_mtime = landmark_members[stem + ext].mtime;
           break;
         }
       add(std::move(it));
@@ -192,6 +306,16 @@ struct Collector {
   }
 
   void add_list(const std::string& path) {
+    std::error_code ec;
+    const std::string canonical = fs::weakly_canonical(path, ec).string();
+    for (const std::string& open : lists)
+      if (open == canonical) throw InputError(path, "", "the list includes itself (through " + lists.back() + ")");
+    if (lists.size() >= 16) throw InputError(path, "", "lists nested more than 16 deep");
+    lists.push_back(canonical);
+    struct Pop {
+      std::vector<std::string>& l;
+      ~Pop() { l.pop_back(); }
+    } pop{lists};
     std::ifstream in(path);
     if (!in) throw InputError(path, "", std::string("cannot open the list: ") + std::strerror(errno));
     const fs::path dir = fs::absolute(path).parent_path();
@@ -203,11 +327,10 @@ struct Collector {
       line = line.substr(b);
       if (line.find('\0') != std::string::npos) throw InputError(path, "line " + std::to_string(n), "not a list of paths (a NUL byte)");
       const fs::path entry = fs::path(line).is_absolute() ? fs::path(line) : dir / line;
-      std::error_code ec;
       if (!fs::exists(entry, ec)) {
         Item it;
         it.path = fs::absolute(entry).lexically_normal().string();
-        it.source = it.path;
+        it.source = escape_invalid_utf8(it.path);
         it.name = entry.filename().string();
         it.problem = "listed in " + path + " line " + std::to_string(n) + ": no such file";
         add(std::move(it));
@@ -231,7 +354,7 @@ struct Collector {
 
 std::string sanitize(const std::string& s) {
   std::string r;
-  for (char c : s) r += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.') ? c : '_';
+  for (char c : s) r += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.' || static_cast<unsigned char>(c) >= 0x80) ? c : '_';
   while (!r.empty() && r.front() == '.') r.erase(0, 1);
   if (r.empty()) r = "scan";
   for (const char* reserved : {"logs", "slurm", "ledger.d", "ledger.jsonl", "batch.json", "summary.json", "inputs"})
@@ -274,8 +397,8 @@ std::string hash_hex(const void* data, std::size_t n) {
 
 }  // namespace
 
-std::vector<Item> collect_items(const std::vector<std::string>& scans, Verb verb) {
-  Collector c{verb, {}, {}};
+std::vector<Item> collect_items(const std::vector<std::string>& scans, Verb verb, const std::string& exclude) {
+  Collector c{verb, exclude.empty() ? fs::path() : fs::absolute(exclude).lexically_normal(), {}, {}, {}};
   for (const std::string& s : scans) c.add_argument(s, true);
   assign_names(&c.items);
   for (Item& it : c.items) it.memory_estimate = memory_estimate(verb, it.vertices, it.triangles);
@@ -292,46 +415,66 @@ std::uint64_t memory_estimate(Verb verb, std::uint64_t vertices, std::uint64_t t
 }
 
 json item_json(const Item& it) {
-  return {{"name", it.name}, {"source", it.source}, {"path", it.path}, {"member", it.member}, {"size", it.size},
-          {"mtime", it.mtime}, {"landmarks", it.landmarks}, {"problem", it.problem}, {"vertices", it.vertices},
-          {"triangles", it.triangles}, {"memory_estimate", it.memory_estimate}};
+  json j = {{"name", escape_invalid_utf8(it.name)}, {"source", it.source}};
+  put_bytes(&j, "name", it.name);
+  put_bytes(&j, "path", it.path);
+  put_bytes(&j, "member", it.member);
+  put_bytes(&j, "landmarks", it.landmarks);
+  j.update({{"size", it.size}, {"mtime", it.mtime}, {"problem", escape_invalid_utf8(it.problem)}, {"vertices", it.vertices},
+            {"triangles", it.triangles}, {"memory_estimate", it.memory_estimate}, {"landmarks_size", it.landmarks_size},
+            {"landmarks_mtime", it.landmarks_mtime}});
+  return j;
 }
 
 Item item_from_json(const json& j) {
   Item it;
-  it.name = j.at("name").get<std::string>();
+  it.name = get_bytes(j, "name");
   it.source = j.at("source").get<std::string>();
-  it.path = j.at("path").get<std::string>();
-  it.member = j.value("member", "");
+  it.path = get_bytes(j, "path");
+  it.member = get_bytes(j, "member");
   it.size = j.value("size", std::uint64_t(0));
   it.mtime = j.value("mtime", std::int64_t(0));
-  it.landmarks = j.value("landmarks", "");
+  it.landmarks = get_bytes(j, "landmarks");
   it.problem = j.value("problem", "");
   it.vertices = j.value("vertices", std::uint64_t(0));
   it.triangles = j.value("triangles", std::uint64_t(0));
   it.memory_estimate = j.value("memory_estimate", std::uint64_t(0));
+  it.landmarks_size = j.value("landmarks_size", std::uint64_t(0));
+  it.landmarks_mtime = j.value("landmarks_mtime", std::int64_t(0));
   return it;
 }
 
 json Request::to_json() const {
-  return {{"verb", batch::to_string(verb)}, {"scans", scans}, {"forwarded", forwarded}, {"generic", generic}, {"features", features}};
+  json shown = json::array(), hex = json::array();
+  bool raw = false;
+  for (const std::string& x : scans) {
+    shown.push_back(escape_invalid_utf8(x));
+    hex.push_back(to_hex(x));
+    raw = raw || !valid_utf8(x);
+  }
+  json j = {{"verb", batch::to_string(verb)}, {"scans", shown}, {"forwarded", forwarded}, {"settings", canonical}, {"generic", generic}, {"features", features}};
+  if (raw) j["scans_hex"] = hex;
+  return j;
 }
 
 Request Request::from_json(const json& j) {
   Request r;
   r.verb = parse_verb(j.at("verb").get<std::string>());
   r.scans = j.at("scans").get<std::vector<std::string>>();
+  if (j.contains("scans_hex"))
+    for (std::size_t i = 0; i < r.scans.size() && i < j["scans_hex"].size(); ++i) r.scans[i] = from_hex(j["scans_hex"][i].get<std::string>());
   r.forwarded = j.at("forwarded").get<std::vector<std::string>>();
+  if (j.contains("settings")) r.canonical = j.at("settings").get<std::vector<std::string>>();
   r.generic = j.value("generic", "");
   r.features = j.value("features", "");
   return r;
 }
 
 std::string Request::settings_hash() const {
-  json j = {{"verb", batch::to_string(verb)}, {"forwarded", forwarded}, {"version", program_version()}};
+  json j = {{"verb", batch::to_string(verb)}, {"settings", canonical.empty() ? forwarded : canonical}, {"version", program_version()}};
   if (!generic.empty()) j["generic"] = file_hash(generic);
   if (!features.empty()) j["features"] = file_hash(features);
-  const std::string s = j.dump();
+  const std::string s = j.dump(-1, ' ', false, nlohmann::detail::error_handler_t::replace);
   return hash_hex(s.data(), s.size());
 }
 

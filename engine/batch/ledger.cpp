@@ -41,7 +41,7 @@ LedgerWriter::~LedgerWriter() {
 }
 
 void LedgerWriter::append(const json& record) {
-  const std::string line = record.dump() + "\n";
+  const std::string line = record.dump(-1, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
   std::size_t done = 0;
   while (done < line.size()) {
     const ssize_t n = ::write(fd_, line.data() + done, line.size() - done);
@@ -59,13 +59,13 @@ const char* record_problem(const json& j) {
   if (!j.is_object()) return "not a JSON object";
   if (!j.contains("source") || !j["source"].is_string()) return "no source";
   if (!j.contains("status") || !j["status"].is_string()) return "no status";
-  for (const char* k : {"name", "version", "settings_hash", "hash", "message", "array", "merge"})
+  for (const char* k : {"name", "version", "settings_hash", "hash", "message", "array", "merge", "landmarks"})
     if (j.contains(k) && !j[k].is_string()) return "an entry that should be a string is not";
   for (const char* k : {"time", "seconds"})
     if (j.contains(k) && !j[k].is_number()) return "an entry that should be a number is not";
-  for (const char* k : {"size", "peak_rss"})
+  for (const char* k : {"size", "peak_rss", "landmarks_size"})
     if (j.contains(k) && !j[k].is_number_unsigned()) return "an entry that should be a count is not";
-  for (const char* k : {"mtime", "exit"})
+  for (const char* k : {"mtime", "exit", "landmarks_mtime"})
     if (j.contains(k) && !j[k].is_number_integer()) return "an entry that should be an integer is not";
   return nullptr;
 }
@@ -120,7 +120,7 @@ const char* to_string(State s) {
 }
 
 std::vector<ItemStatus> item_states(const std::vector<Item>& items, const std::vector<json>& records,
-                                    const std::string& settings_hash, bool live) {
+                                    const std::string& settings_hash, bool live, const std::string& out_dir) {
   std::map<std::string, const json*> last, last_end;
   for (const json& r : records) {
     const std::string src = r["source"].get<std::string>();
@@ -179,6 +179,17 @@ std::vector<ItemStatus> item_states(const std::vector<Item>& items, const std::v
       st.state = status == "done" ? State::kDone : State::kFailed;
       st.why = status == "done" ? "" : r.value("message", "");
     }
+    if (st.state != State::kPending && (r.value("landmarks", std::string()) != it.landmarks ||
+                                        r.value("landmarks_size", std::uint64_t(0)) != it.landmarks_size ||
+                                        r.value("landmarks_mtime", std::int64_t(0)) != it.landmarks_mtime)) {
+      st.state = State::kPending;
+      st.why = "feature points changed";
+    }
+    std::error_code ec;
+    if (st.state == State::kDone && !out_dir.empty() && !fs::is_directory(fs::path(out_dir) / it.name, ec)) {
+      st.state = State::kPending;
+      st.why = "output missing (" + (fs::path(out_dir) / it.name).string() + ")";
+    }
     out.push_back(std::move(st));
   }
   return out;
@@ -192,8 +203,10 @@ json status_json(const std::vector<ItemStatus>& states, const std::string& out_d
     failed += s.state == State::kFailed;
     pending += s.state == State::kPending;
     running += s.state == State::kRunning;
+    std::error_code e0;
+    const fs::path folder = fs::path(out_dir) / s.item.name;
     json j = {{"input", s.item.source}, {"status", to_string(s.state)}, {"message", s.why},
-              {"output", (fs::path(out_dir) / s.item.name).string()}};
+              {"output", fs::is_directory(folder, e0) ? folder.string() : std::string()}};
     if (s.state == State::kDone || s.state == State::kFailed) {
       j["exit"] = s.exit_code;
       j["seconds"] = s.seconds;

@@ -93,15 +93,17 @@ class Runner {
 
   RunReport run() {
     const auto t0 = Clock::now();
-    const std::vector<ItemStatus> before = item_states(items_, read_ledgers(s_.out_dir), settings_hash_, false);
+    const std::vector<ItemStatus> before = item_states(items_, read_ledgers(s_.out_dir), settings_hash_, false, s_.out_dir);
     std::vector<std::size_t> todo;
     RunReport rep;
     for (std::size_t i = 0; i < before.size(); ++i) {
       const State st = before[i].state;
       if (s_.rerun || st == State::kPending || (st == State::kFailed && s_.retry_failed))
         todo.push_back(i);
-      else
+      else {
         ++rep.skipped;
+        rep.skipped_failed += st == State::kFailed;
+      }
     }
     progress_state_.skipped = rep.skipped;
     progress_state_.left = todo.size();
@@ -116,7 +118,7 @@ class Runner {
     reader_.reset();
     rep.seconds = since(t0);
     if (stopping_) throw Interrupted();
-    rep.states = item_states(items_, read_ledgers(s_.out_dir), settings_hash_, false);
+    rep.states = item_states(items_, read_ledgers(s_.out_dir), settings_hash_, false, s_.out_dir);
     return rep;
   }
 
@@ -124,7 +126,8 @@ class Runner {
   json base_record(const Item& it, const char* status) const {
     return {{"source", it.source}, {"name", it.name}, {"status", status}, {"time", unix_now()},
             {"version", program_version()}, {"verb", to_string(s_.request.verb)}, {"settings", s_.request.forwarded},
-            {"settings_hash", settings_hash_}, {"size", it.size}, {"mtime", it.mtime}, {"task", s_.task},
+            {"settings_hash", settings_hash_}, {"size", it.size}, {"mtime", it.mtime}, {"landmarks", it.landmarks},
+            {"landmarks_size", it.landmarks_size}, {"landmarks_mtime", it.landmarks_mtime}, {"task", s_.task},
             {"host", host_name()}};
   }
 
@@ -203,7 +206,7 @@ class Runner {
             // The sidecar is a member too: handed over as a file beside the log, removed at the end.
             r.sidecar = (logs_ / (it.name + ".landmarks" + fs::path(it.landmarks).extension().string())).string();
             write_file_atomic(r.sidecar, member_bytes(it.path, it.landmarks));
-            args.insert(args.end(), {"--landmarks", r.sidecar});
+            args.insert(args.end(), {"--landmarks", r.sidecar, "--landmarks-name", it.path + ":" + it.landmarks});
           }
         }
       }

@@ -81,7 +81,7 @@ SlurmSubmission submit_slurm(const RunSettings& s, const SlurmSettings& slurm, c
   const json plan = {{"schema", "dermis.batch-plan/1"}, {"request", s.request.to_json()}, {"out", out_abs}, {"tasks", sub.tasks},
                      {"items", items}, {"submitted", std::time(nullptr)}};
   sub.plan = (dir / ("plan-" + st + ".json")).string();
-  write_file_atomic(sub.plan, plan.dump(1) + "\n");
+  write_file_atomic(sub.plan, plan.dump(1, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n");
   std::string script = "#!/bin/sh\n#SBATCH --job-name=dermis-batch\n";
   script += "#SBATCH --array=0-" + std::to_string(sub.tasks - 1) + "%" + std::to_string(limit) + "\n";
   script += "#SBATCH --output=" + (dir / "%A_%a.out").string() + "\n";
@@ -178,14 +178,14 @@ json merge_ledgers_of(const std::string& out_dir) {
     }
   }
   std::string text;
-  for (const json& r : records) text += r.dump() + "\n";
+  for (const json& r : records) text += r.dump(-1, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
   write_file_atomic((out / "ledger.jsonl").string(), text);
   for (fs::directory_iterator i(out / "ledger.d", ec), end; !ec && i != end; i.increment(ec))
     if (i->path().extension() == ".jsonl") fs::remove(i->path(), ec);
   const Request req = Request::from_json(read_json((out / "batch.json").string()).at("request"));
-  const std::vector<Item> all = collect_items(req.scans, req.verb);
-  json status = status_json(item_states(all, read_ledgers(out_dir), req.settings_hash(), false), out_dir);
-  write_file_atomic((out / "summary.json").string(), status.dump(1) + "\n");
+  const std::vector<Item> all = collect_items(req.scans, req.verb, out_dir);
+  json status = status_json(item_states(all, read_ledgers(out_dir), req.settings_hash(), false, out_dir), out_dir);
+  write_file_atomic((out / "summary.json").string(), status.dump(1, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n");
   return status;
 }
 }  // namespace

@@ -8,10 +8,13 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <csignal>
 #include <iostream>
+#include <set>
 
 #include "engine/batch/batch.hpp"
 #include "engine/cli/verbs.hpp"
+#include "engine/process/signals.hpp"
 #include "formats/atomic_file.hpp"
 #include "formats/error.hpp"
 #include "formats/interrupt.hpp"
@@ -122,13 +125,13 @@ struct BatchOptions {
 
 // The run of `batch capture` / `batch hierarchy`.
 int run_batch(batch::Verb verb, const std::vector<std::string>& raw) {
-  CLI::App b{std::string("dermis batch ") + batch::to_string(verb)};
+  CLI::App b{std::string("dermis batch ") + batch::to_string(verb) + ": the verb over many scans (dermis batch --help)", std::string("dermis batch ") + batch::to_string(verb)};
   BatchOptions o;
   Common common;
   b.add_option("scans", o.scans, "Scans: files, folders, list files, archives")->required();
   b.add_option("-o,--output", o.out, "Output folder (OUT/<item>/ per scan, OUT/ledger.jsonl)")->required();
   b.add_option("--jobs", o.jobs, "Items at once (default: the machine's cores; each item then gets cores / jobs threads)")->check(CLI::Range(1, 1024));
-  b.add_option("--memory-limit", o.memory_limit, "Bytes the running items' estimates (from each scan's header) may add up to (default: half of RAM); an item above it runs alone");
+  b.add_option("--memory-budget", o.memory_limit, "Bytes (K, M, G) the running items' estimated peaks (from each scan's header) may add up to (default: half of RAM); an item above it runs alone. (--memory-limit is the item verb's own, forwarded)");
   b.add_flag("--retry-failed", o.retry_failed, "Run the items that failed again");
   b.add_flag("--rerun", o.rerun, "Run every item again");
   b.add_flag("--slurm", o.slurm, "Submit the pending items as a Slurm job array (sbatch) and a merge job after it");
@@ -190,6 +193,24 @@ int run_batch(batch::Verb verb, const std::vector<std::string>& raw) {
 
   batch::RunSettings rs;
   rs.request.verb = verb;
+  for (const CLI::Option* opt : item.get_options()) {
+    if (opt->get_lnames().empty()) continue;  // the positional scan
+    const std::string name = "--" + opt->get_lnames().front();
+    if (name == "--output" || name == "--input-name" || name == "--threads" || name == "--json" || name == "--quiet" || name == "--help" ||
+        name == "--landmarks" || name == "--landmarks-name" || name == "--generic" || name == "--features")
+      continue;
+    std::vector<std::string> values = opt->count() ? opt->results() : std::vector<std::string>{opt->get_default_str()};
+    if (opt->get_type_size() == 0) values = {opt->count() ? "true" : "false"};  // a flag
+    std::string v;
+    for (std::string x : values) {
+      char* end = nullptr;
+      const double d = std::strtod(x.c_str(), &end);
+      if (!x.empty() && end && *end == '\0') x = format_number("%.17g", d);
+      v += (v.empty() ? "" : " ") + x;
+    }
+    rs.request.canonical.push_back(name + "=" + v);
+  }
+  std::sort(rs.request.canonical.begin(), rs.request.canonical.end());
   for (const std::string& s : o.scans) rs.request.scans.push_back(fs::absolute(s).lexically_normal().string());
   rs.request.forwarded = forwarded;
   if (!o.generic.empty()) rs.request.generic = fs::absolute(o.generic).lexically_normal().string();
@@ -205,13 +226,32 @@ int run_batch(batch::Verb verb, const std::vector<std::string>& raw) {
   std::error_code ec;
   if (fs::exists(o.out, ec) && !fs::is_directory(o.out, ec)) throw WriteError("cannot write the batch to " + o.out + ": it is a file");
   OutLock lock(o.out, true);
-  const std::vector<batch::Item> items = batch::collect_items(rs.request.scans, verb);
+  {  // an OUT of another batch is not taken over: its items would be forgotten, or overwritten
+    const std::string desc = (fs::path(o.out) / "batch.json").string();
+    std::ifstream in(desc);
+    const json old = in ? json::parse(in, nullptr, false) : json();
+    if (old.is_object() && old.contains("request") && old["request"].is_object()) {
+      const json& r = old["request"];
+      std::vector<std::string> missing;
+      if (r.value("verb", std::string()) != batch::to_string(verb))
+        throw SettingsError("-o", o.out + " holds a batch " + r.value("verb", std::string("?")) + "; give another -o");
+      if (r.contains("scans") && r["scans"].is_array())
+        for (const json& sc : r["scans"])
+          if (sc.is_string() && std::find(rs.request.scans.begin(), rs.request.scans.end(), sc.get<std::string>()) == rs.request.scans.end())
+            missing.push_back(sc.get<std::string>());
+      if (!missing.empty())
+        throw SettingsError("-o", o.out + " holds the batch of other scans (" + missing.front() + (missing.size() > 1 ? ", ..." : "") +
+                                      "): give them again to resume it (more may be added), or another -o");
+    }
+  }
+  const std::vector<batch::Item> items = batch::collect_items(rs.request.scans, verb, o.out);
+  if (items.empty()) throw InputError(o.scans.front(), "", "no scans found (.ply .obj .stl .drc, in folders, lists or archives)");
   write_file_atomic((fs::path(o.out) / "batch.json").string(),
-                    json({{"schema", "dermis.batch-request/1"}, {"request", rs.request.to_json()}, {"items", items.size()}}).dump(1) + "\n");
+                    json({{"schema", "dermis.batch-request/1"}, {"request", rs.request.to_json()}, {"items", items.size()}}).dump(1, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n");
 
   if (o.slurm) {
     std::vector<batch::Item> pending;
-    for (const batch::ItemStatus& s : batch::item_states(items, batch::read_ledgers(o.out), rs.request.settings_hash(), false))
+    for (const batch::ItemStatus& s : batch::item_states(items, batch::read_ledgers(o.out), rs.request.settings_hash(), false, o.out))
       if (o.rerun || s.state == State::kPending || (s.state == State::kFailed && o.retry_failed)) pending.push_back(s.item);
     const batch::SlurmSubmission sub = batch::submit_slurm(rs, o.sl, pending);
     json j = {{"schema", "dermis.batch-submit/1"}, {"out", o.out}, {"items", sub.items}, {"tasks", sub.tasks},
@@ -234,13 +274,24 @@ int run_batch(batch::Verb verb, const std::vector<std::string>& raw) {
     if (tty) std::cerr << "\r\033[K" << line << (p.left ? "" : "\n") << std::flush;
     else std::cerr << line << " (" << p.last << ")\n";
   };
-  const batch::RunReport rep = batch::run_items(rs, items, progress);
+  batch::RunReport rep;
+  try {
+    rep = batch::run_items(rs, items, progress);
+  } catch (const Interrupted&) {
+    const json st = batch::status_json(batch::item_states(items, batch::read_ledgers(o.out), rs.request.settings_hash(), false, o.out), o.out);
+    std::cerr << "\ndermis: batch interrupted: " << human_status(st, false)
+              << "dermis: the items in flight were stopped; the next run of the same command resumes (dermis batch status " << o.out << ")\n";
+    return interrupt_signal() == SIGTERM ? 128 + SIGTERM : 130;
+  }
   json st = batch::status_json(rep.states, o.out);
   st["ran"] = rep.ran;
   st["skipped"] = rep.skipped;
   st["seconds"] = rep.seconds;
-  emit(common, st, "batch " + std::string(batch::to_string(verb)) + " in " + o.out + ": ran " + std::to_string(rep.ran) + ", skipped " +
-                       std::to_string(rep.skipped) + " (done before) in " + format_number("%.2f", rep.seconds) + " s; " + human_status(st, false));
+  const std::size_t skipped_done = rep.skipped - rep.skipped_failed;
+  emit(common, st, "batch " + std::string(batch::to_string(verb)) + " in " + o.out + ": ran " + std::to_string(rep.ran) + " in " +
+                       format_number("%.2f", rep.seconds) + " s, skipped " + std::to_string(skipped_done) + " done before" +
+                       (rep.skipped_failed ? " and " + std::to_string(rep.skipped_failed) + " failed before (--retry-failed runs them)" : "") + "; " +
+                       human_status(st, false));
   return status_code(st);
 }
 
@@ -260,9 +311,30 @@ int run_status(const std::vector<std::string>& raw) {
   } catch (const json::exception& e) {
     throw InputError(desc_path, "", std::string("not a batch description: ") + e.what());
   }
-  const std::vector<batch::Item> items = batch::collect_items(req.scans, req.verb);
+  const std::vector<json> records = batch::read_ledgers(out);
+  std::vector<batch::Item> items;
+  try {
+    items = batch::collect_items(req.scans, req.verb, out);
+  } catch (const InputError& e) {
+    // The inputs are gone (or unreadable): the ledger's own account of its items.
+    std::cerr << "dermis: note: " << e.what() << "; the items below are the ledger's, their inputs unchecked\n";
+    std::set<std::string> seen;
+    for (auto r = records.rbegin(); r != records.rend(); ++r) {
+      const std::string src = (*r)["source"].get<std::string>();
+      if (!seen.insert(src).second) continue;
+      batch::Item it;
+      it.source = src;
+      it.name = r->value("name", std::string("?"));
+      it.size = r->value("size", std::uint64_t(0));
+      it.mtime = r->value("mtime", std::int64_t(0));
+      it.landmarks = r->value("landmarks", std::string());
+      it.landmarks_size = r->value("landmarks_size", std::uint64_t(0));
+      it.landmarks_mtime = r->value("landmarks_mtime", std::int64_t(0));
+      items.insert(items.begin(), it);
+    }
+  }
   const bool live = batch_running(out) || batch::slurm_jobs_active(out);
-  const json st = batch::status_json(batch::item_states(items, batch::read_ledgers(out), req.settings_hash(), live), out);
+  const json st = batch::status_json(batch::item_states(items, records, req.settings_hash(), live, out), out);
   emit(common, st, human_status(st, true));
   return status_code(st);
 }

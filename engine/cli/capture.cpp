@@ -53,7 +53,7 @@ Run attach_capture(CLI::App* app, Common& common) {
            {"skin", parameterize_json(shown, rep.parameterize)},
            {"seconds", {{"read", t_read}, {"simplify", rep.seconds_simplify}, {"parameterize", rep.parameterize.seconds_total},
                         {"total", t_read + rep.seconds_total}}}};
-      return j.dump(2) + "\n";
+      return j.dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
     });
     bar.done();
     emit(common, j, "control: " + std::to_string(r.simplify.output_triangles) + " triangles (" +

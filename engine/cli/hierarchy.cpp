@@ -17,7 +17,7 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
     std::string projection = "cylindrical", rbf = "positions", fallback = "nearest";
     std::vector<double> up, forward;
     double min_coverage = 0.99;
-    std::string input_name;
+    std::string input_name, landmarks_name;
   };
   auto o = std::make_shared<Options>();
   HierarchySettings& cfg = o->hs;
@@ -39,6 +39,7 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
   app->add_option("--skin-fallback", o->fallback, "After the retries: nearest or none (parameterize --fallback)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
   add_min_coverage(app, &o->min_coverage);
   add_input_name(app, &o->input_name);
+  app->add_option("--landmarks-name", o->landmarks_name, "What the manifest calls the --landmarks file (dermis batch hands archive members over as temporary files)");
   add_common(app, common);
   return [o, &common] {
     HierarchySettings& hs = o->hs;
@@ -49,6 +50,7 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
       hs.scan_path = o->input_name;
       hs.scan_mesh = &scan;
     }
+    hs.landmarks_name = o->landmarks_name;
     hs.high_from_low = o->low4;
     hs.skin_fallback = o->fallback == "nearest";
     hs.projection = o->projection == "normal" ? ProjectionMode::kVertexNormal : ProjectionMode::kCylindrical;
@@ -67,9 +69,11 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
     j["manifest"] = r.manifest_path;
     const auto f = [](const char* format, double v) { return format_number(format, v); };
     emit(common, j, "hierarchy in " + hs.out_dir + ": level-to-scan RMS low " + f("%.3e", r.low_rms) + ", medium " +
-                        f("%.3e", r.medium_rms) + ", high " + f("%.3e", r.high_rms) + " of the diagonal; skins cover " +
-                        f("%.4f", 100 * r.skin_coverage[0]) + " / " + f("%.4f", 100 * r.skin_coverage[1]) + " / " +
-                        f("%.4f", 100 * r.skin_coverage[2]) + " %; " + f("%.2f", r.seconds) + " s\n");
+                        f("%.3e", r.medium_rms) + ", high " + f("%.3e", r.high_rms) + " of the diagonal; " +
+                        (hs.skins ? "skins cover " + f("%.4f", 100 * r.skin_coverage[0]) + " / " + f("%.4f", 100 * r.skin_coverage[1]) + " / " +
+                                        f("%.4f", 100 * r.skin_coverage[2]) + " %; "
+                                  : std::string("no skins (--no-skins); ")) +
+                        f("%.2f", r.seconds) + " s\n");
     int code = 0;
     if (hs.skins) {
       const char* names[3] = {"D_O-L", "D_O-M", "D_O-H"};

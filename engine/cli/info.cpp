@@ -17,7 +17,7 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   std::uint64_t vchunks = 0, tchunks = 0;
   while (reader.next(&c)) (c.type == SkinChunk::Type::kVertices ? vchunks : tchunks)++;
   *human = "dermis skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + ", " + std::to_string(reader.file_size()) +
-           " bytes, all " + std::to_string(vchunks + tchunks) + " chunks verified\n" + header_json(h).dump(2) + "\n";
+           " bytes, all " + std::to_string(vchunks + tchunks) + " chunks verified\n" + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
   return {{"schema", "dermis.info/1"}, {"file", path}, {"kind", "skin"}, {"bytes", reader.file_size()},
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
@@ -63,7 +63,7 @@ Run attach_info(CLI::App* app, Common& common) {
     json j = {{"schema", "dermis.info/1"}, {"file", in}, {"kind", "mesh"}, {"subject_vertices", s.vertices},
               {"subject_triangles", s.triangles}, {"stats", mesh_stats_json(s)}, {"seconds", {{"total", since(t0)}}},
               {"threads", thread_count()}};
-    emit(common, j, mesh_stats_json(s).dump(2) + "\n");
+    emit(common, j, mesh_stats_json(s).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n");
     return 0;
   };
 }

@@ -87,6 +87,7 @@ int main(int argc, char** argv) {
     for (const auto& [sub, run] : runs)
       if (sub->parsed()) {
         const int code = run();
+        if (code == 130 || code == 128 + SIGTERM) return code;  // a verb that reported its own interruption (batch)
         throw_if_interrupted();  // a verb with no output file (compare, info) ends here
         return code;
       }

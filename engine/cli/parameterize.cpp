@@ -2,6 +2,7 @@
 #include "engine/cli/verbs.hpp"
 #include "engine/process/progress.hpp"
 #include "engine/skin/parameterize.hpp"
+#include "formats/error.hpp"
 #include "formats/text.hpp"
 
 namespace dermis::cli {
@@ -56,13 +57,13 @@ void add_parameterize_options(CLI::App* app, ParameterizeOptions* o) {
   app->add_option("--subdivide-control", cfg.subdivide_levels, "Loop-subdivide the control N times first (thesis 4.3.2)")->check(CLI::Range(0, 6));
   app->add_option("--normals", o->normals, "Vertex normals: equal (thesis: equal-weight face average) or angle")->check(CLI::IsMember({"equal", "angle"}));
   app->add_option("--direction", o->direction, "Offset direction for the error heuristic and the default rebuild: exact (the exact inverse of the parallel-triangle mapping, sum w_i N_i / (N_i . n)) or thesis (eq. 4.5, V = P + d N_P / |N_P|)")->capture_default_str()->check(CLI::IsMember({"thesis", "exact"}));
-  app->add_option("--expansion", cfg.expansion, "Bounding-box expansion e, absolute (default: --expansion-edges x mean control edge)");
-  app->add_option("--expansion-edges", cfg.expansion_edges, "e relative to the mean edge length of the control before subdivision")->capture_default_str();
+  app->add_option("--expansion", cfg.expansion, "Bounding-box expansion e, absolute (default: --expansion-edges x mean control edge)")->check(finite_positive());
+  app->add_option("--expansion-edges", cfg.expansion_edges, "e relative to the mean edge length of the control before subdivision")->capture_default_str()->check(finite_positive());
   app->add_option("--expansion-retries", cfg.expansion_retries, "Search again with 2e, 4e, ... for vertices the search with e leaves unmapped")->check(CLI::Range(0, 8))->capture_default_str();
-  app->add_option("--alpha", cfg.alpha, "Lower bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
-  app->add_option("--beta", cfg.beta, "Upper bound of accepted u, v, u+v (Table 4.2)")->capture_default_str();
-  app->add_option("--max-d", cfg.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)");
-  app->add_option("--max-error", cfg.max_error_relative, "Reconstruction-error threshold relative to the control's bbox diagonal")->capture_default_str();
+  app->add_option("--alpha", cfg.alpha, "Lower bound of accepted u, v, u+v (Table 4.2; below --beta)")->capture_default_str()->check(finite_in(-10, 10));
+  app->add_option("--beta", cfg.beta, "Upper bound of accepted u, v, u+v (Table 4.2; above --alpha)")->capture_default_str()->check(finite_in(-10, 10));
+  app->add_option("--max-d", cfg.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)")->check(finite_positive());
+  app->add_option("--max-error", cfg.max_error_relative, "Reconstruction-error threshold relative to the control's bbox diagonal")->capture_default_str()->check(finite_positive());
   app->add_option("--fallback-after", cfg.fallback_after, "The fallback runs after the retry with 2^N e (0: after the search with e); later retries follow it")->check(CLI::Range(0, 8))->capture_default_str();
   app->add_option("--fallback", o->fallback, "After the retries: nearest (the subdivided triangles of the control's nearest triangle and its neighbours, through the same heuristics: every vertex mapped) or none (the thesis: vertices no search maps stay holes)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
   app->add_option("--search", o->search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();
@@ -74,6 +75,7 @@ void add_parameterize_options(CLI::App* app, ParameterizeOptions* o) {
 
 void resolve_parameterize_options(ParameterizeOptions* o) {
   ParameterizeSettings& ps = o->ps;
+  if (!(ps.alpha < ps.beta)) throw SettingsError("--alpha", "--alpha " + format_number("%g", ps.alpha) + " must be below --beta " + format_number("%g", ps.beta));
   ps.normals = parse_normals(o->normals);
   ps.direction = parse_direction(o->direction);
   ps.nearest_fallback = o->fallback == "nearest";

@@ -1,8 +1,10 @@
 // The flags, output checks and JSON blocks the verbs share.
 #include "engine/cli/verb.hpp"
 
+#include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cerrno>
 #include <csignal>
@@ -69,10 +71,36 @@ void add_min_coverage(CLI::App* app, double* minimum) {
 void emit(const Common& c, const json& j, const std::string& human) {
   throw_if_interrupted();  // an interrupted run reports nothing
   if (!c.quiet && !human.empty()) std::cout << human;
-  if (c.json) std::cout << j.dump() << std::endl;
+  if (c.json) std::cout << j.dump(-1, ' ', false, nlohmann::detail::error_handler_t::replace) << std::endl;
 }
 
-int thread_count() { return tbb::this_task_arena::max_concurrency(); }
+int thread_count() {
+  return std::min(tbb::this_task_arena::max_concurrency(),
+                  static_cast<int>(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
+}
+
+CLI::Validator finite_positive() {
+  return CLI::Validator(
+      [](std::string& s) {
+        char* end = nullptr;
+        const double v = std::strtod(s.c_str(), &end);
+        if (s.empty() || !end || *end != '\0' || !std::isfinite(v) || !(v > 0)) return std::string("must be a finite number above 0, not " + s);
+        return std::string();
+      },
+      "POSITIVE");
+}
+
+CLI::Validator finite_in(double lo, double hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& s) {
+        char* end = nullptr;
+        const double v = std::strtod(s.c_str(), &end);
+        if (s.empty() || !end || *end != '\0' || !std::isfinite(v) || v < lo || v > hi)
+          return "must be a finite number in [" + format_number("%g", lo) + ", " + format_number("%g", hi) + "], not " + s;
+        return std::string();
+      },
+      "[" + format_number("%g", lo) + " - " + format_number("%g", hi) + "]");
+}
 
 namespace {
 

@@ -29,6 +29,9 @@ int coverage_verdict(const char* what, double coverage, double minimum);
 // the scan leaves most vertices to the fallback).
 int searched_coverage_verdict(double searched, double coverage, double minimum);
 void add_min_coverage(CLI::App* app, double* minimum);
+// Validators that, unlike CLI::Range, refuse NaN and infinities.
+CLI::Validator finite_positive();
+CLI::Validator finite_in(double lo, double hi);
 // "512M", "2G", "65536", "1.5G": bytes (K, M, G, T: powers of 1024); SettingsError naming `flag` otherwise.
 std::uint64_t parse_bytes(const char* flag, const std::string& text);
 

@@ -77,7 +77,7 @@ json settings_json(const HierarchySettings& s) {
   namespace fs = std::filesystem;
   return {{"generic", fs::absolute(s.generic_path).lexically_normal().string()},
           {"features", fs::absolute(s.features_path).lexically_normal().string()},
-          {"landmarks", s.landmarks_path.empty() ? std::string("derived") : fs::absolute(s.landmarks_path).lexically_normal().string()},
+          {"landmarks", s.landmarks_path.empty() ? std::string("derived") : !s.landmarks_name.empty() ? s.landmarks_name : fs::absolute(s.landmarks_path).lexically_normal().string()},
           {"rbf", s.rbf == RbfMode::kPositions ? "positions" : "displacements"},
           {"projection", s.projection == ProjectionMode::kCylindrical ? "cylindrical" : "normal"},
           {"high_from", s.high_from_low ? "low x4" : "medium x2"}, {"max_displacement", s.max_displacement},
@@ -232,7 +232,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
                    {"recomposition_exact", exact}, {"distances", distances}, {"seconds", steps}};
   rep.seconds = since(t_start);
   manifest["seconds"]["total"] = rep.seconds;
-  write_file_atomic(path("manifest.json"), manifest.dump(2) + "\n");
+  write_file_atomic(path("manifest.json"), manifest.dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n");
   folder.commit();
   rep.manifest_path = (fs::path(s.out_dir) / "manifest.json").string();
   return rep;

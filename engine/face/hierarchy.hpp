@@ -25,6 +25,7 @@ struct HierarchySettings {
   std::string scan_path, landmarks_path, generic_path, features_path, out_dir;
   // The scan in memory (validated; scan_path still names it), instead of reading scan_path.
   const TriangleMesh* scan_mesh = nullptr;
+  std::string landmarks_name;  // what the manifest calls landmarks_path (empty: its absolute path)
   // No landmarks_path: the scan's feature points are derived from the generic model first
   // (engine/face/landmarks.hpp) and written to OUT/landmarks.csv.
   bool high_from_low = false;

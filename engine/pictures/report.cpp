@@ -64,7 +64,7 @@ std::string num(double v, const char* f = "%.4g") { return format_number(f, v); 
 std::string cell(const json& v) {
   if (v.is_number_float()) return num(v.get<double>());
   if (v.is_string()) return esc(v.get<std::string>());
-  return esc(v.dump());
+  return esc(v.dump(-1, ' ', false, nlohmann::detail::error_handler_t::replace));
 }
 
 class Page {

@@ -25,6 +25,9 @@ CaptureReport capture(const CaptureSettings& s, const std::function<std::string(
   ss.target_triangles = r.target_triangles;
   const TriangleMesh control = simplify_mesh(scan, ss, &r.simplify);
   r.seconds_simplify = since(t1);
+  if (control.triangle_count() == 0)
+    throw InputError(s.scan_name, "", "simplified to a control without triangles (" + std::to_string(scan.triangle_count()) +
+                                          " triangles, a target of " + std::to_string(r.target_triangles) + "): give a larger --fraction or --triangles");
   write_mesh(folder.path("control.ply"), control, "dermis capture: control");
 
   ParameterizeSettings ps = s.parameterize;

@@ -75,7 +75,7 @@ inline void read_as(const std::string& target, std::string_view bytes) {
       it.member = it.source.size() % 2 ? "member.ply" : "";
       items.push_back(it);
     }
-    for (bool live : {false, true}) (void)batch::status_json(batch::item_states(items, records, "0123", live), "out");
+    for (bool live : {false, true}) (void)batch::status_json(batch::item_states(items, records, "0123", live, ""), "out");
   }
 }
 
