@@ -100,6 +100,7 @@ add_library(dermis_engine
   engine/face/refine.cpp
   engine/face/detail.cpp
   engine/face/hierarchy.cpp
+  engine/face/applications.cpp
   engine/pictures/render.cpp
   engine/pictures/preview.cpp
   engine/pictures/report.cpp

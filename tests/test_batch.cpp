@@ -462,3 +462,40 @@ TEST_CASE("batch hierarchy: changed feature points beside a scan make it pending
   CHECK(st["items"][0]["message"] == "feature points changed");
   CHECK(last_json(run_dermis(run))["ran"] == 1);
 }
+
+TEST_CASE("batch merge: items a dead Slurm task left unfinished are recorded failed, the task ledgers become one", "[batch][slurm]") {
+  TempDir t;
+  small_folder(t.path("scans"));
+  const std::string out = t.path("out");
+  batch::Request req;
+  req.verb = batch::Verb::kCapture;
+  req.scans = {t.path("scans")};
+  const std::vector<batch::Item> items = batch::collect_items(req.scans, req.verb, out);
+  REQUIRE(items.size() == 3);
+  fs::create_directories(out + "/slurm");
+  fs::create_directories(out + "/ledger.d");
+  write_file(out + "/batch.json", batch::json({{"request", req.to_json()}}).dump());
+  batch::json plan_items = batch::json::array();
+  for (const batch::Item& it : items) plan_items.push_back(batch::item_json(it));
+  write_file(out + "/slurm/plan-test.json", batch::json({{"request", req.to_json()}, {"tasks", 2}, {"items", plan_items}, {"submitted", 1.0}}).dump());
+  const auto record = [&](const batch::Item& it, const char* status, double time) {
+    return batch::json({{"source", it.source}, {"name", it.name}, {"status", status}, {"time", time}, {"version", batch::program_version()},
+                        {"settings_hash", req.settings_hash()}, {"size", it.size}, {"mtime", it.mtime}, {"exit", 0}, {"landmarks", ""},
+                        {"landmarks_size", 0}, {"landmarks_mtime", 0}});
+  };
+  {
+    batch::LedgerWriter task0(out + "/ledger.d/7_0.jsonl");
+    task0.append(record(items[0], "running", 2.0));
+    task0.append(record(items[0], "done", 3.0));
+    task0.append(record(items[2], "running", 4.0));  // then the task was killed
+  }  // task 1 (items[1]) never started
+  fs::create_directories(out + "/" + items[0].name);
+  const batch::json st = batch::merge_ledgers(out);
+  CHECK(st["done"] == 1);
+  CHECK(st["failed"] == 2);
+  for (const auto& it : st["items"])
+    if (it["status"] == "failed") CHECK_THAT(it["message"].get<std::string>(), Catch::Contains("Slurm task") && Catch::Contains("ended before"));
+  CHECK(fs::is_empty(out + "/ledger.d"));
+  CHECK(batch::read_ledger(out + "/ledger.jsonl").size() == 5);
+  CHECK(exists(out + "/summary.json"));
+}

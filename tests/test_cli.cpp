@@ -99,7 +99,8 @@ TEST_CASE("CLI: every verb has --help - usage errors exit 2", "[cli]") {
   // a line here, or one dropped from it, fails.
   const std::set<std::string> documented = {"simplify",  "subdivide", "parameterize", "reconstruct", "compare",   "info",
                                             "fit",       "refine",    "preview",      "report",      "landmarks", "hierarchy",
-                                            "detail",    "recompose", "transform",    "generate",    "capture",   "batch"};
+                                            "detail",    "recompose", "transform",    "generate",    "capture",   "batch",
+                                            "transfer",  "average",   "exaggerate",   "exaggerate-detail"};
   const RunResult top = run_dermis({"--help"});
   REQUIRE(top.exit_code == 0);
   std::set<std::string> listed;
@@ -121,7 +122,7 @@ TEST_CASE("CLI: every verb has --help - usage errors exit 2", "[cli]") {
     }
   }
   CHECK(listed == documented);
-  CHECK(listed.size() == 18);
+  CHECK(listed.size() == 22);
   for (const std::string& verb : listed) {
     const RunResult r = run_dermis({verb, "--help"});
     INFO(verb);

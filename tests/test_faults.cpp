@@ -246,3 +246,58 @@ TEST_CASE("faults: an input truncated by another process while it is read exits 
   CHECK_THAT(log, Catch::Contains(big.scan));
   CHECK(entries(out).empty());
 }
+
+TEST_CASE("faults: SIGKILL at any moment of every other writing verb leaves the complete output or none, and at most its .part", "[faults][kill]") {
+  TempDir t;
+  const BigScan big(t);
+  const std::string ict = shared_scan("ict_face_identity000"), lm = shared_landmarks("ict_face_identity000");
+  const std::string h = t.path("h");
+  REQUIRE(run_dermis({"hierarchy", ict, "--landmarks", lm, "--generic", generic_mesh(), "--features", generic_features(), "--no-skins", "-o", h}).exit_code == 0);
+  const std::string k = t.path("k");
+  fs::create_directories(k);
+  struct Case {
+    std::string out;
+    std::vector<std::string> args;
+  };
+  const std::vector<Case> cases = {
+      {k + "/s.ply", {"simplify", big.scan, "--triangles", "5000", "-o", k + "/s.ply"}},
+      {k + "/t.drc", {"transform", big.scan, "--scale", "2", "-o", k + "/t.drc"}},
+      {k + "/g.ply", {"generate", "--triangles", "20000000", "-o", k + "/g.ply"}},
+      {k + "/p.png", {"preview", big.scan, "-o", k + "/p.png", "--size", "1600x1200"}},
+      {k + "/d.detail", {"detail", h + "/medium.ply", h + "/preliminary_medium.ply", "-o", k + "/d.detail"}},
+      {k + "/rc.ply", {"recompose", h + "/preliminary_medium.ply", h + "/D_M-L.detail", "-o", k + "/rc.ply"}},
+      {k + "/fb.ply", {"fit", ict, "--landmarks", lm, "--generic", generic_mesh(), "--features", generic_features(), "-o", k + "/fb.ply"}},
+      {k + "/low.ply", {"refine", h + "/preliminary_low.ply", "--scan", ict, "--landmarks", h + "/feature_points_on_model.csv", "-o", k + "/low.ply"}},
+      {k + "/lm.csv", {"landmarks", ict, "--generic", generic_mesh(), "--features", generic_features(), "-o", k + "/lm.csv"}},
+  };
+  for (const Case& c : cases) {
+    INFO(c.args[0]);
+    const pid_t pid = spawn(c.args, t.path("log"));
+    int status = 0;
+    bool exited = false;
+    const auto t0 = std::chrono::steady_clock::now();
+    wait_until(pid, [&] { return has_part(k) || std::chrono::steady_clock::now() - t0 > std::chrono::milliseconds(150); }, 60, &status, &exited);
+    if (!exited) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+    }
+    if (WIFEXITED(status)) {  // it finished first: the whole output
+      CHECK(WEXITSTATUS(status) == 0);
+      CHECK(fs::exists(c.out));
+      CHECK_FALSE(has_part(k));
+    } else {  // killed: no output, at most its .part, removed by the next run
+      CHECK_FALSE(fs::exists(c.out));
+      bool part = false;
+      for (const std::string& e : entries(k)) {
+        CHECK(e.find(".part-" + std::to_string(pid)) != std::string::npos);
+        part = true;
+      }
+      const RunResult again = run_dermis(c.args);
+      CHECK(again.exit_code == 0);
+      if (part) CHECK_THAT(again.err, Catch::Contains("removed"));
+      CHECK(fs::exists(c.out));
+      CHECK_FALSE(has_part(k));
+    }
+    fs::remove_all(c.out);
+  }
+}

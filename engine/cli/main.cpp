@@ -40,6 +40,10 @@ const Verb kVerbs[] = {
     {"detail", "Skin detail: offsets refined - preliminary (thesis eq. 3.10, 3.11)", attach_detail},
     {"recompose", "Preliminary model + skin detail (thesis eq. 3.12)", attach_recompose},
     {"transform", "Scale, then rotate (degrees about x, y, z), both about the origin, then translate a mesh: an edited control", attach_transform},
+    {"transfer", "3D skin transfer: one face's skin rebuilt on another's level model (thesis 5.1: aging, rejuvenation, resolution)", attach_transfer},
+    {"average", "Center face of hierarchies, level by level, and their center details (thesis 5.2.1, 5.3.1)", attach_average},
+    {"exaggerate", "Shape exaggeration against a center face, then the scan rebuilt from its 3D skin (thesis 5.2)", attach_exaggerate},
+    {"exaggerate-detail", "Skin detail exaggeration against a center detail, recomposed (thesis 5.3)", attach_exaggerate_detail},
     {"batch", "capture or hierarchy over many scans (folders, lists, archives): resumable ledger, --jobs, Slurm arrays", attach_batch},
     {"generate", "Write a procedural scan-like surface (for demos and derived benchmarks)", attach_generate},
 };

@@ -27,6 +27,10 @@ Run attach_transform(CLI::App* app, Common& common);
 Run attach_generate(CLI::App* app, Common& common);
 Run attach_capture(CLI::App* app, Common& common);
 Run attach_batch(CLI::App* app, Common& common);
+Run attach_transfer(CLI::App* app, Common& common);
+Run attach_average(CLI::App* app, Common& common);
+Run attach_exaggerate(CLI::App* app, Common& common);
+Run attach_exaggerate_detail(CLI::App* app, Common& common);
 
 // The options parameterize shares with capture (and batch capture forwards): all but the paths.
 struct ParameterizeOptions {

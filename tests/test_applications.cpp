@@ -1,0 +1,161 @@
+// Chapter 5 on real faces: 3D skin transfer, the center face, shape and detail exaggeration.
+#include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+
+#include "engine/face/applications.hpp"
+#include "engine/face/detail.hpp"
+#include "engine/face/hierarchy.hpp"
+#include "engine/spatial/compare.hpp"
+#include "formats/mesh_io.hpp"
+#include "support.hpp"
+
+using namespace dermis;
+using namespace dermis::test;
+namespace fs = std::filesystem;
+
+namespace {
+
+double mean_distance(const TriangleMesh& a, const TriangleMesh& b) { return compare_meshes(a, b).a_to_b.mean(); }
+
+}  // namespace
+
+TEST_CASE("applications on hierarchy with 3D skins: transfer between ICT identities, center face, shape and detail exaggeration", "[applications][skins]") {
+  TempDir t;
+  const std::string a = t.path("A"), b = t.path("B");
+  build_hierarchy(face_hierarchy(shared_scan("ict_face_identity000"), shared_landmarks("ict_face_identity000"), a));
+  build_hierarchy(face_hierarchy(shared_scan("ict_face_identity001"), shared_landmarks("ict_face_identity001"), b));
+  const TriangleMesh scan_a = read_mesh(shared_scan("ict_face_identity000"));
+  const TriangleMesh high_a = read_mesh(a + "/high.ply"), high_b = read_mesh(b + "/high.ply");
+
+  SECTION("transfer (5.1): A's skin on B's shape has A's triangles and lies on B, far from A; onto A itself it gives A's scan back") {
+    TransferSettings ts;
+    ts.skin_path = a + "/D_O-H.skin";
+    ts.onto_dir = b;
+    ts.output_path = t.path("AB.ply");
+    const TransferReport r = transfer_skin(ts);
+    CHECK(r.level == "high");
+    const TriangleMesh ab = read_mesh(t.path("AB.ply"));
+    CHECK(ab.triangle_count() == scan_a.triangle_count());
+    CHECK(ab.triangles == scan_a.triangles);  // the donor's connectivity, every triangle
+    const double to_b = mean_distance(ab, high_b), to_a = mean_distance(ab, high_a);
+    INFO("mean distance to B's high level " << to_b << ", to A's " << to_a);
+    CHECK(to_b * 4 < to_a);
+    ts.onto_dir = a;
+    ts.output_path = t.path("AA.ply");
+    transfer_skin(ts);
+    const TriangleMesh aa = read_mesh(t.path("AA.ply"));
+    REQUIRE(aa.xyz.size() == scan_a.xyz.size());
+    double worst = 0;
+    for (std::size_t i = 0; i < aa.xyz.size(); ++i) worst = std::max(worst, double(std::fabs(aa.xyz[i] - scan_a.xyz[i])));
+    CHECK(worst < 1e-6 * compare_meshes(aa, scan_a).diagonal);
+    // Through the program: the same bytes.
+    const RunResult cli = run_dermis({"transfer", "--skin", a + "/D_O-H.skin", "--onto", b, "-o", t.path("AB2.ply"), "-q"});
+    CHECK(cli.exit_code == 0);
+    CHECK(read_file(t.path("AB2.ply")) == read_file(t.path("AB.ply")));
+  }
+
+  SECTION("center face (5.2.1) is the plain mean; exaggeration by 0 is the identity, by ef follows eq. 5.5; detail exaggeration by 0 recomposes the high model exactly") {
+    const CenterReport c = center_faces({a, b}, t.path("C"));
+    CHECK(c.faces == 2);
+    CHECK(c.levels.size() == 4);
+    CHECK(c.details.size() == 3);
+    for (const char* level : kLevels) {
+      INFO(level);
+      const TriangleMesh ma = read_level(a, level), mb = read_level(b, level), mc = read_level(t.path("C"), level);
+      REQUIRE(mc.xyz.size() == ma.xyz.size());
+      bool mean = true;
+      for (std::size_t i = 0; i < mc.xyz.size(); ++i) mean = mean && mc.xyz[i] == static_cast<float>((double(ma.xyz[i]) + double(mb.xyz[i])) / 2);
+      CHECK(mean);
+      CHECK(mc.triangles == ma.triangles);
+    }
+    {  // center detail: the mean magnitude (eq. 5.12)
+      const Detail da = read_detail(a + "/D_H-L.detail"), db = read_detail(b + "/D_H-L.detail"), dc = read_detail(t.path("C/center_D_H-L.detail"));
+      const auto len = [](const Detail& d, std::size_t i) { return std::sqrt(d.offsets[3 * i] * d.offsets[3 * i] + d.offsets[3 * i + 1] * d.offsets[3 * i + 1] + d.offsets[3 * i + 2] * d.offsets[3 * i + 2]); };
+      double worst = 0;
+      for (std::size_t i = 0; i < dc.offsets.size() / 3; ++i) worst = std::max(worst, std::fabs(dc.offsets[3 * i] - (len(da, i) + len(db, i)) / 2));
+      CHECK(worst < 1e-12);
+    }
+    ExaggerateSettings es;
+    es.person_dir = a;
+    es.center_dir = t.path("C");
+    es.level = "low";
+    es.factor = 0;
+    es.out_dir = t.path("X0");
+    const ExaggerateReport r0 = exaggerate_and_rebuild(es);
+    CHECK(r0.rebuilt);
+    CHECK(read_mesh(t.path("X0/low_exaggerated.ply")).xyz == read_level(a, "low").xyz);
+    {  // factor 0: the scan rebuilt on A's own low level
+      TransferSettings ts;
+      ts.skin_path = a + "/D_O-L.skin";
+      ts.onto_dir = a;
+      ts.output_path = t.path("A_low.ply");
+      transfer_skin(ts);
+      CHECK(read_file(t.path("X0/scan_exaggerated.ply")) == read_file(t.path("A_low.ply")));
+    }
+    es.factor = 0.6;
+    es.out_dir = t.path("X6");
+    const ExaggerateReport r6 = exaggerate_and_rebuild(es);
+    CHECK(r6.max_move > 0);
+    const TriangleMesh ex = read_mesh(t.path("X6/low_exaggerated.ply")), la = read_level(a, "low"), lc = read_level(t.path("C"), "low");
+    double worst = 0;
+    for (std::size_t i = 0; i < ex.xyz.size(); ++i)
+      worst = std::max(worst, std::fabs(double(ex.xyz[i]) - (double(lc.xyz[i]) + 1.6 * (double(la.xyz[i]) - double(lc.xyz[i])))));
+    CHECK(worst < 1e-5);
+    const TriangleMesh scan_ex = read_mesh(t.path("X6/scan_exaggerated.ply"));
+    CHECK(scan_ex.triangle_count() == scan_a.triangle_count());
+    // The exaggerated scan moved away from the center by about what its level moved.
+    CHECK(mean_distance(scan_ex, lc) > mean_distance(scan_a, lc));
+
+    DetailExaggerateSettings ds;
+    ds.person_dir = a;
+    ds.center_dir = t.path("C");
+    ds.detail = "H-L";
+    ds.factor = 0;
+    ds.out_dir = t.path("D0");
+    exaggerate_detail_and_recompose(ds);
+    CHECK(read_mesh(t.path("D0/high_exaggerated.ply")).xyz == high_a.xyz);
+    ds.factor = 0.9;
+    ds.out_dir = t.path("D9");
+    exaggerate_detail_and_recompose(ds);
+    const TriangleMesh dex = read_mesh(t.path("D9/high_exaggerated.ply"));
+    const TriangleMesh pre = loop_subdivide(read_level(a, "low"), 4);
+    const Detail da = read_detail(a + "/D_H-L.detail"), dc = read_detail(t.path("C/center_D_H-L.detail"));
+    double worst_d = 0;
+    for (std::size_t v = 0; v < dex.vertex_count(); ++v) {
+      const double* d = &da.offsets[3 * v];
+      const double l = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+      for (int k = 0; k < 3; ++k) {
+        const double want = double(pre.xyz[3 * v + std::size_t(k)]) + (l > 0 ? d[k] + 0.9 * (l - dc.offsets[3 * v]) * d[k] / l : 0.0);
+        worst_d = std::max(worst_d, std::fabs(double(dex.xyz[3 * v + std::size_t(k)]) - want));
+      }
+    }
+    CHECK(worst_d < 1e-4);
+  }
+
+  SECTION("bad input: another structure names both fingerprints; a missing level; a factor that is not a finite number") {
+    HierarchySettings hs = face_hierarchy(shared_scan("ict_face_identity002"), shared_landmarks("ict_face_identity002"), t.path("R2"));
+    hs.border_rings = 2;
+    hs.skins = false;
+    build_hierarchy(hs);
+    const RunResult mixed = run_dermis({"average", a, t.path("R2"), "-o", t.path("bad")});
+    CHECK(mixed.exit_code == 3);
+    CHECK_THAT(mixed.err, Catch::Contains("face hash") && Catch::Contains("against"));
+    CHECK_FALSE(exists(t.path("bad")));
+    const RunResult tr = run_dermis({"transfer", "--skin", a + "/D_O-L.skin", "--onto", t.path("R2"), "-o", t.path("bad.ply")});
+    CHECK(tr.exit_code == 3);
+    CHECK_THAT(tr.err, Catch::Contains("face hash"));
+    fs::create_directories(t.path("half"));
+    fs::copy_file(a + "/low.ply", t.path("half/low.ply"));
+    const RunResult missing = run_dermis({"average", a, t.path("half"), "-o", t.path("bad")});
+    CHECK(missing.exit_code == 3);
+    CHECK_THAT(missing.err, Catch::Contains("feature_based"));
+    CHECK(run_dermis({"exaggerate", a, "--center", b, "--factor", "abc", "-o", t.path("bad")}).exit_code == 2);
+    CHECK(run_dermis({"exaggerate", a, "--center", b, "--factor", "nan", "-o", t.path("bad")}).exit_code == 2);
+    CHECK(run_dermis({"exaggerate", a, "--center", b, "--factor", "0.5", "--level", "top", "-o", t.path("bad")}).exit_code == 2);
+    CHECK(run_dermis({"exaggerate-detail", a, "--center", b, "--factor", "inf", "-o", t.path("bad")}).exit_code == 2);
+    CHECK(run_dermis({"average", "-o", t.path("bad")}).exit_code == 2);
+  }
+}
