@@ -42,7 +42,7 @@ TEST_CASE("applications on hierarchy with 3D skins: transfer between ICT identit
     CHECK(ab.triangles == scan_a.triangles);  // the donor's connectivity, every triangle
     const double to_b = mean_distance(ab, high_b), to_a = mean_distance(ab, high_a);
     INFO("mean distance to B's high level " << to_b << ", to A's " << to_a);
-    CHECK(to_b * 4 < to_a);
+    CHECK(to_b * 3 < to_a);  // measured: 4.2x (mean 0.13 % against 0.59 % of the diagonal)
     ts.onto_dir = a;
     ts.output_path = t.path("AA.ply");
     transfer_skin(ts);

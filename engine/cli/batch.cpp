@@ -151,7 +151,8 @@ int run_batch(batch::Verb verb, const std::vector<std::string>& raw) {
   // The item verb's parser: which flags are its, and whether the forwarded ones parse.
   CLI::App item{"item"};
   Common item_common;
-  (verb == batch::Verb::kCapture ? attach_capture : attach_hierarchy)(&item, item_common);
+  // (the options are bound to what the returned Run owns: it must live as long as the parser)
+  const Run item_run = (verb == batch::Verb::kCapture ? attach_capture : attach_hierarchy)(&item, item_common);
 
   std::vector<std::string> mine, forwarded;
   for (std::size_t i = 0; i < raw.size(); ++i) {

@@ -4,6 +4,9 @@
 // (143 on SIGTERM), 1 anything else. Process plumbing (engine/process/) is set up here.
 #include <tbb/global_control.h>
 
+#include <pthread.h>
+#include <signal.h>
+
 #include <csignal>
 
 #include <iostream>
@@ -56,8 +59,16 @@ int fail(int code, const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // SIGINT and SIGTERM wait (blocked, which an exec keeps) until the handlers are in place, so a
+  // Ctrl-C during the start and the re-exec is honoured rather than killing the process.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
   reexec_with_huge_pages(argv);
   install_interrupt_handlers();
+  pthread_sigmask(SIG_UNBLOCK, &stop_signals, nullptr);
   CLI::App app{"dermis: 3D-skin capture and reconstruction of high-resolution scans (Soon 2006)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "dermis 0.1.0 (skin format 1.0)");
