@@ -96,6 +96,11 @@ bool has_part(const std::string& dir) {
   return false;
 }
 
+bool is_mesh_output(const std::string& p) {
+  const std::string e = fs::path(p).extension().string();
+  return e == ".ply" || e == ".obj" || e == ".stl" || e == ".drc";
+}
+
 // The generated scan and its control, shared by the tests below (made once per test).
 struct BigScan {
   std::string scan, control;
@@ -285,12 +290,17 @@ TEST_CASE("faults: SIGKILL at any moment of every other writing verb leaves the 
       CHECK(WEXITSTATUS(status) == 0);
       CHECK(fs::exists(c.out));
       CHECK_FALSE(has_part(k));
-    } else {  // killed: no output, at most its .part, removed by the next run
-      CHECK_FALSE(fs::exists(c.out));
+    } else {  // killed: the output complete (the kill came after its rename) or absent; at most its .part
       bool part = false;
       for (const std::string& e : entries(k)) {
+        if (e == fs::path(c.out).filename().string()) continue;
         CHECK(e.find(".part-" + std::to_string(pid)) != std::string::npos);
         part = true;
+      }
+      if (fs::exists(c.out)) {
+        const std::string bytes = read_file(c.out);
+        CHECK_FALSE(bytes.empty());
+        if (is_mesh_output(c.out)) CHECK(run_dermis({"info", c.out}).exit_code == 0);
       }
       const RunResult again = run_dermis(c.args);
       CHECK(again.exit_code == 0);
