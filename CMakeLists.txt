@@ -90,6 +90,8 @@ add_library(dermis_engine
   engine/skin/nearest_fallback.cpp
   engine/skin/sweep.cpp
   engine/skin/record_store.cpp
+  engine/skin/hole_support.cpp
+  engine/skin/hole_fill.cpp
   engine/skin/parameterize.cpp
   engine/skin/reconstruct.cpp
   engine/skin/capture.cpp

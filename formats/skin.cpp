@@ -26,6 +26,7 @@ constexpr std::uint32_t tag(const char (&s)[5]) {
 constexpr std::uint32_t kTagVertices = tag("VREC");
 constexpr std::uint32_t kTagTriangles = tag("TRIS");
 constexpr std::uint32_t kTagEnd = tag("END!");
+constexpr std::uint32_t kTagHoles = tag("HOLE");
 constexpr std::size_t kChunkHeader = 36;
 constexpr std::size_t kRecordBytes = 17;
 constexpr std::uint64_t kMaxRawChunk = std::uint64_t(1) << 26;  // 64 MiB: bounds a decompression bomb
@@ -163,6 +164,24 @@ EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> 
   return finish_chunk(kTagTriangles, first, static_cast<std::uint32_t>(n / 3), raw, level);
 }
 
+EncodedChunk encode_hole_chunk(const HoleTable& t, int level) {
+  Out o;
+  o.put<double>(t.radius);
+  o.put<std::uint32_t>(static_cast<std::uint32_t>(t.support.size()));
+  o.put<std::uint32_t>(static_cast<std::uint32_t>(t.holes.size()));
+  for (std::size_t i = 0; i < t.support.size(); ++i) {
+    o.put<std::uint32_t>(t.support[i]);
+    for (int k = 0; k < 3; ++k) o.put<float>(t.support_xyz[3 * i + k]);
+  }
+  for (std::size_t i = 0; i < t.holes.size(); ++i) {
+    o.put<std::uint32_t>(t.holes[i]);
+    for (int k = 0; k < 3; ++k) o.put<float>(t.hole_xyz[3 * i + k]);
+    o.put<std::uint32_t>(t.offsets[i + 1] - t.offsets[i]);
+  }
+  for (std::uint32_t r : t.refs) o.put<std::uint32_t>(r);
+  return finish_chunk(kTagHoles, 0, static_cast<std::uint32_t>(t.holes.size()), o.b, level);
+}
+
 struct SkinWriter::Impl {
   AtomicFile file;
   explicit Impl(const std::string& p) : file(p) {}
@@ -207,6 +226,10 @@ struct SkinReader::Impl {
   std::vector<char> vertex_mapped;  // mapped flag per scan vertex, for the kept-triangle count
   bool ended = false;
   std::uint64_t end_at = 0;
+  std::unique_ptr<HoleTable> holes;
+  std::uint64_t holes_at = 0;
+  void read_holes(std::uint64_t at, std::uint64_t payload_at, const unsigned char* p, std::uint32_t stored,
+                  std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count);
   explicit Impl(ByteSource s) : src(std::move(s)) {}
   [[noreturn]] void fail(std::uint64_t at, const std::string& why) const { throw InputError(src.name(), at_byte(at), why); }
 };
@@ -275,6 +298,62 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   // Nothing is sized from the header's counts: per-vertex state grows with the chunks actually read.
 }
 
+void SkinReader::Impl::read_holes(std::uint64_t at, std::uint64_t payload_at, const unsigned char* p, std::uint32_t stored,
+                                  std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count) {
+  if (holes) fail(at, "a second HOLE chunk");
+  if (next_vertex != h.scan_vertices) fail(at, "HOLE chunk before all vertex chunks");
+  if (next_triangle != 0) fail(at, "HOLE chunk after a triangle chunk");
+  if (crc32(p, stored) != crc) fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
+  std::vector<unsigned char> raw;
+  const std::string why = zstd_decompress_exact(p, stored, raw_size, &raw);
+  if (!why.empty()) fail(payload_at, "HOLE payload: " + why);
+  auto t = std::make_unique<HoleTable>();
+  In in{raw.data(), raw.size()};
+  const auto need = [&](std::uint64_t bytes, const char* what) {
+    if (bytes > in.n - in.at) fail(payload_at, std::string("HOLE payload ends inside ") + what + " (at byte " + std::to_string(in.at) + " of " + std::to_string(in.n) + ")");
+  };
+  need(16, "its counts");
+  t->radius = in.get<double>();
+  const auto ns = in.get<std::uint32_t>(), nh = in.get<std::uint32_t>();
+  if (!(t->radius > 0) || !std::isfinite(t->radius)) fail(payload_at, "HOLE radius is not a positive finite number");
+  if (nh != count || nh == 0) fail(at, "HOLE chunk count disagrees with its payload");
+  if (nh > h.scan_vertices - h.mapped_vertices || ns > h.mapped_vertices)
+    fail(payload_at, "HOLE chunk claims " + std::to_string(nh) + " unmapped vertices and " + std::to_string(ns) + " neighbours; the header has " +
+                         std::to_string(h.scan_vertices - h.mapped_vertices) + " unmapped and " + std::to_string(h.mapped_vertices) + " mapped");
+  need(std::uint64_t(ns) * 16 + std::uint64_t(nh) * 20, "its vertex lists");
+  const auto vertex = [&](std::vector<std::uint32_t>& ids, std::vector<float>& xyz, const char* what) {
+    const auto v = in.get<std::uint32_t>();
+    if (v >= h.scan_vertices || (!ids.empty() && v <= ids.back()))
+      fail(payload_at, std::string("HOLE ") + what + " vertex " + std::to_string(v) + " out of range or out of order");
+    ids.push_back(v);
+    for (int k = 0; k < 3; ++k) {
+      const float x = in.get<float>();
+      if (!std::isfinite(x)) fail(payload_at, std::string("HOLE ") + what + " vertex " + std::to_string(v) + " has a non-finite position");
+      xyz.push_back(x);
+    }
+  };
+  t->support.reserve(ns);
+  for (std::uint32_t i = 0; i < ns; ++i) vertex(t->support, t->support_xyz, "neighbour");
+  t->offsets.push_back(0);
+  std::uint64_t total = 0;
+  for (std::uint32_t i = 0; i < nh; ++i) {
+    vertex(t->holes, t->hole_xyz, "unmapped");
+    total += in.get<std::uint32_t>();
+    if (total > ns * std::uint64_t(nh)) fail(payload_at, "HOLE neighbour counts exceed the support list");
+    t->offsets.push_back(static_cast<std::uint32_t>(total));
+  }
+  if (total * 4 != in.n - in.at) fail(payload_at, "HOLE payload size disagrees with its neighbour counts");
+  t->refs.resize(static_cast<std::size_t>(total));
+  for (auto& r : t->refs) {
+    r = in.get<std::uint32_t>();
+    if (r >= ns) fail(payload_at, "HOLE neighbour " + std::to_string(r) + " beyond the support list of " + std::to_string(ns));
+  }
+  holes = std::move(t);
+  holes_at = at;
+}
+
+const HoleTable* SkinReader::holes() const { return impl_->holes.get(); }
+
 SkinReader::SkinReader(SkinReader&&) noexcept = default;
 SkinReader::~SkinReader() = default;
 const SkinHeader& SkinReader::header() const { return impl_->h; }
@@ -320,6 +399,12 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
     return false;
   }
   if (encoding != kSkinEncodingFloat32) m.fail(at, "unknown chunk encoding " + std::to_string(encoding));
+  if (chunk_tag == kTagHoles) {
+    if (h.minor < 3) m.fail(at, "HOLE chunk in a version 1." + std::to_string(h.minor) + " skin");
+    m.read_holes(at, payload_at, p, stored_size, raw_size, payload_crc, count);
+    m.src.consume(stored_size);
+    return next_stored(chunk);
+  }
   // Sizes and counts are checked before anything is allocated for the chunk.
   if (chunk_tag == kTagVertices) {
     if (first != m.next_vertex) m.fail(at, "vertex chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_vertex));
@@ -422,6 +507,12 @@ void SkinReader::finish() {
   if (!m.ended) m.fail(m.src.offset(), "internal: finish() before the END! trailer");
   if (m.mapped != m.h.mapped_vertices || m.kept != m.h.kept_triangles)
     m.fail(m.end_at, "mapped-vertex or kept-triangle count disagrees with the header");
+  if (m.holes) {
+    for (std::uint32_t v : m.holes->holes)
+      if (m.vertex_mapped[v]) m.fail(m.holes_at, "HOLE chunk lists vertex " + std::to_string(v) + " as unmapped; its record is mapped");
+    for (std::uint32_t v : m.holes->support)
+      if (!m.vertex_mapped[v]) m.fail(m.holes_at, "HOLE chunk lists vertex " + std::to_string(v) + " as a mapped neighbour; its record is unmapped");
+  }
 }
 
 bool SkinReader::next(SkinChunk* chunk) {

@@ -13,6 +13,12 @@
 //            record (bit 0: mapped). Encoding 1 = these raw float planes; the quantized
 //            encoding will take another number, which a v1 reader rejects by name.
 //   TRIS     count scan triangles (3 u32 vertex indices) as 4 byte planes over 3*count values.
+//   HOLE     (1.3, optional, at most one, after the last VREC and before the first TRIS) the
+//            unmapped vertices' positions in the scan and, for each, its mapped neighbours within
+//            a radius (their positions too): what thesis 4.4's second course (RBF fill) needs.
+//            Payload: f64 radius, u32 support count S, u32 hole count H, S x (u32 vertex,
+//            3 f32), H x (u32 vertex, 3 f32, u32 neighbour count), then the neighbours as u32
+//            positions in the support list; vertices ascending. zstd frame.
 //   END!     u64 scan vertices, scan triangles, mapped vertices, kept triangles (must match the
 //            header; a file without it is truncated).
 // All VREC chunks come first, in vertex order, then all TRIS chunks in triangle order.
@@ -33,7 +39,8 @@ constexpr std::uint16_t kSkinMajor = 1;
 // renumbered by first use, followed by the level count (1.0: the subdivided face list as listed).
 // 1.2: the byte after the unmapped policy (reserved, 0, before) records the fallback: low nibble
 // the policy (0 none, 1 nearest), high nibble the retry it follows (fallback_after).
-constexpr std::uint16_t kSkinMinor = 2;
+// 1.3: the optional HOLE chunk.
+constexpr std::uint16_t kSkinMinor = 3;
 constexpr std::uint32_t kSkinEncodingFloat32 = 1;
 
 enum class UnmappedPolicy : std::uint8_t {
@@ -93,6 +100,20 @@ struct EncodedChunk {
 EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> records, int zstd_level = 1);
 EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> triangles, int zstd_level = 1);
 
+// What a rebuild needs to fill the vertices a capture left unmapped (thesis 4.4, second course):
+// their positions in the scan and, per vertex, its mapped neighbours within `radius` there.
+struct HoleTable {
+  double radius = 0;                      // absolute, in the scan's units
+  std::vector<std::uint32_t> support;     // mapped scan vertices, ascending
+  std::vector<float> support_xyz;         // 3 per support vertex: its position in the scan
+  std::vector<std::uint32_t> holes;       // unmapped scan vertices, ascending
+  std::vector<float> hole_xyz;            // 3 per hole
+  std::vector<std::uint32_t> offsets;     // holes.size() + 1: hole k's neighbours are refs[offsets[k], offsets[k+1])
+  std::vector<std::uint32_t> refs;        // positions in `support`
+  bool empty() const { return holes.empty(); }
+};
+EncodedChunk encode_hole_chunk(const HoleTable& holes, int zstd_level = 1);
+
 // Streams a skin to an AtomicFile. The header is written first and rewritten by finish() with
 // the final counts, then the file is committed.
 class SkinWriter {
@@ -137,6 +158,9 @@ class SkinReader {
   // Next chunk in file order; false after the END! trailer (which is verified).
   bool next(SkinChunk* chunk);
   std::uint64_t file_size() const;
+  // The HOLE chunk, once the reader has passed it (before the first triangle chunk); null if the
+  // skin has none (yet). Its vertices are checked against the records by finish().
+  const HoleTable* holes() const;
 
   // The same in three steps, for decoding in parallel: next_stored() frames the next chunk in
   // file order (its header checksum, order, counts and sizes; false at END!, whose counts

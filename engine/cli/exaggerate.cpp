@@ -13,6 +13,7 @@ Run attach_exaggerate(CLI::App* app, Common& common) {
   app->add_option("--level", o->level, "low, medium or high")->capture_default_str();
   app->add_option("--factor", o->factor, "Exaggeration factor ef: v_c + (1 + ef)(v - v_c); negative: more average")->required()->check(finite_in(-100, 100));
   app->add_option("-o,--output", o->out_dir, "Output folder: <level>_exaggerated.ply, scan_exaggerated.ply, manifest.json")->required();
+  add_unmapped(app, &o->unmapped);
   add_common(app, common);
   return [o, &common] {
     o->level = parse_level(o->level);
@@ -21,7 +22,8 @@ Run attach_exaggerate(CLI::App* app, Common& common) {
     json j = {{"schema", "dermis.exaggerate/1"}, {"person", o->person_dir}, {"center", o->center_dir}, {"level", r.level}, {"factor", o->factor},
               {"output", o->out_dir}, {"rebuilt", r.rebuilt}, {"output_vertices", r.scan_vertices}, {"output_triangles", r.scan_triangles},
               {"max_move", r.max_move}, {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
-    emit(common, j, "exaggerated " + r.level + " by " + format_number("%g", o->factor) + " (largest move " + format_number("%.4g", r.max_move) + ")" +
+    if (r.rebuilt) j["unmapped"] = unmapped_json(r.rebuild, o->unmapped);
+    emit(common, j, (r.rebuilt ? unmapped_text(r.rebuild, o->unmapped) : std::string()) + "exaggerated " + r.level + " by " + format_number("%g", o->factor) + " (largest move " + format_number("%.4g", r.max_move) + ")" +
                         (r.rebuilt ? "; scan rebuilt: " + std::to_string(r.scan_vertices) + " vertices, " + std::to_string(r.scan_triangles) + " triangles"
                                    : std::string("; no 3D skin of that level in the folder, so no scan rebuilt")) +
                         " -> " + o->out_dir + " (" + format_number("%.3f", r.seconds) + " s)\n");

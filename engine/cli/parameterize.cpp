@@ -32,7 +32,7 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
           {"output_triangles", h.kept_triangles}, {"coverage", cov},
-          {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"mapped_by_fallback", r.stats.by_fallback}, {"searched_coverage", searched_coverage(r)}, {"mapped_out_of_range", r.stats.out_of_range}, {"records_polished", r.stats.polished}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
+          {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"mapped_by_fallback", r.stats.by_fallback}, {"unmapped_recorded_for_fill", r.hole_vertices}, {"unmapped_without_neighbours", r.holes_without_neighbours}, {"searched_coverage", searched_coverage(r)}, {"mapped_out_of_range", r.stats.out_of_range}, {"records_polished", r.stats.polished}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
           {"control_vertices", r.control_base_vertices}, {"control_triangles", r.control_base_triangles},
           {"subdivided_control_vertices", h.control.vertices}, {"subdivided_control_triangles", h.control.triangles},
           {"roundtrip_error", {{"direction", to_string(h.params.direction)}, {"max", r.stats.max_error},
@@ -64,6 +64,8 @@ void add_parameterize_options(CLI::App* app, ParameterizeOptions* o) {
   app->add_option("--beta", cfg.beta, "Upper bound of accepted u, v, u+v (Table 4.2; above --alpha)")->capture_default_str()->check(finite_in(-10, 10));
   app->add_option("--max-d", cfg.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)")->check(finite_positive());
   app->add_option("--max-error", cfg.max_error_relative, "Reconstruction-error threshold relative to the control's bbox diagonal")->capture_default_str()->check(finite_positive());
+  app->add_option("--fill-radius", cfg.fill_radius, "With --fallback none: the radius, relative to the scan's bbox diagonal, within which each unmapped vertex's mapped neighbours are recorded for a rebuild's --unmapped rbf (0: none recorded)")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app->add_option("--fill-neighbours", cfg.fill_neighbours, "With --fallback none: how many of those neighbours (the nearest) each unmapped vertex keeps")->check(CLI::Range(1, 256))->capture_default_str();
   app->add_option("--fallback-after", cfg.fallback_after, "The fallback runs after the retry with 2^N e (0: after the search with e); later retries follow it")->check(CLI::Range(0, 8))->capture_default_str();
   app->add_option("--fallback", o->fallback, "After the retries: nearest (the subdivided triangles of the control's nearest triangle and its neighbours, through the same heuristics: every vertex mapped) or none (the thesis: vertices no search maps stay holes)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
   app->add_option("--search", o->search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();

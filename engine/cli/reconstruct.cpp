@@ -22,6 +22,7 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
   app->add_option("--subdivide-control", o->levels, "Override the skin's subdivision level")->check(CLI::Range(0, 6));
   app->add_option("--direction", o->direction, "thesis (eq. 4.5) or exact (default: the skin's)")->check(CLI::IsMember({"thesis", "exact"}));
   app->add_option("--offset-scale", o->offsets, "none: d is a length (eq. 4.5); control-size: d scales with the control's size (sqrt of its area)")->check(CLI::IsMember({"none", "control-size"}))->capture_default_str();
+  add_unmapped(app, &cfg.unmapped);
   add_min_coverage(app, &o->min_coverage);
   add_common(app, common);
   return [o, &common] {
@@ -42,12 +43,13 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
               {"unreferenced_vertices_dropped", r.unreferenced_vertices},
               {"scan_vertices_in_no_triangle", r.scan_vertices_in_no_triangle},
               {"direction", to_string(r.direction)}, {"subdivide_levels", r.subdivide_levels},
-              {"offset_scale", o->offsets}, {"offset_factor", r.offset_factor},
+              {"offset_scale", o->offsets}, {"offset_factor", r.offset_factor}, {"unmapped", unmapped_json(r, rs.unmapped)},
               {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide},
                            {"compute", r.compute_seconds}, {"stream", r.seconds_stream}, {"total", r.seconds_total}}},
               {"threads", thread_count()}};
-    emit(common, j, "rebuilt " + std::to_string(r.output_vertices) + " vertices, " + std::to_string(r.output_triangles) +
-                        " triangles (" + std::to_string(h.scan_vertices - h.mapped_vertices) + " unmapped vertices removed" +
+    const std::uint64_t removed = h.scan_vertices - h.mapped_vertices - r.holes_filled;
+    emit(common, j, unmapped_text(r, rs.unmapped) + "rebuilt " + std::to_string(r.output_vertices) + " vertices, " + std::to_string(r.output_triangles) +
+                        " triangles (" + std::to_string(removed) + " unmapped vertices removed" +
                         (r.unreferenced_vertices ? ", " + std::to_string(r.unreferenced_vertices) + " mapped ones in no kept triangle" +
                                                        (r.scan_vertices_in_no_triangle ? " (" + std::to_string(r.scan_vertices_in_no_triangle) + " of them in no triangle of the scan)" : std::string())
                                                  : "") +

@@ -14,6 +14,7 @@ Run attach_transfer(CLI::App* app, Common& common) {
   app->add_option("--onto", o->ts.onto_dir, "The recipient's hierarchy folder")->required();
   app->add_option("--level", o->ts.level, "The level the skin was captured on (default: from its name)")->check(CLI::IsMember({"low", "medium", "high"}));
   app->add_option("-o,--output", o->ts.output_path, "Output mesh: the donor's scan connectivity and skin detail on the recipient's shape")->required();
+  add_unmapped(app, &o->ts.unmapped);
   add_common(app, common);
   return [o, &common] {
     check_mesh_verb_output(o->ts.output_path, {o->ts.skin_path});
@@ -21,8 +22,9 @@ Run attach_transfer(CLI::App* app, Common& common) {
     json j = {{"schema", "dermis.transfer/1"}, {"skin", o->ts.skin_path}, {"onto", r.control_path}, {"level", r.level},
               {"output", o->ts.output_path}, {"output_vertices", r.rebuild.output_vertices}, {"output_triangles", r.rebuild.output_triangles},
               {"subject_vertices", r.rebuild.header.scan_vertices}, {"subject_triangles", r.rebuild.header.scan_triangles},
+              {"unmapped", unmapped_json(r.rebuild, o->ts.unmapped)},
               {"seconds", {{"compute", r.rebuild.compute_seconds}, {"total", r.rebuild.seconds_total}}}, {"threads", thread_count()}};
-    emit(common, j, "transferred " + o->ts.skin_path + " onto " + r.control_path + ": " + std::to_string(r.rebuild.output_vertices) +
+    emit(common, j, unmapped_text(r.rebuild, o->ts.unmapped) + "transferred " + o->ts.skin_path + " onto " + r.control_path + ": " + std::to_string(r.rebuild.output_vertices) +
                         " vertices, " + std::to_string(r.rebuild.output_triangles) + " triangles -> " + o->ts.output_path + " (" +
                         format_number("%.3f", r.rebuild.seconds_total) + " s)\n");
     return 0;

@@ -1,6 +1,8 @@
 // The flags, output checks and JSON blocks the verbs share.
 #include "engine/cli/verb.hpp"
 
+#include <map>
+
 #include <tbb/global_control.h>
 #include <tbb/task_arena.h>
 
@@ -212,5 +214,35 @@ json header_json(const SkinHeader& h) {
 
 NormalWeighting parse_normals(const std::string& s) { return s == "angle" ? NormalWeighting::kAngle : NormalWeighting::kEqual; }
 Direction parse_direction(const std::string& s) { return s == "exact" ? Direction::kExact : Direction::kThesis; }
+
+void add_unmapped(CLI::App* app, ReconstructSettings::Unmapped* course) {
+  static const std::map<std::string, ReconstructSettings::Unmapped> kNames = {{"remove", ReconstructSettings::Unmapped::kRemove},
+                                                                               {"rbf", ReconstructSettings::Unmapped::kRbf}};
+  app->add_option("--unmapped", *course,
+                  "Vertices the capture left unmapped (parameterize --fallback none): remove (thesis 4.4, first course: they and their "
+                  "triangles are dropped) or rbf (its second course: each filled by RBF networks over its mapped neighbours in the scan)")
+      ->transform(CLI::CheckedTransformer(kNames))
+      ->default_str("remove");
+}
+
+json unmapped_json(const ReconstructReport& r, ReconstructSettings::Unmapped course) {
+  json j = {{"course", course == ReconstructSettings::Unmapped::kRbf ? "rbf" : "remove"}};
+  if (course == ReconstructSettings::Unmapped::kRbf)
+    j.update({{"holes_recorded", r.holes_recorded}, {"fill_radius", r.fill_radius}, {"filled", r.holes_filled},
+              {"filled_by_inverse_distance", r.holes_inverse_distance}, {"not_filled_no_neighbour", r.holes_unfilled}});
+  return j;
+}
+
+std::string unmapped_text(const ReconstructReport& r, ReconstructSettings::Unmapped course) {
+  const std::uint64_t unmapped = r.header.scan_vertices - r.header.mapped_vertices;
+  if (course != ReconstructSettings::Unmapped::kRbf || unmapped == 0) return "";
+  if (!r.holes_recorded)
+    return "note: the skin records no neighbourhoods for its " + std::to_string(unmapped) +
+           " unmapped vertices (captured before skin 1.3 or with --fill-radius 0): they were removed\n";
+  return "RBF fill (4.4): " + std::to_string(r.holes_filled) + " of " + std::to_string(unmapped) + " unmapped vertices filled" +
+         (r.holes_unfilled ? ", " + std::to_string(r.holes_unfilled) + " not (no mapped neighbour within " + format_number("%.4g", r.fill_radius) + ")"
+                           : std::string()) +
+         "\n";
+}
 
 }  // namespace dermis::cli

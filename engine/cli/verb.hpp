@@ -9,6 +9,7 @@
 #include <initializer_list>
 #include <string>
 
+#include "engine/skin/reconstruct.hpp"
 #include "formats/skin.hpp"
 #include "kernels/loop_subdivision.hpp"
 #include "kernels/mesh_stats.hpp"
@@ -77,5 +78,10 @@ json header_json(const SkinHeader& h);
 
 NormalWeighting parse_normals(const std::string& s);
 Direction parse_direction(const std::string& s);
+// --unmapped remove|rbf on every verb that rebuilds a scan (thesis 4.4's two courses), and its
+// figures in the verb's JSON and text.
+void add_unmapped(CLI::App* app, ReconstructSettings::Unmapped* course);
+json unmapped_json(const ReconstructReport& r, ReconstructSettings::Unmapped course);
+std::string unmapped_text(const ReconstructReport& r, ReconstructSettings::Unmapped course);
 
 }  // namespace dermis::cli

@@ -78,6 +78,7 @@ TransferReport transfer_skin(const TransferSettings& s) {
   rs.skin_path = s.skin_path;
   rs.control_path = r.control_path;
   rs.output_path = s.output_path;
+  rs.unmapped = s.unmapped;
   r.rebuild = reconstruct(rs);
   return r;
 }
@@ -171,7 +172,9 @@ ExaggerateReport exaggerate_and_rebuild(const ExaggerateSettings& s) {
     rs.skin_path = skin_path;
     rs.control_path = folder.path(level_file);
     rs.output_path = folder.path("scan_exaggerated.ply");
+    rs.unmapped = s.unmapped;
     const ReconstructReport rr = reconstruct(rs);
+    rep.rebuild = rr;
     rep.rebuilt = true;
     rep.scan_vertices = rr.output_vertices;
     rep.scan_triangles = rr.output_triangles;

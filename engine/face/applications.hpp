@@ -30,6 +30,7 @@ struct TransferSettings {
   std::string onto_dir;    // the recipient's hierarchy folder
   std::string output_path;
   std::string level;       // empty: from the skin's name
+  ReconstructSettings::Unmapped unmapped = ReconstructSettings::Unmapped::kRemove;
 };
 struct TransferReport {
   std::string level, control_path;
@@ -59,6 +60,7 @@ TriangleMesh exaggerate_shape(const TriangleMesh& person, const TriangleMesh& ce
 struct ExaggerateSettings {
   std::string person_dir, center_dir, out_dir, level = "low";
   double factor = 0;
+  ReconstructSettings::Unmapped unmapped = ReconstructSettings::Unmapped::kRemove;
 };
 struct ExaggerateReport {
   std::string level;
@@ -66,6 +68,7 @@ struct ExaggerateReport {
   std::uint64_t scan_vertices = 0, scan_triangles = 0;
   double max_move = 0;  // the largest vertex displacement of the level, absolute
   double seconds = 0;
+  ReconstructReport rebuild;
 };
 ExaggerateReport exaggerate_and_rebuild(const ExaggerateSettings& s);
 

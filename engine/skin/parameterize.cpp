@@ -14,6 +14,7 @@
 #include <unordered_map>
 
 #include "engine/pipeline.hpp"
+#include "engine/skin/hole_support.hpp"
 #include "engine/skin/record_store.hpp"
 
 #include "formats/interrupt.hpp"
@@ -262,6 +263,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   rep.memory_limit = s.memory_limit ? s.memory_limit : default_memory_limit();
   SpillFolder spill(s.output_path);
   RecordStore store(nv, rep.memory_limit / 2, &spill, tile_n);
+  HoleCollector holes;
   TileBuilder tiles(bounding_box(control.mesh.xyz), control.size * control.size, nv, tile_n,
                     rep.memory_limit / 8 / (sizeof(std::uint32_t) + 3 * sizeof(float)));
   Box3 scan_box;
@@ -305,6 +307,8 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
         else
           sweep_mapper->map(tile.xyz.data(), n, tile.records.data(), &tile.stats);
         store.put(tile.ids.data(), tile.records.data(), n);
+        for (std::size_t i = 0; i < n; ++i)
+          if (tile.records[i].triangle == kNoTriangle) holes.add(tile.ids[i], tile.xyz.data() + 3 * i);
         tile.map_seconds = since(t0);
         std::vector<float>().swap(tile.xyz);  // freed before the tile waits for its turn
         std::vector<MappingRecord>().swap(tile.records);
@@ -323,12 +327,15 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   // 2. The records in vertex order, encoded in parallel, written in order.
   const auto t_enc = Clock::now();
   std::vector<std::uint64_t> mapped((nv + 63) / 64, 0);  // one bit per vertex
+  const bool record_holes = holes.size() > 0 && s.fill_radius > 0 && scan_box.diagonal() > 0;
+  if (record_holes) holes.prepare(s.fill_radius * scan_box.diagonal(), static_cast<std::size_t>(std::max(1, s.fill_neighbours)));
   {
     std::uint64_t next = 0;
     struct Chunk {
       std::uint64_t first = 0;
       std::vector<MappingRecord> records;
       EncodedChunk encoded;
+      std::vector<HoleCollector::Candidate> neighbours;
     };
     run_in_order<Chunk>(
         tokens,
@@ -340,7 +347,15 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
           next += c.records.size();
           return true;
         },
-        [&](Chunk& c) { c.encoded = encode_vertex_chunk(c.first, c.records, level); },
+        [&](Chunk& c) {
+          c.encoded = encode_vertex_chunk(c.first, c.records, level);
+          if (record_holes) {
+            // Each mapped record rebuilt on this control: its position in the scan.
+            std::vector<float> xyz(3 * c.records.size());
+            reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, c.records, Direction::kExact, xyz);
+            holes.candidates(c.first, c.records.data(), xyz.data(), c.records.size(), &c.neighbours);
+          }
+        },
         [&](Chunk& c) {
           const auto t0 = Clock::now();
           for (std::size_t i = 0; i < c.records.size(); ++i)
@@ -349,8 +364,15 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
               mapped[v >> 6] |= std::uint64_t(1) << (v & 63);
             }
           writer.write(c.encoded);
+          if (record_holes) holes.merge(c.neighbours);
           write_s += since(t0);
         });
+  }
+  if (record_holes) {
+    const HoleTable table = holes.table();
+    rep.hole_vertices = table.holes.size();
+    for (std::size_t k = 0; k < table.holes.size(); ++k) rep.holes_without_neighbours += table.offsets[k + 1] == table.offsets[k];
+    writer.write(encode_hole_chunk(table, level));
   }
   throw_if_interrupted();
   rep.seconds_encode = since(t_enc);

@@ -29,6 +29,11 @@ struct ParameterizeSettings {
   double alpha = -0.1, beta = 1.1;
   double max_abs_d = std::numeric_limits<double>::infinity();  // absolute; infinity = no |d| threshold
   double max_error_relative = 0.01;  // relative to the control's bbox diagonal (Table 4.2)
+  // Vertices left unmapped (only with nearest_fallback off) are recorded in the skin with their
+  // nearest `fill_neighbours` mapped vertices within fill_radius (relative to the scan's bbox
+  // diagonal), so that a rebuild can fill them by RBF (thesis 4.4, second course).
+  double fill_radius = 0.01;
+  int fill_neighbours = 16;
   // Vertices per streamed tile and skin chunk; 0: 65,536 for the grid search, and for the sweep
   // (which visits the whole control once per tile) the scan in equal tiles of at most 2^21.
   std::size_t tile_vertices = 0;
@@ -72,6 +77,8 @@ struct ParameterizeReport {
   double seconds_tiles = 0;           // the vertices read, bucketed and mapped (within seconds_stream)
   double seconds_encode = 0;          // the records encoded in vertex order and written
   double seconds_triangles = 0;       // the triangles read, encoded and written
+  std::uint64_t hole_vertices = 0;     // unmapped vertices recorded in the HOLE chunk
+  std::uint64_t holes_without_neighbours = 0;  // of those, with no mapped vertex within the fill radius
 };
 
 // A thirty-second of the machine's physical memory (at least 64 MB).

@@ -19,6 +19,7 @@
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
 #include "formats/skin.hpp"
+#include "engine/skin/hole_fill.hpp"
 
 namespace dermis {
 
@@ -37,7 +38,10 @@ namespace {
 // vertex (thesis 4.4's first course removes an unmapped vertex with its triangles; a mapped
 // vertex whose triangles all went with them is removed too).
 // `in_scan_triangles`: how many scan vertices lie in any of the scan's triangles at all.
-std::vector<bool> referenced_vertices(const std::string& skin_path, std::uint64_t* in_scan_triangles) {
+// `holes` (may be null): the unmapped vertices that the RBF fill will rebuild count as mapped;
+// the skin's HOLE table is copied there (empty if it has none).
+std::vector<bool> referenced_vertices(const std::string& skin_path, std::uint64_t* in_scan_triangles, std::uint64_t* kept_triangles,
+                                      HoleTable* holes = nullptr) {
   SkinReader skin = SkinReader::open(skin_path);
   std::vector<bool> mapped, kept, used;
   SkinChunk c;
@@ -47,12 +51,20 @@ std::vector<bool> referenced_vertices(const std::string& skin_path, std::uint64_
       for (const MappingRecord& r : c.records) mapped.push_back(r.triangle != kNoTriangle);
       continue;
     }
+    if (kept.empty() && holes && skin.holes()) {
+      *holes = *skin.holes();
+      for (std::size_t k = 0; k < holes->holes.size(); ++k)
+        if (fillable(*holes, k)) mapped[holes->holes[k]] = true;
+    }
     if (kept.empty()) kept.assign(mapped.size(), false);
     if (used.empty()) used.assign(mapped.size(), false);
     for (std::size_t i = 0; i + 2 < c.triangles.size(); i += 3) {
       const VertexIndex* t = c.triangles.data() + i;
       used[t[0]] = used[t[1]] = used[t[2]] = true;
-      if (mapped[t[0]] && mapped[t[1]] && mapped[t[2]]) kept[t[0]] = kept[t[1]] = kept[t[2]] = true;
+      if (mapped[t[0]] && mapped[t[1]] && mapped[t[2]]) {
+        kept[t[0]] = kept[t[1]] = kept[t[2]] = true;
+        ++*kept_triangles;
+      }
     }
   }
   if (kept.empty()) kept.assign(mapped.size(), false);
@@ -245,7 +257,8 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
-  if (reconstruct_in_one_pass(s, control, &rep)) {
+  const bool fill = s.unmapped == ReconstructSettings::Unmapped::kRbf && h.mapped_vertices != h.scan_vertices;
+  if (!fill && reconstruct_in_one_pass(s, control, &rep)) {
     rep.seconds_stream = since(t);
     rep.seconds_total = since(t_start);
     return rep;
@@ -253,12 +266,39 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   rep.compute_seconds = 0;
   rep.output_triangles = 0;
   std::uint64_t in_scan_triangles = 0;
-  const std::vector<bool> kept = referenced_vertices(s.skin_path, &in_scan_triangles);
+  HoleTable holes;
+  std::uint64_t kept_triangles = 0;
+  const std::vector<bool> kept = referenced_vertices(s.skin_path, &in_scan_triangles, &kept_triangles, fill ? &holes : nullptr);
   rep.scan_vertices_in_no_triangle = h.scan_vertices - in_scan_triangles;
+  HoleFill filled;
+  if (fill && !holes.empty()) {
+    // The neighbours rebuilt on this control, then the holes filled from them.
+    rep.holes_recorded = true;
+    rep.fill_radius = holes.radius;
+    std::vector<float> support(3 * holes.support.size());
+    SkinReader pass = SkinReader::open(s.skin_path);
+    SkinChunk sc;
+    while (pass.next(&sc)) {
+      throw_if_interrupted();
+      if (sc.type != SkinChunk::Type::kVertices) continue;
+      const auto lo = std::lower_bound(holes.support.begin(), holes.support.end(), static_cast<std::uint32_t>(sc.first));
+      const auto hi = std::lower_bound(lo, holes.support.end(), static_cast<std::uint64_t>(sc.first + sc.records.size()));
+      std::vector<MappingRecord> rec;
+      for (auto it = lo; it != hi; ++it) rec.push_back(sc.records[*it - sc.first]);
+      const std::size_t at = static_cast<std::size_t>(lo - holes.support.begin());
+      reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, rec, rep.direction,
+                         Span<float>(support.data() + 3 * at, 3 * rec.size()), rep.offset_factor);
+    }
+    filled = fill_holes(holes, support);
+    rep.holes_filled = filled.vertices.size();
+    rep.holes_unfilled = filled.unfilled;
+    rep.holes_inverse_distance = filled.inverse_distance;
+  }
+  std::size_t next_fill = 0;
   std::uint64_t kept_vertices = 0;
   for (bool k : kept) kept_vertices += k;
-  rep.unreferenced_vertices = h.mapped_vertices - kept_vertices;
-  MeshSink out(s.output_path, kept_vertices, h.kept_triangles, std::string("dermis reconstruct, direction ") + to_string(rep.direction));
+  rep.unreferenced_vertices = h.mapped_vertices + filled.vertices.size() - kept_vertices;
+  MeshSink out(s.output_path, kept_vertices, kept_triangles, std::string("dermis reconstruct, direction ") + to_string(rep.direction));
   std::vector<OutputVertex> remap;  // scan vertex -> output vertex (kRemovedVertex: unmapped or in no kept triangle)
   remap.reserve(std::min<std::uint64_t>(h.scan_vertices, kept.size()));
   std::vector<float> xyz, compact;
@@ -279,6 +319,11 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
           continue;
         }
         remap.push_back(OutputVertex(next_out++));
+        if (c.records[i].triangle == kNoTriangle) {  // a filled hole (kept only when filled)
+          while (next_fill < filled.vertices.size() && filled.vertices[next_fill] < c.first + i) ++next_fill;
+          compact.insert(compact.end(), filled.xyz.begin() + 3 * next_fill, filled.xyz.begin() + 3 * next_fill + 3);
+          continue;
+        }
         compact.insert(compact.end(), xyz.begin() + 3 * i, xyz.begin() + 3 * i + 3);
       }
       out.write_vertices(compact.data(), compact.size() / 3);

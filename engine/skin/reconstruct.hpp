@@ -21,6 +21,11 @@ struct ReconstructSettings {
   // control's present size (sqrt of its area) to its size at capture, so uniformly scaling the
   // control scales the reconstruction.
   enum class OffsetScale { kNone, kControlSize } offset_scale = OffsetScale::kNone;
+  // What becomes of the vertices the capture left unmapped: kRemove, thesis 4.4's first course
+  // (they and their triangles are dropped); kRbf, its second course (each filled by RBF networks
+  // over its mapped neighbours in the scan, from the skin's HOLE chunk; those with no neighbour
+  // in reach are dropped).
+  enum class Unmapped { kRemove, kRbf } unmapped = Unmapped::kRemove;
   std::function<void(double)> progress;
 };
 
@@ -34,6 +39,11 @@ struct ReconstructReport {
   double seconds_read_control = 0, seconds_subdivide = 0, seconds_stream = 0, seconds_total = 0;
   double compute_seconds = 0;  // reconstruction arithmetic only
   double offset_factor = 1;    // applied to every d
+  // Unmapped::kRbf: the skin's recorded holes, how many were filled (and of those by the
+  // inverse-distance fallback), how many had no neighbour within the radius.
+  bool holes_recorded = false;
+  double fill_radius = 0;
+  std::uint64_t holes_filled = 0, holes_unfilled = 0, holes_inverse_distance = 0;
 };
 
 ReconstructReport reconstruct(const ReconstructSettings& s);
