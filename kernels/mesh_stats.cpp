@@ -53,4 +53,46 @@ MeshStats mesh_stats(Span<const float> xyz, Span<const VertexIndex> triangles) {
   return s;
 }
 
+std::size_t count_folds(Span<const float> xyz, Span<const VertexIndex> triangles) {
+  const std::size_t nt = triangles.size() / 3;
+  std::vector<double> n(3 * nt);
+  for (std::size_t f = 0; f < nt; ++f) {
+    const float* a = &xyz[3 * triangles[3 * f]];
+    const float* b = &xyz[3 * triangles[3 * f + 1]];
+    const float* c = &xyz[3 * triangles[3 * f + 2]];
+    const double u[3] = {double(b[0]) - a[0], double(b[1]) - a[1], double(b[2]) - a[2]};
+    const double v[3] = {double(c[0]) - a[0], double(c[1]) - a[1], double(c[2]) - a[2]};
+    n[3 * f] = u[1] * v[2] - u[2] * v[1];
+    n[3 * f + 1] = u[2] * v[0] - u[0] * v[2];
+    n[3 * f + 2] = u[0] * v[1] - u[1] * v[0];
+  }
+  // Directed edges (from, to, face), sorted so that an edge meets its twin (to, from).
+  struct E {
+    VertexIndex a, b;
+    std::uint32_t f;
+  };
+  std::vector<E> e;
+  e.reserve(3 * nt);
+  for (std::size_t f = 0; f < nt; ++f)
+    for (int k = 0; k < 3; ++k) {
+      const VertexIndex a = triangles[3 * f + k], b = triangles[3 * f + (k + 1) % 3];
+      if (a < b) e.push_back({a, b, static_cast<std::uint32_t>(f)});
+    }
+  std::sort(e.begin(), e.end(), [](const E& x, const E& y) { return x.a != y.a ? x.a < y.a : x.b < y.b; });
+  std::size_t folds = 0;
+  for (std::size_t f = 0; f < nt; ++f)
+    for (int k = 0; k < 3; ++k) {
+      const VertexIndex a = triangles[3 * f + k], b = triangles[3 * f + (k + 1) % 3];
+      if (a < b) continue;  // the twin (b, a) with b < a
+      auto it = std::lower_bound(e.begin(), e.end(), E{b, a, 0}, [](const E& x, const E& y) { return x.a != y.a ? x.a < y.a : x.b < y.b; });
+      for (; it != e.end() && it->a == b && it->b == a; ++it) {
+        const double* p = &n[3 * f];
+        const double* q = &n[3 * it->f];
+        const double pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2], qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
+        if (pp > 0 && qq > 0 && p[0] * q[0] + p[1] * q[1] + p[2] * q[2] < 0) ++folds;
+      }
+    }
+  return folds;
+}
+
 }  // namespace dermis

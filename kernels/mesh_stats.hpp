@@ -23,4 +23,9 @@ MeshStats mesh_stats(Span<const float> xyz, Span<const VertexIndex> triangles);
 // Mean length of the triangle edges (each triangle's three edges, shared edges counted twice).
 double mean_edge_length(Span<const float> xyz, Span<const VertexIndex> triangles);
 
+// Folds: pairs of triangles sharing an edge (with opposite orientation along it, as a
+// consistently oriented surface has) whose normals are more than 90 degrees apart. Pairs with a
+// zero-area triangle are not counted.
+std::size_t count_folds(Span<const float> xyz, Span<const VertexIndex> triangles);
+
 }  // namespace dermis

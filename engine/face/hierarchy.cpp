@@ -1,6 +1,10 @@
 // The face hierarchy: levels, details, 3D skins and the manifest, in one pass over one scan.
 #include "engine/face/hierarchy.hpp"
 
+#include <map>
+
+#include "kernels/mesh_stats.hpp"
+
 #include <nlohmann/json.hpp>
 
 #include <chrono>
@@ -203,13 +207,23 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   json distances = json::object();
   // A query over each level, kept for the nearest fallback of the skin on it.
   const SurfaceQuery low_query(low), medium_query(medium), high_query(high);
+  // Folds (adjacent normals more than 90 degrees apart) of each level beside the generic model's
+  // carried through as many Loop subdivisions: what the level may have.
+  std::map<std::string, std::size_t> generic_folds;
+  {
+    const TriangleMesh g0 = read_valid_mesh(s.generic_path);
+    const TriangleMesh g1 = loop_subdivide(g0, 1, tbb_for), g3 = loop_subdivide(g1, 2, tbb_for), g5 = loop_subdivide(g3, 2, tbb_for);
+    generic_folds = {{"generic", count_folds(g0.xyz, g0.triangles)}, {"low", count_folds(g1.xyz, g1.triangles)},
+                     {"medium", count_folds(g3.xyz, g3.triangles)}, {"high", count_folds(g5.xyz, g5.triangles)}};
+  }
   for (const auto& [name, m, q, out] : {std::tuple<const char*, const TriangleMesh*, const SurfaceQuery*, double*>{"low", &low, &low_query, &rep.low_rms},
                                         {"medium", &medium, &medium_query, &rep.medium_rms}, {"high", &high, &high_query, &rep.high_rms}}) {
     const CompareReport c = compare_meshes(*m, scan, *q, scan_query);
     *out = c.a_to_b.rms() / diag;
     distances[name] = {{"level_to_scan_rms_rel", c.a_to_b.rms() / diag}, {"level_to_scan_max_rel", c.a_to_b.max / diag},
                        {"scan_to_level_rms_rel", c.b_to_a.rms() / diag}, {"scan_to_level_max_rel", c.b_to_a.max / diag},
-                       {"hausdorff_rel", c.hausdorff() / diag}};
+                       {"hausdorff_rel", c.hausdorff() / diag}, {"folds", count_folds(m->xyz, m->triangles)},
+                       {"generic_folds_subdivided", generic_folds[name]}};
   }
   steps["distances"] = since(t);
   scan_query_owner.reset();
