@@ -14,7 +14,7 @@
 // the hierarchy's and the render's peak RSS among their "seconds" (now "peak_rss_mb").
 //
 //   dermis_bench [--quick] [--repeat N] [--json FILE] [--cache DIR] [--datasets a,b,...]
-//   --datasets takes scan names, "hierarchy" and "render", and "large" (only when named: the
+//   --datasets takes scan names, "hierarchy" and "render", "applications" (only when named), and "large" (only when named: the
 //   100M-triangle scan on two controls, coherent and shuffled, and the blob on a dense control)
 //   and "batch" (only when named: 200 derived scans through dermis batch, locally and on Slurm).
 #include <nlohmann/json.hpp>
@@ -41,6 +41,7 @@
 #include "engine/skin/grid_search.hpp"
 #include "engine/timing.hpp"
 #include "engine/mesh/generate.hpp"
+#include "engine/face/applications.hpp"
 #include "engine/face/hierarchy.hpp"
 #include "engine/process/huge_pages.hpp"
 #include "engine/pictures/render.hpp"
@@ -500,6 +501,89 @@ json hierarchy_rows(const std::string& self, const std::string& data, const Opti
   return rows;
 }
 
+// Child: the applications of chapter 5 timed on hierarchies already built: A's high-level skin
+// transferred onto B (5.1), the center of A and B, A's low level exaggerated by 0.6 against it
+// and the scan rebuilt (5.2), and the center of the ten hierarchies listed in `ten` (one folder
+// a line).
+json child_applications(const std::string& a, const std::string& b, const std::string& ten, const std::string& out) {
+  std::filesystem::remove_all(out);
+  std::filesystem::create_directories(out);
+  json j;
+  auto t = Clock::now();
+  TransferSettings ts;
+  ts.skin_path = a + "/D_O-H.skin";
+  ts.onto_dir = b;
+  ts.output_path = out + "/AB.ply";
+  const TransferReport tr = transfer_skin(ts);
+  j["seconds"]["transfer"] = since(t);
+  j["seconds"]["transfer_read_control"] = tr.rebuild.seconds_read_control;
+  j["seconds"]["transfer_subdivide"] = tr.rebuild.seconds_subdivide;
+  j["seconds"]["transfer_compute"] = tr.rebuild.compute_seconds;
+  j["seconds"]["transfer_stream"] = tr.rebuild.seconds_stream;
+  j["vertices"] = tr.rebuild.output_vertices;
+  t = Clock::now();
+  center_faces({a, b}, out + "/C");
+  j["seconds"]["average_2"] = since(t);
+  t = Clock::now();
+  ExaggerateSettings es;
+  es.person_dir = a;
+  es.center_dir = out + "/C";
+  es.level = "low";
+  es.factor = 0.6;
+  es.out_dir = out + "/X";
+  const ExaggerateReport er = exaggerate_and_rebuild(es);
+  j["seconds"]["exaggerate_and_rebuild"] = since(t);
+  j["seconds"]["exaggerate_rebuild_compute"] = er.rebuild.compute_seconds;
+  std::vector<std::string> dirs;
+  std::ifstream in(ten);
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) dirs.push_back(line);
+  t = Clock::now();
+  center_faces(dirs, out + "/C10");
+  j["seconds"]["average_10"] = since(t);
+  j["rss_mb"] = peak_rss_mb();
+  return j;
+}
+
+// Chapter 5 (issue 13's bench): transfer and exaggerate-then-rebuild on the derived 1.18M-triangle
+// face (ict000 and ict001 Loop x3 with synthetic detail, their hierarchies built once into the
+// cache), and the center of the ten ICT identities' hierarchies.
+json applications_rows(const std::string& self, const std::string& data, const Options& o) {
+  const std::vector<Face> faces = {{"ict000_loop3_detail", "ict_face_identity000", data + "/landmarks/ict_face_identity000.csv", 3, 1.0},
+                                   {"ict001_loop3_detail", "ict_face_identity001", data + "/landmarks/ict_face_identity001.csv", 3, 1.0}};
+  std::vector<std::string> dirs;
+  for (const Face& f : faces) {
+    const std::string dir = o.cache + "/hierarchy_" + f.name;
+    if (!std::filesystem::exists(dir + "/manifest.json")) run_child(self, {"--child", "hierarchy", "2", derived_face(f, data, o.cache), data, "0", dir, f.landmarks});
+    dirs.push_back(dir);
+  }
+  const std::string ten = o.cache + "/ict_ten.txt";
+  {
+    std::ofstream list(ten);
+    for (int i = 0; i < 10; ++i) {
+      const std::string id = "ict_face_identity00" + std::to_string(i), dir = o.cache + "/hierarchy_" + id;
+      if (!std::filesystem::exists(dir + "/manifest.json"))
+        run_child(self, {"--child", "hierarchy", "2", data + "/scans/" + id + ".ply", data, "0", dir, data + "/landmarks/" + id + ".csv"});
+      list << dir << "\n";
+    }
+  }
+  std::map<std::string, std::vector<double>> m;
+  json last;
+  for (int r = 0; r < o.repeat; ++r) {
+    last = run_child(self, {"--child", "applications", "2", dirs[0], dirs[1], "0", o.cache + "/applications", ten});
+    for (auto it = last["seconds"].begin(); it != last["seconds"].end(); ++it) m[it.key()].push_back(it.value());
+    m["rss_mb"].push_back(last["rss_mb"]);
+  }
+  json row = {{"dataset", "ict000_loop3_detail onto ict001_loop3_detail; ten ICT identities"}, {"threads", 2}, {"vertices", last["vertices"]}};
+  std::printf("\napplications (chapter 5) on the derived 1.18M-triangle ICT faces, 2 threads, median of %d:\n", o.repeat);
+  for (auto& [k, v] : m) {
+    if (k == "rss_mb") row["peak_rss_mb"] = median(v);
+    else row["seconds"][k] = median(v);
+    std::printf("  %-28s %9.3f\n", k.c_str(), median(v));
+  }
+  return json::array({row});
+}
+
 // Rendering a 14M-triangle mesh at 1200x800 (issue 4), generated and labelled as such.
 json render_rows(const std::string& self, const Options& o) {
   const std::string big = o.cache + "/generated_14m.ply";
@@ -737,6 +821,7 @@ int child_main(const std::vector<std::string>& a) {
   const json j = a[1] == "stages"      ? child_stages(a[3], a[4], std::stoi(a[5]), a[6])
                  : a[1] == "hierarchy" ? child_hierarchy(a[3], a[4], a[6], a[7])
                  : a[1] == "render"    ? child_render(a[3], a[6])
+                 : a[1] == "applications" ? child_applications(a[3], a[4], a[7], a[6])
                                        : a.size() >= 10 ? child_command(a[1], a[3], a[4], std::stoi(a[5]), a[6], a[7], a[8], std::stoul(a[9]))
                                                         : child_command(a[1], a[3], a[4], std::stoi(a[5]), a[6], a[7]);
   std::cout << j.dump() << std::endl;
@@ -762,10 +847,11 @@ int main(int argc, char** argv) {
   const json render = !o.quick && o.wants("render") ? render_rows(self, o) : json::array();
   const json large = o.named("large") ? large_rows(self, o) : json::array();
   const json batch = o.named("batch") ? batch_rows(self, o) : json::array();
+  const json applications = o.named("applications") ? applications_rows(self, data, o) : json::array();
   char host[256] = {};
   gethostname(host, sizeof host);
   json result = {{"schema", "dermis.bench/2"}, {"machine", {{"cores", std::thread::hardware_concurrency()}, {"host", host}}},
-                 {"rows", rows}, {"hierarchy", hierarchy}, {"render", render}, {"large", large}, {"batch", batch}};
+                 {"rows", rows}, {"hierarchy", hierarchy}, {"render", render}, {"large", large}, {"batch", batch}, {"applications", applications}};
   if (!o.json_path.empty()) {
     std::ofstream f(o.json_path);
     f << result.dump(2) << "\n";

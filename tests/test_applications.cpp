@@ -159,3 +159,67 @@ TEST_CASE("applications on hierarchy with 3D skins: transfer between ICT identit
     CHECK(run_dermis({"average", "-o", t.path("bad")}).exit_code == 2);
   }
 }
+
+TEST_CASE("applications on hierarchy with 3D skins: aging and rejuvenation on the facefuns composites; the center of six composites and of ten ICT identities", "[applications][skins][aging]") {
+  TempDir t;
+  const char* ages[] = {"f18", "f36", "f56", "m18", "m36", "m56"};
+  std::vector<std::string> composites;
+  for (const char* age : ages) {
+    const std::string dir = t.path(age);
+    HierarchySettings hs = face_hierarchy(shared_scan(std::string("facefuns_hires_avg_") + age), "", dir);  // feature points derived
+    hs.skins = std::string(age) == "f18" || std::string(age) == "f56";
+    build_hierarchy(hs);
+    composites.push_back(dir);
+  }
+  const std::string young = t.path("f18"), old = t.path("f56");
+  const TriangleMesh scan_old = read_mesh(shared_scan("facefuns_hires_avg_f56")), scan_young = read_mesh(shared_scan("facefuns_hires_avg_f18"));
+  const TriangleMesh high_young = read_mesh(young + "/high.ply"), high_old = read_mesh(old + "/high.ply");
+
+  {  // aging (5.1.1): the older composite's skin on the younger's shape, and the reverse
+    for (const bool aging : {true, false}) {
+      INFO((aging ? "f56 skin on f18 shape (aging)" : "f18 skin on f56 shape (rejuvenation)"));
+      TransferSettings ts;
+      ts.skin_path = (aging ? old : young) + "/D_O-H.skin";
+      ts.onto_dir = aging ? young : old;
+      ts.output_path = t.path(aging ? "aged.ply" : "rejuvenated.ply");
+      transfer_skin(ts);
+      const TriangleMesh out = read_mesh(ts.output_path);
+      const TriangleMesh& donor_scan = aging ? scan_old : scan_young;
+      CHECK(out.triangles == donor_scan.triangles);  // the donor's connectivity, every triangle
+      const double to_recipient = mean_distance(out, aging ? high_young : high_old), to_donor = mean_distance(out, aging ? high_old : high_young);
+      INFO("mean distance to the recipient's high level " << to_recipient << ", to the donor's " << to_donor);
+      CHECK(to_recipient * 1.5 < to_donor);  // measured: 2.36x aging, 1.76x rejuvenation (composites are averages, alike)
+    }
+  }
+
+  {  // center faces (5.2.1): six composites and ten ICT identities, the plain mean vertex by vertex
+    std::vector<std::string> ict;
+    for (int i = 0; i < 10; ++i) {
+      const std::string id = "ict_face_identity00" + std::to_string(i);
+      HierarchySettings hs = face_hierarchy(shared_scan(id), shared_landmarks(id), t.path("ict" + std::to_string(i)));
+      hs.skins = false;
+      build_hierarchy(hs);
+      ict.push_back(hs.out_dir);
+    }
+    for (const auto* group : {&composites, &ict}) {
+      const std::string out = t.path(group == &ict ? "C_ict" : "C_facefuns");
+      const CenterReport c = center_faces(*group, out);
+      CHECK(c.faces == group->size());
+      for (const char* level : {"low", "medium", "high"}) {
+        INFO(out << " " << level);
+        std::vector<TriangleMesh> m;
+        for (const std::string& d : *group) m.push_back(read_level(d, level));
+        const TriangleMesh mc = read_level(out, level);
+        REQUIRE(mc.xyz.size() == m[0].xyz.size());
+        double worst = 0;
+        for (std::size_t i = 0; i < mc.xyz.size(); ++i) {
+          double sum = 0;
+          for (const TriangleMesh& x : m) sum += x.xyz[i];
+          worst = std::max(worst, std::fabs(double(mc.xyz[i]) - sum / double(m.size())));
+        }
+        CHECK(worst < 1e-6 * bounding_box(mc.xyz).diagonal());  // float rounding of the mean
+        CHECK(mc.triangles == m[0].triangles);
+      }
+    }
+  }
+}
