@@ -539,8 +539,9 @@ json child_applications(const std::string& a, const std::string& b, const std::s
   for (std::string line; std::getline(in, line);)
     if (!line.empty()) dirs.push_back(line);
   t = Clock::now();
-  center_faces(dirs, out + "/C10");
+  const CenterReport c10 = center_faces(dirs, out + "/C10");
   j["seconds"]["average_10"] = since(t);
+  j["seconds"]["average_10_high_level"] = c10.level_seconds.at("high");
   j["rss_mb"] = peak_rss_mb();
   return j;
 }

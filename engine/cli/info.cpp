@@ -16,12 +16,21 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   SkinChunk c;
   std::uint64_t vchunks = 0, tchunks = 0;
   while (reader.next(&c)) (c.type == SkinChunk::Type::kVertices ? vchunks : tchunks)++;
+  json holes = nullptr;
+  std::string hole_line;
+  if (const HoleTable* t = reader.holes()) {
+    std::uint64_t without = 0;
+    for (std::size_t k = 0; k < t->holes.size(); ++k) without += t->offsets[k + 1] == t->offsets[k];
+    holes = {{"unmapped_vertices", t->holes.size()}, {"neighbours", t->support.size()}, {"radius", t->radius}, {"without_neighbours", without}};
+    hole_line = "HOLE chunk (4.4, second course): " + std::to_string(t->holes.size()) + " unmapped vertices with " + std::to_string(t->support.size()) +
+                " mapped neighbours within " + std::to_string(t->radius) + (without ? ", " + std::to_string(without) + " with none" : std::string()) + "\n";
+  }
   *human = "dermis skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + ", " + std::to_string(reader.file_size()) +
-           " bytes, all " + std::to_string(vchunks + tchunks) + " chunks verified\n" + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
+           " bytes, all " + std::to_string(vchunks + tchunks + (holes.is_null() ? 0 : 1)) + " chunks verified\n" + hole_line + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
   return {{"schema", "dermis.info/1"}, {"file", path}, {"kind", "skin"}, {"bytes", reader.file_size()},
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
-          {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks},
+          {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks}, {"holes", holes},
           {"verified", true}, {"header", header_json(h)}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
 }
 

@@ -91,30 +91,38 @@ CenterReport center_faces(const std::vector<std::string>& dirs, const std::strin
   StagingFolder folder(out_dir);
   json levels = json::object(), details = json::object();
   for (const char* level : kLevels) {
-    TriangleMesh sum_mesh = read_level(dirs[0], level);
+    const auto tl = Clock::now();
+    // The F models read in parallel (each file's parse is serial), then summed in double.
+    std::vector<TriangleMesh> models(dirs.size());
+    parallel_each(dirs.size(), [&](std::size_t f) { models[f] = read_level(dirs[f], level); });
+    TriangleMesh& sum_mesh = models[0];
     std::vector<double> sum(sum_mesh.xyz.begin(), sum_mesh.xyz.end());
     const std::string first = (fs::path(dirs[0]) / (std::string(level) + ".ply")).string();
-    for (std::size_t f = 1; f < dirs.size(); ++f) {
-      const TriangleMesh m = read_level(dirs[f], level);
-      const std::string name = (fs::path(dirs[f]) / (std::string(level) + ".ply")).string();
-      same_structure_or_throw(sum_mesh, first, m, name);
-      for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += m.xyz[i];
-    }
-    for (std::size_t i = 0; i < sum.size(); ++i) sum_mesh.xyz[i] = static_cast<float>(sum[i] / double(dirs.size()));
+    for (std::size_t f = 1; f < dirs.size(); ++f)
+      same_structure_or_throw(sum_mesh, first, models[f], (fs::path(dirs[f]) / (std::string(level) + ".ply")).string());
+    parallel_for(sum.size(), 1 << 16, [&](const IndexRange& r) {
+      for (std::size_t f = 1; f < dirs.size(); ++f)
+        for (std::size_t i = r.begin(); i < r.end(); ++i) sum[i] += models[f].xyz[i];
+      for (std::size_t i = r.begin(); i < r.end(); ++i) sum_mesh.xyz[i] = static_cast<float>(sum[i] / double(dirs.size()));
+    });
     write_ply(folder.path(std::string(level) + ".ply"), sum_mesh, false, "dermis average: center face of " + std::to_string(dirs.size()) + " (eq. 5.3)");
     const ControlFingerprint fp = fingerprint_of(sum_mesh);
     levels[level] = {{"file", std::string(level) + ".ply"}, {"vertices", fp.vertices}, {"triangles", fp.triangles}, {"face_hash", hex(fp.face_hash)}};
     rep.levels.push_back(level);
+    rep.level_seconds[level] = since(tl);
   }
   for (const char* d : {"M-L", "H-M", "H-L"}) {
     const std::string first = (fs::path(dirs[0]) / detail_file(d)).string();
     std::error_code ec;
     if (!fs::exists(first, ec)) continue;
-    Detail center = read_detail(first);
+    const auto td = Clock::now();
+    std::vector<Detail> all(dirs.size());
+    parallel_each(dirs.size(), [&](std::size_t f) { all[f] = read_detail((fs::path(dirs[f]) / detail_file(d)).string()); });
+    Detail center = all[0];
     std::vector<double> mag(center.offsets.size() / 3, 0.0);
     for (std::size_t f = 0; f < dirs.size(); ++f) {
       const std::string name = (fs::path(dirs[f]) / detail_file(d)).string();
-      const Detail k = f == 0 ? center : read_detail(name);
+      const Detail& k = all[f];
       if (k.structure != center.structure || k.offsets.size() != center.offsets.size())
         throw InputError(name, "", "not the structure of " + first + ": " + describe(k.structure) + " against " + describe(center.structure));
       for (std::size_t i = 0; i < mag.size(); ++i)
@@ -127,6 +135,7 @@ CenterReport center_faces(const std::vector<std::string>& dirs, const std::strin
     write_detail(folder.path("center_" + detail_file(d)), center);
     details[std::string("D_") + d] = {{"file", "center_" + detail_file(d)}, {"vertices", mag.size()}, {"holds", "mean magnitude (eq. 5.12) in x"}};
     rep.details.push_back(std::string("D_") + d);
+    rep.level_seconds[std::string("D_") + d] = since(td);
   }
   json members = json::array();
   for (const std::string& d : dirs) members.push_back(fs::absolute(d).lexically_normal().string());

@@ -6,6 +6,7 @@
 // InputError naming both fingerprints.
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,7 @@ TransferReport transfer_skin(const TransferSettings& s);
 struct CenterReport {
   std::size_t faces = 0;
   std::vector<std::string> levels, details;
+  std::map<std::string, double> level_seconds;  // per level and per center detail: read, averaged, written
   double seconds = 0;
 };
 CenterReport center_faces(const std::vector<std::string>& dirs, const std::string& out_dir);
