@@ -160,7 +160,7 @@ TEST_CASE("applications on hierarchy with 3D skins: transfer between ICT identit
   }
 }
 
-TEST_CASE("applications on hierarchy with 3D skins: aging and rejuvenation on the facefuns composites; the center of six composites and of ten ICT identities", "[applications][skins][aging]") {
+TEST_CASE("applications on hierarchy with 3D skins: aging and rejuvenation on the facefuns composites, the center of six composites and of ten ICT identities", "[applications][skins][aging]") {
   TempDir t;
   const char* ages[] = {"f18", "f36", "f56", "m18", "m36", "m56"};
   std::vector<std::string> composites;

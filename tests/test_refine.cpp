@@ -11,6 +11,7 @@
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
 #include "kernels/loop_subdivision.hpp"
+#include "kernels/mesh_stats.hpp"
 #include "support.hpp"
 
 using namespace dermis;
@@ -84,6 +85,7 @@ TEST_CASE("refine: a subdivided feature-based face moves onto the scan, nose reg
   s.scan_path = f.scan_path;
   s.output_path = t.path("low.ply");
   s.landmarks_path = f.landmarks_path;
+  s.follow = false;  // the thesis's rule: a vertex moves onto the scan or keeps its place
   const RefineReport r = refine_model(s);
   CHECK(r.nose_axis);
   CHECK(r.nose_region > 0);
@@ -95,6 +97,24 @@ TEST_CASE("refine: a subdivided feature-based face moves onto the scan, nose reg
     if (norm(load3(low.xyz.data(), i) - load3(pre.xyz.data(), i)) > 0) CHECK(q.distance(load3(low.xyz.data(), i)) < 1e-5 * diag);
   CHECK(compare_meshes(low, scan).a_to_b.rms() < 0.5 * compare_meshes(pre, scan).a_to_b.rms());
   CHECK(low.triangles == pre.triangles);
+
+  // The default: missed vertices and the corners of triangles the rays turned over follow their
+  // neighbours. Fewer folds (measured 134 -> 38 on this face's low level), no farther from the scan.
+  s.follow = true;
+  s.output_path = t.path("low_follow.ply");
+  const RefineReport rf = refine_model(s);
+  CHECK(rf.followed >= r.missed + r.over_threshold);
+  CHECK(rf.turned > 0);
+  const TriangleMesh follow = read_mesh(s.output_path);
+  const std::size_t folds_thesis = count_folds(low.xyz, low.triangles), folds_follow = count_folds(follow.xyz, follow.triangles);
+  INFO("folds: " << folds_thesis << " by the thesis's rule, " << folds_follow << " following");
+  CHECK(folds_follow * 2 < folds_thesis);
+  // Level to scan: measured 4.5 % of the diagonal against 3.6 % on this bare fitted model (no border
+  // rings: its missed vertices lie past the scan's border and follow the moved ones outward); in
+  // dermis hierarchy on this face, with its border rings: 3.04 % against 3.16 % at low.
+  CHECK(compare_meshes(follow, scan).a_to_b.rms() <= 1.3 * compare_meshes(low, scan).a_to_b.rms());
+  CHECK(compare_meshes(scan, follow).a_to_b.rms() <= 1.05 * compare_meshes(scan, low).a_to_b.rms());
+  CHECK(follow.triangles == pre.triangles);
 }
 
 TEST_CASE("skin detail: recomposition gives the refined model back bit for bit (eq. 3.12)", "[detail]") {

@@ -174,11 +174,13 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
     r.forward = s.forward;
     r.landmarks_path = path("feature_points_on_model.csv");
     r.max_displacement = s.max_displacement;
+    r.follow = s.refine_follow;
     TriangleMesh refined;
     const RefineReport rr = refine_model(r, pre, scan, scan_scene, &refined);
     steps["refine_" + name] = since(t0);
     refine_reports[name] = {{"moved", rr.moved}, {"missed", rr.missed}, {"over_threshold", rr.over_threshold},
-                            {"nose_region", rr.nose_region}, {"max_move", rr.max_move}};
+                            {"nose_region", rr.nose_region}, {"max_move", rr.max_move},
+                            {"followed", rr.followed}, {"turned", rr.turned}, {"extension_sweeps", rr.extension_sweeps}};
     files["preliminary_" + name] = mesh_entry("preliminary_" + name + ".ply", pre);
     files[name] = mesh_entry(name + ".ply", refined);
     return std::make_pair(pre, refined);

@@ -33,6 +33,7 @@ struct HierarchySettings {
   ProjectionMode projection = ProjectionMode::kCylindrical;
   Vec3 up{0, 1, 0}, forward{0, 0, 1};
   double max_displacement = 0.05;  // refinement threshold, relative to the scan's diagonal
+  bool refine_follow = true;       // RefineSettings::follow
   bool skins = true;               // compute the three 3D skins
   // Rings of border extension (kernels/border.hpp) added to the feature-based model before
   // subdivision, each `border_width` boundary-edge lengths wide: a face-only generic model then

@@ -30,6 +30,84 @@ double nearest_hit(RTCScene scene, const Vec3& o, const Vec3& dir, double tfar, 
   }
   return best;
 }
+// Vertices whose ray missed the scan or went past the threshold, and vertices of triangles the
+// projection turned over (a refined triangle facing against its preliminary self: rays of
+// neighbouring vertices that crossed, at a nostril, a lip, an ear, the face's silhouette),
+// follow their neighbours instead: their displacements from the preliminary model become the
+// harmonic extension of the others' (each the mean of its neighbours', Gauss-Seidel sweeps).
+// Repeated while the extension leaves triangles turned over, up to `rounds` times. Returns the
+// number of vertices so placed; `turned` counts those freed for a turned triangle.
+std::size_t follow_neighbours(const TriangleMesh& pre, std::vector<unsigned char>& state, TriangleMesh* out, double tolerance,
+                              int rounds, std::size_t* turned, std::size_t* sweeps_total) {
+  const std::size_t nv = pre.vertex_count(), nt = pre.triangle_count();
+  const auto& t = pre.triangles;
+  // Vertex adjacency (CSR, with repeats: each triangle adds its two other corners).
+  std::vector<std::uint32_t> start(nv + 1, 0);
+  for (VertexIndex v : t) start[v + 1] += 2;
+  for (std::size_t i = 0; i < nv; ++i) start[i + 1] += start[i];
+  std::vector<std::uint32_t> nbr(start.back()), fill(start.begin(), start.end() - 1);
+  for (std::size_t f = 0; f < nt; ++f)
+    for (int c = 0; c < 3; ++c) {
+      const VertexIndex v = t[3 * f + c];
+      nbr[fill[v]++] = t[3 * f + (c + 1) % 3];
+      nbr[fill[v]++] = t[3 * f + (c + 2) % 3];
+    }
+  const auto normal = [&](const auto& xyz, std::size_t f) {
+    const Vec3 a = load3(xyz.data(), t[3 * f]), b = load3(xyz.data(), t[3 * f + 1]), c = load3(xyz.data(), t[3 * f + 2]);
+    return cross(b - a, c - a);
+  };
+  std::vector<double> disp(3 * nv, 0.0);
+  for (std::size_t i = 0; i < nv; ++i)
+    for (int c = 0; c < 3; ++c) disp[3 * i + c] = double(out->xyz[3 * i + c]) - double(pre.xyz[3 * i + c]);
+  *turned = 0;
+  *sweeps_total = 0;
+  std::size_t freed = 0;
+  for (int round = 0; round <= rounds; ++round) {
+    if (round > 0) {
+      // Triangles turned over by the moves so far: their corners follow too.
+      std::size_t added = 0;
+      for (std::size_t f = 0; f < nt; ++f) {
+        if (dot(normal(out->xyz, f), normal(pre.xyz, f)) >= 0) continue;
+        for (int c = 0; c < 3; ++c) {
+          const VertexIndex v = t[3 * f + c];
+          if (state[v] == 0) {
+            state[v] = 3;
+            ++added;
+          }
+        }
+      }
+      *turned += added;
+      if (added == 0) break;
+    }
+    std::vector<std::uint32_t> free_ids;
+    for (std::size_t i = 0; i < nv; ++i)
+      if (state[i] != 0) free_ids.push_back(static_cast<std::uint32_t>(i));
+    freed = free_ids.size();
+    if (free_ids.empty() || free_ids.size() == nv) break;
+    for (std::size_t sweep = 0; sweep < 2000; ++sweep) {
+      double change = 0;
+      for (std::uint32_t v : free_ids) {
+        const std::uint32_t n0 = start[v], n1 = start[v + 1];
+        if (n0 == n1) continue;
+        double m[3] = {0, 0, 0};
+        for (std::uint32_t j = n0; j < n1; ++j)
+          for (int c = 0; c < 3; ++c) m[c] += disp[3 * nbr[j] + c];
+        const double inv = 1.0 / double(n1 - n0);
+        for (int c = 0; c < 3; ++c) {
+          const double x = m[c] * inv;
+          change = std::max(change, std::fabs(x - disp[3 * v + c]));
+          disp[3 * v + c] = x;
+        }
+      }
+      ++*sweeps_total;
+      if (change < tolerance) break;
+    }
+    for (std::uint32_t v : free_ids)
+      for (int c = 0; c < 3; ++c) out->xyz[3 * v + c] = static_cast<float>(double(pre.xyz[3 * v + c]) + disp[3 * v + c]);
+  }
+  return freed;
+}
+
 }  // namespace
 
 RefineReport refine_model(const RefineSettings& s) {
@@ -124,6 +202,8 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
       }
     }
   });
+  std::vector<unsigned char> follow = state;
+  if (s.follow) rep.followed = follow_neighbours(pre, follow, &out, limit * 1e-2, 8, &rep.turned, &rep.extension_sweeps);
   rep.vertices = nv;
   for (std::size_t i = 0; i < nv; ++i) {
     rep.moved += state[i] == 0;

@@ -1,6 +1,7 @@
 // `dermis refine`: shape refinement (thesis 3.3.2). Each vertex of a preliminary model is moved
 // to where its ray meets the scan, if the move is below a threshold; otherwise, or when the ray
-// misses, it keeps its preliminary position (counted).
+// misses, it keeps its preliminary position (counted) in the thesis; by default (RefineSettings::follow)
+// it follows its neighbours instead, as do the corners of triangles the projection turned over.
 //
 // Rays. The model's frame is given by `up` (the thesis: +y) and `forward` (where the face looks,
 // +z); lateral = up x forward. Cylindrical projection (the default): the ray through vertex v is
@@ -31,6 +32,10 @@ struct RefineSettings {
   Vec3 up{0, 1, 0}, forward{0, 0, 1};
   std::string landmarks_path;         // scan feature points (for the nose axis); empty: no nose axis
   double max_displacement = 0.05;     // threshold, relative to the scan's bbox diagonal
+  // Vertices the rays miss or take past the threshold, and the corners of triangles the
+  // projection turns over, follow their neighbours' displacements (a harmonic extension) instead
+  // of keeping their preliminary positions (the thesis). Off: the thesis's rule alone.
+  bool follow = true;
 };
 
 struct RefineReport {
@@ -38,6 +43,9 @@ struct RefineReport {
   bool nose_axis = false;
   Vec3 center, nose_point;
   double max_move = 0;
+  std::size_t followed = 0;          // vertices placed by following their neighbours
+  std::size_t turned = 0;            // of those, corners of triangles the projection turned over
+  std::size_t extension_sweeps = 0;  // Gauss-Seidel sweeps of the extension, all rounds
   double seconds = 0;
 };
 
