@@ -164,7 +164,12 @@ EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> 
   return finish_chunk(kTagTriangles, first, static_cast<std::uint32_t>(n / 3), raw, level);
 }
 
+std::uint64_t hole_chunk_raw_size(const HoleTable& t) {
+  return 16 + 16 * std::uint64_t(t.support.size()) + 20 * std::uint64_t(t.holes.size()) + 4 * std::uint64_t(t.refs.size());
+}
+
 EncodedChunk encode_hole_chunk(const HoleTable& t, int level) {
+  if (hole_chunk_raw_size(t) > kMaxRawChunk) throw WriteError("internal: a HOLE table of " + std::to_string(hole_chunk_raw_size(t)) + " bytes exceeds a chunk's 64 MiB");
   Out o;
   o.put<double>(t.radius);
   o.put<std::uint32_t>(static_cast<std::uint32_t>(t.support.size()));
@@ -229,7 +234,7 @@ struct SkinReader::Impl {
   std::unique_ptr<HoleTable> holes;
   std::uint64_t holes_at = 0;
   void read_holes(std::uint64_t at, std::uint64_t payload_at, const unsigned char* p, std::uint32_t stored,
-                  std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count);
+                  std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count, std::uint64_t first_);
   explicit Impl(ByteSource s) : src(std::move(s)) {}
   [[noreturn]] void fail(std::uint64_t at, const std::string& why) const { throw InputError(src.name(), at_byte(at), why); }
 };
@@ -299,7 +304,7 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
 }
 
 void SkinReader::Impl::read_holes(std::uint64_t at, std::uint64_t payload_at, const unsigned char* p, std::uint32_t stored,
-                                  std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count) {
+                                  std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count, std::uint64_t first_) {
   if (holes) fail(at, "a second HOLE chunk");
   if (next_vertex != h.scan_vertices) fail(at, "HOLE chunk before all vertex chunks");
   if (next_triangle != 0) fail(at, "HOLE chunk after a triangle chunk");
@@ -317,6 +322,7 @@ void SkinReader::Impl::read_holes(std::uint64_t at, std::uint64_t payload_at, co
   const auto ns = in.get<std::uint32_t>(), nh = in.get<std::uint32_t>();
   if (!(t->radius > 0) || !std::isfinite(t->radius)) fail(payload_at, "HOLE radius is not a positive finite number");
   if (nh != count || nh == 0) fail(at, "HOLE chunk count disagrees with its payload");
+  if (first_ != 0) fail(at, "HOLE chunk with a first index of " + std::to_string(first_));
   if (nh > h.scan_vertices - h.mapped_vertices || ns > h.mapped_vertices)
     fail(payload_at, "HOLE chunk claims " + std::to_string(nh) + " unmapped vertices and " + std::to_string(ns) + " neighbours; the header has " +
                          std::to_string(h.scan_vertices - h.mapped_vertices) + " unmapped and " + std::to_string(h.mapped_vertices) + " mapped");
@@ -338,8 +344,11 @@ void SkinReader::Impl::read_holes(std::uint64_t at, std::uint64_t payload_at, co
   std::uint64_t total = 0;
   for (std::uint32_t i = 0; i < nh; ++i) {
     vertex(t->holes, t->hole_xyz, "unmapped");
-    total += in.get<std::uint32_t>();
-    if (total > ns * std::uint64_t(nh)) fail(payload_at, "HOLE neighbour counts exceed the support list");
+    const auto k = in.get<std::uint32_t>();
+    if (k > std::min<std::uint64_t>(ns, kMaxFillNeighbours))
+      fail(payload_at, "HOLE unmapped vertex " + std::to_string(t->holes.back()) + " claims " + std::to_string(k) + " neighbours (at most " +
+                           std::to_string(std::min<std::uint64_t>(ns, kMaxFillNeighbours)) + ")");
+    total += k;
     t->offsets.push_back(static_cast<std::uint32_t>(total));
   }
   if (total * 4 != in.n - in.at) fail(payload_at, "HOLE payload size disagrees with its neighbour counts");
@@ -401,7 +410,7 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   if (encoding != kSkinEncodingFloat32) m.fail(at, "unknown chunk encoding " + std::to_string(encoding));
   if (chunk_tag == kTagHoles) {
     if (h.minor < 3) m.fail(at, "HOLE chunk in a version 1." + std::to_string(h.minor) + " skin");
-    m.read_holes(at, payload_at, p, stored_size, raw_size, payload_crc, count);
+    m.read_holes(at, payload_at, p, stored_size, raw_size, payload_crc, count, first);
     m.src.consume(stored_size);
     return next_stored(chunk);
   }

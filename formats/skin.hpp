@@ -112,6 +112,11 @@ struct HoleTable {
   std::vector<std::uint32_t> refs;        // positions in `support`
   bool empty() const { return holes.empty(); }
 };
+constexpr std::uint32_t kMaxFillNeighbours = 256;  // per unmapped vertex, in a HOLE chunk
+// The bytes a HOLE chunk's payload takes (a chunk holds at most 64 MiB raw: a larger table is
+// not written).
+std::uint64_t hole_chunk_raw_size(const HoleTable& holes);
+constexpr std::uint64_t kMaxHoleChunkRaw = std::uint64_t(1) << 26;
 EncodedChunk encode_hole_chunk(const HoleTable& holes, int zstd_level = 1);
 
 // Streams a skin to an AtomicFile. The header is written first and rewritten by finish() with

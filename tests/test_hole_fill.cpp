@@ -161,6 +161,11 @@ TEST_CASE("RBF fill (4.4, second course): unmapped vertices come back where a fu
     bad = good;
     bad.holes[0] = bad.support[0] < bad.holes[1] ? bad.support[0] : bad.holes[0];  // a mapped vertex claimed unmapped
     if (bad.holes[0] != good.holes[0]) refused(with(bad), "its record is mapped");
+    bad = good;  // one vertex claiming more neighbours than a HOLE chunk may give it
+    bad.refs.assign(300, 0);
+    bad.refs.insert(bad.refs.end(), good.refs.begin() + good.offsets[1], good.refs.end());
+    for (std::size_t k = 1; k < bad.offsets.size(); ++k) bad.offsets[k] = good.offsets[k] - good.offsets[1] + 300;
+    refused(with(bad), "neighbours (at most");
     bad = good;
     bad.hole_xyz[0] = std::numeric_limits<float>::quiet_NaN();
     refused(with(bad), "non-finite");

@@ -32,7 +32,7 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
           {"output_triangles", h.kept_triangles}, {"coverage", cov},
-          {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"mapped_by_fallback", r.stats.by_fallback}, {"unmapped_recorded_for_fill", r.hole_vertices}, {"unmapped_without_neighbours", r.holes_without_neighbours}, {"searched_coverage", searched_coverage(r)}, {"mapped_out_of_range", r.stats.out_of_range}, {"records_polished", r.stats.polished}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
+          {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"mapped_by_fallback", r.stats.by_fallback}, {"unmapped_recorded_for_fill", r.hole_vertices}, {"unmapped_without_neighbours", r.holes_without_neighbours}, {"unmapped_not_recorded_table_too_large", r.hole_table_too_large}, {"searched_coverage", searched_coverage(r)}, {"mapped_out_of_range", r.stats.out_of_range}, {"records_polished", r.stats.polished}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
           {"control_vertices", r.control_base_vertices}, {"control_triangles", r.control_base_triangles},
           {"subdivided_control_vertices", h.control.vertices}, {"subdivided_control_triangles", h.control.triangles},
           {"roundtrip_error", {{"direction", to_string(h.params.direction)}, {"max", r.stats.max_error},
@@ -64,7 +64,11 @@ void add_parameterize_options(CLI::App* app, ParameterizeOptions* o) {
   app->add_option("--beta", cfg.beta, "Upper bound of accepted u, v, u+v (Table 4.2; above --alpha)")->capture_default_str()->check(finite_in(-10, 10));
   app->add_option("--max-d", cfg.max_abs_d, "|d| threshold, absolute (default: none, as in Table 4.2)")->check(finite_positive());
   app->add_option("--max-error", cfg.max_error_relative, "Reconstruction-error threshold relative to the control's bbox diagonal")->capture_default_str()->check(finite_positive());
-  app->add_option("--fill-radius", cfg.fill_radius, "With --fallback none: the radius, relative to the scan's bbox diagonal, within which each unmapped vertex's mapped neighbours are recorded for a rebuild's --unmapped rbf (0: none recorded)")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app->add_option("--fill-radius", cfg.fill_radius, "With --fallback none: the radius, relative to the scan's bbox diagonal, within which each unmapped vertex's mapped neighbours are recorded for a rebuild's --unmapped rbf (0: none recorded; else 1e-6 to 0.1)")->check(CLI::Validator([](std::string& v) -> std::string {
+    double x = 0;
+    try { x = std::stod(v); } catch (...) { return "not a number: " + v; }
+    return x == 0 || (x >= 1e-6 && x <= 0.1) ? std::string() : "must be 0 or within [1e-6, 0.1]: " + v;
+  }, "0 or [1e-6, 0.1]"))->capture_default_str();
   app->add_option("--fill-neighbours", cfg.fill_neighbours, "With --fallback none: how many of those neighbours (the nearest) each unmapped vertex keeps")->check(CLI::Range(1, 256))->capture_default_str();
   app->add_option("--fallback-after", cfg.fallback_after, "The fallback runs after the retry with 2^N e (0: after the search with e); later retries follow it")->check(CLI::Range(0, 8))->capture_default_str();
   app->add_option("--fallback", o->fallback, "After the retries: nearest (the subdivided triangles of the control's nearest triangle and its neighbours, through the same heuristics: every vertex mapped) or none (the thesis: vertices no search maps stay holes)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
@@ -92,6 +96,10 @@ std::string parameterize_summary(const ParameterizeReport& r) {
   return   "captured " + std::to_string(h.mapped_vertices) + " of " + std::to_string(h.scan_vertices) + " vertices (" +
              format_number("%.4f", 100 * cov) + " %) on a control of " + std::to_string(h.control.triangles) + " triangles; " +
              std::to_string(h.kept_triangles) + " of " + std::to_string(h.scan_triangles) + " triangles kept\n" +
+           (r.hole_table_too_large ? "note: the neighbourhoods of the " + std::to_string(r.hole_table_too_large) +
+                                         " unmapped vertices would pass a skin chunk's 64 MiB and were not recorded: a rebuild removes them "
+                                         "(lower --fill-neighbours, or map them: --fallback nearest)\n"
+                                   : std::string()) +
              how_mapped(r) +
              "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal (" + to_string(h.params.direction) +
              "); skin " + std::to_string(r.skin_bytes) + " bytes; " + format_number("%.3f", r.seconds_total) + " s on " +

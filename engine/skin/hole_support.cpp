@@ -22,9 +22,13 @@ void HoleCollector::add(std::uint32_t id, const float* xyz) {
   xyz_.insert(xyz_.end(), xyz, xyz + 3);
 }
 
+namespace {
+// A grid coordinate, clamped (a far outlier shares a cell with others; the distance test sorts them).
+std::int64_t cell(double x) { return static_cast<std::int64_t>(std::floor(std::clamp(x, -1e9, 1e9))); }
+}  // namespace
+
 std::uint64_t HoleCollector::key(const float* p) const {
-  return pack(static_cast<std::int64_t>(std::floor(p[0] * inv_cell_)), static_cast<std::int64_t>(std::floor(p[1] * inv_cell_)),
-              static_cast<std::int64_t>(std::floor(p[2] * inv_cell_)));
+  return pack(cell(p[0] * inv_cell_), cell(p[1] * inv_cell_), cell(p[2] * inv_cell_));
 }
 
 void HoleCollector::prepare(double radius, std::size_t neighbours) {
@@ -49,12 +53,25 @@ void HoleCollector::prepare(double radius, std::size_t neighbours) {
 
 void HoleCollector::candidates(std::uint64_t first, const MappingRecord* records, const float* xyz, std::size_t n,
                                std::vector<Candidate>* out) const {
+  // Each hole's nearest `neighbours_` within this chunk only (a bounded heap per hole touched), so
+  // a chunk holds at most neighbours_ candidates per hole whatever the radius.
+  std::unordered_map<std::uint32_t, std::vector<Candidate>> best;
+  const auto offer = [&](const Candidate& x) {
+    std::vector<Candidate>& heap = best[x.hole];
+    if (heap.size() < neighbours_) {
+      heap.push_back(x);
+      std::push_heap(heap.begin(), heap.end(), closer);
+    } else if (closer(x, heap.front())) {
+      std::pop_heap(heap.begin(), heap.end(), closer);
+      heap.back() = x;
+      std::push_heap(heap.begin(), heap.end(), closer);
+    }
+  };
   const double r2 = radius_ * radius_;
   for (std::size_t i = 0; i < n; ++i) {
     if (records[i].triangle == kNoTriangle) continue;
     const float* p = xyz + 3 * i;
-    const auto cx = static_cast<std::int64_t>(std::floor(p[0] * inv_cell_)), cy = static_cast<std::int64_t>(std::floor(p[1] * inv_cell_)),
-               cz = static_cast<std::int64_t>(std::floor(p[2] * inv_cell_));
+    const std::int64_t cx = cell(p[0] * inv_cell_), cy = cell(p[1] * inv_cell_), cz = cell(p[2] * inv_cell_);
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dz = -1; dz <= 1; ++dz) {
@@ -65,10 +82,11 @@ void HoleCollector::candidates(std::uint64_t first, const MappingRecord* records
             const double ex = double(p[0]) - q[0], ey = double(p[1]) - q[1], ez = double(p[2]) - q[2];
             const double d2 = ex * ex + ey * ey + ez * ez;
             if (d2 > r2) continue;
-            out->push_back({h, static_cast<float>(d2), static_cast<std::uint32_t>(first + i), {p[0], p[1], p[2]}});
+            offer({h, static_cast<float>(d2), static_cast<std::uint32_t>(first + i), {p[0], p[1], p[2]}});
           }
         }
   }
+  for (auto& [h, heap] : best) out->insert(out->end(), heap.begin(), heap.end());
 }
 
 void HoleCollector::merge(const std::vector<Candidate>& c) {

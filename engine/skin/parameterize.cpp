@@ -328,7 +328,9 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   const auto t_enc = Clock::now();
   std::vector<std::uint64_t> mapped((nv + 63) / 64, 0);  // one bit per vertex
   const bool record_holes = holes.size() > 0 && s.fill_radius > 0 && scan_box.diagonal() > 0;
-  if (record_holes) holes.prepare(s.fill_radius * scan_box.diagonal(), static_cast<std::size_t>(std::max(1, s.fill_neighbours)));
+  if (record_holes)
+    holes.prepare(s.fill_radius * scan_box.diagonal(),
+                  static_cast<std::size_t>(std::clamp<int>(s.fill_neighbours, 1, static_cast<int>(kMaxFillNeighbours))));
   {
     std::uint64_t next = 0;
     struct Chunk {
@@ -370,9 +372,13 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   }
   if (record_holes) {
     const HoleTable table = holes.table();
-    rep.hole_vertices = table.holes.size();
-    for (std::size_t k = 0; k < table.holes.size(); ++k) rep.holes_without_neighbours += table.offsets[k + 1] == table.offsets[k];
-    writer.write(encode_hole_chunk(table, level));
+    if (hole_chunk_raw_size(table) <= kMaxHoleChunkRaw) {
+      rep.hole_vertices = table.holes.size();
+      for (std::size_t k = 0; k < table.holes.size(); ++k) rep.holes_without_neighbours += table.offsets[k + 1] == table.offsets[k];
+      writer.write(encode_hole_chunk(table, level));
+    } else {
+      rep.hole_table_too_large = table.holes.size();  // a rebuild removes them (4.4, first course)
+    }
   }
   throw_if_interrupted();
   rep.seconds_encode = since(t_enc);

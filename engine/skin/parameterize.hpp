@@ -32,7 +32,7 @@ struct ParameterizeSettings {
   // Vertices left unmapped (only with nearest_fallback off) are recorded in the skin with their
   // nearest `fill_neighbours` mapped vertices within fill_radius (relative to the scan's bbox
   // diagonal), so that a rebuild can fill them by RBF (thesis 4.4, second course).
-  double fill_radius = 0.01;
+  double fill_radius = 0.01;  // 0: none recorded; else within [1e-6, 0.1]
   int fill_neighbours = 16;
   // Vertices per streamed tile and skin chunk; 0: 65,536 for the grid search, and for the sweep
   // (which visits the whole control once per tile) the scan in equal tiles of at most 2^21.
@@ -79,6 +79,7 @@ struct ParameterizeReport {
   double seconds_triangles = 0;       // the triangles read, encoded and written
   std::uint64_t hole_vertices = 0;     // unmapped vertices recorded in the HOLE chunk
   std::uint64_t holes_without_neighbours = 0;  // of those, with no mapped vertex within the fill radius
+  std::uint64_t hole_table_too_large = 0;      // unmapped vertices not recorded: their table would pass a chunk's 64 MiB
 };
 
 // A thirty-second of the machine's physical memory (at least 64 MB).

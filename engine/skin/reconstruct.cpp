@@ -321,6 +321,8 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
         remap.push_back(OutputVertex(next_out++));
         if (c.records[i].triangle == kNoTriangle) {  // a filled hole (kept only when filled)
           while (next_fill < filled.vertices.size() && filled.vertices[next_fill] < c.first + i) ++next_fill;
+          if (next_fill >= filled.vertices.size() || filled.vertices[next_fill] != c.first + i)
+            throw InputError(s.skin_path, "", "internal: vertex " + std::to_string(c.first + i) + " is kept but neither mapped nor filled");
           compact.insert(compact.end(), filled.xyz.begin() + 3 * next_fill, filled.xyz.begin() + 3 * next_fill + 3);
           continue;
         }
