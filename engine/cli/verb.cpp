@@ -221,7 +221,10 @@ void add_unmapped(CLI::App* app, ReconstructSettings::Unmapped* course) {
   app->add_option("--unmapped", *course,
                   "Vertices the capture left unmapped (parameterize --fallback none): remove (thesis 4.4, first course: they and their "
                   "triangles are dropped) or rbf (its second course: each filled by RBF networks over its mapped neighbours in the scan)")
-      ->transform(CLI::CheckedTransformer(kNames))
+      ->transform(CLI::Transformer(kNames))
+      ->check(CLI::Validator([](std::string& v) -> std::string {
+                return v == "0" || v == "1" ? std::string() : "must be remove or rbf, not '" + v + "'";
+              }, "remove|rbf"))
       ->default_str("remove");
 }
 

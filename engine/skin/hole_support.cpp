@@ -14,6 +14,17 @@ std::uint64_t pack(std::int64_t x, std::int64_t y, std::int64_t z) {
 bool closer(const HoleCollector::Candidate& a, const HoleCollector::Candidate& b) {
   return a.dist2 < b.dist2 || (a.dist2 == b.dist2 && a.vertex < b.vertex);
 }
+// Keeps the `k` nearest in `heap` (a max-heap on closer).
+void keep_nearest(std::vector<HoleCollector::Candidate>& heap, const HoleCollector::Candidate& x, std::size_t k) {
+  if (heap.size() < k) {
+    heap.push_back(x);
+    std::push_heap(heap.begin(), heap.end(), closer);
+  } else if (closer(x, heap.front())) {
+    std::pop_heap(heap.begin(), heap.end(), closer);
+    heap.back() = x;
+    std::push_heap(heap.begin(), heap.end(), closer);
+  }
+}
 }  // namespace
 
 void HoleCollector::add(std::uint32_t id, const float* xyz) {
@@ -56,17 +67,7 @@ void HoleCollector::candidates(std::uint64_t first, const MappingRecord* records
   // Each hole's nearest `neighbours_` within this chunk only (a bounded heap per hole touched), so
   // a chunk holds at most neighbours_ candidates per hole whatever the radius.
   std::unordered_map<std::uint32_t, std::vector<Candidate>> best;
-  const auto offer = [&](const Candidate& x) {
-    std::vector<Candidate>& heap = best[x.hole];
-    if (heap.size() < neighbours_) {
-      heap.push_back(x);
-      std::push_heap(heap.begin(), heap.end(), closer);
-    } else if (closer(x, heap.front())) {
-      std::pop_heap(heap.begin(), heap.end(), closer);
-      heap.back() = x;
-      std::push_heap(heap.begin(), heap.end(), closer);
-    }
-  };
+  const auto offer = [&](const Candidate& x) { keep_nearest(best[x.hole], x, neighbours_); };
   const double r2 = radius_ * radius_;
   for (std::size_t i = 0; i < n; ++i) {
     if (records[i].triangle == kNoTriangle) continue;
@@ -90,17 +91,7 @@ void HoleCollector::candidates(std::uint64_t first, const MappingRecord* records
 }
 
 void HoleCollector::merge(const std::vector<Candidate>& c) {
-  for (const Candidate& x : c) {
-    std::vector<Candidate>& heap = best_[x.hole];
-    if (heap.size() < neighbours_) {
-      heap.push_back(x);
-      std::push_heap(heap.begin(), heap.end(), closer);
-    } else if (closer(x, heap.front())) {
-      std::pop_heap(heap.begin(), heap.end(), closer);
-      heap.back() = x;
-      std::push_heap(heap.begin(), heap.end(), closer);
-    }
-  }
+  for (const Candidate& x : c) keep_nearest(best_[x.hole], x, neighbours_);
 }
 
 HoleTable HoleCollector::table() const {
