@@ -74,7 +74,7 @@ add_library(dermis_formats
   formats/landmarks.cpp
   formats/detail.cpp)
 target_include_directories(dermis_formats PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnings draco::draco zstd::libzstd_shared PkgConfig::ARCHIVE)
+target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnings draco::draco zstd::libzstd_shared PkgConfig::ARCHIVE meshoptimizer::meshoptimizer)
 
 # engine: the library behind the program, one folder per concern. It starts no threads of its
 # own (TBB's workers do the parallel work) and reads no environment variables.

@@ -1,8 +1,11 @@
 // The.skin format: chunked, checksummed reader and writer.
 #include "formats/skin.hpp"
 
+#include <meshoptimizer.h>
 #include <zstd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 
 #include "formats/atomic_file.hpp"
@@ -83,12 +86,27 @@ std::vector<unsigned char> encode_header(const SkinHeader& h) {
   o.put<std::uint64_t>(h.kept_triangles);
   o.put<double>(h.scan_diagonal);
   o.put<std::uint32_t>(h.chunk_vertices);
+  if (h.major >= 2) {
+    o.put<double>(h.tolerance_relative);
+    o.put<double>(h.tolerance);
+    o.put<std::uint32_t>(h.grid.uv_steps);
+    o.put<double>(h.grid.d_step);
+    o.put<std::uint8_t>(static_cast<std::uint8_t>(h.order));
+    for (int i = 0; i < 3; ++i) o.put<std::uint8_t>(0);
+  }
   const std::uint32_t size = static_cast<std::uint32_t>(o.b.size() + 4);
   std::memcpy(o.b.data() + 12, &size, 4);
   o.put<std::uint32_t>(crc32(o.b.data(), o.b.size()));
   return o.b;
 }
-const std::size_t kHeaderSize = encode_header(SkinHeader{}).size();
+SkinHeader v1_header() {
+  SkinHeader h;
+  h.major = 1;
+  h.minor = 3;
+  return h;
+}
+const std::size_t kHeaderSizeV1 = encode_header(v1_header()).size();
+const std::size_t kHeaderSizeV2 = encode_header(SkinHeader{}).size();
 
 // Byte-plane transposition of n 4-byte values into out (4 planes of n bytes).
 void to_planes(const unsigned char* in, std::size_t n, unsigned char* out) {
@@ -132,36 +150,214 @@ const char* to_string(FallbackPolicy p) {
   }
 }
 
-EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> records, int level) {
-  const std::size_t n = records.size();
-  std::vector<unsigned char> raw(kRecordBytes * n);
-  std::vector<unsigned char> tmp(4 * n);
-  const auto plane = [&](int field, std::size_t offset) {
-    for (std::size_t i = 0; i < n; ++i) {
-      const MappingRecord& r = records[i];
-      const bool mapped = r.triangle != kNoTriangle;
-      std::uint32_t bits;
-      switch (field) {
-        case 0: bits = r.triangle; break;
-        case 1: std::memcpy(&bits, &r.u, 4); break;
-        case 2: std::memcpy(&bits, &r.v, 4); break;
-        default: std::memcpy(&bits, &r.d, 4); break;
-      }
-      if (!mapped && field) bits = 0;
-      std::memcpy(&tmp[4 * i], &bits, 4);
-    }
-    to_planes(tmp.data(), n, raw.data() + offset);
-  };
-  for (int f = 0; f < 4; ++f) plane(f, 4 * n * static_cast<std::size_t>(f));
-  for (std::size_t i = 0; i < n; ++i) raw[16 * n + i] = records[i].triangle != kNoTriangle ? 1 : 0;
-  return finish_chunk(kTagVertices, first, static_cast<std::uint32_t>(n), raw, level);
+const char* section_name(int section) {
+  static const char* const names[kSectionCount] = {"triangle ids", "u", "v", "d", "escape list", "u on the grid", "v on the grid",
+                                                   "d on the grid", "escaped records", "triangle indices", "triangle rotations",
+                                                   "records (1.x)", "triangles (1.x)", "HOLE table", "headers and framing"};
+  return section >= 0 && section < kSectionCount ? names[section] : "?";
 }
 
-EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> triangles, int level) {
-  const std::size_t n = triangles.size();
-  std::vector<unsigned char> raw(4 * n);
-  to_planes(reinterpret_cast<const unsigned char*>(triangles.data()), n, raw.data());
-  return finish_chunk(kTagTriangles, first, static_cast<std::uint32_t>(n / 3), raw, level);
+bool snap_to_grid(const RecordGrid& g, const MappingRecord& r, MappingRecord* snapped) {
+  const double qu = std::nearbyint(double(r.u) * g.uv_steps), qv = std::nearbyint(double(r.v) * g.uv_steps),
+               qd = std::nearbyint(double(r.d) / g.d_step);
+  const double lim = double(kMaxGridValue);
+  if (!(std::fabs(qu) <= lim && std::fabs(qv) <= lim && std::fabs(qd) <= lim)) return false;
+  *snapped = {r.triangle, grid_uv(g, std::int64_t(qu)), grid_uv(g, std::int64_t(qv)), grid_d(g, std::int64_t(qd))};
+  return true;
+}
+
+bool on_grid(const RecordGrid& g, const MappingRecord& r, std::int64_t q[3]) {
+  MappingRecord s;
+  if (g.uv_steps == 0 || !(g.d_step > 0) || !snap_to_grid(g, r, &s)) return false;
+  if (std::memcmp(&s.u, &r.u, 4) != 0 || std::memcmp(&s.v, &r.v, 4) != 0 || std::memcmp(&s.d, &r.d, 4) != 0) return false;
+  q[0] = std::int64_t(std::nearbyint(double(r.u) * g.uv_steps));
+  q[1] = std::int64_t(std::nearbyint(double(r.v) * g.uv_steps));
+  q[2] = std::int64_t(std::nearbyint(double(r.d) / g.d_step));
+  return true;
+}
+
+namespace {
+
+std::uint64_t zigzag(std::int64_t d) { return (std::uint64_t(d) << 1) ^ std::uint64_t(d >> 63); }
+std::int64_t unzigzag(std::uint64_t z) { return std::int64_t(z >> 1) ^ -std::int64_t(z & 1); }
+void put_varint(std::vector<unsigned char>& o, std::uint64_t x) {
+  while (x >= 128) {
+    o.push_back(static_cast<unsigned char>(x | 128));
+    x >>= 7;
+  }
+  o.push_back(static_cast<unsigned char>(x));
+}
+// A varint of at most 5 bytes (35 bits); false when truncated or longer.
+bool get_varint(const std::vector<unsigned char>& b, std::size_t* at, std::uint64_t* x) {
+  std::uint64_t v = 0;
+  for (int k = 0; k < 5; ++k) {
+    if (*at >= b.size()) return false;
+    const unsigned char c = b[(*at)++];
+    v |= std::uint64_t(c & 127) << (7 * k);
+    if (!(c & 128)) {
+      *x = v;
+      return true;
+    }
+  }
+  return false;
+}
+std::vector<unsigned char> u32_planes(const std::vector<std::uint32_t>& v) {
+  std::vector<unsigned char> o(4 * v.size());
+  to_planes(reinterpret_cast<const unsigned char*>(v.data()), v.size(), o.data());
+  return o;
+}
+
+struct Section {
+  int id;
+  std::vector<unsigned char> raw;
+};
+
+// A 2.0 chunk: its sections, each u32 raw size, u32 stored size and a zstd frame (none when empty).
+EncodedChunk finish_sections(std::uint32_t chunk_tag, std::uint32_t encoding, std::uint64_t first, std::uint32_t count,
+                             const std::vector<Section>& sections, int level) {
+  std::uint64_t raw_total = 0, bound = 0;
+  for (const Section& x : sections) {
+    raw_total += 8 + x.raw.size();
+    bound += 8 + (x.raw.empty() ? 0 : ZSTD_compressBound(x.raw.size()));
+  }
+  if (raw_total > kMaxRawChunk) throw WriteError("internal: a chunk of " + std::to_string(raw_total) + " bytes exceeds 64 MiB");
+  EncodedChunk c;
+  c.bytes.resize(kChunkHeader + bound);
+  std::size_t at = kChunkHeader;
+  for (const Section& x : sections) {
+    std::size_t stored = 0;
+    if (!x.raw.empty()) {
+      stored = ZSTD_compress(c.bytes.data() + at + 8, c.bytes.size() - at - 8, x.raw.data(), x.raw.size(), level);
+      if (ZSTD_isError(stored)) throw WriteError(std::string("zstd: ") + ZSTD_getErrorName(stored));
+    }
+    const std::uint32_t sizes[2] = {static_cast<std::uint32_t>(x.raw.size()), static_cast<std::uint32_t>(stored)};
+    std::memcpy(c.bytes.data() + at, sizes, 8);
+    at += 8 + stored;
+  }
+  c.bytes.resize(at);
+  Out h;
+  h.put<std::uint32_t>(chunk_tag);
+  h.put<std::uint32_t>(encoding);
+  h.put<std::uint64_t>(first);
+  h.put<std::uint32_t>(count);
+  h.put<std::uint32_t>(static_cast<std::uint32_t>(raw_total));
+  h.put<std::uint32_t>(static_cast<std::uint32_t>(at - kChunkHeader));
+  h.put<std::uint32_t>(crc32(c.bytes.data() + kChunkHeader, at - kChunkHeader));
+  h.put<std::uint32_t>(crc32(h.b.data(), h.b.size()));
+  std::memcpy(c.bytes.data(), h.b.data(), kChunkHeader);
+  return c;
+}
+
+}  // namespace
+
+EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> records, int level, const RecordGrid& grid,
+                                 std::uint64_t* escapes_out) {
+  const std::size_t n = records.size();
+  const bool quantized = grid.uv_steps > 0;
+  std::vector<unsigned char> ids;
+  ids.reserve(n + n / 4);
+  std::vector<std::uint32_t> f[3], q[3];
+  std::vector<unsigned char> escapes;
+  std::uint64_t prev = 0, mapped = 0, last_escape = 0, n_escapes = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const MappingRecord& r = records[i];
+    if (r.triangle == kNoTriangle) {
+      ids.push_back(0);
+      continue;
+    }
+    put_varint(ids, zigzag(std::int64_t(r.triangle) - std::int64_t(prev)) + 1);
+    prev = r.triangle;
+    std::int64_t g[3];
+    if (quantized && on_grid(grid, r, g)) {
+      for (int k = 0; k < 3; ++k) q[k].push_back(static_cast<std::uint32_t>(zigzag(g[k])));
+    } else {
+      if (quantized) {
+        put_varint(escapes, n_escapes ? mapped - last_escape - 1 : mapped);
+        last_escape = mapped;
+        ++n_escapes;
+      }
+      const float* x[3] = {&r.u, &r.v, &r.d};
+      for (int k = 0; k < 3; ++k) {
+        std::uint32_t bits;
+        std::memcpy(&bits, x[k], 4);
+        f[k].push_back(bits);
+      }
+    }
+    ++mapped;
+  }
+  if (escapes_out) *escapes_out = n_escapes;
+  std::vector<Section> sections;
+  sections.push_back({kSectionIds, std::move(ids)});
+  if (!quantized) {
+    for (int k = 0; k < 3; ++k) sections.push_back({kSectionU + k, u32_planes(f[k])});
+    return finish_sections(kTagVertices, kSkinEncodingLossless, first, static_cast<std::uint32_t>(n), sections, level);
+  }
+  sections.push_back({kSectionEscapes, std::move(escapes)});
+  for (int k = 0; k < 3; ++k) sections.push_back({kSectionQu + k, u32_planes(q[k])});
+  std::vector<std::uint32_t> all;
+  for (int k = 0; k < 3; ++k) all.insert(all.end(), f[k].begin(), f[k].end());
+  sections.push_back({kSectionEscaped, u32_planes(all)});
+  return finish_sections(kTagVertices, kSkinEncodingGrid, first, static_cast<std::uint32_t>(n), sections, level);
+}
+
+EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> input, int level, bool keep_corners) {
+  const std::size_t n = input.size(), nt = n / 3;
+  if (n % 3) throw WriteError("internal: a triangle chunk of " + std::to_string(n) + " indices");
+  // Indices relative to a base (wrapping): the lowest of the chunk's highest vertex numbers
+  // whose first uses come in increasing order, where a vertex-fetch order puts the vertices it
+  // uses first, so that meshoptimizer's codec (which numbers new vertices from 0 in each call)
+  // finds them in order.
+  std::uint32_t base = 0;
+  if (n) {
+    const VertexIndex top = *std::max_element(input.begin(), input.end());
+    const VertexIndex low = top >= n ? static_cast<VertexIndex>(top - n) : 0;
+    std::vector<std::uint32_t> first_use(std::size_t(top - low) + 1, ~0u);
+    for (std::size_t i = 0; i < n; ++i)
+      if (input[i] >= low && first_use[input[i] - low] == ~0u) first_use[input[i] - low] = static_cast<std::uint32_t>(i);
+    base = top;
+    while (base > low && first_use[base - 1 - low] < first_use[base - low]) --base;
+  }
+  std::vector<VertexIndex> triangles(input.begin(), input.end());
+  for (VertexIndex& v : triangles) v -= base;
+  const std::size_t vertex_count = std::size_t(1) << 32;  // the bounds for any 32-bit index
+  const auto with_mode = [&](std::vector<unsigned char>* out, bool buffer) {
+    const std::size_t bound = buffer ? meshopt_encodeIndexBufferBound(n, vertex_count) : meshopt_encodeIndexSequenceBound(n, vertex_count);
+    out->assign(5 + bound, 0);
+    std::memcpy(out->data() + 1, &base, 4);
+    const std::size_t k = buffer ? meshopt_encodeIndexBuffer(out->data() + 5, bound, triangles.data(), n)
+                                 : meshopt_encodeIndexSequence(out->data() + 5, bound, triangles.data(), n);
+    if (k == 0) throw WriteError("internal: meshoptimizer's index codec failed");
+    out->resize(5 + k);
+  };
+  std::vector<unsigned char> buf;
+  with_mode(&buf, true);
+  if (!keep_corners) {
+    buf[0] = 2;
+    return finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(nt),
+                           {{kSectionIndices, std::move(buf)}, {kSectionRotations, {}}}, level);
+  }
+  std::vector<unsigned char> seq;
+  with_mode(&seq, false);
+  // The triangle codec may start a triangle at another corner: which one, to give the file's back.
+  std::vector<VertexIndex> back(n);
+  std::vector<unsigned char> rot(nt);
+  bool ok = meshopt_decodeIndexBuffer(back.data(), n, 4, buf.data() + 5, buf.size() - 5) == 0;
+  for (std::size_t t = 0; ok && t < nt; ++t) {
+    const VertexIndex* o = triangles.data() + 3 * t;
+    const VertexIndex* b = back.data() + 3 * t;
+    int r = 0;
+    while (r < 3 && !(b[r] == o[0] && b[(r + 1) % 3] == o[1] && b[(r + 2) % 3] == o[2])) ++r;
+    ok = r < 3;
+    rot[t] = static_cast<unsigned char>(r);
+  }
+  seq[0] = 0;
+  EncodedChunk by_sequence = finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(nt),
+                                             {{kSectionIndices, std::move(seq)}, {kSectionRotations, {}}}, level);
+  if (!ok) return by_sequence;
+  buf[0] = 1;
+  EncodedChunk by_triangles = finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(nt),
+                                              {{kSectionIndices, std::move(buf)}, {kSectionRotations, std::move(rot)}}, level);
+  return by_triangles.bytes.size() < by_sequence.bytes.size() ? by_triangles : by_sequence;
 }
 
 std::uint64_t hole_chunk_raw_size(const HoleTable& t) {
@@ -193,6 +389,7 @@ struct SkinWriter::Impl {
 };
 
 SkinWriter::SkinWriter(const std::string& path, const SkinHeader& header) : impl_(new Impl(path)) {
+  if (header.major != kSkinMajor) throw WriteError("internal: this build writes skins of version " + std::to_string(kSkinMajor) + ".x only");
   const auto h = encode_header(header);
   impl_->file.write(h.data(), h.size());
 }
@@ -233,6 +430,8 @@ struct SkinReader::Impl {
   std::uint64_t end_at = 0;
   std::unique_ptr<HoleTable> holes;
   std::uint64_t holes_at = 0;
+  std::uint64_t section[kSectionCount] = {};
+  std::uint64_t escapes = 0;
   void read_holes(std::uint64_t at, std::uint64_t payload_at, const unsigned char* p, std::uint32_t stored,
                   std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count, std::uint64_t first_);
   explicit Impl(ByteSource s) : src(std::move(s)) {}
@@ -249,25 +448,29 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   const auto major = pre.get<std::uint16_t>();
   const auto minor = pre.get<std::uint16_t>();
   const auto size = pre.get<std::uint32_t>();
-  if (major != kSkinMajor)
-    m.fail(8, "unknown major version " + std::to_string(major) + "." + std::to_string(minor) + " (this build reads 1.x)");
-  if (size != kHeaderSize) m.fail(12, "header size " + std::to_string(size) + " differs from version 1.0's " + std::to_string(kHeaderSize));
-  p = m.src.need(kHeaderSize, "skin header");
+  if (major != 1 && major != 2)
+    m.fail(8, "unknown major version " + std::to_string(major) + "." + std::to_string(minor) + " (this build reads 1.x and 2.x)");
+  const std::size_t header_size = major == 1 ? kHeaderSizeV1 : kHeaderSizeV2;
+  if (size != header_size)
+    m.fail(12, "header size " + std::to_string(size) + " differs from version " + std::to_string(major) + "'s " + std::to_string(header_size));
+  p = m.src.need(header_size, "skin header");
   std::uint32_t crc;
-  std::memcpy(&crc, p + kHeaderSize - 4, 4);
-  if (crc32(p, kHeaderSize - 4) != crc) m.fail(0, "header checksum mismatch (corrupted header)");
-  In in{p, kHeaderSize, 16};
+  std::memcpy(&crc, p + header_size - 4, 4);
+  if (crc32(p, header_size - 4) != crc) m.fail(0, "header checksum mismatch (corrupted header)");
+  In in{p, header_size, 16};
   SkinHeader& h = m.h;
   h.major = major;
   h.minor = minor;
   h.record_encoding = in.get<std::uint32_t>();
-  if (h.record_encoding != kSkinEncodingFloat32)
-    m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) + " (this build reads 1 = float32 planes)");
+  if (major == 1 && h.record_encoding != kSkinEncodingFloat32)
+    m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) + " in a 1.x skin (1 = float32 planes)");
+  if (major == 2 && h.record_encoding != kSkinEncodingLossless && h.record_encoding != kSkinEncodingGrid)
+    m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) + " (this build reads 2 = lossless, 3 = on a tolerance's grid)");
   h.params.subdivide_levels = in.get<std::uint32_t>();
   const auto normals = in.get<std::uint8_t>(), direction = in.get<std::uint8_t>(), unmapped = in.get<std::uint8_t>();
   const auto fallback = in.get<std::uint8_t>();
   if (normals > 1 || direction > 1 || unmapped > 0) m.fail(24, "unknown normal weighting, direction or unmapped policy code");
-  if (minor >= 2) {
+  if (h.since(1, 2)) {
     if ((fallback & 15) > 1 || (fallback >> 4) > 8) m.fail(27, "unknown fallback policy code " + std::to_string(fallback));
     h.params.fallback = static_cast<FallbackPolicy>(fallback & 15);
     h.params.fallback_after = static_cast<std::uint8_t>(fallback >> 4);
@@ -296,10 +499,29 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   h.kept_triangles = in.get<std::uint64_t>();
   h.scan_diagonal = in.get<double>();
   h.chunk_vertices = in.get<std::uint32_t>();
+  if (major == 2) {
+    const std::uint64_t at = in.at;
+    h.tolerance_relative = in.get<double>();
+    h.tolerance = in.get<double>();
+    h.grid.uv_steps = in.get<std::uint32_t>();
+    h.grid.d_step = in.get<double>();
+    const auto order = in.get<std::uint8_t>();
+    const auto r0 = in.get<std::uint8_t>(), r1 = in.get<std::uint8_t>(), r2 = in.get<std::uint8_t>();
+    if (order > 1 || r0 || r1 || r2) m.fail(at + 28, "unknown vertex order code " + std::to_string(order) + " or reserved bytes not zero");
+    h.order = static_cast<VertexOrder>(order);
+    if (h.record_encoding == kSkinEncodingLossless) {
+      if (h.tolerance_relative != 0 || h.tolerance != 0 || h.grid.uv_steps != 0 || h.grid.d_step != 0)
+        m.fail(at, "a lossless skin with a tolerance or a grid");
+    } else if (!(h.tolerance_relative > 0) || !std::isfinite(h.tolerance_relative) || !(h.tolerance > 0) || !std::isfinite(h.tolerance) ||
+               h.grid.uv_steps == 0 || !(h.grid.d_step > 0) || !std::isfinite(h.grid.d_step)) {
+      m.fail(at, "a skin on a tolerance's grid without a positive finite tolerance, uv steps and d step");
+    }
+  }
   if (h.scan_vertices >= kNoTriangle || h.control.triangles >= kNoTriangle || h.mapped_vertices > h.scan_vertices ||
       h.kept_triangles > h.scan_triangles)
     m.fail(0, "inconsistent counts in the header");
-  m.src.consume(kHeaderSize);
+  m.src.consume(header_size);
+  m.section[kSectionFraming] += header_size;
   // Nothing is sized from the header's counts: per-vertex state grows with the chunks actually read.
 }
 
@@ -362,6 +584,8 @@ void SkinReader::Impl::read_holes(std::uint64_t at, std::uint64_t payload_at, co
 }
 
 const HoleTable* SkinReader::holes() const { return impl_->holes.get(); }
+const std::uint64_t* SkinReader::section_bytes() const { return impl_->section; }
+std::uint64_t SkinReader::escapes() const { return impl_->escapes; }
 
 SkinReader::SkinReader(SkinReader&&) noexcept = default;
 SkinReader::~SkinReader() = default;
@@ -394,6 +618,7 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   if (chunk_tag == kTagEnd) {
     if (crc32(p, stored_size) != payload_crc) m.fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
     if (stored_size != 32) m.fail(at, "END! trailer has the wrong size");
+    m.section[kSectionFraming] += kChunkHeader + 32;
     In t{p, 32};
     const auto v = t.get<std::uint64_t>(), tr = t.get<std::uint64_t>(), mp = t.get<std::uint64_t>(), kp = t.get<std::uint64_t>();
     m.src.consume(stored_size);
@@ -407,9 +632,15 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
     m.end_at = at;
     return false;
   }
-  if (encoding != kSkinEncodingFloat32) m.fail(at, "unknown chunk encoding " + std::to_string(encoding));
+  const bool v2 = h.major >= 2;
+  const std::uint32_t want = !v2 || chunk_tag == kTagHoles ? kSkinEncodingFloat32
+                             : chunk_tag == kTagVertices  ? h.record_encoding
+                                                          : kSkinEncodingMeshopt;
+  if (encoding != want) m.fail(at, "unknown chunk encoding " + std::to_string(encoding) + " (expected " + std::to_string(want) + ")");
+  m.section[kSectionFraming] += kChunkHeader;
   if (chunk_tag == kTagHoles) {
-    if (h.minor < 3) m.fail(at, "HOLE chunk in a version 1." + std::to_string(h.minor) + " skin");
+    if (!h.since(1, 3)) m.fail(at, "HOLE chunk in a version 1." + std::to_string(h.minor) + " skin");
+    m.section[kSectionHoles] += stored_size;
     m.read_holes(at, payload_at, p, stored_size, raw_size, payload_crc, count, first);
     m.src.consume(stored_size);
     return next_stored(chunk);
@@ -418,13 +649,15 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   if (chunk_tag == kTagVertices) {
     if (first != m.next_vertex) m.fail(at, "vertex chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_vertex));
     if (count == 0 || std::uint64_t(count) > h.scan_vertices - first) m.fail(at, "vertex chunk count " + std::to_string(count) + " out of range");
-    if (raw_size != std::uint64_t(count) * kRecordBytes) m.fail(at, "vertex chunk raw size disagrees with its count");
+    if (v2 ? raw_size > std::uint64_t(count) * 40 + 64 : raw_size != std::uint64_t(count) * kRecordBytes)
+      m.fail(at, "vertex chunk raw size disagrees with its count");
     m.next_vertex += count;
   } else if (chunk_tag == kTagTriangles) {
     if (m.next_vertex != h.scan_vertices) m.fail(at, "triangle chunk before all vertex chunks");
     if (first != m.next_triangle) m.fail(at, "triangle chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_triangle));
     if (count == 0 || std::uint64_t(count) > h.scan_triangles - first) m.fail(at, "triangle chunk count " + std::to_string(count) + " out of range");
-    if (raw_size != std::uint64_t(count) * 12) m.fail(at, "triangle chunk raw size disagrees with its count");
+    if (v2 ? raw_size > std::uint64_t(count) * 64 + 64 : raw_size != std::uint64_t(count) * 12)
+      m.fail(at, "triangle chunk raw size disagrees with its count");
     m.next_triangle += count;
   } else {
     m.fail(at, "unknown chunk tag");
@@ -442,17 +675,159 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   return true;
 }
 
+void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
+  const Impl& m = *impl_;
+  const SkinHeader& h = m.h;
+  const std::uint64_t payload_at = c.payload_at, first = c.first;
+  const bool vertices = c.tag == kTagVertices;
+  const bool grid = vertices && h.record_encoding == kSkinEncodingGrid;
+  static const int kVertexLossless[] = {kSectionIds, kSectionU, kSectionV, kSectionD};
+  static const int kVertexGrid[] = {kSectionIds, kSectionEscapes, kSectionQu, kSectionQv, kSectionQd, kSectionEscaped};
+  static const int kTriangles[] = {kSectionIndices, kSectionRotations};
+  const int* ids = !vertices ? kTriangles : grid ? kVertexGrid : kVertexLossless;
+  const int k = !vertices ? 2 : grid ? 6 : 4;
+  std::fill(std::begin(chunk->section_bytes), std::end(chunk->section_bytes), 0);
+  chunk->escapes = 0;
+  // The sections: sizes checked against the chunk's before anything is decompressed.
+  std::vector<unsigned char> raw[6];
+  std::size_t at = 0;
+  std::uint64_t raw_total = 0;
+  for (int s = 0; s < k; ++s) {
+    const std::uint64_t sat = payload_at + at;
+    if (c.payload.size() - at < 8) m.fail(sat, std::string("chunk ends inside the header of its ") + section_name(ids[s]) + " section");
+    std::uint32_t sizes[2];
+    std::memcpy(sizes, c.payload.data() + at, 8);
+    at += 8;
+    raw_total += 8 + std::uint64_t(sizes[0]);
+    if (raw_total > c.raw_size) m.fail(sat, std::string("the ") + section_name(ids[s]) + " section's raw size passes the chunk's " + std::to_string(c.raw_size));
+    if (sizes[1] > c.payload.size() - at) m.fail(sat, std::string("the ") + section_name(ids[s]) + " section runs past its chunk");
+    if ((sizes[0] == 0) != (sizes[1] == 0)) m.fail(sat, std::string("the ") + section_name(ids[s]) + " section: an empty frame or an empty section with a frame");
+    if (sizes[0]) {
+      const std::string why = zstd_decompress_exact(c.payload.data() + at, sizes[1], sizes[0], &raw[s]);
+      if (!why.empty()) m.fail(sat, std::string("the ") + section_name(ids[s]) + " section: " + why);
+    }
+    chunk->section_bytes[ids[s]] = sizes[1];
+    chunk->section_bytes[kSectionFraming] += 8;
+    at += sizes[1];
+  }
+  if (at != c.payload.size()) m.fail(payload_at + at, std::to_string(c.payload.size() - at) + " bytes after the chunk's last section");
+  if (raw_total != c.raw_size) m.fail(c.at, "chunk raw size " + std::to_string(c.raw_size) + " disagrees with its sections' " + std::to_string(raw_total));
+  chunk->first = first;
+  const std::size_t n = c.count;
+  if (!vertices) {
+    chunk->type = SkinChunk::Type::kTriangles;
+    const std::vector<unsigned char>& x = raw[0];
+    const std::vector<unsigned char>& rot = raw[1];
+    if (x.empty() || x[0] > 2) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
+    const int mode = x[0];
+    if (mode == 2 && h.order != VertexOrder::kReordered) m.fail(payload_at, "triangle indices without their corners' order in a skin kept in the file's order");
+    if (rot.size() != (mode == 1 ? n : 0)) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes for " + std::to_string(n) + " triangles in mode " + std::to_string(mode));
+    if (x.size() < 5) m.fail(payload_at, "triangle indices: no base index");
+    std::uint32_t base;
+    std::memcpy(&base, x.data() + 1, 4);
+    chunk->triangles.resize(3 * n);
+    const int e = mode == 0 ? meshopt_decodeIndexSequence(chunk->triangles.data(), 3 * n, 4, x.data() + 5, x.size() - 5)
+                            : meshopt_decodeIndexBuffer(chunk->triangles.data(), 3 * n, 4, x.data() + 5, x.size() - 5);
+    if (e != 0) m.fail(payload_at, "triangle indices: meshoptimizer's decoder refused them (error " + std::to_string(e) + ")");
+    for (VertexIndex& v : chunk->triangles) v += base;
+    for (std::size_t t = 0; t < n && mode == 1; ++t) {
+      if (rot[t] > 2) m.fail(payload_at, "triangle " + std::to_string(first + t) + ": rotation " + std::to_string(rot[t]));
+      VertexIndex* tr = chunk->triangles.data() + 3 * t;
+      const VertexIndex b[3] = {tr[0], tr[1], tr[2]};
+      for (int j = 0; j < 3; ++j) tr[j] = b[(rot[t] + j) % 3];
+    }
+    for (std::size_t i = 0; i < chunk->triangles.size(); ++i)
+      if (chunk->triangles[i] >= h.scan_vertices)
+        m.fail(payload_at, "triangle " + std::to_string(first + i / 3) + " refers to vertex " + std::to_string(chunk->triangles[i]) + " of " +
+                               std::to_string(h.scan_vertices));
+    return;
+  }
+  chunk->type = SkinChunk::Type::kVertices;
+  chunk->records.assign(n, MappingRecord{kNoTriangle, 0, 0, 0});
+  // Triangle ids.
+  std::size_t p = 0, mapped = 0;
+  std::uint64_t prev = 0;
+  const auto vid = [&](std::size_t i) { return "vertex " + std::to_string(first + i); };
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint64_t z;
+    if (!get_varint(raw[0], &p, &z)) m.fail(payload_at, vid(i) + ": its triangle id is truncated or longer than 5 bytes");
+    if (z == 0) continue;
+    const std::int64_t t = std::int64_t(prev) + unzigzag(z - 1);
+    if (t < 0 || std::uint64_t(t) >= h.control.triangles)
+      m.fail(payload_at, vid(i) + " refers to triangle " + std::to_string(t) + " beyond the control's " + std::to_string(h.control.triangles));
+    chunk->records[i].triangle = static_cast<TriangleIndex>(t);
+    prev = std::uint64_t(t);
+    ++mapped;
+  }
+  if (p != raw[0].size()) m.fail(payload_at, std::to_string(raw[0].size() - p) + " bytes after the chunk's " + std::to_string(n) + " triangle ids");
+  // Escapes (grid only): positions among the mapped records.
+  std::vector<char> escaped(grid ? mapped : 0, 0);
+  std::size_t n_esc = 0;
+  if (grid) {
+    std::size_t e = 0;
+    std::uint64_t pos = 0;
+    while (e < raw[1].size()) {
+      std::uint64_t z;
+      if (!get_varint(raw[1], &e, &z)) m.fail(payload_at, "escape list: a truncated or overlong entry");
+      pos = n_esc ? pos + z + 1 : z;
+      if (pos >= mapped) m.fail(payload_at, "escape list: position " + std::to_string(pos) + " among " + std::to_string(mapped) + " mapped records");
+      escaped[pos] = 1;
+      ++n_esc;
+    }
+  }
+  const std::size_t n_grid = mapped - n_esc, n_float = grid ? n_esc : mapped;
+  const auto plane_values = [&](const std::vector<unsigned char>& b, std::size_t count, const char* what) {
+    if (b.size() != 4 * count)
+      m.fail(payload_at, std::string(what) + ": " + std::to_string(b.size()) + " bytes for " + std::to_string(count) + " values");
+    std::vector<std::uint32_t> v(count);
+    from_planes(b.data(), count, reinterpret_cast<unsigned char*>(v.data()));
+    return v;
+  };
+  std::vector<std::uint32_t> fl[3], q[3];
+  if (grid) {
+    for (int j = 0; j < 3; ++j) q[j] = plane_values(raw[2 + j], n_grid, section_name(kSectionQu + j));
+    const std::vector<std::uint32_t> all = plane_values(raw[5], 3 * n_float, section_name(kSectionEscaped));
+    for (int j = 0; j < 3; ++j) fl[j].assign(all.begin() + std::ptrdiff_t(j * n_float), all.begin() + std::ptrdiff_t((j + 1) * n_float));
+  } else {
+    for (int j = 0; j < 3; ++j) fl[j] = plane_values(raw[1 + j], n_float, section_name(kSectionU + j));
+  }
+  std::size_t ig = 0, ifl = 0, im = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    MappingRecord& r = chunk->records[i];
+    if (r.triangle == kNoTriangle) continue;
+    float* x[3] = {&r.u, &r.v, &r.d};
+    if (grid && !escaped[im]) {
+      for (int j = 0; j < 3; ++j) {
+        const std::int64_t g = unzigzag(q[j][ig]);
+        if (g > kMaxGridValue || g < -kMaxGridValue) m.fail(payload_at, vid(i) + ": a grid value past 2^30");
+        *x[j] = j < 2 ? grid_uv(h.grid, g) : grid_d(h.grid, g);
+      }
+      ++ig;
+    } else {
+      for (int j = 0; j < 3; ++j) std::memcpy(x[j], &fl[j][ifl], 4);
+      ++ifl;
+    }
+    ++im;
+    if (!std::isfinite(r.u) || !std::isfinite(r.v) || !std::isfinite(r.d)) m.fail(payload_at, vid(i) + " has non-finite parameters");
+  }
+  chunk->escapes = n_esc;
+}
+
 void SkinReader::decode(const StoredChunk& c, SkinChunk* chunk) const {
   const Impl& m = *impl_;
   const SkinHeader& h = m.h;
   const std::uint64_t payload_at = c.payload_at, first = c.first;
   if (crc32(c.payload.data(), c.payload.size()) != c.payload_crc)
     m.fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
+  if (h.major >= 2) return decode_v2(c, chunk);
   // The chunk's raw size is a claim: the buffer grows only as the frame produces bytes.
   std::vector<unsigned char> raw;
   const std::string why = zstd_decompress_exact(c.payload.data(), c.payload.size(), c.raw_size, &raw);
   if (!why.empty()) m.fail(payload_at, "chunk payload: " + why + " (the chunk header says " + std::to_string(c.raw_size) + " bytes)");
   chunk->first = first;
+  std::fill(std::begin(chunk->section_bytes), std::end(chunk->section_bytes), 0);
+  chunk->section_bytes[c.tag == kTagVertices ? kSectionRecords1 : kSectionTriangles1] = c.payload.size();
+  chunk->escapes = 0;
   if (c.tag == kTagVertices) {
     const std::size_t n = c.count;
     chunk->type = SkinChunk::Type::kVertices;
@@ -498,6 +873,8 @@ void SkinReader::decode(const StoredChunk& c, SkinChunk* chunk) const {
 
 void SkinReader::account(const SkinChunk& chunk) {
   Impl& m = *impl_;
+  for (int k = 0; k < kSectionCount; ++k) m.section[k] += chunk.section_bytes[k];
+  m.escapes += chunk.escapes;
   if (chunk.type == SkinChunk::Type::kVertices) {
     m.vertex_mapped.resize(chunk.first + chunk.records.size(), 0);
     for (std::size_t i = 0; i < chunk.records.size(); ++i)

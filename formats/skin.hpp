@@ -1,24 +1,42 @@
-// The `.skin` file, version 1.1 (1.0 still read): a 3D skin (Soon 2006, section 4.3) as a stream of chunks.
+// The `.skin` file, version 2.0 (1.0-1.3 still read): a 3D skin (Soon 2006, section 4.3) as a
+// stream of chunks.
 //
 // Layout (all integers and floats little-endian):
-//   header   "DRMSKIN\x1a", u16 major = 1, u16 minor = 0, u32 header size, the fields of
-//            SkinHeader in declaration order (see skin.cpp: encode_header), u32 CRC-32 of all
-//            preceding header bytes.
-//   chunks   each: u32 tag ("VREC" vertex records, "TRIS" scan triangles, "END!" trailer),
-//            u32 encoding, u64 first index, u32 count, u32 raw size, u32 stored size,
+//   header   "DRMSKIN\x1a", u16 major = 2, u16 minor = 0, u32 header size, the fields of
+//            SkinHeader in declaration order (see skin.cpp: encode_header; 2.0 adds the
+//            tolerance, the record grid and the vertex order after chunk_vertices), u32 CRC-32 of
+//            all preceding header bytes.
+//   chunks   each: u32 tag ("VREC" vertex records, "TRIS" scan triangles, "HOLE", "END!"
+//            trailer), u32 encoding, u64 first index, u32 count, u32 raw size, u32 stored size,
 //            u32 CRC-32 of the stored payload, u32 CRC-32 of the 32 bytes before it; then the
-//            payload. VREC and TRIS payloads are zstd frames; END! is stored raw.
-//   VREC     count records as byte planes: triangle id (u32, 0xffffffff = unmapped) as 4 planes,
-//            u, v, d (IEEE-754 binary32, bit-exact) as 4 planes each, then one flags byte per
-//            record (bit 0: mapped). Encoding 1 = these raw float planes; the quantized
-//            encoding will take another number, which a v1 reader rejects by name.
-//   TRIS     count scan triangles (3 u32 vertex indices) as 4 byte planes over 3*count values.
-//   HOLE     (1.3, optional, at most one, after the last VREC and before the first TRIS) the
-//            unmapped vertices' positions in the scan and, for each, its mapped neighbours within
-//            a radius (their positions too): what thesis 4.4's second course (RBF fill) needs.
-//            Payload: f64 radius, u32 support count S, u32 hole count H, S x (u32 vertex,
+//            payload.
+//   2.0 payloads are sections, each u32 raw size, u32 stored size and a zstd frame (so that
+//   `dermis info` can say what each costs); the chunk's raw and stored sizes count the 8-byte
+//   section headers too.
+//   VREC 2   (lossless) sections: ids, u, v, d. ids: one LEB128 varint per record, 0 for an
+//            unmapped vertex, else zigzag(triangle - previous mapped triangle in the chunk) + 1
+//            (the previous starts at 0). u, v, d: the mapped records' IEEE-754 binary32 values,
+//            bit-exact, as 4 byte planes each.
+//   VREC 3   (`--tolerance`) sections: ids (as above), escapes, qu, qv, qd, floats. The mapped
+//            records lie on the header's grid (u = q / uv_steps, d = q * d_step, as grid_uv and
+//            grid_d compute them) except the escapes: varints, the first the escape's position
+//            among the chunk's mapped records, each next the gap to the previous minus one.
+//            qu, qv, qd: zigzag(q) of the others as u32 byte planes; floats: the escapes'
+//            binary32 u, v, d as 3 x 4 byte planes.
+//   TRIS 2   sections: indices, rotations. indices: u8 mode, u32 base, then meshoptimizer's
+//            index codec over the chunk's 3 x count scan vertex indices minus the base (mod 2^32) (mode 0 its sequence codec, mode 1
+//            its triangle codec, which may start a triangle at another corner: rotations then
+//            holds one byte per triangle (0-2), the corner the file's triangle starts at; mode
+//            2 the triangle codec without rotations, only in a reordered skin).
+//   1.x      VREC 1: count records as byte planes: triangle id (u32, 0xffffffff = unmapped) as 4
+//            planes, u, v, d as 4 planes each, then one flags byte per record (bit 0: mapped);
+//            TRIS 1: 3 u32 vertex indices per triangle as 4 byte planes; each one zstd frame.
+//   HOLE     (1.3 and 2.0, optional, at most one, after the last VREC and before the first TRIS)
+//            the unmapped vertices' positions in the scan and, for each, its mapped neighbours
+//            within a radius (their positions too): what thesis 4.4's second course (RBF fill)
+//            needs. Payload: f64 radius, u32 support count S, u32 hole count H, S x (u32 vertex,
 //            3 f32), H x (u32 vertex, 3 f32, u32 neighbour count), then the neighbours as u32
-//            positions in the support list; vertices ascending. zstd frame.
+//            positions in the support list; vertices ascending. One zstd frame, encoding 1.
 //   END!     u64 scan vertices, scan triangles, mapped vertices, kept triangles (must match the
 //            header; a file without it is truncated).
 // All VREC chunks come first, in vertex order, then all TRIS chunks in triangle order.
@@ -34,14 +52,37 @@
 
 namespace dermis {
 
-constexpr std::uint16_t kSkinMajor = 1;
+constexpr std::uint16_t kSkinMajor = 2;
 // 1.1: the control's face hash is that of the control before subdivision, its face list
 // renumbered by first use, followed by the level count (1.0: the subdivided face list as listed).
 // 1.2: the byte after the unmapped policy (reserved, 0, before) records the fallback: low nibble
 // the policy (0 none, 1 nearest), high nibble the retry it follows (fallback_after).
 // 1.3: the optional HOLE chunk.
-constexpr std::uint16_t kSkinMinor = 3;
-constexpr std::uint32_t kSkinEncodingFloat32 = 1;
+// 2.0: sectioned chunks, VREC 2 (lossless) or 3 (on a grid), TRIS 2 (meshoptimizer), the
+// tolerance, grid and vertex order in the header.
+constexpr std::uint16_t kSkinMinor = 0;
+constexpr std::uint32_t kSkinEncodingFloat32 = 1;  // 1.x records and triangles; HOLE chunks
+constexpr std::uint32_t kSkinEncodingLossless = 2;  // 2.0 records: delta ids, binary32 planes
+constexpr std::uint32_t kSkinEncodingGrid = 3;      // 2.0 records: on the tolerance's grid
+constexpr std::uint32_t kSkinEncodingMeshopt = 2;   // 2.0 triangles
+
+// The grid a `--tolerance` skin's records lie on (uv_steps 0: none, lossless).
+struct RecordGrid {
+  std::uint32_t uv_steps = 0;  // u = q / uv_steps
+  double d_step = 0;           // d = q * d_step
+  bool operator==(const RecordGrid& o) const { return uv_steps == o.uv_steps && d_step == o.d_step; }
+};
+constexpr std::int64_t kMaxGridValue = std::int64_t(1) << 30;
+// A grid value as every encoder and decoder computes it.
+inline float grid_uv(const RecordGrid& g, std::int64_t q) { return static_cast<float>(double(q) / double(g.uv_steps)); }
+inline float grid_d(const RecordGrid& g, std::int64_t q) { return static_cast<float>(double(q) * g.d_step); }
+// The record snapped to the grid (nearest values); false when a value is out of the grid's range.
+bool snap_to_grid(const RecordGrid& g, const MappingRecord& r, MappingRecord* snapped);
+// Whether a mapped record's u, v and d are grid values (bit for bit), with their integers.
+bool on_grid(const RecordGrid& g, const MappingRecord& r, std::int64_t q[3]);
+
+// Whether the rebuild follows the scan file's vertex and triangle order or the codec's.
+enum class VertexOrder : std::uint8_t { kFile = 0, kReordered = 1 };
 
 enum class UnmappedPolicy : std::uint8_t {
   kRemove = 0,  // thesis 4.4, first course: the vertex and its adjacent triangles are dropped
@@ -83,7 +124,7 @@ struct SkinParameters {
 
 struct SkinHeader {
   std::uint16_t major = kSkinMajor, minor = kSkinMinor;
-  std::uint32_t record_encoding = kSkinEncodingFloat32;
+  std::uint32_t record_encoding = kSkinEncodingLossless;
   SkinParameters params;
   ControlFingerprint control;  // after subdivision
   double control_diagonal = 0;
@@ -91,14 +132,26 @@ struct SkinHeader {
   std::uint64_t scan_vertices = 0, scan_triangles = 0, mapped_vertices = 0, kept_triangles = 0;
   double scan_diagonal = 0;
   std::uint32_t chunk_vertices = 0;  // largest VREC chunk
+  // 2.0: 0 for a lossless skin, else the `--tolerance` (relative to scan_diagonal) every vertex
+  // rebuilt on the unmodified control keeps to, and the grid it chose.
+  double tolerance_relative = 0;
+  double tolerance = 0;  // absolute: the guarantee, tolerance_relative * scan_diagonal
+  RecordGrid grid;
+  VertexOrder order = VertexOrder::kFile;
+  bool since(std::uint16_t maj, std::uint16_t min) const { return major > maj || (major == maj && minor >= min); }
 };
 
 // A chunk ready to be written: built (compressed) in parallel, written in order.
 struct EncodedChunk {
   std::vector<unsigned char> bytes;
 };
-EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> records, int zstd_level = 1);
-EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> triangles, int zstd_level = 1);
+// Records on `grid` (uv_steps > 0) are encoded as VREC 3, those off it as its escapes; without a
+// grid, VREC 2. `escapes`, when given, receives how many mapped records were off the grid.
+EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> records, int zstd_level = 1,
+                                 const RecordGrid& grid = RecordGrid{}, std::uint64_t* escapes = nullptr);
+// `keep_corners` false (a reordered skin only) lets the codec start a triangle at another corner.
+EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> triangles, int zstd_level = 1,
+                                   bool keep_corners = true);
 
 // What a rebuild needs to fill the vertices a capture left unmapped (thesis 4.4, second course):
 // their positions in the scan and, per vertex, its mapped neighbours within `radius` there.
@@ -134,9 +187,18 @@ class SkinWriter {
   std::unique_ptr<Impl> impl_;
 };
 
+// Stored bytes by section, summed over a skin's chunks (dermis info).
+enum SkinSection : int {
+  kSectionIds, kSectionU, kSectionV, kSectionD, kSectionEscapes, kSectionQu, kSectionQv, kSectionQd, kSectionEscaped,
+  kSectionIndices, kSectionRotations, kSectionRecords1, kSectionTriangles1, kSectionHoles, kSectionFraming, kSectionCount
+};
+const char* section_name(int section);
+
 struct SkinChunk {
   enum class Type { kVertices, kTriangles } type = Type::kVertices;
   std::uint64_t first = 0;
+  std::uint64_t section_bytes[kSectionCount] = {};  // stored bytes of this chunk by section
+  std::uint64_t escapes = 0;                         // VREC 3: mapped records off the grid
   std::vector<MappingRecord> records;   // kVertices
   std::vector<VertexIndex> triangles;   // kTriangles: 3 per triangle
 };
@@ -166,6 +228,10 @@ class SkinReader {
   // The HOLE chunk, once the reader has passed it (before the first triangle chunk); null if the
   // skin has none (yet). Its vertices are checked against the records by finish().
   const HoleTable* holes() const;
+  // Stored bytes by section (SkinSection) of the chunks accounted so far, framing included.
+  const std::uint64_t* section_bytes() const;
+  // Mapped records off the grid, in a VREC 3 skin, accounted so far.
+  std::uint64_t escapes() const;
 
   // The same in three steps, for decoding in parallel: next_stored() frames the next chunk in
   // file order (its header checksum, order, counts and sizes; false at END!, whose counts
@@ -178,6 +244,7 @@ class SkinReader {
   void finish();
 
  private:
+  void decode_v2(const StoredChunk& stored, SkinChunk* chunk) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

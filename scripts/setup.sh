@@ -10,6 +10,7 @@ pkgs=(build-essential cmake pkg-config libembree-dev libtbb-dev libdraco-dev lib
       libeigen3-dev catch2 libmeshoptimizer-dev libcli11-dev nlohmann-json3-dev libstb-dev
       chromium fonts-dejavu-core   # chromium: the report's browser test (headless)
       clang libclang-rt-14-dev     # libFuzzer for the fuzz targets (scripts/fuzz.sh)
+      draco                        # draco_encoder: the size anchor of the compact skin (bench --datasets codec)
       libarchive-dev libxxhash-dev zstd  # batch: archives read in place, input identities; zstd for the bench's .tar.zst
       slurm-wlm munge slurmctld slurmd slurm-client  # batch --slurm's tests (../shared/tools/slurm-local)
       time)                        # /usr/bin/time: the tests' peak-RSS measurements

@@ -50,6 +50,10 @@ void check_same_header(const SkinHeader& got, const SkinHeader& want) {
   CHECK(got.major == want.major);
   CHECK(got.minor == want.minor);
   CHECK(got.record_encoding == want.record_encoding);
+  CHECK(got.tolerance_relative == want.tolerance_relative);
+  CHECK(got.tolerance == want.tolerance);
+  CHECK(got.grid == want.grid);
+  CHECK(got.order == want.order);
   CHECK(got.params.subdivide_levels == want.params.subdivide_levels);
   CHECK(got.params.normals == want.params.normals);
   CHECK(got.params.direction == want.params.direction);
@@ -136,7 +140,8 @@ TEST_CASE("a skin round-trips its header and records, chunk by chunk", "[skin]")
   REQUIRE(c.settings.max_error_relative != defaults.max_error_relative);
   SkinReader r = SkinReader::open(c.skin);
   const SkinHeader& h = r.header();
-  CHECK(h.major == 1);
+  CHECK(h.major == kSkinMajor);
+  CHECK(h.record_encoding == kSkinEncodingLossless);
   CHECK(h.scan_vertices == small_scan(3000).vertex_count());
   CHECK(h.scan_triangles == small_scan(3000).triangle_count());
   // As given to parameterize:
@@ -177,7 +182,6 @@ TEST_CASE("a skin round-trips its header and records, chunk by chunk", "[skin]")
   // A header with every field away from its default and from the others, written by hand: it
   // must come back field for field.
   SkinHeader hh;
-  hh.minor = 3;
   hh.params.subdivide_levels = 3;
   hh.params.normals = NormalWeighting::kAngle;
   hh.params.direction = Direction::kExact;
@@ -274,8 +278,8 @@ TEST_CASE("wrong magic, unknown major version, unknown encoding, and a triangle 
   b[0] = 'X';
   CHECK_THAT(error_of(b), Catch::Contains("wrong magic"));
   b = bytes;
-  b[8] = 2;
-  CHECK_THAT(error_of(b), Catch::Contains("unknown major version 2"));
+  b[8] = 3;
+  CHECK_THAT(error_of(b), Catch::Contains("unknown major version 3"));
   CHECK_THAT(error_of(""), Catch::Contains("empty"));
   CHECK_THAT(error_of("DRMSKIN"), Catch::Contains("too short"));
 

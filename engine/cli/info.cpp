@@ -25,12 +25,35 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
     hole_line = "HOLE chunk (4.4, second course): " + std::to_string(t->holes.size()) + " unmapped vertices with " + std::to_string(t->support.size()) +
                 " mapped neighbours within " + std::to_string(t->radius) + (without ? ", " + std::to_string(without) + " with none" : std::string()) + "\n";
   }
+  // What each section costs, in bytes per scan vertex (framing: the file header, chunk and
+  // section headers, the trailer).
+  const std::uint64_t* sb = reader.section_bytes();
+  std::uint64_t counted = 0;
+  for (int k = 0; k < kSectionCount; ++k) counted += sb[k];
+  json sections = json::array();
+  std::string cost_lines = "bytes per vertex by section:\n";
+  const double nv = double(std::max<std::uint64_t>(1, h.scan_vertices));
+  for (int k = 0; k < kSectionCount; ++k) {
+    const std::uint64_t b = k == kSectionFraming ? sb[k] + (reader.file_size() - counted) : sb[k];
+    if (b == 0) continue;
+    sections.push_back({{"section", section_name(k)}, {"bytes", b}, {"bytes_per_vertex", double(b) / nv}});
+    char line[128];
+    std::snprintf(line, sizeof line, "  %-22s %12llu  %7.3f\n", section_name(k), static_cast<unsigned long long>(b), double(b) / nv);
+    cost_lines += line;
+  }
+  char total[128];
+  std::snprintf(total, sizeof total, "  %-22s %12llu  %7.3f\n", "total", static_cast<unsigned long long>(reader.file_size()), double(reader.file_size()) / nv);
+  cost_lines += total;
+  if (h.record_encoding == kSkinEncodingGrid)
+    cost_lines += "  (" + std::to_string(reader.escapes()) + " mapped records off the grid, stored as binary32)\n";
   *human = "dermis skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + ", " + std::to_string(reader.file_size()) +
-           " bytes, all " + std::to_string(vchunks + tchunks + (holes.is_null() ? 0 : 1)) + " chunks verified\n" + hole_line + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
+           " bytes, all " + std::to_string(vchunks + tchunks + (holes.is_null() ? 0 : 1)) + " chunks verified\n" + hole_line + cost_lines + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
   return {{"schema", "dermis.info/1"}, {"file", path}, {"kind", "skin"}, {"bytes", reader.file_size()},
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
           {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks}, {"holes", holes},
+          {"sections", sections}, {"bytes_per_vertex", double(reader.file_size()) / nv},
+          {"escapes", h.record_encoding == kSkinEncodingGrid ? json(reader.escapes()) : json(nullptr)},
           {"verified", true}, {"header", header_json(h)}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
 }
 

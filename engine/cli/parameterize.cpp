@@ -42,7 +42,12 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
                                {"thesis_mean_rel", r.stats.mapped ? r.stats.sum_error_thesis / double(r.stats.mapped) / diag : 0},
                                {"exact_max_rel", r.stats.max_error_exact / diag}}},
           {"scan_repeated_index_triangles", r.scan_repeated_index_triangles},
-          {"settings", header_json(h)}, {"skin_bytes", r.skin_bytes}, {"streamed", r.streamed},
+          {"settings", header_json(h)}, {"skin_bytes", r.skin_bytes}, {"skin_bytes_per_vertex", h.scan_vertices ? double(r.skin_bytes) / double(h.scan_vertices) : 0},
+          {"tolerance", h.record_encoding == kSkinEncodingGrid
+                            ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}, {"records_off_grid", r.grid_escapes},
+                                   {"max_error_bound", r.grid_max_error}, {"max_error_bound_rel", r.grid_max_error / diag},
+                                   {"exact_rebuild_max", r.exact_rebuild_max}, {"uv_steps", h.grid.uv_steps}, {"d_step", h.grid.d_step}}
+                            : json(nullptr)}, {"streamed", r.streamed},
           {"search", to_string(r.search)}, {"tile_vertices", r.tile_vertices},
           {"memory_limit_bytes", r.memory_limit}, {"tiles", r.tiles}, {"tiles_flushed_early", r.tiles_flushed_early}, {"tiles_flushed_idle", r.tiles_flushed_idle},
           {"spill_bytes", r.spill_bytes},
@@ -74,6 +79,8 @@ void add_parameterize_options(CLI::App* app, ParameterizeOptions* o) {
   app->add_option("--fallback", o->fallback, "After the retries: nearest (the subdivided triangles of the control's nearest triangle and its neighbours, through the same heuristics: every vertex mapped) or none (the thesis: vertices no search maps stay holes)")->check(CLI::IsMember({"none", "nearest"}))->capture_default_str();
   app->add_option("--search", o->search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();
   app->add_option("--tile-vertices", cfg.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
+  app->add_option("--tolerance", cfg.tolerance, "Store u, v, d on a grid instead of bit for bit, so that every vertex rebuilt on the unmodified control stays within T (relative to the scan's bbox diagonal) of its position in the scan (each record checked; one that would not is stored exactly). Default: lossless")->check(finite_in(1e-8, 1e-2));
+  app->add_flag("--reorder", cfg.reorder, "Let the codec choose the vertex and triangle order for the smallest skin (said in its header); the rebuild comes out in that order, not the scan file's. Holds the triangles and records in memory (about 40 bytes per vertex)");
   app->add_option("--zstd-level", cfg.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
   app->add_option("--memory-limit", o->memory_limit, "Bytes (K, M, G suffixes) for scan vertices waiting in their spatial tiles and records waiting to be encoded in vertex order; past it tiles are mapped before they fill and the records spill to OUT.spill-PID beside the output, removed at the end (default: a thirty-second of RAM)");
   add_min_coverage(app, &o->min_coverage);

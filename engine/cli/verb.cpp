@@ -190,7 +190,14 @@ json mesh_stats_json(const MeshStats& s) {
 
 json header_json(const SkinHeader& h) {
   return {{"version", std::to_string(h.major) + "." + std::to_string(h.minor)},
-          {"record_encoding", h.record_encoding == kSkinEncodingFloat32 ? "float32-planes" : "unknown"},
+          {"record_encoding", h.record_encoding == kSkinEncodingFloat32  ? "float32-planes"
+                              : h.record_encoding == kSkinEncodingLossless ? "lossless"
+                              : h.record_encoding == kSkinEncodingGrid     ? "tolerance-grid"
+                                                                           : "unknown"},
+          {"tolerance", h.record_encoding == kSkinEncodingGrid
+                            ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}, {"uv_steps", h.grid.uv_steps}, {"d_step", h.grid.d_step}}
+                            : json(nullptr)},
+          {"order", h.order == VertexOrder::kReordered ? "reordered" : "file"},
           {"subdivide_levels", h.params.subdivide_levels},
           {"normals", to_string(h.params.normals)},
           {"direction", to_string(h.params.direction)},

@@ -25,6 +25,10 @@ class HoleCollector {
   // Thread-safe: records unmapped vertex `id` at xyz.
   void add(std::uint32_t id, const float* xyz);
   std::size_t size() const { return ids_.size(); }
+  // Before prepare(): the vertices renumbered (a reordered skin), new = new_of_old[old].
+  void renumber(const std::vector<std::uint32_t>& new_of_old) {
+    for (std::uint32_t& v : ids_) v = new_of_old[v];
+  }
   // After the last add(): the neighbourhood radius (absolute, > 0) and how many to keep.
   void prepare(double radius, std::size_t neighbours);
 

@@ -6,12 +6,15 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <deque>
 #include <memory>
 #include <mutex>
 #include <unordered_map>
+
+#include <meshoptimizer.h>
 
 #include "engine/pipeline.hpp"
 #include "engine/skin/hole_support.hpp"
@@ -38,6 +41,7 @@ struct Tile {
   std::vector<MappingRecord> records;
   MappingStats stats;
   double map_seconds = 0;
+  double rebuild_error = 0;  // with a tolerance: the largest |exact record rebuilt - scan position|
 };
 
 // Spatial tiles: the cells of a grid over the control's box (a vertex outside it goes to the
@@ -187,6 +191,40 @@ MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c
   return m;
 }
 
+static double distance3(const float* a, const float* b) {
+  const double x = double(a[0]) - b[0], y = double(a[1]) - b[1], z = double(a[2]) - b[2];
+  return std::sqrt(x * x + y * y + z * z);
+}
+
+// The records snapped to the grid where the rebuild moves by at most `budget` (checked: the
+// snapped record rebuilt against the exact one, on this control, along `direction`); the others
+// stay exact and are counted. The largest move of a snapped record goes to *max_error.
+static void snap_records(const Control& control, Direction direction, const RecordGrid& grid, double budget, std::vector<MappingRecord>* records,
+                  std::atomic<std::uint64_t>* escapes, std::mutex* mutex, double* max_error) {
+  const std::size_t n = records->size();
+  std::vector<MappingRecord> snapped(*records);
+  for (MappingRecord& r : snapped)
+    if (r.triangle != kNoTriangle && !snap_to_grid(grid, r, &r)) r.triangle = kNoTriangle;  // out of the grid's range: kept exact
+  std::vector<float> exact(3 * n), moved(3 * n);
+  reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, *records, direction, exact);
+  reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, snapped, direction, moved);
+  std::uint64_t kept = 0;
+  double worst = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if ((*records)[i].triangle == kNoTriangle) continue;
+    const double e = snapped[i].triangle == kNoTriangle ? HUGE_VAL : distance3(&exact[3 * i], &moved[3 * i]);
+    if (e <= budget) {
+      (*records)[i] = snapped[i];
+      worst = std::max(worst, e);
+    } else {
+      ++kept;
+    }
+  }
+  escapes->fetch_add(kept);
+  std::lock_guard<std::mutex> lock(*mutex);
+  *max_error = std::max(*max_error, worst);
+}
+
 ParameterizeReport parameterize(const ParameterizeSettings& s) {
   const auto t_start = Clock::now();
   ParameterizeReport rep;
@@ -306,6 +344,12 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
           grid_mapper->map(tile.xyz.data(), n, tile.records.data(), &tile.stats);
         else
           sweep_mapper->map(tile.xyz.data(), n, tile.records.data(), &tile.stats);
+        if (s.tolerance > 0) {
+          std::vector<float> back(3 * n);
+          reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, tile.records, s.direction, back);
+          for (std::size_t i = 0; i < n; ++i)
+            if (tile.records[i].triangle != kNoTriangle) tile.rebuild_error = std::max(tile.rebuild_error, distance3(&back[3 * i], &tile.xyz[3 * i]));
+        }
         store.put(tile.ids.data(), tile.records.data(), n);
         for (std::size_t i = 0; i < n; ++i)
           if (tile.records[i].triangle == kNoTriangle) holes.add(tile.ids[i], tile.xyz.data() + 3 * i);
@@ -315,6 +359,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       },
       [&](Tile& tile) {
         rep.stats.merge(tile.stats);
+        rep.exact_rebuild_max = std::max(rep.exact_rebuild_max, tile.rebuild_error);
         map_cpu += tile.map_seconds;
         ++rep.tiles;
       });
@@ -326,11 +371,70 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   rep.seconds_tiles = since(t);
   // 2. The records in vertex order, encoded in parallel, written in order.
   const auto t_enc = Clock::now();
+  // --reorder: every triangle read now, the vertices renumbered in the order meshoptimizer's
+  // vertex cache and fetch optimizations give (vertices no triangle uses after them, in file
+  // order), the records taken in that order.
+  std::vector<VertexIndex> reordered_triangles;
+  std::vector<MappingRecord> reordered_records;
+  if (s.reorder) {
+    std::vector<VertexIndex> tris;
+    while (have_held || scan.next(&batch, read_n)) {
+      if (batch.kind != PlyReader::Batch::Kind::kTriangles) throw InputError(s.scan_path, "", "vertices after the faces");
+      have_held = false;
+      tris.insert(tris.end(), batch.triangles.begin(), batch.triangles.end());
+      throw_if_interrupted();
+    }
+    std::vector<VertexIndex> optimized(tris.size());
+    meshopt_optimizeVertexCache(optimized.data(), tris.data(), tris.size(), static_cast<std::size_t>(nv));
+    std::vector<VertexIndex>().swap(tris);
+    std::vector<std::uint32_t> new_of_old(static_cast<std::size_t>(nv));
+    std::uint32_t used = static_cast<std::uint32_t>(meshopt_optimizeVertexFetchRemap(new_of_old.data(), optimized.data(), optimized.size(), static_cast<std::size_t>(nv)));
+    for (std::uint32_t& v : new_of_old)
+      if (v == ~0u) v = used++;
+    for (VertexIndex& v : optimized) v = new_of_old[v];
+    reordered_triangles.swap(optimized);
+    reordered_records.resize(static_cast<std::size_t>(nv));
+    std::vector<MappingRecord> slice;
+    for (std::uint64_t first = 0; first < nv; first += tile_n) {
+      slice.resize(static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - first)));
+      store.get(first, slice.size(), slice.data());
+      for (std::size_t i = 0; i < slice.size(); ++i) reordered_records[new_of_old[first + i]] = slice[i];
+    }
+    holes.renumber(new_of_old);
+    h.order = VertexOrder::kReordered;
+  }
   std::vector<std::uint64_t> mapped((nv + 63) / 64, 0);  // one bit per vertex
   const bool record_holes = holes.size() > 0 && s.fill_radius > 0 && scan_box.diagonal() > 0;
   if (record_holes)
     holes.prepare(s.fill_radius * scan_box.diagonal(),
                   static_cast<std::size_t>(std::clamp<int>(s.fill_neighbours, 1, static_cast<int>(kMaxFillNeighbours))));
+  // --tolerance: the grid, from the budget the exact records leave (their rebuilds lie within
+  // exact_rebuild_max of the scan) and the control's longest edge.
+  RecordGrid grid;
+  double budget = 0;
+  if (s.tolerance > 0) {
+    h.record_encoding = kSkinEncodingGrid;
+    h.tolerance_relative = s.tolerance;
+    h.tolerance = s.tolerance * scan_box.diagonal();
+    budget = h.tolerance - rep.exact_rebuild_max;
+    double longest = 0;
+    const auto& xyz = control.mesh.xyz;
+    const auto& tri = control.mesh.triangles;
+    for (std::size_t t = 0; t + 2 < tri.size(); t += 3)
+      for (int k = 0; k < 3; ++k) longest = std::max(longest, distance3(&xyz[3 * tri[t + k]], &xyz[3 * tri[t + (k + 1) % 3]]));
+    // |du (A - C) + dv (B - C)| <= longest / steps and |dd| <= d_step / 2: 0.6 and 0.25 of the budget.
+    if (budget > 0 && longest > 0) {
+      grid.uv_steps = static_cast<std::uint32_t>(std::min(std::ceil(longest / (0.6 * budget)), double(std::uint32_t(1) << 24)));
+      grid.d_step = 0.5 * budget;
+    } else {
+      grid.uv_steps = 1;  // no budget left: every record is stored exactly
+      grid.d_step = std::max(h.tolerance, 1e-300);
+    }
+    h.grid = grid;
+  }
+  std::atomic<std::uint64_t> grid_escapes{0};
+  std::mutex grid_mutex;
+  double grid_error = 0;
   {
     std::uint64_t next = 0;
     struct Chunk {
@@ -345,18 +449,22 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
           if (next >= nv) return false;
           c.first = next;
           c.records.resize(static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - next)));
-          store.get(next, c.records.size(), c.records.data());
+          if (s.reorder)
+            std::copy_n(reordered_records.begin() + std::ptrdiff_t(next), c.records.size(), c.records.begin());
+          else
+            store.get(next, c.records.size(), c.records.data());
           next += c.records.size();
           return true;
         },
         [&](Chunk& c) {
-          c.encoded = encode_vertex_chunk(c.first, c.records, level);
           if (record_holes) {
             // Each mapped record rebuilt on this control: its position in the scan.
             std::vector<float> xyz(3 * c.records.size());
             reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, c.records, Direction::kExact, xyz);
             holes.candidates(c.first, c.records.data(), xyz.data(), c.records.size(), &c.neighbours);
           }
+          if (s.tolerance > 0) snap_records(control, s.direction, grid, budget, &c.records, &grid_escapes, &grid_mutex, &grid_error);
+          c.encoded = encode_vertex_chunk(c.first, c.records, level, grid);
         },
         [&](Chunk& c) {
           const auto t0 = Clock::now();
@@ -381,6 +489,8 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     }
   }
   throw_if_interrupted();
+  rep.grid_escapes = grid_escapes.load();
+  rep.grid_max_error = s.tolerance > 0 ? grid_error + rep.exact_rebuild_max : 0;
   rep.seconds_encode = since(t_enc);
   rep.spill_bytes = store.file_bytes();
   const auto is_mapped = [&](VertexIndex v) { return (mapped[v >> 6] >> (v & 63)) & 1; };
@@ -395,6 +505,15 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   run_in_order<Tris>(
       tokens,
       [&](Tris& c) {
+        if (s.reorder) {
+          const std::size_t at = static_cast<std::size_t>(3 * triangles);
+          if (at >= reordered_triangles.size()) return false;
+          const std::size_t k = std::min<std::size_t>(3 * read_n, reordered_triangles.size() - at);
+          c.first = triangles;
+          c.triangles.assign(reordered_triangles.begin() + std::ptrdiff_t(at), reordered_triangles.begin() + std::ptrdiff_t(at + k));
+          triangles += k / 3;
+          return true;
+        }
         if (!have_held) {
           if (!scan.next(&batch, read_n)) return false;
           if (batch.kind != PlyReader::Batch::Kind::kTriangles) throw InputError(s.scan_path, "", "vertices after the faces");
@@ -407,7 +526,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
         return true;
       },
       [&](Tris& c) {
-        if (!c.triangles.empty()) c.encoded = encode_triangle_chunk(c.first, c.triangles, level);
+        if (!c.triangles.empty()) c.encoded = encode_triangle_chunk(c.first, c.triangles, level, !s.reorder);
       },
       [&](Tris& c) {
         const auto t0 = Clock::now();

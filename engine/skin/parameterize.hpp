@@ -41,6 +41,14 @@ struct ParameterizeSettings {
   // vertices, else the grid.
   SearchMode search = SearchMode::kAuto;
   int zstd_level = 1;
+  // 0: lossless (the records bit for bit). Else u, v, d on a grid such that every vertex rebuilt
+  // on this control (along `direction`) lies within tolerance * the scan's bbox diagonal of its
+  // position in the scan; a record the grid would move further is stored exactly.
+  double tolerance = 0;
+  // Let the codec choose the vertex and triangle order (meshoptimizer's vertex cache and fetch
+  // orders) for the smallest skin; the rebuild comes out in that order. Holds the scan's
+  // triangles and the records in memory (about 40 bytes per vertex).
+  bool reorder = false;
   // Bytes the capture may hold for scan vertices waiting in their tiles and for the records
   // before they are encoded in vertex order (the control and its search structures are apart);
   // past it, tiles are mapped before they fill and the records spill to a folder beside the
@@ -80,6 +88,11 @@ struct ParameterizeReport {
   std::uint64_t hole_vertices = 0;     // unmapped vertices recorded in the HOLE chunk
   std::uint64_t holes_without_neighbours = 0;  // of those, with no mapped vertex within the fill radius
   std::uint64_t hole_table_too_large = 0;      // unmapped vertices not recorded: their table would pass a chunk's 64 MiB
+  // With a tolerance: records stored exactly (the grid would have moved them too far), the bound
+  // on every vertex's distance to its scan position (grid error + exact_rebuild_max), and the
+  // largest distance of an exact record's rebuild to its scan position.
+  std::uint64_t grid_escapes = 0;
+  double grid_max_error = 0, exact_rebuild_max = 0;
 };
 
 // A thirty-second of the machine's physical memory (at least 64 MB).

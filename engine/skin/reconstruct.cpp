@@ -243,7 +243,7 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   t = Clock::now();
   const Control control = prepare_control(base, rep.subdivide_levels, h.params.normals);
   rep.seconds_subdivide = since(t);
-  if (!same_structure(h.control, h.minor, control.mesh, control.fingerprint))
+  if (!same_structure(h.control, h.since(1, 1) ? 1 : 0, control.mesh, control.fingerprint))
     throw InputError(s.control_path, "",
                      "control does not match the skin: after " + std::to_string(rep.subdivide_levels) + " subdivision level(s) it has " +
                          std::to_string(control.fingerprint.vertices) + " vertices, " + std::to_string(control.fingerprint.triangles) +
