@@ -14,7 +14,7 @@
 // the hierarchy's and the render's peak RSS among their "seconds" (now "peak_rss_mb").
 //
 //   dermis_bench [--quick] [--repeat N] [--json FILE] [--cache DIR] [--datasets a,b,...]
-//   --datasets takes scan names, "hierarchy" and "render", "applications" (only when named), and "large" (only when named: the
+//   --datasets takes scan names, "hierarchy" and "render", "applications" and "codec" (only when named), and "large" (only when named: the
 //   100M-triangle scan on two controls, coherent and shuffled, and the blob on a dense control)
 //   and "batch" (only when named: 200 derived scans through dermis batch, locally and on Slurm).
 #include <nlohmann/json.hpp>
@@ -48,6 +48,7 @@
 #include "engine/skin/parameterize.hpp"
 #include "engine/skin/reconstruct.hpp"
 #include "engine/mesh/simplify.hpp"
+#include "engine/spatial/compare.hpp"
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
 #include "formats/skin.hpp"
@@ -831,6 +832,111 @@ int child_main(const std::vector<std::string>& a) {
 
 }  // namespace
 
+// Issue 12's codec rows (only with --datasets codec): skin sizes and errors beside Draco's
+// `draco_encoder -qp 16 -cl 10` of the same scan, measured in the same run: the dragon on a 2 %
+// control and the generated 2M scan (coherent and vertex-shuffled) on a 1 % control, Loop x2.
+TriangleMesh shuffled_copy(const TriangleMesh& in) {
+  TriangleMesh m = in;
+  std::vector<VertexIndex> perm(m.vertex_count());
+  for (std::size_t i = 0; i < perm.size(); ++i) perm[i] = static_cast<VertexIndex>(i);
+  std::uint64_t x = 88172645463325252ull;  // xorshift64: a fixed shuffle
+  for (std::size_t i = perm.size(); i > 1; --i) {
+    x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+    std::swap(perm[i - 1], perm[x % i]);
+  }
+  Buffer<float> xyz(m.xyz.size());
+  for (std::size_t i = 0; i < perm.size(); ++i) std::copy_n(&m.xyz[3 * i], 3, &xyz[3 * std::size_t(perm[i])]);
+  m.xyz.swap(xyz);
+  for (VertexIndex& v : m.triangles) v = perm[v];
+  return m;
+}
+
+json codec_rows(const std::string& data, const Options& o) {
+  namespace fs = std::filesystem;
+  struct Case { std::string name, scan; double fraction; };
+  const std::string gen = o.cache + "/generated_2m_codec.ply", gen_sh = o.cache + "/generated_2m_codec_shuffled.ply";
+  if (!fs::exists(gen)) write_ply(gen, generate_scan_like(2000000, 1), false, "derived: dermis generate --triangles 2000000");
+  if (!fs::exists(gen_sh)) write_ply(gen_sh, shuffled_copy(read_mesh(gen)), false, "derived: generated_2m_codec with its vertices shuffled");
+  const std::vector<Case> cases = {{"stanford_dragon_vrip", data + "/scans/stanford_dragon_vrip.ply", 0.02},
+                                   {"generated_2m", gen, 0.01}, {"generated_2m_shuffled", gen_sh, 0.01}};
+  json rows = json::array();
+  std::printf("\ncodec: skin bytes per vertex (all-in) and max vertex error (of the bbox diagonal), median seconds of %d, 2 threads\n", o.repeat);
+  std::printf("%-24s %-28s %9s %11s %9s %9s\n", "dataset", "encoding", "B/vertex", "max_err", "encode_s", "decode_s");
+  for (const Case& c : cases) {
+    const TriangleMesh scan = read_mesh(c.scan);
+    const double diag = bounding_box(scan.xyz).diagonal();
+    const std::string control = o.cache + "/codec_control_" + c.name + ".ply";
+    if (!fs::exists(control)) {
+      SimplifySettings ss;
+      ss.target_triangles = static_cast<std::size_t>(c.fraction * double(scan.triangle_count()));
+      // The shuffled copy's control is the coherent one's (the same surface).
+      write_ply(control, simplify_mesh(c.name == "generated_2m_shuffled" ? read_mesh(gen) : scan, ss));
+    }
+    const auto row = [&](const std::string& encoding, double bytes, double max_err, const std::vector<double>& enc, const std::vector<double>& dec) {
+      const double e = median(enc), d = dec.empty() ? 0 : median(dec);
+      std::printf("%-24s %-28s %9.3f %11.3e %9.3f %9.3f\n", c.name.c_str(), encoding.c_str(), bytes / double(scan.vertex_count()), max_err, e, d);
+      rows.push_back({{"dataset", c.name}, {"encoding", encoding}, {"vertices", scan.vertex_count()}, {"bytes", bytes},
+                      {"bytes_per_vertex", bytes / double(scan.vertex_count())}, {"max_error_rel", max_err}, {"encode_seconds", e}, {"decode_seconds", d}});
+    };
+    struct Variant { const char* name; double tolerance; bool reorder; };
+    for (const Variant& v : {Variant{"lossless", 0, false}, Variant{"lossless --reorder", 0, true}, Variant{"--tolerance 1e-5", 1e-5, false},
+                             Variant{"--tolerance 1e-5 --reorder", 1e-5, true}}) {
+      const std::string skin = o.cache + "/codec.skin", out = o.cache + "/codec_rebuilt.ply";
+      std::vector<double> enc, dec;
+      ParameterizeReport pr;
+      double worst = 0;
+      for (int r = 0; r < o.repeat; ++r) {
+        ParameterizeSettings ps;
+        ps.scan_path = c.scan;
+        ps.control_path = control;
+        ps.output_path = skin;
+        ps.subdivide_levels = 2;
+        ps.tolerance = v.tolerance;
+        ps.reorder = v.reorder;
+        pr = parameterize(ps);
+        enc.push_back(pr.seconds_total);
+        ReconstructSettings rs;
+        rs.skin_path = skin;
+        rs.control_path = control;
+        rs.output_path = out;
+        const auto t0 = std::chrono::steady_clock::now();
+        reconstruct(rs);
+        dec.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      }
+      const TriangleMesh back = read_mesh(out);
+      if (!v.reorder) {
+        for (std::size_t i = 0; i < scan.vertex_count(); ++i) worst = std::max(worst, norm(load3(back.xyz.data(), i) - load3(scan.xyz.data(), i)));
+      } else {
+        worst = compare_meshes(back, scan).hausdorff();  // another order: surface to surface
+      }
+      row(std::string("skin 2.0 ") + v.name, double(pr.skin_bytes), worst / diag, enc, dec);
+    }
+    // Draco at 16 bits, compression level 10; its error surface to surface (it welds duplicates).
+    const std::string drc = o.cache + "/codec.drc";
+    std::vector<double> enc, dec;
+    for (int r = 0; r < o.repeat; ++r) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const std::string cmd = "draco_encoder -i '" + c.scan + "' -o '" + drc + "' -qp 16 -cl 10 >/dev/null 2>&1";
+      if (std::system(cmd.c_str()) != 0) {
+        std::printf("%-24s %-28s (draco_encoder not found or failed: install Debian's draco)\n", c.name.c_str(), "draco -qp 16 -cl 10");
+        enc.clear();
+        break;
+      }
+      enc.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      const auto t1 = std::chrono::steady_clock::now();
+      read_mesh(drc);
+      dec.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count());
+    }
+    if (!enc.empty()) {
+      const TriangleMesh d = read_mesh(drc);
+      row("draco -qp 16 -cl 10", double(fs::file_size(drc)), compare_meshes(d, scan).hausdorff() / diag, enc, dec);
+      std::printf("%-24s %-28s %zu vertices, %zu triangles kept of %zu, %zu\n", "", "  (draco)", d.vertex_count(), d.triangle_count(),
+                  scan.vertex_count(), scan.triangle_count());
+    }
+  }
+  return rows;
+}
+
 int main(int argc, char** argv) {
   reexec_with_huge_pages(argv);  // as the dermis CLI does, so children measure what users get
   const std::vector<std::string> a(argv + 1, argv + argc);
@@ -849,10 +955,11 @@ int main(int argc, char** argv) {
   const json large = o.named("large") ? large_rows(self, o) : json::array();
   const json batch = o.named("batch") ? batch_rows(self, o) : json::array();
   const json applications = o.named("applications") ? applications_rows(self, data, o) : json::array();
+  const json codec = o.named("codec") ? codec_rows(data, o) : json::array();
   char host[256] = {};
   gethostname(host, sizeof host);
   json result = {{"schema", "dermis.bench/2"}, {"machine", {{"cores", std::thread::hardware_concurrency()}, {"host", host}}},
-                 {"rows", rows}, {"hierarchy", hierarchy}, {"render", render}, {"large", large}, {"batch", batch}, {"applications", applications}};
+                 {"rows", rows}, {"hierarchy", hierarchy}, {"render", render}, {"large", large}, {"batch", batch}, {"applications", applications}, {"codec", codec}};
   if (!o.json_path.empty()) {
     std::ofstream f(o.json_path);
     f << result.dump(2) << "\n";
