@@ -259,6 +259,7 @@ EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> 
   std::vector<std::uint32_t> f[3], q[3];
   std::vector<unsigned char> escapes;
   std::uint64_t prev = 0, mapped = 0, last_escape = 0, n_escapes = 0;
+  std::int64_t prev_d = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const MappingRecord& r = records[i];
     if (r.triangle == kNoTriangle) {
@@ -269,7 +270,10 @@ EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> 
     prev = r.triangle;
     std::int64_t g[3];
     if (quantized && on_grid(grid, r, g)) {
-      for (int k = 0; k < 3; ++k) q[k].push_back(static_cast<std::uint32_t>(zigzag(g[k])));
+      q[0].push_back(static_cast<std::uint32_t>(zigzag(g[0])));
+      q[1].push_back(static_cast<std::uint32_t>(zigzag(g[1])));
+      q[2].push_back(static_cast<std::uint32_t>(zigzag(g[2] - prev_d)));  // d varies slowly from vertex to vertex
+      prev_d = g[2];
     } else {
       if (quantized) {
         put_varint(escapes, n_escapes ? mapped - last_escape - 1 : mapped);
@@ -792,15 +796,17 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
     for (int j = 0; j < 3; ++j) fl[j] = plane_values(raw[1 + j], n_float, section_name(kSectionU + j));
   }
   std::size_t ig = 0, ifl = 0, im = 0;
+  std::int64_t prev_d = 0;
   for (std::size_t i = 0; i < n; ++i) {
     MappingRecord& r = chunk->records[i];
     if (r.triangle == kNoTriangle) continue;
     float* x[3] = {&r.u, &r.v, &r.d};
     if (grid && !escaped[im]) {
       for (int j = 0; j < 3; ++j) {
-        const std::int64_t g = unzigzag(q[j][ig]);
+        const std::int64_t g = unzigzag(q[j][ig]) + (j == 2 ? prev_d : 0);
         if (g > kMaxGridValue || g < -kMaxGridValue) m.fail(payload_at, vid(i) + ": a grid value past 2^30");
         *x[j] = j < 2 ? grid_uv(h.grid, g) : grid_d(h.grid, g);
+        if (j == 2) prev_d = g;
       }
       ++ig;
     } else {

@@ -21,7 +21,8 @@
 //            records lie on the header's grid (u = q / uv_steps, d = q * d_step, as grid_uv and
 //            grid_d compute them) except the escapes: varints, the first the escape's position
 //            among the chunk's mapped records, each next the gap to the previous minus one.
-//            qu, qv, qd: zigzag(q) of the others as u32 byte planes; floats: the escapes'
+//            qu, qv: zigzag(q) of the others as u32 byte planes, qd: zigzag(q - the previous
+//            one's q, 0 for the first) as u32 byte planes; floats: the escapes'
 //            binary32 u, v, d as 3 x 4 byte planes.
 //   TRIS 2   sections: indices, rotations. indices: u8 mode, u32 base, then meshoptimizer's
 //            index codec over the chunk's 3 x count scan vertex indices minus the base (mod 2^32) (mode 0 its sequence codec, mode 1
