@@ -196,11 +196,13 @@ TEST_CASE("v2: lossless skins re-encode to the same bytes; --tolerance keeps eve
     // surfaces within T of each other both ways, and smaller again.
     const ParameterizeReport pr = capture(c, reordered, tol, true);
     const Decoded r = decode(reordered);
-    CHECK(r.header.order == VertexOrder::kReordered);
+    CHECK(r.header.order == VertexOrder::kReordered);  // on these scans the codec's order is the smaller
     CHECK(r.records.size() == c.scan.vertex_count());
     CHECK(r.triangles.size() == c.scan.triangles.size());
     CHECK_FALSE(same_triangles(r.triangles, c.scan.triangles));
     CHECK(pr.skin_bytes < pg.skin_bytes);
+    CHECK(pr.reorder_codec_bytes < pr.reorder_file_bytes);
+    CHECK(double(pr.reorder_file_bytes) == Approx(double(pg.skin_bytes)).epsilon(0.01));  // the trial in the file's order: what --tolerance alone writes
     const TriangleMesh ro = rebuild(c, reordered, t.path("reordered.ply"));
     REQUIRE(ro.vertex_count() == c.scan.vertex_count());
     REQUIRE(ro.triangle_count() == c.scan.triangle_count());

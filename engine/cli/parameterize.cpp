@@ -47,7 +47,9 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
                             ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}, {"records_off_grid", r.grid_escapes},
                                    {"max_error_bound", r.grid_max_error}, {"max_error_bound_rel", r.grid_max_error / diag},
                                    {"exact_rebuild_max", r.exact_rebuild_max}, {"uv_steps", h.grid.uv_steps}, {"d_step", h.grid.d_step}}
-                            : json(nullptr)}, {"streamed", r.streamed},
+                            : json(nullptr)},
+          {"order", h.order == VertexOrder::kReordered ? "reordered" : "file"},
+          {"reorder_compared_bytes", ps.reorder && r.reorder_file_bytes ? json{{"file", r.reorder_file_bytes}, {"codec", r.reorder_codec_bytes}} : json(nullptr)}, {"streamed", r.streamed},
           {"search", to_string(r.search)}, {"tile_vertices", r.tile_vertices},
           {"memory_limit_bytes", r.memory_limit}, {"tiles", r.tiles}, {"tiles_flushed_early", r.tiles_flushed_early}, {"tiles_flushed_idle", r.tiles_flushed_idle},
           {"spill_bytes", r.spill_bytes},
@@ -80,7 +82,7 @@ void add_parameterize_options(CLI::App* app, ParameterizeOptions* o) {
   app->add_option("--search", o->search, "Candidate search: grid (indexes the control), sweep (indexes the scan; for controls denser than the scan), auto (sweep when the control has more triangles than the scan has vertices). Same result")->check(CLI::IsMember({"auto", "grid", "sweep"}))->capture_default_str();
   app->add_option("--tile-vertices", cfg.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
   app->add_option("--tolerance", cfg.tolerance, "Store u, v, d on a grid instead of bit for bit, so that every vertex rebuilt on the unmodified control stays within T (relative to the scan's bbox diagonal) of its position in the scan (each record checked; one that would not is stored exactly). Default: lossless")->check(finite_in(1e-8, 1e-2));
-  app->add_flag("--reorder", cfg.reorder, "Let the codec choose the vertex and triangle order for the smallest skin (said in its header); the rebuild comes out in that order, not the scan file's. Holds the triangles and records in memory (about 40 bytes per vertex)");
+  app->add_flag("--reorder", cfg.reorder, "Let the codec choose the vertex and triangle order for the smallest skin: meshoptimizer's vertex cache and fetch orders, or the file's if that encodes smaller (both are tried; the header says which). The rebuild comes out in that order. Holds the triangles and records in memory (about 60 bytes per vertex)");
   app->add_option("--zstd-level", cfg.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
   app->add_option("--memory-limit", o->memory_limit, "Bytes (K, M, G suffixes) for scan vertices waiting in their spatial tiles and records waiting to be encoded in vertex order; past it tiles are mapped before they fill and the records spill to OUT.spill-PID beside the output, removed at the end (default: a thirty-second of RAM)");
   add_min_coverage(app, &o->min_coverage);

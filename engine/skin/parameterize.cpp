@@ -1,6 +1,7 @@
 // The capture: control, scan tiles through a TBB pipeline, the skin written as it maps.
 #include "engine/skin/parameterize.hpp"
 
+#include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include <unistd.h>
@@ -383,8 +384,10 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   // --reorder: every triangle read now, the vertices renumbered in the order meshoptimizer's
   // vertex cache and fetch optimizations give (vertices no triangle uses after them, in file
   // order), the records taken in that order.
-  std::vector<VertexIndex> reordered_triangles;
-  std::vector<MappingRecord> reordered_records;
+  const bool record_holes = holes.size() > 0 && s.fill_radius > 0 && scan_box.diagonal() > 0;
+  std::vector<VertexIndex> reordered_triangles, file_triangles;
+  std::vector<MappingRecord> reordered_records, file_records;
+  std::vector<std::uint32_t> new_of_old;
   if (s.reorder) {
     std::vector<VertexIndex> tris;
     while (have_held || scan.next(&batch, read_n)) {
@@ -395,25 +398,24 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     }
     std::vector<VertexIndex> optimized(tris.size());
     meshopt_optimizeVertexCache(optimized.data(), tris.data(), tris.size(), static_cast<std::size_t>(nv));
-    std::vector<VertexIndex>().swap(tris);
-    std::vector<std::uint32_t> new_of_old(static_cast<std::size_t>(nv));
+    file_triangles.swap(tris);
+    new_of_old.resize(static_cast<std::size_t>(nv));
     std::uint32_t used = static_cast<std::uint32_t>(meshopt_optimizeVertexFetchRemap(new_of_old.data(), optimized.data(), optimized.size(), static_cast<std::size_t>(nv)));
     for (std::uint32_t& v : new_of_old)
       if (v == ~0u) v = used++;
     for (VertexIndex& v : optimized) v = new_of_old[v];
     reordered_triangles.swap(optimized);
     reordered_records.resize(static_cast<std::size_t>(nv));
-    std::vector<MappingRecord> slice;
+    file_records.resize(static_cast<std::size_t>(nv));
     for (std::uint64_t first = 0; first < nv; first += tile_n) {
-      slice.resize(static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - first)));
-      store.get(first, slice.size(), slice.data());
-      for (std::size_t i = 0; i < slice.size(); ++i) reordered_records[new_of_old[first + i]] = slice[i];
+      const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - first));
+      store.get(first, n, file_records.data() + first);
+      for (std::size_t i = 0; i < n; ++i) reordered_records[new_of_old[first + i]] = file_records[first + i];
     }
-    holes.renumber(new_of_old);
     h.order = VertexOrder::kReordered;
+    if (record_holes) holes.renumber(new_of_old);  // the codec's order then (below)
   }
   std::vector<std::uint64_t> mapped((nv + 63) / 64, 0);  // one bit per vertex
-  const bool record_holes = holes.size() > 0 && s.fill_radius > 0 && scan_box.diagonal() > 0;
   if (record_holes)
     holes.prepare(s.fill_radius * scan_box.diagonal(),
                   static_cast<std::size_t>(std::clamp<int>(s.fill_neighbours, 1, static_cast<int>(kMaxFillNeighbours))));
@@ -443,6 +445,43 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   std::atomic<std::uint64_t> grid_escapes{0};
   std::mutex grid_mutex;
   double grid_error = 0;
+  if (s.reorder) {
+    // The codec's order is not always the smaller (a generated grid's own order beats it): both
+    // are encoded (their bytes counted, not kept) and the smaller one written. With unmapped
+    // vertices to record for a fill, the codec's order.
+    if (!record_holes) {
+      const auto skin_bytes = [&](const std::vector<MappingRecord>& recs, const std::vector<VertexIndex>& tris, bool keep_corners) {
+        std::atomic<std::uint64_t> bytes{0};
+        const std::size_t tri_n = 3 * read_n;
+        const std::size_t vchunks = static_cast<std::size_t>((nv + tile_n - 1) / tile_n), tchunks = (tris.size() + tri_n - 1) / tri_n;
+        tbb::parallel_for(std::size_t(0), vchunks + tchunks, [&](std::size_t k) {
+          if (k < vchunks) {
+            const std::size_t b = k * tile_n, e = std::min<std::size_t>(b + tile_n, recs.size());
+            std::vector<MappingRecord> c(recs.begin() + std::ptrdiff_t(b), recs.begin() + std::ptrdiff_t(e));
+            std::atomic<std::uint64_t> unused{0};
+            std::mutex mu;
+            double err = 0;
+            if (s.tolerance > 0) snap_records(control, s.direction, grid, budget, &c, &unused, &mu, &err);
+            bytes += encode_vertex_chunk(b, c, level, grid).bytes.size();
+          } else {
+            const std::size_t b = (k - vchunks) * tri_n, e = std::min(b + tri_n, tris.size());
+            bytes += encode_triangle_chunk(b / 3, Span<const VertexIndex>(tris.data() + b, e - b), level, keep_corners).bytes.size();
+          }
+        });
+        return bytes.load();
+      };
+      rep.reorder_file_bytes = skin_bytes(file_records, file_triangles, true);
+      rep.reorder_codec_bytes = skin_bytes(reordered_records, reordered_triangles, false);
+      if (rep.reorder_file_bytes <= rep.reorder_codec_bytes) {
+        reordered_records.swap(file_records);
+        reordered_triangles.swap(file_triangles);
+        h.order = VertexOrder::kFile;
+      }
+    }
+    std::vector<MappingRecord>().swap(file_records);
+    std::vector<VertexIndex>().swap(file_triangles);
+    std::vector<std::uint32_t>().swap(new_of_old);
+  }
   {
     std::uint64_t next = 0;
     struct Chunk {
@@ -534,7 +573,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
         return true;
       },
       [&](Tris& c) {
-        if (!c.triangles.empty()) c.encoded = encode_triangle_chunk(c.first, c.triangles, level, !s.reorder);
+        if (!c.triangles.empty()) c.encoded = encode_triangle_chunk(c.first, c.triangles, level, h.order == VertexOrder::kFile);
       },
       [&](Tris& c) {
         const auto t0 = Clock::now();

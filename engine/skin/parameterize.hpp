@@ -45,9 +45,10 @@ struct ParameterizeSettings {
   // on this control (along `direction`) lies within tolerance * the scan's bbox diagonal of its
   // position in the scan; a record the grid would move further is stored exactly.
   double tolerance = 0;
-  // Let the codec choose the vertex and triangle order (meshoptimizer's vertex cache and fetch
-  // orders) for the smallest skin; the rebuild comes out in that order. Holds the scan's
-  // triangles and the records in memory (about 40 bytes per vertex).
+  // Let the codec choose the vertex and triangle order for the smallest skin: meshoptimizer's
+  // vertex cache and fetch orders, or the file's when that encodes smaller (both are encoded to
+  // know); the rebuild comes out in the order the header records. Holds the scan's triangles and
+  // the records in memory (about 60 bytes per vertex).
   bool reorder = false;
   // Bytes the capture may hold for scan vertices waiting in their tiles and for the records
   // before they are encoded in vertex order (the control and its search structures are apart);
@@ -92,6 +93,8 @@ struct ParameterizeReport {
   // on every vertex's distance to its scan position (grid error + exact_rebuild_max), and the
   // largest distance of an exact record's rebuild to its scan position.
   std::uint64_t grid_escapes = 0;
+  // With --reorder: the skin's bytes in the file's order and in the codec's (the smaller written).
+  std::uint64_t reorder_file_bytes = 0, reorder_codec_bytes = 0;
   double grid_max_error = 0, exact_rebuild_max = 0;
 };
 
