@@ -904,7 +904,7 @@ json codec_rows(const std::string& data, const Options& o) {
         dec.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       }
       const TriangleMesh back = read_mesh(out);
-      if (!v.reorder) {
+      if (SkinReader::open(skin).header().order == VertexOrder::kFile) {
         for (std::size_t i = 0; i < scan.vertex_count(); ++i) worst = std::max(worst, norm(load3(back.xyz.data(), i) - load3(scan.xyz.data(), i)));
       } else {
         worst = compare_meshes(back, scan).hausdorff();  // another order: surface to surface

@@ -207,6 +207,57 @@ std::vector<unsigned char> u32_planes(const std::vector<std::uint32_t>& v) {
   return o;
 }
 
+// The triangle ids of a chunk's records. Mode 0: zigzag(id - previous mapped id) + 1. Mode 1
+// (better where consecutive vertices come back to recent triangles, as in a vertex-cache
+// order): a move-to-front list of the last kIdCache distinct ids; 1..kIdCache a hit at that
+// position, else kIdCache + 1 + (zigzag(id - list[j]) * kIdCache + j), j the nearest entry.
+// 0: unmapped, in both.
+constexpr int kIdCache = 4;
+struct IdCache {
+  std::uint32_t id[kIdCache];
+  int size = 0;
+  void touch(int at, std::uint32_t v) {  // at: the hit's position, or size (a miss)
+    const int last = at < size ? at : std::min(size, kIdCache - 1);
+    for (int k = last; k > 0; --k) id[k] = id[k - 1];
+    id[0] = v;
+    if (at >= size && size < kIdCache) ++size;
+  }
+};
+std::vector<unsigned char> encode_ids(Span<const MappingRecord> records, bool cached) {
+  std::vector<unsigned char> o;
+  o.reserve(records.size() + records.size() / 4 + 1);
+  o.push_back(cached ? 1 : 0);
+  std::uint64_t prev = 0;
+  IdCache c;
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    const std::uint32_t t = records[i].triangle;
+    if (t == kNoTriangle) {
+      o.push_back(0);
+      continue;
+    }
+    if (!cached) {
+      put_varint(o, zigzag(std::int64_t(t) - std::int64_t(prev)) + 1);
+      prev = t;
+      continue;
+    }
+    int hit = 0;
+    while (hit < c.size && c.id[hit] != t) ++hit;
+    if (hit < c.size) {
+      put_varint(o, std::uint64_t(hit) + 1);
+    } else {
+      int j = 0;
+      std::int64_t best = std::int64_t(t);
+      for (int k = 0; k < c.size; ++k) {
+        const std::int64_t d = std::int64_t(t) - std::int64_t(c.id[k]);
+        if (k == 0 || std::llabs(d) < std::llabs(best)) best = d, j = k;
+      }
+      put_varint(o, kIdCache + 1 + zigzag(best) * kIdCache + std::uint64_t(j));
+    }
+    c.touch(hit, t);
+  }
+  return o;
+}
+
 struct Section {
   int id;
   std::vector<unsigned char> raw;
@@ -254,20 +305,13 @@ EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> 
                                  std::uint64_t* escapes_out) {
   const std::size_t n = records.size();
   const bool quantized = grid.uv_steps > 0;
-  std::vector<unsigned char> ids;
-  ids.reserve(n + n / 4);
   std::vector<std::uint32_t> f[3], q[3];
   std::vector<unsigned char> escapes;
-  std::uint64_t prev = 0, mapped = 0, last_escape = 0, n_escapes = 0;
+  std::uint64_t mapped = 0, last_escape = 0, n_escapes = 0;
   std::int64_t prev_d = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const MappingRecord& r = records[i];
-    if (r.triangle == kNoTriangle) {
-      ids.push_back(0);
-      continue;
-    }
-    put_varint(ids, zigzag(std::int64_t(r.triangle) - std::int64_t(prev)) + 1);
-    prev = r.triangle;
+    if (r.triangle == kNoTriangle) continue;
     std::int64_t g[3];
     if (quantized && on_grid(grid, r, g)) {
       q[0].push_back(static_cast<std::uint32_t>(zigzag(g[0])));
@@ -291,7 +335,14 @@ EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> 
   }
   if (escapes_out) *escapes_out = n_escapes;
   std::vector<Section> sections;
-  sections.push_back({kSectionIds, std::move(ids)});
+  {
+    std::vector<unsigned char> by_delta = encode_ids(records, false), by_cache = encode_ids(records, true);
+    const std::size_t a = ZSTD_compressBound(by_delta.size()), b = ZSTD_compressBound(by_cache.size());
+    std::vector<unsigned char> tmp(std::max(a, b));
+    const std::size_t za = ZSTD_compress(tmp.data(), tmp.size(), by_delta.data(), by_delta.size(), level);
+    const std::size_t zb = ZSTD_compress(tmp.data(), tmp.size(), by_cache.data(), by_cache.size(), level);
+    sections.push_back({kSectionIds, !ZSTD_isError(zb) && !ZSTD_isError(za) && zb < za ? std::move(by_cache) : std::move(by_delta)});
+  }
   if (!quantized) {
     for (int k = 0; k < 3; ++k) sections.push_back({kSectionU + k, u32_planes(f[k])});
     return finish_sections(kTagVertices, kSkinEncodingLossless, first, static_cast<std::uint32_t>(n), sections, level);
@@ -749,18 +800,35 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
   chunk->type = SkinChunk::Type::kVertices;
   chunk->records.assign(n, MappingRecord{kNoTriangle, 0, 0, 0});
   // Triangle ids.
-  std::size_t p = 0, mapped = 0;
+  std::size_t p = 1, mapped = 0;
   std::uint64_t prev = 0;
   const auto vid = [&](std::size_t i) { return "vertex " + std::to_string(first + i); };
+  if (raw[0].empty() || raw[0][0] > 1) m.fail(payload_at, "triangle ids: unknown mode " + std::to_string(raw[0].empty() ? -1 : int(raw[0][0])));
+  const bool cached = raw[0][0] == 1;
+  IdCache cache;
   for (std::size_t i = 0; i < n; ++i) {
     std::uint64_t z;
     if (!get_varint(raw[0], &p, &z)) m.fail(payload_at, vid(i) + ": its triangle id is truncated or longer than 5 bytes");
     if (z == 0) continue;
-    const std::int64_t t = std::int64_t(prev) + unzigzag(z - 1);
+    std::int64_t t;
+    int hit = cache.size;
+    if (!cached) {
+      t = std::int64_t(prev) + unzigzag(z - 1);
+    } else if (z <= std::uint64_t(kIdCache)) {
+      hit = int(z) - 1;
+      if (hit >= cache.size) m.fail(payload_at, vid(i) + ": its triangle id refers to recent id " + std::to_string(hit) + " of " + std::to_string(cache.size));
+      t = cache.id[hit];
+    } else {
+      const std::uint64_t x = z - kIdCache - 1;
+      const int j = int(x % kIdCache);
+      if (j >= std::max(cache.size, 1)) m.fail(payload_at, vid(i) + ": its triangle id is relative to recent id " + std::to_string(j) + " of " + std::to_string(cache.size));
+      t = (cache.size ? std::int64_t(cache.id[j]) : 0) + unzigzag(x / kIdCache);
+    }
     if (t < 0 || std::uint64_t(t) >= h.control.triangles)
       m.fail(payload_at, vid(i) + " refers to triangle " + std::to_string(t) + " beyond the control's " + std::to_string(h.control.triangles));
     chunk->records[i].triangle = static_cast<TriangleIndex>(t);
     prev = std::uint64_t(t);
+    if (cached) cache.touch(hit, static_cast<std::uint32_t>(t));
     ++mapped;
   }
   if (p != raw[0].size()) m.fail(payload_at, std::to_string(raw[0].size() - p) + " bytes after the chunk's " + std::to_string(n) + " triangle ids");

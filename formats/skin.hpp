@@ -13,9 +13,12 @@
 //   2.0 payloads are sections, each u32 raw size, u32 stored size and a zstd frame (so that
 //   `dermis info` can say what each costs); the chunk's raw and stored sizes count the 8-byte
 //   section headers too.
-//   VREC 2   (lossless) sections: ids, u, v, d. ids: one LEB128 varint per record, 0 for an
-//            unmapped vertex, else zigzag(triangle - previous mapped triangle in the chunk) + 1
-//            (the previous starts at 0). u, v, d: the mapped records' IEEE-754 binary32 values,
+//   VREC 2   (lossless) sections: ids, u, v, d. ids: u8 mode, then one LEB128 varint per
+//            record, 0 for an unmapped vertex; mode 0: zigzag(triangle - previous mapped
+//            triangle in the chunk) + 1 (the previous starts at 0); mode 1: a move-to-front list
+//            of the last 4 distinct triangles, 1-4 the one at that position, else
+//            5 + zigzag(triangle - list[j]) * 4 + j (j < the list's length; j = 0 and list[0] = 0
+//            while it is empty). The encoder writes the smaller. u, v, d: the mapped records' IEEE-754 binary32 values,
 //            bit-exact, as 4 byte planes each.
 //   VREC 3   (`--tolerance`) sections: ids (as above), escapes, qu, qv, qd, floats. The mapped
 //            records lie on the header's grid (u = q / uv_steps, d = q * d_step, as grid_uv and
