@@ -33,6 +33,7 @@ constexpr std::uint32_t kTagHoles = tag("HOLE");
 constexpr std::size_t kChunkHeader = 36;
 constexpr std::size_t kRecordBytes = 17;
 constexpr std::uint64_t kMaxRawChunk = std::uint64_t(1) << 26;  // 64 MiB: bounds a decompression bomb
+constexpr std::uint32_t kMaxChunkCount = std::uint32_t(1) << 21;  // 2.0: records or triangles in a chunk (the writer's largest tile)
 
 struct Out {
   std::vector<unsigned char> b;
@@ -161,7 +162,7 @@ bool snap_to_grid(const RecordGrid& g, const MappingRecord& r, MappingRecord* sn
   const double qu = std::nearbyint(double(r.u) * g.uv_steps), qv = std::nearbyint(double(r.v) * g.uv_steps),
                qd = std::nearbyint(double(r.d) / g.d_step);
   const double lim = double(kMaxGridValue);
-  if (!(std::fabs(qu) <= lim && std::fabs(qv) <= lim && std::fabs(qd) <= lim)) return false;
+  if (!(std::fabs(qu) < lim && std::fabs(qv) < lim && std::fabs(qd) < lim)) return false;  // so a change of d fits 32 bits
   *snapped = {r.triangle, grid_uv(g, std::int64_t(qu)), grid_uv(g, std::int64_t(qv)), grid_d(g, std::int64_t(qd))};
   return true;
 }
@@ -406,13 +407,20 @@ EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> 
     rot[t] = static_cast<unsigned char>(r);
   }
   seq[0] = 0;
+  // The sequence codec checked too (it keeps 31 bits of an index's change).
+  std::vector<VertexIndex> seq_back(n);
+  const bool seq_ok = meshopt_decodeIndexSequence(seq_back.data(), n, 4, seq.data() + 5, seq.size() - 5) == 0 &&
+                      std::equal(seq_back.begin(), seq_back.end(), triangles.begin());
+  std::vector<VertexIndex>().swap(seq_back);
+  if (!seq_ok && !ok) throw WriteError("internal: meshoptimizer's index codecs do not give this triangle chunk back");
   EncodedChunk by_sequence = finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(nt),
                                              {{kSectionIndices, std::move(seq)}, {kSectionRotations, {}}}, level);
   if (!ok) return by_sequence;
+  if (!seq_ok) by_sequence.bytes.clear();
   buf[0] = 1;
   EncodedChunk by_triangles = finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(nt),
                                               {{kSectionIndices, std::move(buf)}, {kSectionRotations, std::move(rot)}}, level);
-  return by_triangles.bytes.size() < by_sequence.bytes.size() ? by_triangles : by_sequence;
+  return by_sequence.bytes.empty() || by_triangles.bytes.size() < by_sequence.bytes.size() ? by_triangles : by_sequence;
 }
 
 std::uint64_t hole_chunk_raw_size(const HoleTable& t) {
@@ -704,15 +712,19 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   if (chunk_tag == kTagVertices) {
     if (first != m.next_vertex) m.fail(at, "vertex chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_vertex));
     if (count == 0 || std::uint64_t(count) > h.scan_vertices - first) m.fail(at, "vertex chunk count " + std::to_string(count) + " out of range");
-    if (v2 ? raw_size > std::uint64_t(count) * 40 + 64 : raw_size != std::uint64_t(count) * kRecordBytes)
-      m.fail(at, "vertex chunk raw size disagrees with its count");
+    // 2.0: each record takes at least a byte of ids (so a count is never trusted past the bytes
+    // claimed), and a chunk holds at most kMaxChunkCount of them.
+    if (v2 ? raw_size > std::uint64_t(count) * 40 + 64 || raw_size < 33 + std::uint64_t(count) || count > kMaxChunkCount
+           : raw_size != std::uint64_t(count) * kRecordBytes)
+      m.fail(at, "vertex chunk raw size " + std::to_string(raw_size) + " disagrees with its count " + std::to_string(count));
     m.next_vertex += count;
   } else if (chunk_tag == kTagTriangles) {
     if (m.next_vertex != h.scan_vertices) m.fail(at, "triangle chunk before all vertex chunks");
     if (first != m.next_triangle) m.fail(at, "triangle chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_triangle));
     if (count == 0 || std::uint64_t(count) > h.scan_triangles - first) m.fail(at, "triangle chunk count " + std::to_string(count) + " out of range");
-    if (v2 ? raw_size > std::uint64_t(count) * 64 + 64 : raw_size != std::uint64_t(count) * 12)
-      m.fail(at, "triangle chunk raw size disagrees with its count");
+    if (v2 ? raw_size > std::uint64_t(count) * 64 + 64 || raw_size < 21 + std::uint64_t(count) / 2 || count > kMaxChunkCount
+           : raw_size != std::uint64_t(count) * 12)
+      m.fail(at, "triangle chunk raw size " + std::to_string(raw_size) + " disagrees with its count " + std::to_string(count));
     m.next_triangle += count;
   } else {
     m.fail(at, "unknown chunk tag");
@@ -777,7 +789,7 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
     const int mode = x[0];
     if (mode == 2 && h.order != VertexOrder::kReordered) m.fail(payload_at, "triangle indices without their corners' order in a skin kept in the file's order");
     if (rot.size() != (mode == 1 ? n : 0)) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes for " + std::to_string(n) + " triangles in mode " + std::to_string(mode));
-    if (x.size() < 5) m.fail(payload_at, "triangle indices: no base index");
+    if (x.size() < 5 + (mode == 0 ? 3 * n : n / 2)) m.fail(payload_at, "triangle indices: " + std::to_string(x.size()) + " bytes for " + std::to_string(n) + " triangles");
     std::uint32_t base;
     std::memcpy(&base, x.data() + 1, 4);
     chunk->triangles.resize(3 * n);
@@ -798,6 +810,7 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
     return;
   }
   chunk->type = SkinChunk::Type::kVertices;
+  if (raw[0].size() < 1 + n) m.fail(payload_at, "triangle ids: " + std::to_string(raw[0].size()) + " bytes for " + std::to_string(n) + " records");
   chunk->records.assign(n, MappingRecord{kNoTriangle, 0, 0, 0});
   // Triangle ids.
   std::size_t p = 1, mapped = 0;
@@ -872,7 +885,7 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
     if (grid && !escaped[im]) {
       for (int j = 0; j < 3; ++j) {
         const std::int64_t g = unzigzag(q[j][ig]) + (j == 2 ? prev_d : 0);
-        if (g > kMaxGridValue || g < -kMaxGridValue) m.fail(payload_at, vid(i) + ": a grid value past 2^30");
+        if (g >= kMaxGridValue || g <= -kMaxGridValue) m.fail(payload_at, vid(i) + ": a grid value of 2^30 or more");
         *x[j] = j < 2 ? grid_uv(h.grid, g) : grid_d(h.grid, g);
         if (j == 2) prev_d = g;
       }

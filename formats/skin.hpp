@@ -10,9 +10,10 @@
 //            trailer), u32 encoding, u64 first index, u32 count, u32 raw size, u32 stored size,
 //            u32 CRC-32 of the stored payload, u32 CRC-32 of the 32 bytes before it; then the
 //            payload.
-//   2.0 payloads are sections, each u32 raw size, u32 stored size and a zstd frame (so that
-//   `dermis info` can say what each costs); the chunk's raw and stored sizes count the 8-byte
-//   section headers too.
+//   2.0 payloads are sections, each u32 raw size, u32 stored size and a zstd frame (none when
+//   both are 0: an empty section), so that `dermis info` can say what each costs; the chunk's
+//   raw and stored sizes count the 8-byte section headers too. A 2.0 chunk holds at most 2^21
+//   records or triangles.
 //   VREC 2   (lossless) sections: ids, u, v, d. ids: u8 mode, then one LEB128 varint per
 //            record, 0 for an unmapped vertex; mode 0: zigzag(triangle - previous mapped
 //            triangle in the chunk) + 1 (the previous starts at 0); mode 1: a move-to-front list
@@ -25,13 +26,15 @@
 //            grid_d compute them) except the escapes: varints, the first the escape's position
 //            among the chunk's mapped records, each next the gap to the previous minus one.
 //            qu, qv: zigzag(q) of the others as u32 byte planes, qd: zigzag(q - the previous
-//            one's q, 0 for the first) as u32 byte planes; floats: the escapes'
-//            binary32 u, v, d as 3 x 4 byte planes.
+//            grid record's q, 0 for the first) as u32 byte planes; |q| < 2^30. floats: the
+//            escapes' binary32 u values, then their v, then their d, as 4 byte planes over
+//            those 3 x escapes values.
 //   TRIS 2   sections: indices, rotations. indices: u8 mode, u32 base, then meshoptimizer's
-//            index codec over the chunk's 3 x count scan vertex indices minus the base (mod 2^32) (mode 0 its sequence codec, mode 1
-//            its triangle codec, which may start a triangle at another corner: rotations then
-//            holds one byte per triangle (0-2), the corner the file's triangle starts at; mode
-//            2 the triangle codec without rotations, only in a reordered skin).
+//            index codec over the chunk's 3 x count scan vertex indices minus the base
+//            (mod 2^32): mode 0 its sequence codec; mode 1 its triangle codec, which may start
+//            a triangle at another corner, rotations then holding one byte per triangle (0-2),
+//            the corner the file's triangle starts at; mode 2 the triangle codec without
+//            rotations, only in a reordered skin.
 //   1.x      VREC 1: count records as byte planes: triangle id (u32, 0xffffffff = unmapped) as 4
 //            planes, u, v, d as 4 planes each, then one flags byte per record (bit 0: mapped);
 //            TRIS 1: 3 u32 vertex indices per triangle as 4 byte planes; each one zstd frame.

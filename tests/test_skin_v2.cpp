@@ -190,7 +190,7 @@ TEST_CASE("v2: lossless skins re-encode to the same bytes; --tolerance keeps eve
     CHECK(worst <= tol * c.diag);
     CHECK(worst <= pg.grid_max_error * (1 + 1e-6));
     CHECK(worst > 0.05 * tol * c.diag);  // the grid is not finer than it needs to be
-    CHECK(pg.skin_bytes < 0.75 * double(pl.skin_bytes));
+    CHECK(double(pg.skin_bytes) < 0.75 * double(pl.skin_bytes));
 
     // --reorder (with the tolerance): the codec's order, every vertex and triangle kept, the
     // surfaces within T of each other both ways, and smaller again.
@@ -265,6 +265,28 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       const std::string e = error_of(b);
       CHECK_THAT(e, Catch::Contains("byte"));
       CHECK_FALSE(e.empty());
+    }
+    // A count a million past the chunk's bytes (the header's counts raised to match, its
+    // checksum made right): refused before anything is sized from it.
+    for (std::size_t chunk : {v0, chunks[chunks.size() - 2]}) {
+      std::string b = bytes;
+      {
+        const std::size_t at = chunk == v0 ? 120 : 128;  // the header's scan vertices, or scan triangles
+        std::uint64_t x;
+        std::memcpy(&x, b.data() + at, 8);
+        x += 1000000;
+        std::memcpy(&b[at], &x, 8);
+      }
+      std::uint32_t header_size;
+      std::memcpy(&header_size, b.data() + 12, 4);
+      const std::uint32_t hcrc = crc32(reinterpret_cast<const unsigned char*>(b.data()), header_size - 4);
+      std::memcpy(&b[header_size - 4], &hcrc, 4);
+      std::uint32_t count;
+      std::memcpy(&count, b.data() + chunk + 16, 4);
+      count += 1000000;
+      std::memcpy(&b[chunk + 16], &count, 4);
+      b = reseal(b, chunk);
+      CHECK_THAT(error_of(b), Catch::Contains("byte " + std::to_string(chunk)) && Catch::Contains("disagrees with its count"));
     }
     // Damage inside the payload with the checksums made right: a section size, the ids' frame.
     for (std::size_t at : {v0 + 36, v0 + 36 + 4, v0 + 36 + 12, v0 + 36 + 20}) {

@@ -10,6 +10,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <deque>
 #include <memory>
 #include <mutex>
@@ -428,11 +429,20 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     h.tolerance_relative = s.tolerance;
     h.tolerance = s.tolerance * scan_box.diagonal();
     budget = h.tolerance - rep.exact_rebuild_max;
+    if (!(budget > 0))
+      throw SettingsError("--tolerance", [&] {
+        char why[400];
+        std::snprintf(why, sizeof why,
+                      "%.3g (%.3g here) leaves no room for a grid: the exact records themselves rebuild up to %.3g from the scan along --direction %s "
+                      "(--direction exact rebuilds within float precision; or give a larger --tolerance)",
+                      s.tolerance, h.tolerance, rep.exact_rebuild_max, s.direction == Direction::kThesis ? "thesis" : "exact");
+        return std::string(why);
+      }());
     double longest = 0;
     const auto& xyz = control.mesh.xyz;
     const auto& tri = control.mesh.triangles;
-    for (std::size_t t = 0; t + 2 < tri.size(); t += 3)
-      for (int k = 0; k < 3; ++k) longest = std::max(longest, distance3(&xyz[3 * tri[t + k]], &xyz[3 * tri[t + (k + 1) % 3]]));
+    for (std::size_t f = 0; f + 2 < tri.size(); f += 3)
+      for (int k = 0; k < 3; ++k) longest = std::max(longest, distance3(&xyz[3 * tri[f + k]], &xyz[3 * tri[f + (k + 1) % 3]]));
     if (budget > 0 && longest > 0) {
       grid.uv_steps = static_cast<std::uint32_t>(std::min(std::ceil(longest / (kUvShare * budget)), double(std::uint32_t(1) << 24)));
       grid.d_step = kDStepShare * budget;
@@ -442,7 +452,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     }
     h.grid = grid;
   }
-  std::atomic<std::uint64_t> grid_escapes{0};
+  std::atomic<std::uint64_t> grid_escapes{0}, encoded_escapes{0};
   std::mutex grid_mutex;
   double grid_error = 0;
   if (s.reorder) {
@@ -511,7 +521,9 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
             holes.candidates(c.first, c.records.data(), xyz.data(), c.records.size(), &c.neighbours);
           }
           if (s.tolerance > 0) snap_records(control, s.direction, grid, budget, &c.records, &grid_escapes, &grid_mutex, &grid_error);
-          c.encoded = encode_vertex_chunk(c.first, c.records, level, grid);
+          std::uint64_t off_grid = 0;
+          c.encoded = encode_vertex_chunk(c.first, c.records, level, grid, &off_grid);
+          encoded_escapes += off_grid;
         },
         [&](Chunk& c) {
           const auto t0 = Clock::now();
@@ -536,7 +548,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     }
   }
   throw_if_interrupted();
-  rep.grid_escapes = grid_escapes.load();
+  rep.grid_escapes = encoded_escapes.load();  // those the check kept exact and any off the grid's range
   rep.grid_max_error = s.tolerance > 0 ? grid_error + rep.exact_rebuild_max : 0;
   rep.seconds_encode = since(t_enc);
   rep.spill_bytes = store.file_bytes();
