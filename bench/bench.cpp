@@ -608,6 +608,23 @@ json render_rows(const std::string& self, const Options& o) {
   return json::array({row});
 }
 
+// The mesh with its vertices in a fixed pseudo-random order (faces renumbered): the same
+// surface in a hashed order.
+TriangleMesh shuffle_vertices(TriangleMesh m) {
+  std::vector<VertexIndex> perm(m.vertex_count());
+  for (std::size_t i = 0; i < perm.size(); ++i) perm[i] = static_cast<VertexIndex>(i);
+  std::uint64_t x = 88172645463325252ull;  // xorshift64: a fixed shuffle
+  for (std::size_t i = perm.size(); i > 1; --i) {
+    x ^= x << 13, x ^= x >> 7, x ^= x << 17;
+    std::swap(perm[i - 1], perm[x % i]);
+  }
+  Buffer<float> xyz(m.xyz.size());
+  for (std::size_t i = 0; i < perm.size(); ++i) std::copy_n(&m.xyz[3 * i], 3, &xyz[3 * std::size_t(perm[i])]);
+  m.xyz.swap(xyz);
+  for (VertexIndex& v : m.triangles) v = perm[v];
+  return m;
+}
+
 // Issue 11's large cases (only with --datasets large; minutes, and ~6 GB of cache files):
 //  * the generated scan of 100M triangles (dermis generate, streamed) and a vertex-shuffled copy
 //    of it, on a control of 20,600 triangles simplified from the same surface generated at 2.2M
@@ -627,18 +644,7 @@ json large_rows(const std::string& self, const Options& o) {
     write_ply(control, simplify_mesh(generate_scan_like(2200000, 1), ss), false, "derived: generated 2.2M simplified to 20.6K");
   }
   if (!fs::exists(shuffled)) {
-    TriangleMesh m = read_mesh(big);
-    std::vector<VertexIndex> perm(m.vertex_count());
-    for (std::size_t i = 0; i < perm.size(); ++i) perm[i] = static_cast<VertexIndex>(i);
-    std::uint64_t x = 88172645463325252ull;  // xorshift64: a fixed shuffle
-    for (std::size_t i = perm.size(); i > 1; --i) {
-      x ^= x << 13, x ^= x >> 7, x ^= x << 17;
-      std::swap(perm[i - 1], perm[x % i]);
-    }
-    Buffer<float> xyz(m.xyz.size());
-    for (std::size_t i = 0; i < perm.size(); ++i) std::copy_n(&m.xyz[3 * i], 3, &xyz[3 * std::size_t(perm[i])]);
-    m.xyz.swap(xyz);
-    for (VertexIndex& v : m.triangles) v = perm[v];
+    const TriangleMesh m = shuffle_vertices(read_mesh(big));
     write_ply(shuffled, m, false, "derived: generated_100m with its vertices shuffled (faces renumbered)");
   }
   json rows = json::array();
@@ -835,28 +841,12 @@ int child_main(const std::vector<std::string>& a) {
 // Issue 12's codec rows (only with --datasets codec): skin sizes and errors beside Draco's
 // `draco_encoder -qp 16 -cl 10` of the same scan, measured in the same run: the dragon on a 2 %
 // control and the generated 2M scan (coherent and vertex-shuffled) on a 1 % control, Loop x2.
-TriangleMesh shuffled_copy(const TriangleMesh& in) {
-  TriangleMesh m = in;
-  std::vector<VertexIndex> perm(m.vertex_count());
-  for (std::size_t i = 0; i < perm.size(); ++i) perm[i] = static_cast<VertexIndex>(i);
-  std::uint64_t x = 88172645463325252ull;  // xorshift64: a fixed shuffle
-  for (std::size_t i = perm.size(); i > 1; --i) {
-    x ^= x << 13, x ^= x >> 7, x ^= x << 17;
-    std::swap(perm[i - 1], perm[x % i]);
-  }
-  Buffer<float> xyz(m.xyz.size());
-  for (std::size_t i = 0; i < perm.size(); ++i) std::copy_n(&m.xyz[3 * i], 3, &xyz[3 * std::size_t(perm[i])]);
-  m.xyz.swap(xyz);
-  for (VertexIndex& v : m.triangles) v = perm[v];
-  return m;
-}
-
 json codec_rows(const std::string& data, const Options& o) {
   namespace fs = std::filesystem;
   struct Case { std::string name, scan; double fraction; };
   const std::string gen = o.cache + "/generated_2m_codec.ply", gen_sh = o.cache + "/generated_2m_codec_shuffled.ply";
   if (!fs::exists(gen)) write_ply(gen, generate_scan_like(2000000, 1), false, "derived: dermis generate --triangles 2000000");
-  if (!fs::exists(gen_sh)) write_ply(gen_sh, shuffled_copy(read_mesh(gen)), false, "derived: generated_2m_codec with its vertices shuffled");
+  if (!fs::exists(gen_sh)) write_ply(gen_sh, shuffle_vertices(read_mesh(gen)), false, "derived: generated_2m_codec with its vertices shuffled");
   const std::vector<Case> cases = {{"stanford_dragon_vrip", data + "/scans/stanford_dragon_vrip.ply", 0.02},
                                    {"generated_2m", gen, 0.01}, {"generated_2m_shuffled", gen_sh, 0.01}};
   json rows = json::array();
