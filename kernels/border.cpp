@@ -9,7 +9,7 @@ namespace dermis {
 
 namespace {
 
-TriangleMesh extend_once(const TriangleMesh& mesh, double width, BorderExtension* rep) {
+TriangleMesh extend_once(const TriangleMesh& mesh, double width, BorderExtension* rep, std::vector<VertexIndex>* root) {
   const EdgeTable edges = build_edge_table(mesh.triangles);
   const std::size_t nv = mesh.vertex_count(), nt = mesh.triangle_count();
   const float* X = mesh.xyz.data();
@@ -45,6 +45,7 @@ TriangleMesh extend_once(const TriangleMesh& mesh, double width, BorderExtension
     if (dot(dir, dir) == 0) continue;
     const Vec3 p = load3(X, v) + dir * (width * length[v] / count[v]);
     moved[v] = static_cast<VertexIndex>(out.vertex_count());
+    root->push_back((*root)[v]);
     out.xyz.insert(out.xyz.end(), {static_cast<float>(p.x), static_cast<float>(p.y), static_cast<float>(p.z)});
   }
   std::size_t added = 0;
@@ -66,7 +67,20 @@ TriangleMesh extend_once(const TriangleMesh& mesh, double width, BorderExtension
 
 TriangleMesh extend_border(const TriangleMesh& mesh, double width, int rings, BorderExtension* report) {
   TriangleMesh m = mesh;
-  for (int r = 0; r < rings; ++r) m = extend_once(m, width, r == 0 ? report : nullptr);
+  const std::size_t nv = mesh.vertex_count();
+  std::vector<VertexIndex> root(nv);  // per vertex so far: its spoke's root (itself for the input's)
+  for (std::size_t v = 0; v < nv; ++v) root[v] = static_cast<VertexIndex>(v);
+  std::vector<std::uint8_t> ring;
+  for (int r = 0; r < rings; ++r) {
+    m = extend_once(m, width, r == 0 ? report : nullptr, &root);
+    ring.resize(m.vertex_count() - nv, static_cast<std::uint8_t>(r + 1));
+  }
+  if (report) {
+    report->added_vertices = m.vertex_count() - nv;
+    report->added_triangles = m.triangle_count() - mesh.triangle_count();
+    report->root.assign(root.begin() + std::ptrdiff_t(nv), root.end());
+    report->ring = std::move(ring);
+  }
   return m;
 }
 

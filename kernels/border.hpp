@@ -17,6 +17,11 @@ struct BorderExtension {
   std::size_t boundary_edges = 0;
   std::size_t added_vertices = 0;
   std::size_t added_triangles = 0;
+  // For each added vertex (index original_vertices + k): the boundary vertex of the input mesh
+  // its spoke starts from, and its ring (1 = next to the input's boundary). A caller may move a
+  // spoke's vertices (onto a surface, say) without changing the structure.
+  std::vector<VertexIndex> root;
+  std::vector<std::uint8_t> ring;
 };
 
 // Returns the extended mesh; `rings` strips are added, each `width` edge lengths wide.

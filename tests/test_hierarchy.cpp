@@ -36,6 +36,21 @@ nlohmann::json run_full_hierarchy(const std::string& scan_path, const std::strin
   return nlohmann::json::parse(in);
 }
 
+// The level models with the default border rings (laid on the scan) and refinement: every level
+// within `rms` (RMS) and `max` of the scan, no more than `extra_folds` folds past the generic
+// model's carried through as many subdivisions (none at all at low and medium for `extra_folds`
+// 0), and the scan within `scan_rms` of the high level.
+void check_level_quality(const nlohmann::json& m, double rms, double max, std::size_t extra_folds, double scan_rms) {
+  for (const char* lv : {"low", "medium", "high"}) {
+    INFO(lv << ": " << m["distances"][lv].dump());
+    const nlohmann::json& d = m["distances"][lv];
+    CHECK(d["level_to_scan_rms_rel"].get<double>() < rms);
+    CHECK(d["level_to_scan_max_rel"].get<double>() < max);
+    CHECK(d["folds"].get<std::size_t>() <= d["generic_folds_subdivided"].get<std::size_t>() + extra_folds);
+  }
+  CHECK(m["distances"]["high"]["scan_to_level_rms_rel"].get<double>() < scan_rms);
+}
+
 // Each 3D skin of a hierarchy folder, rebuilt (exact inverse) on its unmodified level: covers
 // >= 99.5 % of the scan's vertices and puts every mapped one back within 1e-5 of the diagonal.
 void check_skins_rebuild_scan(const nlohmann::json& m, const std::string& scan_path, const std::string& out_dir) {
@@ -174,6 +189,10 @@ TEST_CASE("hierarchy with 3D skins on ICT faces: every skin covers 99.5 % and re
     m[k] = run_full_hierarchy(shared_scan(people[k]), shared_landmarks(people[k]), out_dir);
     CHECK(m[k]["recomposition_exact"] == true);
     check_skins_rebuild_scan(m[k], shared_scan(people[k]), out_dir);
+    // Measured on these two: level to scan at most 0.84 % RMS and 5.9 % max, no fold at any level,
+    // the scan 0.68-0.70 % from the high level (0.58-0.63 % with the flat rings, whose levels lay
+    // 3.1 % / 29 % from the scan with 900 folds at high: the ears are what the rays reach less).
+    check_level_quality(m[k], 0.01, 0.065, 0, 0.0075);
     // Scan to level: each level lies closer to the scan than the one below it.
     CHECK(m[k]["distances"]["medium"]["scan_to_level_rms_rel"].get<double>() < m[k]["distances"]["low"]["scan_to_level_rms_rel"].get<double>());
     CHECK(m[k]["distances"]["high"]["scan_to_level_rms_rel"].get<double>() < m[k]["distances"]["medium"]["scan_to_level_rms_rel"].get<double>());
@@ -216,6 +235,9 @@ TEST_CASE("hierarchy with 3D skins on facefuns composites, landmarks derived by 
     CHECK(m[k]["recomposition_exact"] == true);
     CHECK(m[k]["files"]["feature_points"]["given"].size() == 68);
     check_skins_rebuild_scan(m[k], shared_scan(people[k]), out_dir);
+    // Measured on these two: level to scan 0.34-0.38 % RMS and 4.2-4.7 % max, no fold, the scan
+    // 0.07-0.08 % from the high level (0.37-0.51 % with the flat rings).
+    check_level_quality(m[k], 0.005, 0.05, 0, 0.002);
   }
   for (const char* lv : {"feature_based", "low", "medium", "high"}) CHECK(m[0]["levels"][lv] == m[1]["levels"][lv]);
 }

@@ -49,6 +49,7 @@ TEST_CASE("refine: every hit vertex lands on the scan - rays perpendicular to th
     s.output_path = t.path("out.ply");
     s.mode = mode;
     s.max_displacement = 0.5;
+    s.follow = false;  // the thesis's rule: the rays alone
     const RefineReport r = refine_model(s);
     const TriangleMesh out = read_mesh(s.output_path);
     const SurfaceQuery q(scan);
@@ -67,6 +68,25 @@ TEST_CASE("refine: every hit vertex lands on the scan - rays perpendicular to th
     s.max_displacement = 0.01;
     const RefineReport tight = refine_model(s);
     CHECK(tight.over_threshold + tight.missed == out.vertex_count());
+    // The default: rays that graze the sphere (near its poles, across the vertical axis) give
+    // way to the closest point; every vertex still lands on the scan, and nothing folds.
+    s.max_displacement = 0.5;
+    s.follow = true;
+    const RefineReport d = refine_model(s);
+    const TriangleMesh def = read_mesh(s.output_path);
+    std::size_t off = 0;
+    double worst = 0;
+    for (std::size_t i = 0; i < def.vertex_count(); ++i) {
+      const double dist = q.distance(load3(def.xyz.data(), i));
+      worst = std::max(worst, dist);
+      off += dist > 1e-5;
+    }
+    INFO("mode " << int(mode) << ": grazing " << d.grazing << ", followed " << d.followed << ", settled " << d.settled << ", untangled "
+                 << d.untangled << ", off the scan " << off << " of " << def.vertex_count() << ", worst " << worst << ", folds thesis "
+                 << count_folds(out.xyz, out.triangles));
+    CHECK(d.folds_left == 0);
+    CHECK(count_folds(def.xyz, def.triangles) == 0);
+    CHECK(off == 0);
   }
 }
 
@@ -98,8 +118,10 @@ TEST_CASE("refine: a subdivided feature-based face moves onto the scan, nose reg
   CHECK(compare_meshes(low, scan).a_to_b.rms() < 0.5 * compare_meshes(pre, scan).a_to_b.rms());
   CHECK(low.triangles == pre.triangles);
 
-  // The default: missed vertices and the corners of triangles the rays turned over follow their
-  // neighbours. Fewer folds (measured 134 -> 38 on this face's low level), no farther from the scan.
+  // The default: grazing rays give way to the closest point, missed vertices past the scan's
+  // border go to it, the other missed ones and the corners of turned or folded triangles follow
+  // their neighbours, and what folds is left is smoothed out: no fold left (58 by the thesis's rule
+  // on this bare fitted model), and not much farther from the scan.
   s.follow = true;
   s.output_path = t.path("low_follow.ply");
   const RefineReport rf = refine_model(s);
@@ -108,11 +130,14 @@ TEST_CASE("refine: a subdivided feature-based face moves onto the scan, nose reg
   const TriangleMesh follow = read_mesh(s.output_path);
   const std::size_t folds_thesis = count_folds(low.xyz, low.triangles), folds_follow = count_folds(follow.xyz, follow.triangles);
   INFO("folds: " << folds_thesis << " by the thesis's rule, " << folds_follow << " following");
-  CHECK(folds_follow * 2 < folds_thesis);
-  // Level to scan: measured 4.5 % of the diagonal against 3.6 % on this bare fitted model (no border
-  // rings: its missed vertices lie past the scan's border and follow the moved ones outward); in
-  // dermis hierarchy on this face, with its border rings: 3.04 % against 3.16 % at low.
-  CHECK(compare_meshes(follow, scan).a_to_b.rms() <= 1.3 * compare_meshes(low, scan).a_to_b.rms());
+  CHECK(folds_thesis > 20);
+  CHECK(folds_follow == 0);
+  CHECK(rf.folds_left == 0);
+  CHECK(rf.untangled > 0);
+  // Level to scan: measured 1.30x the thesis's rule on this bare fitted model (no border rings:
+  // the smoothing that takes its folds out moves vertices off the scan); in dermis hierarchy, with
+  // its rings laid on the scan, the levels lie within 0.9 % (RMS) of it (tests/test_hierarchy.cpp).
+  CHECK(compare_meshes(follow, scan).a_to_b.rms() <= 1.4 * compare_meshes(low, scan).a_to_b.rms());
   CHECK(compare_meshes(scan, follow).a_to_b.rms() <= 1.05 * compare_meshes(scan, low).a_to_b.rms());
   CHECK(follow.triangles == pre.triangles);
 }

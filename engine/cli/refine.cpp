@@ -22,7 +22,7 @@ Run attach_refine(CLI::App* app, Common& common) {
   app->add_option("--forward", o->forward, "Where the face looks (default 0 0 1)")->expected(3);
   app->add_option("--landmarks", cfg.landmarks_path, "Scan feature points (nose_bridge3, nose_base0/4 give the nose axis, eq. 3.6)");
   app->add_option("--max-displacement", cfg.max_displacement, "Displacement threshold, relative to the scan's diagonal")->capture_default_str();
-  app->add_flag("!--keep-missed", cfg.follow, "Vertices the rays miss (or take past the threshold) keep their preliminary positions, as in the thesis; by default they, and the corners of triangles the projection turns over, follow their neighbours' displacements");
+  app->add_flag("!--keep-missed", cfg.follow, "The thesis's rule alone: vertices the rays miss (or take past the threshold) keep their preliminary positions. By default grazing rays give way to the closest scan point, missed vertices past the scan's border go to it, the others (and the corners of turned or folded triangles) follow their neighbours' displacements and then the scan right behind them, and folds left are smoothed out");
   add_common(app, common);
   return [o, &common] {
     RefineSettings& rf = o->rf;
@@ -37,12 +37,18 @@ Run attach_refine(CLI::App* app, Common& common) {
               {"nose_region_vertices", r.nose_region}, {"nose_axis", r.nose_axis}, {"projection", o->mode},
               {"center", {r.center.x, r.center.y, r.center.z}}, {"max_move", r.max_move},
               {"followed_vertices", r.followed}, {"turned_triangle_corners", r.turned}, {"follow", rf.follow},
+              {"grazing_to_closest", r.grazing}, {"past_border_to_closest", r.past_border}, {"settled_vertices", r.settled},
+              {"untangled_vertices", r.untangled}, {"folds_left", r.folds_left},
               {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
     emit(common, j, "refined: " + std::to_string(r.moved) + " of " + std::to_string(r.vertices) + " vertices moved onto the scan, " +
                         std::to_string(r.missed) + " missed, " + std::to_string(r.over_threshold) + " over the threshold" +
                         (r.nose_axis ? ", " + std::to_string(r.nose_region) + " in the nose region" : "") +
-                        (rf.follow ? "; " + std::to_string(r.followed) + " followed their neighbours (" + std::to_string(r.turned) +
-                                         " of them corners of triangles the rays turned over)"
+                        (rf.follow ? "; " + std::to_string(r.past_border) + " past the scan's border and " + std::to_string(r.grazing) +
+                                         " grazing rays put on the closest scan point; " + std::to_string(r.followed) +
+                                         " followed their neighbours (" + std::to_string(r.turned) +
+                                         " of them corners of turned or folded triangles), " + std::to_string(r.settled) +
+                                         " of those then put on the scan behind them; " + std::to_string(r.untangled) +
+                                         " smoothed to take folds out, " + std::to_string(r.folds_left) + " folds left"
                                    : std::string()) +
                         "\n");
     return 0;

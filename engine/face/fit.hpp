@@ -31,6 +31,11 @@ struct FitSettings {
   // dermis hierarchy adds 4, so the levels reach past a scan's border).
   int border_rings = 0;
   double border_width = 1.0;
+  // The rings laid on the scan: each spoke walked on the scan surface from its boundary vertex and
+  // shortened to where the scan ends (engine/face/fit.cpp), so the rings cover the scan past the
+  // model's border without reaching far past the scan's. Off: flat rings in the border's plane.
+  bool border_on_scan = true;
+  Vec3 up{0, 1, 0}, forward{0, 0, 1};  // the model's frame (the rings' walks follow its center axis)
   double max_off_surface = 0.02;  // a given landmark farther than this x scan diagonal is an error
 };
 
@@ -42,6 +47,8 @@ struct FitReport {
   double center_residual = 0;        // max |R(x_j) - X'_j|
   double max_landmark_distance = 0;  // of the given points to the scan surface
   double scan_diagonal = 0;
+  std::size_t spokes_on_scan = 0;  // border spokes walked on the scan
+  std::size_t spokes_by_rays = 0;  // of those, walked by the refinement's rays
   double seconds = 0;
 };
 
@@ -51,6 +58,9 @@ FitReport fit_feature_model(const FitSettings& s);
 // uses the scan again); scan_path then only names it in errors.
 class SurfaceQuery;
 struct TriangleMesh;
-FitReport fit_feature_model(const FitSettings& s, const TriangleMesh& scan, const SurfaceQuery& surface);
+// `scene`, if given, is a TriangleScene built on scan (the border's walks cast rays on it).
+class TriangleScene;
+FitReport fit_feature_model(const FitSettings& s, const TriangleMesh& scan, const SurfaceQuery& surface,
+                            const TriangleScene* scene = nullptr);
 
 }  // namespace dermis

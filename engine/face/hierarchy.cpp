@@ -85,7 +85,7 @@ json settings_json(const HierarchySettings& s) {
           {"rbf", s.rbf == RbfMode::kPositions ? "positions" : "displacements"},
           {"projection", s.projection == ProjectionMode::kCylindrical ? "cylindrical" : "normal"},
           {"high_from", s.high_from_low ? "low x4" : "medium x2"}, {"max_displacement", s.max_displacement},
-          {"border_rings", s.border_rings}, {"border_width", s.border_width}, {"skin_retries", s.skin_retries}, {"skin_fallback", s.skin_fallback ? "nearest" : "none"}, {"skin_fallback_after", s.skin_fallback_after},
+          {"border_rings", s.border_rings}, {"border_width", s.border_width}, {"border", s.border_on_scan ? "on scan" : "flat"}, {"skin_retries", s.skin_retries}, {"skin_fallback", s.skin_fallback ? "nearest" : "none"}, {"skin_fallback_after", s.skin_fallback_after},
           {"up", {s.up.x, s.up.y, s.up.z}}, {"forward", {s.forward.x, s.forward.y, s.forward.z}}};
 }
 
@@ -144,10 +144,15 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   f.mode = s.rbf;
   f.border_rings = s.border_rings;
   f.border_width = s.border_width;
-  FitReport fr = fit_feature_model(f, scan, scan_query);
+  f.border_on_scan = s.border_on_scan;
+  f.up = s.up;
+  f.forward = s.forward;
+  FitReport fr = fit_feature_model(f, scan, scan_query, &scan_scene);
   steps["fit"] = since(t);
   const TriangleMesh fb = std::move(fr.model);
   files["feature_based"] = mesh_entry("feature_based.ply", fb);
+  files["feature_based"]["border"] = {{"rings", s.border_rings}, {"on_scan", s.border_on_scan},
+                                      {"spokes_on_scan", fr.spokes_on_scan}, {"spokes_by_rays", fr.spokes_by_rays}};
   // The run's peak is the 3D skin on the high level subdivided twice, 16 x 1024 triangles per
   // feature-based one: its triangles, and per vertex (about half as many) positions, normals and
   // their double sums, about 38 bytes a triangle. Warmed while the levels and distances run.
@@ -180,7 +185,9 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
     steps["refine_" + name] = since(t0);
     refine_reports[name] = {{"moved", rr.moved}, {"missed", rr.missed}, {"over_threshold", rr.over_threshold},
                             {"nose_region", rr.nose_region}, {"max_move", rr.max_move},
-                            {"followed", rr.followed}, {"turned", rr.turned}, {"extension_sweeps", rr.extension_sweeps}};
+                            {"grazing_to_closest", rr.grazing}, {"past_border_to_closest", rr.past_border},
+                            {"followed", rr.followed}, {"turned", rr.turned}, {"extension_sweeps", rr.extension_sweeps},
+                            {"settled", rr.settled}, {"untangled", rr.untangled}, {"folds_left", rr.folds_left}};
     files["preliminary_" + name] = mesh_entry("preliminary_" + name + ".ply", pre);
     files[name] = mesh_entry(name + ".ply", refined);
     return std::make_pair(pre, refined);

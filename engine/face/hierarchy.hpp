@@ -41,6 +41,7 @@ struct HierarchySettings {
   // person's levels keep one structure.
   int border_rings = 4;
   double border_width = 1.0;
+  bool border_on_scan = true;  // FitSettings::border_on_scan; off: flat rings (--flat-border)
   // The 3D skins' search beyond e (engine/skin/mapping.hpp): retries with 2e and 4e, the nearest
   // fallback, then retries with 8e .. 256e for what it leaves, so that scan vertices deep in
   // cavities the face model spans (nostrils) are still captured. Measured on ict_face_identity003's

@@ -4,10 +4,12 @@
 
 #include <chrono>
 #include <map>
+#include <memory>
 
 #include "engine/parallel.hpp"
 #include "engine/skin/control.hpp"
 #include "engine/spatial/triangle_scene.hpp"
+#include "engine/spatial/surface_query.hpp"
 #include "engine/timing.hpp"
 #include "formats/error.hpp"
 #include "formats/landmarks.hpp"
@@ -18,44 +20,101 @@
 namespace dermis {
 
 namespace {
+// A ray whose cosine with the scan's normal is below this grazes it (about 66 degrees).
+constexpr double kGrazing = 0.4;
+
 // Distance along +dir and -dir from o to the scan (the nearer), or +inf.
-double nearest_hit(RTCScene scene, const Vec3& o, const Vec3& dir, double tfar, Vec3* hit) {
+double nearest_hit(RTCScene scene, const Vec3& o, const Vec3& dir, double tfar, Vec3* hit, double* cosine = nullptr) {
   double best = std::numeric_limits<double>::infinity();
   for (double sign : {1.0, -1.0}) {
     const RTCRayHit rh = intersect(scene, o, dir * sign, float(tfar));
     if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID && rh.ray.tfar < best) {
       best = rh.ray.tfar;
       *hit = o + dir * (sign * best);
+      if (cosine) *cosine = std::fabs(dot(normalized(Vec3{rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z}), dir));
     }
   }
   return best;
 }
+// The model's vertex adjacency (CSR, with repeats: each triangle adds its two other corners),
+// its edges and its border, shared by the extension and the untangling.
+struct Topology {
+  std::vector<std::uint32_t> start, nbr;
+  EdgeTable edges;
+  std::vector<unsigned char> border;
+  std::vector<std::uint32_t> along;  // a border vertex's two border neighbours (2 per vertex)
+  explicit Topology(const TriangleMesh& m) : edges(build_edge_table(m.triangles, tbb_for)) {
+    const std::size_t nv = m.vertex_count(), nt = m.triangle_count();
+    start.assign(nv + 1, 0);
+    for (VertexIndex v : m.triangles) start[v + 1] += 2;
+    for (std::size_t i = 0; i < nv; ++i) start[i + 1] += start[i];
+    nbr.resize(start.back());
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (std::size_t f = 0; f < nt; ++f)
+      for (int c = 0; c < 3; ++c) {
+        const VertexIndex v = m.triangles[3 * f + c];
+        nbr[fill[v]++] = m.triangles[3 * f + (c + 1) % 3];
+        nbr[fill[v]++] = m.triangles[3 * f + (c + 2) % 3];
+      }
+    border.assign(nv, 0);
+    along.assign(2 * nv, kNone);
+    for (std::size_t e = 0; e < edges.keys.size(); ++e)
+      if (edges.faces[e] == 1) {
+        const VertexIndex a = edges.low(e), b = edges.high(e);
+        border[a] = border[b] = 1;
+        along[2 * a + (along[2 * a] != kNone)] = b;
+        along[2 * b + (along[2 * b] != kNone)] = a;
+      }
+  }
+  static constexpr std::uint32_t kNone = 0xffffffffu;
+};
+
+std::vector<Vec3> face_normals(const Buffer<float>& xyz, const Buffer<VertexIndex>& t) {
+  std::vector<Vec3> n(t.size() / 3);
+  parallel_for(n.size(), 4096, [&](const IndexRange& r) {
+    for (std::size_t f = r.begin(); f < r.end(); ++f) {
+      const Vec3 a = load3(xyz.data(), t[3 * f]), b = load3(xyz.data(), t[3 * f + 1]), c = load3(xyz.data(), t[3 * f + 2]);
+      n[f] = cross(b - a, c - a);
+    }
+  });
+  return n;
+}
+
+// The edges whose two triangles' normals are more than 90 degrees apart (folded pairs), and
+// where `pre` is given, only those whose triangles in `pre` were not.
+std::vector<std::uint32_t> folded_edges(const Topology& topo, const std::vector<Vec3>& n, const std::vector<Vec3>* pre) {
+  const EdgeTable& edges = topo.edges;
+  const std::size_t ne = edges.keys.size();
+  std::vector<unsigned char> flag(ne, 0);
+  parallel_for(ne, 8192, [&](const IndexRange& r) {
+    for (std::size_t e = r.begin(); e < r.end(); ++e) {
+      if (edges.faces[e] != 2) continue;
+      const std::size_t f0 = edges.corners[2 * e] / 3, f1 = edges.corners[2 * e + 1] / 3;
+      flag[e] = dot(n[f0], n[f1]) < 0 && (!pre || dot((*pre)[f0], (*pre)[f1]) > 0);
+    }
+  });
+  std::vector<std::uint32_t> out;
+  for (std::size_t e = 0; e < ne; ++e)
+    if (flag[e]) out.push_back(static_cast<std::uint32_t>(e));
+  return out;
+}
+
 // Vertices whose ray missed the scan or went past the threshold, and vertices of triangles the
 // projection turned over (a refined triangle facing against its preliminary self: rays of
 // neighbouring vertices that crossed, at a nostril, a lip, an ear, the face's silhouette),
 // follow their neighbours instead: their displacements from the preliminary model become the
 // harmonic extension of the others' (each the mean of its neighbours', Gauss-Seidel sweeps).
-// Repeated while the extension leaves triangles turned over, up to `rounds` times. Returns the
-// number of vertices so placed; `turned` counts those freed for a turned triangle.
-std::size_t follow_neighbours(const TriangleMesh& pre, std::vector<unsigned char>& state, TriangleMesh* out, double tolerance,
-                              int rounds, std::size_t* turned, std::size_t* sweeps_total) {
+// So do the corners of neighbouring triangles the moves folded onto each other (normals more
+// than 90 degrees apart, where the preliminary model's were not), and, when those corners follow
+// already, their neighbours. Repeated while the extension leaves such triangles, up to `rounds`
+// times. Returns the number of vertices so placed; `turned` counts those freed for a triangle.
+std::size_t follow_neighbours(const TriangleMesh& pre, const Topology& topo, std::vector<unsigned char>& state, TriangleMesh* out,
+                              double tolerance, int rounds, std::size_t* turned, std::size_t* sweeps_total) {
   const std::size_t nv = pre.vertex_count(), nt = pre.triangle_count();
   const auto& t = pre.triangles;
-  // Vertex adjacency (CSR, with repeats: each triangle adds its two other corners).
-  std::vector<std::uint32_t> start(nv + 1, 0);
-  for (VertexIndex v : t) start[v + 1] += 2;
-  for (std::size_t i = 0; i < nv; ++i) start[i + 1] += start[i];
-  std::vector<std::uint32_t> nbr(start.back()), fill(start.begin(), start.end() - 1);
-  for (std::size_t f = 0; f < nt; ++f)
-    for (int c = 0; c < 3; ++c) {
-      const VertexIndex v = t[3 * f + c];
-      nbr[fill[v]++] = t[3 * f + (c + 1) % 3];
-      nbr[fill[v]++] = t[3 * f + (c + 2) % 3];
-    }
-  const auto normal = [&](const auto& xyz, std::size_t f) {
-    const Vec3 a = load3(xyz.data(), t[3 * f]), b = load3(xyz.data(), t[3 * f + 1]), c = load3(xyz.data(), t[3 * f + 2]);
-    return cross(b - a, c - a);
-  };
+  const auto& start = topo.start;
+  const auto& nbr = topo.nbr;
+  const std::vector<Vec3> pre_n = face_normals(pre.xyz, t);
   std::vector<double> disp(3 * nv, 0.0);
   for (std::size_t i = 0; i < nv; ++i)
     for (int c = 0; c < 3; ++c) disp[3 * i + c] = double(out->xyz[3 * i + c]) - double(pre.xyz[3 * i + c]);
@@ -64,10 +123,9 @@ std::size_t follow_neighbours(const TriangleMesh& pre, std::vector<unsigned char
   std::size_t freed = 0;
   for (int round = 0; round <= rounds; ++round) {
     if (round > 0) {
-      // Triangles turned over by the moves so far: their corners follow too.
+      const std::vector<Vec3> n = face_normals(out->xyz, t);
       std::size_t added = 0;
-      for (std::size_t f = 0; f < nt; ++f) {
-        if (dot(normal(out->xyz, f), normal(pre.xyz, f)) >= 0) continue;
+      const auto release = [&](std::size_t f) {
         for (int c = 0; c < 3; ++c) {
           const VertexIndex v = t[3 * f + c];
           if (state[v] == 0) {
@@ -75,6 +133,24 @@ std::size_t follow_neighbours(const TriangleMesh& pre, std::vector<unsigned char
             ++added;
           }
         }
+      };
+      for (std::size_t f = 0; f < nt; ++f)
+        if (dot(n[f], pre_n[f]) < 0) release(f);
+      for (std::uint32_t e : folded_edges(topo, n, &pre_n)) {
+        const std::size_t f0 = topo.edges.corners[2 * e] / 3, f1 = topo.edges.corners[2 * e + 1] / 3;
+        const std::size_t before = added;
+        release(f0);
+        release(f1);
+        if (added == before)  // all four corners follow already: so do their neighbours
+          for (std::size_t f : {f0, f1})
+            for (int c = 0; c < 3; ++c) {
+              const VertexIndex v = t[3 * f + c];
+              for (std::uint32_t j = start[v]; j < start[v + 1]; ++j)
+                if (state[nbr[j]] == 0) {
+                  state[nbr[j]] = 3;
+                  ++added;
+                }
+            }
       }
       *turned += added;
       if (added == 0) break;
@@ -83,7 +159,8 @@ std::size_t follow_neighbours(const TriangleMesh& pre, std::vector<unsigned char
     for (std::size_t i = 0; i < nv; ++i)
       if (state[i] != 0) free_ids.push_back(static_cast<std::uint32_t>(i));
     freed = free_ids.size();
-    if (free_ids.empty() || free_ids.size() == nv) break;
+    if (free_ids.size() == nv) break;
+    if (free_ids.empty()) continue;  // nothing missed: the next round looks for turned triangles
     for (std::size_t sweep = 0; sweep < 2000; ++sweep) {
       double change = 0;
       for (std::uint32_t v : free_ids) {
@@ -106,6 +183,145 @@ std::size_t follow_neighbours(const TriangleMesh& pre, std::vector<unsigned char
       for (int c = 0; c < 3; ++c) out->xyz[3 * v + c] = static_cast<float>(double(pre.xyz[3 * v + c]) + disp[3 * v + c]);
   }
   return freed;
+}
+
+// Folds left (neighbouring triangles whose normals are more than 90 degrees apart: inherited
+// from a folded preliminary model, or where the scan folds at the model's scale) are smoothed
+// out: the corners of each folded pair, widened by a ring a round up to `grow` rings, move to the
+// mean of their neighbours' positions, border vertices to the mean of their two border
+// neighbours' (so the border does not shrink away from the scan's), ten Gauss-Seidel sweeps a
+// round, until no fold is left or `rounds` rounds have run. Returns the number of vertices moved.
+std::size_t untangle(const TriangleMesh& pre, const Topology& topo, TriangleMesh* out, int rounds, int grow, std::size_t* folds_left) {
+  const std::size_t nv = pre.vertex_count();
+  const auto& t = pre.triangles;
+  std::vector<unsigned char> moved(nv, 0);
+  std::size_t total = 0;
+  *folds_left = 0;
+  for (int round = 0; round <= rounds; ++round) {
+    const std::vector<std::uint32_t> folds = folded_edges(topo, face_normals(out->xyz, t), nullptr);
+    *folds_left = folds.size();
+    if (folds.empty() || round == rounds) break;
+    std::vector<std::uint32_t> set;
+    std::vector<unsigned char> in(nv, 0);
+    const auto add = [&](std::uint32_t v) {
+      if (!in[v]) {
+        in[v] = 1;
+        set.push_back(v);
+      }
+    };
+    for (std::uint32_t e : folds)
+      for (std::size_t f : {std::size_t(topo.edges.corners[2 * e] / 3), std::size_t(topo.edges.corners[2 * e + 1] / 3)})
+        for (int c = 0; c < 3; ++c) add(t[3 * f + c]);
+    for (int g = 0; g < std::min(round, grow); ++g) {
+      const std::size_t n = set.size();
+      for (std::size_t k = 0; k < n; ++k)
+        for (std::uint32_t j = topo.start[set[k]]; j < topo.start[set[k] + 1]; ++j) add(topo.nbr[j]);
+    }
+    for (int sweep = 0; sweep < 10; ++sweep)
+      for (std::uint32_t v : set) {
+        if (topo.border[v]) {
+          const std::uint32_t a = topo.along[2 * v], b = topo.along[2 * v + 1];
+          if (a == Topology::kNone || b == Topology::kNone) continue;
+          for (int c = 0; c < 3; ++c) out->xyz[3 * v + c] = 0.5f * (out->xyz[3 * a + c] + out->xyz[3 * b + c]);
+          continue;
+        }
+        const std::uint32_t n0 = topo.start[v], n1 = topo.start[v + 1];
+        if (n0 == n1) continue;
+        double m[3] = {0, 0, 0};
+        for (std::uint32_t j = n0; j < n1; ++j)
+          for (int c = 0; c < 3; ++c) m[c] += out->xyz[3 * topo.nbr[j] + c];
+        for (int c = 0; c < 3; ++c) out->xyz[3 * v + c] = static_cast<float>(m[c] / double(n1 - n0));
+      }
+    for (std::uint32_t v : set)
+      if (!moved[v]) {
+        moved[v] = 1;
+        ++total;
+      }
+  }
+  return total;
+}
+
+// Vertices the rays miss (or take past the threshold) in a region that reaches the model's
+// border lie past the scan's border (the rings reach half a ring past it): they go to their
+// closest scan point, and no longer follow their neighbours. Returns the number so placed.
+std::size_t to_closest_past_border(const TriangleMesh& pre, const Topology& topo, const std::vector<unsigned char>& state,
+                                   const SurfaceQuery& query, TriangleMesh* out, std::vector<unsigned char>* follow) {
+  const std::size_t nv = pre.vertex_count();
+  std::vector<std::uint32_t> stack;
+  std::vector<unsigned char> reach(nv, 0);
+  for (std::size_t v = 0; v < nv; ++v)
+    if (topo.border[v] && state[v] != 0) {
+      reach[v] = 1;
+      stack.push_back(static_cast<std::uint32_t>(v));
+    }
+  while (!stack.empty()) {
+    const std::uint32_t v = stack.back();
+    stack.pop_back();
+    for (std::uint32_t j = topo.start[v]; j < topo.start[v + 1]; ++j)
+      if (state[topo.nbr[j]] != 0 && !reach[topo.nbr[j]]) {
+        reach[topo.nbr[j]] = 1;
+        stack.push_back(topo.nbr[j]);
+      }
+  }
+  parallel_for(nv, 1024, [&](const IndexRange& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      if (!reach[i]) continue;
+      Vec3 c;
+      query.distance_within(load3(pre.xyz.data(), i), std::numeric_limits<double>::infinity(), &c);
+      store3(out->xyz.data() + 3 * i, c);
+      (*follow)[i] = 0;
+    }
+  });
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < nv; ++i) n += reach[i];
+  return n;
+}
+
+// Vertices placed by following their neighbours that the scan lies behind or before (its
+// closest point within `limit` and within 45 degrees of the model's normal there: across a
+// concave corner, under the chin, the extension spans a web the rays cannot reach), go to that
+// closest point, unless the move folds a triangle pair (then they stay). Vertices beside a hole
+// (an eye, the mouth) see its rim sideways and stay. Returns the number moved.
+std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const std::vector<unsigned char>& followed,
+                           const SurfaceQuery& query, double limit, TriangleMesh* out) {
+  const std::size_t nv = pre.vertex_count();
+  std::vector<float> normals(out->xyz.size());
+  vertex_normals(out->xyz, pre.triangles, NormalWeighting::kEqual, normals, tbb_for);
+  std::vector<Vec3> target(nv);
+  std::vector<unsigned char> go(nv, 0);
+  parallel_for(nv, 1024, [&](const IndexRange& r) {
+    for (std::size_t i = r.begin(); i < r.end(); ++i) {
+      if (!followed[i]) continue;
+      const Vec3 v = load3(out->xyz.data(), i), n = normalized(load3(normals.data(), i));
+      Vec3 c;
+      const double d = query.distance_within(v, limit, &c);
+      if (!(d <= limit) || d == 0) continue;
+      if (std::fabs(dot((c - v) * (1.0 / d), n)) < std::sqrt(0.5)) continue;
+      target[i] = c;
+      go[i] = 1;
+    }
+  });
+  const Buffer<float> before = out->xyz;
+  for (std::size_t i = 0; i < nv; ++i)
+    if (go[i]) store3(out->xyz.data() + 3 * i, target[i]);
+  // Moves that fold a pair are taken back, a few times over (taking one back can fold another).
+  const std::vector<Vec3> before_n = face_normals(before, pre.triangles);
+  for (int pass = 0; pass < 4; ++pass) {
+    std::size_t back = 0;
+    for (std::uint32_t e : folded_edges(topo, face_normals(out->xyz, pre.triangles), &before_n))
+      for (std::size_t f : {std::size_t(topo.edges.corners[2 * e] / 3), std::size_t(topo.edges.corners[2 * e + 1] / 3)})
+        for (int c = 0; c < 3; ++c) {
+          const VertexIndex v = pre.triangles[3 * f + c];
+          if (!go[v]) continue;
+          go[v] = 0;
+          for (int k = 0; k < 3; ++k) out->xyz[3 * v + k] = before[3 * v + k];
+          ++back;
+        }
+    if (back == 0) break;
+  }
+  std::size_t moved = 0;
+  for (std::size_t i = 0; i < nv; ++i) moved += go[i];
+  return moved;
 }
 
 }  // namespace
@@ -166,8 +382,9 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
   const std::size_t nv = pre.vertex_count();
   TriangleMesh out = pre;
   std::vector<unsigned char> state(nv, 0);  // 0 moved, 1 missed, 2 over threshold
-  std::vector<unsigned char> in_nose(nv, 0);
+  std::vector<unsigned char> in_nose(nv, 0), grazing(nv, 0);
   std::vector<double> moved_by(nv, 0);
+  const SurfaceQuery query(scan, scene);
   parallel_for(nv, 1024, [&](const IndexRange& r) {
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       const Vec3 v = load3(pre.xyz.data(), i);
@@ -191,7 +408,20 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
         continue;
       }
       Vec3 hit;
-      const double t = nearest_hit(scene.get(), v, dir, limit * 4 + 1e-30, &hit);
+      double cosine = 1;
+      double t = nearest_hit(scene.get(), v, dir, limit * 4 + 1e-30, &hit, &cosine);
+      if (s.follow && t <= limit && cosine < kGrazing) {
+        // The ray grazes the scan (more than about 66 degrees off its normal: under the chin,
+        // across a vertical axis), where a neighbour's ray meets it far away: the closest scan
+        // point instead, when it is nearer.
+        Vec3 c;
+        const double dc = query.distance_within(v, t, &c);
+        if (dc <= t) {
+          t = dc;
+          hit = c;
+          grazing[i] = 1;
+        }
+      }
       if (!std::isfinite(t)) {
         state[i] = 1;
       } else if (t > limit) {
@@ -203,7 +433,16 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
     }
   });
   std::vector<unsigned char> follow = state;
-  if (s.follow) rep.followed = follow_neighbours(pre, follow, &out, limit * 1e-2, 8, &rep.turned, &rep.extension_sweeps);
+  if (s.follow) {
+    const Topology topo(pre);
+    rep.past_border = to_closest_past_border(pre, topo, state, query, &out, &follow);
+    rep.followed = follow_neighbours(pre, topo, follow, &out, limit * 1e-2, 30, &rep.turned, &rep.extension_sweeps);
+    std::vector<unsigned char> followed(nv, 0);
+    for (std::size_t i = 0; i < nv; ++i) followed[i] = follow[i] != 0;
+    rep.settled = settle_on_scan(pre, topo, followed, query, limit, &out);
+    rep.untangled = untangle(pre, topo, &out, 40, 2, &rep.folds_left);
+  }
+  for (std::size_t i = 0; i < nv; ++i) rep.grazing += grazing[i];
   rep.vertices = nv;
   for (std::size_t i = 0; i < nv; ++i) {
     rep.moved += state[i] == 0;

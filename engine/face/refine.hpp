@@ -1,7 +1,7 @@
 // `dermis refine`: shape refinement (thesis 3.3.2). Each vertex of a preliminary model is moved
 // to where its ray meets the scan, if the move is below a threshold; otherwise, or when the ray
-// misses, it keeps its preliminary position (counted) in the thesis; by default (RefineSettings::follow)
-// it follows its neighbours instead, as do the corners of triangles the projection turned over.
+// misses, it keeps its preliminary position (counted) in the thesis. By default
+// (RefineSettings::follow) the level is kept on the scan and free of folds instead: see there.
 //
 // Rays. The model's frame is given by `up` (the thesis: +y) and `forward` (where the face looks,
 // +z); lateral = up x forward. Cylindrical projection (the default): the ray through vertex v is
@@ -32,9 +32,15 @@ struct RefineSettings {
   Vec3 up{0, 1, 0}, forward{0, 0, 1};
   std::string landmarks_path;         // scan feature points (for the nose axis); empty: no nose axis
   double max_displacement = 0.05;     // threshold, relative to the scan's bbox diagonal
-  // Vertices the rays miss or take past the threshold, and the corners of triangles the
-  // projection turns over, follow their neighbours' displacements (a harmonic extension) instead
-  // of keeping their preliminary positions (the thesis). Off: the thesis's rule alone.
+  // The default, off the thesis's rule (--keep-missed turns all of this off):
+  // - a ray that grazes the scan (under the chin) gives way to the closest scan point;
+  // - vertices the rays miss in a region that reaches the model's border (past the scan's border)
+  //   go to their closest scan point;
+  // - the other missed vertices, those past the threshold, and the corners of triangles the
+  //   projection turned over or folded follow their neighbours' displacements (a harmonic
+  //   extension); those of them the scan lies right behind (within 45 degrees of the normal)
+  //   then go to it, where that folds nothing;
+  // - folds left are smoothed out (refine.cpp, untangle).
   bool follow = true;
 };
 
@@ -43,9 +49,14 @@ struct RefineReport {
   bool nose_axis = false;
   Vec3 center, nose_point;
   double max_move = 0;
+  std::size_t grazing = 0;           // rays that grazed the scan, replaced by the closest point
+  std::size_t past_border = 0;       // missed vertices in regions reaching the border, put on the closest point
   std::size_t followed = 0;          // vertices placed by following their neighbours
-  std::size_t turned = 0;            // of those, corners of triangles the projection turned over
+  std::size_t turned = 0;            // of those, corners of triangles the projection turned over or folded
   std::size_t extension_sweeps = 0;  // Gauss-Seidel sweeps of the extension, all rounds
+  std::size_t settled = 0;           // of the followed, those then put on the scan behind them
+  std::size_t untangled = 0;         // vertices smoothed to take folds out
+  std::size_t folds_left = 0;        // folds (neighbours' normals > 90 degrees apart) left after that
   double seconds = 0;
 };
 
