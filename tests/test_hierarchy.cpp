@@ -38,8 +38,8 @@ nlohmann::json run_full_hierarchy(const std::string& scan_path, const std::strin
 
 // The level models with the default border rings (laid on the scan) and refinement: every level
 // within `rms` (RMS) and `max` of the scan, no more than `extra_folds` folds past the generic
-// model's carried through as many subdivisions (none at all at low and medium for `extra_folds`
-// 0), and the scan within `scan_rms` of the high level.
+// model's carried through as many subdivisions (6 at low, none at medium and high), and the scan
+// within `scan_rms` of the high level.
 void check_level_quality(const nlohmann::json& m, double rms, double max, std::size_t extra_folds, double scan_rms) {
   for (const char* lv : {"low", "medium", "high"}) {
     INFO(lv << ": " << m["distances"][lv].dump());

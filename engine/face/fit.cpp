@@ -37,8 +37,9 @@ namespace {
 // its flat length (the scan ends at the model's border: no ring closes up) and its walk at most
 // `max_stretch` times the mean flat length.
 //   Spokes that do not point down walk as the refinement will see them (thesis 3.3.2): along
-//   the straight line from the root to the flat tip in cylindrical coordinates (angle about the
-//   center axis through the scan's box center, height along it), each point the scan hit by the
+//   the straight line from the root to the flat tip in cylindrical coordinates (angle about a
+//   vertical axis through the scan's box center, where the refinement's axis through the level's
+//   box center comes to lie once the rings cover the scan; height along it), each point the scan hit by the
 //   ray across the axis nearest to the walk's last point; rays that miss for up to a ring's width
 //   are a hole, crossed. So the rings cover what the rays reach.
 //   Spokes that point down (under the chin, where rays across a vertical axis graze the surface
@@ -69,6 +70,10 @@ Walk walk_on_surface(const SurfaceQuery& surface, const TriangleMesh& scan, cons
   Walk w;
   Vec3 n;
   Vec3 p = snap(from, &n);
+  if (norm(p - from) > 8 * step) {  // the scan is not near the root: the flat spoke
+    w.add(from);
+    return w;
+  }
   w.add(p);
   while (w.arc.back() < length) {
     Vec3 d = normalized(outward - n * dot(outward, n));
@@ -96,7 +101,7 @@ struct Cylinder {
 };
 
 Walk walk_cylindrical(RTCScene rays, const Cylinder& cyl, const Vec3& from, const Vec3& tip, double stretch, double step_share,
-                      double ring_width) {
+                      double ring_width, double max_arc) {
   const double a0 = cyl.angle(from), h0 = cyl.height(from);
   double da = cyl.angle(tip) - a0;
   if (da > M_PI) da -= 2 * M_PI;
@@ -127,6 +132,7 @@ Walk walk_cylindrical(RTCScene rays, const Cylinder& cyl, const Vec3& from, cons
     if (!w.points.empty() && norm(hit - w.points.back()) > ring_width * (1 + misses / 8.0)) break;  // onto another surface
     misses = 0;
     w.add(hit);
+    if (w.arc.back() >= max_arc) break;
     radius = norm(hit - cyl.center - cyl.up * h);
   }
   return w;
@@ -162,6 +168,7 @@ RingsOnScan lay_rings_on_scan(TriangleMesh& m, const TriangleMesh& fitted, const
   Cylinder cyl;
   cyl.up = normalized(up_axis);
   cyl.fwd = normalized(forward - cyl.up * dot(forward, cyl.up));
+  if (dot(cyl.up, cyl.up) == 0 || dot(cyl.fwd, cyl.fwd) == 0) return {};  // checked by the caller
   cyl.lat = cross(cyl.up, cyl.fwd);
   const Box3 box = bounding_box(scan.xyz);
   cyl.center = {0.5 * (double(box.lo[0]) + box.hi[0]), 0.5 * (double(box.lo[1]) + box.hi[1]), 0.5 * (double(box.lo[2]) + box.hi[2])};
@@ -193,10 +200,10 @@ RingsOnScan lay_rings_on_scan(TriangleMesh& m, const TriangleMesh& fitted, const
     const double width = flat / rings;
     Walk w;
     if (dot(outward, cyl.up) > -0.7) {  // not pointing down (more than 45 degrees)
-      w = walk_cylindrical(scene.get(), cyl, base, tip, max_stretch * flat_mean / flat, 1.0 / (8.0 * rings), width);
-      ++rep.by_rays;
+      w = walk_cylindrical(scene.get(), cyl, base, tip, max_stretch * flat_mean / flat, 1.0 / (8.0 * rings), width, max_stretch * flat_mean);
     }
     if (w.points.size() < 2) w = walk_on_surface(surface, scan, base, outward, max_stretch * flat_mean, width / 8.0);
+    else ++rep.by_rays;
     length[r] = std::max(w.arc.back() + past * width, min_share * flat);
     walks[r] = std::move(w);
     outward_of[r] = outward;
@@ -215,8 +222,9 @@ FitReport fit_feature_model(const FitSettings& s) {
   const auto t0 = Clock::now();
   const TriangleMesh scan = read_valid_mesh(s.scan_path);
   if (scan.triangle_count() == 0) throw InputError(s.scan_path, "", "scan has no triangles");
-  const SurfaceQuery surface(scan);
-  FitReport rep = fit_feature_model(s, scan, surface);
+  const TriangleScene scene(scan);
+  const SurfaceQuery surface(scan, scene);
+  FitReport rep = fit_feature_model(s, scan, surface, &scene);
   rep.seconds = since(t0);
   return rep;
 }
@@ -308,6 +316,9 @@ FitReport fit_feature_model(const FitSettings& s, const TriangleMesh& scan, cons
     BorderExtension ext;
     TriangleMesh extended = extend_border(out, s.border_width, s.border_rings, &ext);
     if (s.border_on_scan) {
+      const Vec3 up = normalized(s.up);
+      if (dot(up, up) == 0 || norm(s.forward - up * dot(s.forward, up)) < 1e-9)
+        throw InputError(s.scan_path, "", "--up must not be zero, nor parallel to --forward");
       std::unique_ptr<TriangleScene> own;
       if (!scene) own = std::make_unique<TriangleScene>(scan);
       const RingsOnScan ro = lay_rings_on_scan(extended, out, ext, s.border_rings, scan, surface, scene ? *scene : *own, s.up, s.forward, 0.15, 3.0, 0.5);

@@ -31,9 +31,10 @@ struct FitSettings {
   // dermis hierarchy adds 4, so the levels reach past a scan's border).
   int border_rings = 0;
   double border_width = 1.0;
-  // The rings laid on the scan: each spoke walked on the scan surface from its boundary vertex and
-  // shortened to where the scan ends (engine/face/fit.cpp), so the rings cover the scan past the
-  // model's border without reaching far past the scan's. Off: flat rings in the border's plane.
+  // The rings laid on the scan: each spoke walked on the scan from its border vertex (by the
+  // refinement's rays, or on the surface under the chin) and ended half a ring past where the scan
+  // does (engine/face/fit.cpp), so the rings cover the scan past the model's border without
+  // reaching far past the scan's. Off: flat rings in the border's plane.
   bool border_on_scan = true;
   Vec3 up{0, 1, 0}, forward{0, 0, 1};  // the model's frame (the rings' walks follow its center axis)
   double max_off_surface = 0.02;  // a given landmark farther than this x scan diagonal is an error

@@ -58,13 +58,18 @@ struct Topology {
       }
     border.assign(nv, 0);
     along.assign(2 * nv, kNone);
+    std::vector<unsigned char> count(nv, 0);
     for (std::size_t e = 0; e < edges.keys.size(); ++e)
-      if (edges.faces[e] == 1) {
-        const VertexIndex a = edges.low(e), b = edges.high(e);
-        border[a] = border[b] = 1;
-        along[2 * a + (along[2 * a] != kNone)] = b;
-        along[2 * b + (along[2 * b] != kNone)] = a;
-      }
+      if (edges.faces[e] == 1)
+        for (const auto& [a, b] : {std::make_pair(edges.low(e), edges.high(e)), std::make_pair(edges.high(e), edges.low(e))}) {
+          border[a] = 1;
+          if (count[a] < 2) along[2 * a + count[a]] = b;
+          if (count[a] < 255) ++count[a];
+        }
+    // A border vertex with other than two border neighbours (where loops touch) has no line to
+    // move along: it stays.
+    for (std::size_t v = 0; v < nv; ++v)
+      if (border[v] && count[v] != 2) along[2 * v] = along[2 * v + 1] = kNone;
   }
   static constexpr std::uint32_t kNone = 0xffffffffu;
 };
@@ -413,7 +418,7 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
       if (s.follow && t <= limit && cosine < kGrazing) {
         // The ray grazes the scan (more than about 66 degrees off its normal: under the chin,
         // across a vertical axis), where a neighbour's ray meets it far away: the closest scan
-        // point instead, when it is nearer.
+        // point instead (never farther than the hit).
         Vec3 c;
         const double dc = query.distance_within(v, t, &c);
         if (dc <= t) {
