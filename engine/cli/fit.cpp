@@ -22,7 +22,7 @@ Run attach_fit(CLI::App* app, Common& common) {
   app->add_option("--placed", cfg.placed_path, "Also write the scan feature points used (given and placed) as CSV");
   app->add_option("--on-model", cfg.on_model_path, "Also write every feature point as it lies on the model (refine --landmarks reads it for the nose axis)");
   app->add_option("--border-rings", cfg.border_rings, "Border-extension rings added to the model (dermis hierarchy adds 4; default 0: none)")->check(CLI::Range(0, 8))->capture_default_str();
-  app->add_option("--border-width", cfg.border_width, "Width of each ring, in boundary-edge lengths")->check(CLI::PositiveNumber)->capture_default_str();
+  app->add_option("--border-width", cfg.border_width, "Width of each ring, in boundary-edge lengths")->check(finite_positive())->capture_default_str();
   app->add_flag("!--flat-border", cfg.border_on_scan, "Border rings flat in the border's plane, each --border-width wide; by default each spoke of the rings is walked on the scan and ends half a ring past where the scan does");
   app->add_option("--up", o->up, "Up axis of the model (default 0 1 0): the rings' walks follow the refinement's center axis")->expected(3);
   app->add_option("--forward", o->forward, "Where the face looks (default 0 0 1)")->expected(3);

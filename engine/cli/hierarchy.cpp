@@ -29,7 +29,7 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
   app->add_flag("--high-from-low", o->low4, "High = refine(Loop^4(low)) instead of refine(Loop^2(medium))");
   app->add_flag("--no-skins", o->no_skins, "Skip the three 3D skins");
   app->add_option("--border-rings", cfg.border_rings, "Border-extension rings added to the feature-based model")->check(CLI::Range(0, 8))->capture_default_str();
-  app->add_option("--border-width", cfg.border_width, "Width of each ring, in boundary-edge lengths")->check(CLI::PositiveNumber)->capture_default_str();
+  app->add_option("--border-width", cfg.border_width, "Width of each ring, in boundary-edge lengths")->check(finite_positive())->capture_default_str();
   app->add_flag("!--flat-border", cfg.border_on_scan, "Border rings flat in the border's plane, each --border-width wide; by default each spoke of the rings is walked on the scan and ends half a ring past where the scan does");
   app->add_option("--max-displacement", cfg.max_displacement, "Refinement threshold, relative to the scan's diagonal")->capture_default_str();
   app->add_flag("!--keep-missed", cfg.refine_follow, "The thesis's rule alone: vertices the rays miss (or take past the threshold) keep their preliminary positions. By default grazing rays give way to the closest scan point, missed vertices past the scan's border go to it, the others (and the corners of turned or folded triangles) follow their neighbours' displacements and then the scan right behind them, and folds left are smoothed out");
