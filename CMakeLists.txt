@@ -69,6 +69,7 @@ add_library(dermis_formats
   formats/drc.cpp
   formats/mesh_io.cpp
   formats/skin.cpp
+  formats/skin_mesh.cpp
   formats/checksum.cpp
   formats/mesh_stream.cpp
   formats/landmarks.cpp
@@ -94,6 +95,7 @@ add_library(dermis_engine
   engine/skin/hole_fill.cpp
   engine/skin/parameterize.cpp
   engine/skin/reconstruct.cpp
+  engine/skin/mesh_records.cpp
   engine/skin/capture.cpp
   engine/mesh/simplify.cpp
   engine/mesh/generate.cpp

@@ -899,7 +899,7 @@ json codec_rows(const std::string& data, const Options& o) {
       } else {
         worst = compare_meshes(back, scan).hausdorff();  // another order: surface to surface
       }
-      row(std::string("skin 2.0 ") + v.name, double(pr.skin_bytes), worst / diag, enc, dec);
+      row("skin " + std::to_string(pr.header.major) + "." + std::to_string(pr.header.minor) + " " + v.name, double(pr.skin_bytes), worst / diag, enc, dec);
     }
     // Draco at 16 bits, compression level 10; its error surface to surface (it welds duplicates).
     const std::string drc = o.cache + "/codec.drc";

@@ -114,6 +114,8 @@ class DracoCounts {
 
 }  // namespace
 
+void check_draco_counts(const std::string& name, std::string_view bytes) { DracoCounts(name, bytes).check(); }
+
 TriangleMesh read_drc_bytes(const std::string& path, std::string_view bytes) {
   if (bytes.empty()) throw InputError(path, at_byte(0), "empty file");
   DracoCounts(path, bytes).check();

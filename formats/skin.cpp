@@ -8,7 +8,12 @@
 #include <cmath>
 #include <cstring>
 
+#include <draco/compression/decode.h>
+#include <draco/mesh/mesh.h>
+
 #include "formats/atomic_file.hpp"
+#include "formats/drc.hpp"
+#include "formats/skin_mesh.hpp"
 #include "formats/checksum.hpp"
 #include "formats/zstd_frame.hpp"
 #include "formats/error.hpp"
@@ -30,6 +35,7 @@ constexpr std::uint32_t kTagVertices = tag("VREC");
 constexpr std::uint32_t kTagTriangles = tag("TRIS");
 constexpr std::uint32_t kTagEnd = tag("END!");
 constexpr std::uint32_t kTagHoles = tag("HOLE");
+constexpr std::uint32_t kTagMesh = tag("MESH");
 constexpr std::size_t kChunkHeader = 36;
 constexpr std::size_t kRecordBytes = 17;
 constexpr std::uint64_t kMaxRawChunk = std::uint64_t(1) << 26;  // 64 MiB: bounds a decompression bomb
@@ -154,7 +160,8 @@ const char* to_string(FallbackPolicy p) {
 const char* section_name(int section) {
   static const char* const names[kSectionCount] = {"triangle ids", "u", "v", "d", "escape list", "u on the grid", "v on the grid",
                                                    "d on the grid", "escaped records", "triangle indices", "triangle rotations",
-                                                   "records (1.x)", "triangles (1.x)", "HOLE table", "headers and framing"};
+                                                   "records (1.x)", "triangles (1.x)", "HOLE table", "capture control",
+                                                   "mesh (Draco)", "mesh links", "mesh escapes", "headers and framing"};
   return section >= 0 && section < kSectionCount ? names[section] : "?";
 }
 
@@ -423,6 +430,57 @@ EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> 
   return by_sequence.bytes.empty() || by_triangles.bytes.size() < by_sequence.bytes.size() ? by_triangles : by_sequence;
 }
 
+
+EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control_xyz, const std::vector<unsigned char>& draco,
+                               const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links,
+                               const std::vector<MeshEscape>& escapes, int level) {
+  std::vector<unsigned char> control(4 + 4 * control_xyz.size());
+  const auto nc = static_cast<std::uint32_t>(control_xyz.size() / 3);
+  std::memcpy(control.data(), &nc, 4);
+  {
+    // Each coordinate's binary32 bits as the zigzag change from the previous vertex's (nearby
+    // in first-use order: the high bytes mostly 0), in byte planes.
+    std::vector<std::uint32_t> z(control_xyz.size());
+    std::uint32_t last[3] = {0, 0, 0};
+    for (std::size_t i = 0; i < control_xyz.size(); ++i) {
+      std::uint32_t b;
+      std::memcpy(&b, &control_xyz[i], 4);
+      z[i] = static_cast<std::uint32_t>(zigzag(std::int64_t(std::int32_t(b - last[i % 3]))));
+      last[i % 3] = b;
+    }
+    to_planes(reinterpret_cast<const unsigned char*>(z.data()), z.size(), control.data() + 4);
+  }
+  std::vector<unsigned char> l, e;
+  put_varint(l, links.size());
+  std::uint32_t prev = 0;
+  for (std::size_t k = 0; k < links.size(); ++k) {
+    put_varint(l, k ? links[k].first - prev - 1 : links[k].first);
+    put_varint(l, links[k].first - links[k].second - 1);  // how far back its first point is
+    prev = links[k].first;
+  }
+  prev = 0;
+  TriangleIndex prev_t = 0;
+  for (std::size_t k = 0; k < escapes.size(); ++k) {
+    const MeshEscape& x = escapes[k];
+    put_varint(e, (std::uint64_t(k ? x.vertex - prev - 1 : x.vertex) << 2) | x.kind);
+    prev = x.vertex;
+    if (x.kind == MeshEscape::kUnmapped) continue;
+    put_varint(e, zigzag(std::int64_t(x.triangle) - std::int64_t(prev_t)));
+    prev_t = x.triangle;
+    if (x.kind == MeshEscape::kExact) {
+      unsigned char b[12];
+      std::memcpy(b, &x.u, 4);
+      std::memcpy(b + 4, &x.v, 4);
+      std::memcpy(b + 8, &x.d, 4);
+      e.insert(e.end(), b, b + 12);
+    }
+  }
+  return finish_sections(kTagMesh, kSkinEncodingMesh, 0, static_cast<std::uint32_t>(vertices),
+                         {{kSectionCaptureControl, std::move(control)}, {kSectionDraco, draco}, {kSectionLinks, std::move(l)},
+                          {kSectionMeshEscapes, std::move(e)}},
+                         level);
+}
+
 std::uint64_t hole_chunk_raw_size(const HoleTable& t) {
   return 16 + 16 * std::uint64_t(t.support.size()) + 20 * std::uint64_t(t.holes.size()) + 4 * std::uint64_t(t.refs.size());
 }
@@ -527,8 +585,10 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   h.record_encoding = in.get<std::uint32_t>();
   if (major == 1 && h.record_encoding != kSkinEncodingFloat32)
     m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) + " in a 1.x skin (1 = float32 planes)");
-  if (major == 2 && h.record_encoding != kSkinEncodingLossless && h.record_encoding != kSkinEncodingGrid)
-    m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) + " (this build reads 2 = lossless, 3 = on a tolerance's grid)");
+  if (major == 2 && h.record_encoding != kSkinEncodingLossless && h.record_encoding != kSkinEncodingGrid &&
+      !(h.record_encoding == kSkinEncodingMesh && minor >= 1))
+    m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) +
+                   " (this build reads 2 = lossless, 3 = on a tolerance's grid, and from 2.1 on 4 = the scan through Draco)");
   h.params.subdivide_levels = in.get<std::uint32_t>();
   const auto normals = in.get<std::uint8_t>(), direction = in.get<std::uint8_t>(), unmapped = in.get<std::uint8_t>();
   const auto fallback = in.get<std::uint8_t>();
@@ -572,6 +632,7 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
     const auto r0 = in.get<std::uint8_t>(), r1 = in.get<std::uint8_t>(), r2 = in.get<std::uint8_t>();
     if (order > 1 || r0 || r1 || r2) m.fail(at + 28, "unknown vertex order code " + std::to_string(order) + " or reserved bytes not zero");
     h.order = static_cast<VertexOrder>(order);
+    if (h.record_encoding == kSkinEncodingMesh && h.order != VertexOrder::kReordered) m.fail(at + 28, "a skin coded through Draco in the file's vertex order");
     if (h.record_encoding == kSkinEncodingLossless) {
       if (h.tolerance_relative != 0 || h.tolerance != 0 || h.grid.uv_steps != 0 || h.grid.d_step != 0)
         m.fail(at, "a lossless skin with a tolerance or a grid");
@@ -696,9 +757,12 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
     return false;
   }
   const bool v2 = h.major >= 2;
+  const bool mesh_skin = v2 && h.record_encoding == kSkinEncodingMesh;
+  if (mesh_skin != (chunk_tag == kTagMesh) && chunk_tag != kTagEnd)
+    m.fail(at, mesh_skin ? "a chunk other than MESH in a skin coded through Draco" : "a MESH chunk in a skin not coded through Draco");
   const std::uint32_t want = !v2 || chunk_tag == kTagHoles ? kSkinEncodingFloat32
-                             : chunk_tag == kTagVertices  ? h.record_encoding
-                                                          : kSkinEncodingMeshopt;
+                             : chunk_tag == kTagVertices || chunk_tag == kTagMesh ? h.record_encoding
+                                                                                  : kSkinEncodingMeshopt;
   if (encoding != want) m.fail(at, "unknown chunk encoding " + std::to_string(encoding) + " (expected " + std::to_string(want) + ")");
   m.section[kSectionFraming] += kChunkHeader;
   if (chunk_tag == kTagHoles) {
@@ -726,10 +790,19 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
            : raw_size != std::uint64_t(count) * 12)
       m.fail(at, "triangle chunk raw size " + std::to_string(raw_size) + " disagrees with its count " + std::to_string(count));
     m.next_triangle += count;
+  } else if (chunk_tag == kTagMesh) {
+    // One chunk: every vertex and every triangle of the scan.
+    if (first != 0 || m.next_vertex != 0) m.fail(at, "a second MESH chunk, or one that does not start at vertex 0");
+    if (count == 0 || count != h.scan_vertices || count > kMaxChunkCount || h.scan_triangles > kMaxChunkCount)
+      m.fail(at, "MESH chunk count " + std::to_string(count) + " (the header has " + std::to_string(h.scan_vertices) + " vertices, " +
+                     std::to_string(h.scan_triangles) + " triangles; a MESH chunk holds at most 2^21 of each)");
+    if (raw_size < 36 + std::uint64_t(count) / 32) m.fail(at, "MESH chunk raw size " + std::to_string(raw_size) + " too small for " + std::to_string(count) + " vertices");
+    m.next_vertex = count;
+    m.next_triangle = h.scan_triangles;
   } else {
     m.fail(at, "unknown chunk tag");
   }
-  chunk->vertices = chunk_tag == kTagVertices;
+  chunk->vertices = chunk_tag == kTagVertices || chunk_tag == kTagMesh;
   chunk->tag = chunk_tag;
   chunk->first = first;
   chunk->count = count;
@@ -751,8 +824,10 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
   static const int kVertexLossless[] = {kSectionIds, kSectionU, kSectionV, kSectionD};
   static const int kVertexGrid[] = {kSectionIds, kSectionEscapes, kSectionQu, kSectionQv, kSectionQd, kSectionEscaped};
   static const int kTriangles[] = {kSectionIndices, kSectionRotations};
-  const int* ids = !vertices ? kTriangles : grid ? kVertexGrid : kVertexLossless;
-  const int k = !vertices ? 2 : grid ? 6 : 4;
+  static const int kMesh[] = {kSectionCaptureControl, kSectionDraco, kSectionLinks, kSectionMeshEscapes};
+  const bool mesh = c.tag == kTagMesh;
+  const int* ids = mesh ? kMesh : !vertices ? kTriangles : grid ? kVertexGrid : kVertexLossless;
+  const int k = mesh ? 4 : !vertices ? 2 : grid ? 6 : 4;
   std::fill(std::begin(chunk->section_bytes), std::end(chunk->section_bytes), 0);
   chunk->escapes = 0;
   // The sections: sizes checked against the chunk's before anything is decompressed.
@@ -781,6 +856,7 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
   if (raw_total != c.raw_size) m.fail(c.at, "chunk raw size " + std::to_string(c.raw_size) + " disagrees with its sections' " + std::to_string(raw_total));
   chunk->first = first;
   const std::size_t n = c.count;
+  if (mesh) return decode_mesh(c, raw, chunk);
   if (!vertices) {
     chunk->type = SkinChunk::Type::kTriangles;
     const std::vector<unsigned char>& x = raw[0];
@@ -900,6 +976,132 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
   chunk->escapes = n_esc;
 }
 
+
+void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned char>* raw, SkinChunk* chunk) const {
+  const Impl& m = *impl_;
+  const SkinHeader& h = m.h;
+  const std::uint64_t at = c.payload_at;
+  const std::size_t n = c.count, nt = static_cast<std::size_t>(h.scan_triangles);
+  chunk->type = SkinChunk::Type::kMesh;
+  chunk->records.clear();
+  chunk->escapes = 0;
+  // The capture control.
+  const std::vector<unsigned char>& cc = raw[0];
+  std::uint32_t nc = 0;
+  if (cc.size() >= 4) std::memcpy(&nc, cc.data(), 4);
+  if (cc.size() < 4 || nc < 3 || cc.size() != 4 + 12 * std::uint64_t(nc))
+    m.fail(at, "capture control: " + std::to_string(cc.size()) + " bytes for " + std::to_string(nc) + " vertices");
+  chunk->capture_control_xyz.resize(3 * std::size_t(nc));
+  {
+    std::vector<std::uint32_t> z(3 * std::size_t(nc));
+    from_planes(cc.data() + 4, z.size(), reinterpret_cast<unsigned char*>(z.data()));
+    std::uint32_t last[3] = {0, 0, 0};
+    for (std::size_t i = 0; i < z.size(); ++i) {
+      last[i % 3] += static_cast<std::uint32_t>(unzigzag(z[i]));
+      std::memcpy(&chunk->capture_control_xyz[i], &last[i % 3], 4);
+    }
+  }
+  for (float x : chunk->capture_control_xyz)
+    if (!std::isfinite(x)) m.fail(at, "capture control: a non-finite coordinate");
+  // Links: decoded points that repeat an earlier point's vertex.
+  const std::vector<unsigned char>& lb = raw[2];
+  std::size_t p = 0;
+  std::uint64_t nl = 0;
+  if (!get_varint(lb, &p, &nl) || nl > n) m.fail(at, "mesh links: a truncated count or more links than the chunk's " + std::to_string(n) + " vertices");
+  const std::uint64_t np = n + nl;
+  std::vector<std::uint32_t> link_of(static_cast<std::size_t>(np), ~0u);  // decoded point -> its first point
+  std::uint64_t prev = 0;
+  for (std::uint64_t k = 0; k < nl; ++k) {
+    std::uint64_t gap, back;
+    if (!get_varint(lb, &p, &gap) || !get_varint(lb, &p, &back)) m.fail(at, "mesh links: entry " + std::to_string(k) + " truncated");
+    const std::uint64_t point = k ? prev + gap + 1 : gap;
+    if (point >= np || back + 1 > point) m.fail(at, "mesh links: entry " + std::to_string(k) + " out of range");
+    prev = point;
+    link_of[static_cast<std::size_t>(point)] = static_cast<std::uint32_t>(point - back - 1);
+  }
+  if (p != lb.size()) m.fail(at, "mesh links: " + std::to_string(lb.size() - p) + " bytes after the last entry");
+  // The Draco mesh, its counts bounded before Draco allocates for them.
+  const std::vector<unsigned char>& db = raw[1];
+  const std::string_view bytes(reinterpret_cast<const char*>(db.data()), db.size());
+  try {
+    check_draco_counts(m.src.name(), bytes);
+  } catch (const InputError& e) {
+    m.fail(at, std::string("the chunk's Draco mesh: ") + e.what());
+  }
+  draco::DecoderBuffer buffer;
+  buffer.Init(bytes.data(), bytes.size());
+  draco::Decoder decoder;
+  auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
+  if (!decoded.ok()) m.fail(at, "the chunk's Draco mesh: " + decoded.status().error_msg_string());
+  const std::unique_ptr<draco::Mesh> mesh = std::move(decoded).value();
+  const draco::PointAttribute* pos = mesh->GetNamedAttribute(draco::GeometryAttribute::POSITION);
+  if (!pos || pos->num_components() != 3 || pos->data_type() != draco::DT_FLOAT32)
+    m.fail(at, "the chunk's Draco mesh has no 3-component float POSITION attribute");
+  if (mesh->num_points() != np || mesh->num_faces() != nt)
+    m.fail(at, "the chunk's Draco mesh has " + std::to_string(mesh->num_points()) + " points and " + std::to_string(mesh->num_faces()) +
+                   " faces; its links and the header make " + std::to_string(np) + " and " + std::to_string(nt));
+  std::vector<std::uint32_t> vertex_of(static_cast<std::size_t>(np));
+  chunk->mesh_xyz.resize(3 * n);
+  std::uint32_t next = 0;
+  for (std::uint32_t q = 0; q < np; ++q) {
+    if (link_of[q] != ~0u) {
+      vertex_of[q] = vertex_of[link_of[q]];
+      continue;
+    }
+    if (next >= n) m.fail(at, "the chunk's Draco mesh has more unlinked points than its " + std::to_string(n) + " vertices");
+    vertex_of[q] = next;
+    float* x = chunk->mesh_xyz.data() + 3 * std::size_t(next);
+    if (!pos->ConvertValue<float, 3>(pos->mapped_index(draco::PointIndex(q)), x) || !std::isfinite(x[0]) || !std::isfinite(x[1]) ||
+        !std::isfinite(x[2]))
+      m.fail(at, "the chunk's Draco mesh: point " + std::to_string(q) + " has no finite position");
+    ++next;
+  }
+  if (next != n) m.fail(at, "the chunk's Draco mesh has " + std::to_string(next) + " unlinked points for " + std::to_string(n) + " vertices");
+  chunk->triangles.resize(3 * nt);
+  for (std::uint32_t f = 0; f < nt; ++f) {
+    const auto& face = mesh->face(draco::FaceIndex(f));
+    for (int k = 0; k < 3; ++k) {
+      if (face[k].value() >= np) m.fail(at, "the chunk's Draco mesh: face " + std::to_string(f) + " refers to point " + std::to_string(face[k].value()));
+      chunk->triangles[3 * std::size_t(f) + k] = vertex_of[face[k].value()];
+    }
+  }
+  // Escapes.
+  const std::vector<unsigned char>& eb = raw[3];
+  chunk->mesh_escapes.clear();
+  p = 0;
+  prev = 0;
+  std::int64_t prev_t = 0;
+  while (p < eb.size()) {
+    std::uint64_t z;
+    if (!get_varint(eb, &p, &z)) m.fail(at, "mesh escapes: entry " + std::to_string(chunk->mesh_escapes.size()) + " truncated");
+    MeshEscape e;
+    const std::uint64_t v = chunk->mesh_escapes.empty() ? (z >> 2) : prev + (z >> 2) + 1;
+    if (v >= n || (z & 3) == 3) m.fail(at, "mesh escapes: entry " + std::to_string(chunk->mesh_escapes.size()) + " names vertex " + std::to_string(v) + " of " + std::to_string(n) + " or kind " + std::to_string(z & 3));
+    e.vertex = static_cast<std::uint32_t>(v);
+    e.kind = static_cast<MeshEscape::Kind>(z & 3);
+    prev = v;
+    if (e.kind != MeshEscape::kUnmapped) {
+      std::uint64_t zt;
+      if (!get_varint(eb, &p, &zt)) m.fail(at, "mesh escapes: vertex " + std::to_string(v) + "'s triangle truncated");
+      const std::int64_t t = prev_t + unzigzag(zt);
+      if (t < 0 || std::uint64_t(t) >= h.control.triangles)
+        m.fail(at, "mesh escapes: vertex " + std::to_string(v) + " refers to triangle " + std::to_string(t) + " beyond the control's " + std::to_string(h.control.triangles));
+      e.triangle = static_cast<TriangleIndex>(t);
+      prev_t = t;
+    }
+    if (e.kind == MeshEscape::kExact) {
+      if (eb.size() - p < 12) m.fail(at, "mesh escapes: vertex " + std::to_string(v) + "'s record truncated");
+      std::memcpy(&e.u, eb.data() + p, 4);
+      std::memcpy(&e.v, eb.data() + p + 4, 4);
+      std::memcpy(&e.d, eb.data() + p + 8, 4);
+      p += 12;
+      if (!std::isfinite(e.u) || !std::isfinite(e.v) || !std::isfinite(e.d)) m.fail(at, "mesh escapes: vertex " + std::to_string(v) + " has non-finite parameters");
+    }
+    chunk->mesh_escapes.push_back(e);
+    chunk->escapes += e.kind != MeshEscape::kUnmapped;
+  }
+}
+
 void SkinReader::decode(const StoredChunk& c, SkinChunk* chunk) const {
   const Impl& m = *impl_;
   const SkinHeader& h = m.h;
@@ -962,6 +1164,12 @@ void SkinReader::account(const SkinChunk& chunk) {
   Impl& m = *impl_;
   for (int k = 0; k < kSectionCount; ++k) m.section[k] += chunk.section_bytes[k];
   m.escapes += chunk.escapes;
+  if (chunk.type == SkinChunk::Type::kMesh) {
+    m.vertex_mapped.assign(chunk.mesh_xyz.size() / 3, 1);
+    for (const MeshEscape& e : chunk.mesh_escapes)
+      if (e.kind == MeshEscape::kUnmapped) m.vertex_mapped[e.vertex] = 0;
+    for (char x : m.vertex_mapped) m.mapped += x;
+  }
   if (chunk.type == SkinChunk::Type::kVertices) {
     m.vertex_mapped.resize(chunk.first + chunk.records.size(), 0);
     for (std::size_t i = 0; i < chunk.records.size(); ++i)

@@ -44,9 +44,28 @@
 //            needs. Payload: f64 radius, u32 support count S, u32 hole count H, S x (u32 vertex,
 //            3 f32), H x (u32 vertex, 3 f32, u32 neighbour count), then the neighbours as u32
 //            positions in the support list; vertices ascending. One zstd frame, encoding 1.
+//   MESH 4   (2.1, `--tolerance --reorder` along the exact direction; the skin's only chunk
+//            before END!, first 0, count = the scan's vertices, at most 2^21, and as many
+//            triangles at most) sections: capture control, Draco mesh, links, escapes.
+//            capture control: u32 count C, then the control's 3 x C binary32 coordinates before
+//            subdivision, its vertices in order of first use in its face list, each value's bits
+//            as zigzag(bits - the previous vertex's same coordinate's bits) in 4 byte planes.
+//            Draco mesh: a Draco buffer (Edgebreaker) of the scan, its positions on a cube grid.
+//            links: varint L, then L pairs (point, gap): the decoded point (its change from the
+//            previous link's point minus one, after the first) and how far back (minus one) the
+//            earlier point of the same vertex is; the other points are the skin's vertices in
+//            order and the Draco faces its triangles. escapes: varints per entry, ascending
+//            vertices: (vertex change minus one, or the vertex for the first) << 2 | kind (0
+//            unmapped, 1 triangle, 2 exact), then for kinds 1 and 2 zigzag(triangle - the
+//            previous entry's), then for kind 2 the record's binary32 u, v, d. The records of
+//            the other vertices are not stored: each is the walk (kernels/mapping.hpp:
+//            walk_to_point) on the capture control subdivided as the header says, from the
+//            triangle of the vertex's latest mapped neighbour before it in the skin's
+//            triangles (else the previous mapped vertex's); see engine/skin/mesh_records.hpp.
 //   END!     u64 scan vertices, scan triangles, mapped vertices, kept triangles (must match the
 //            header; a file without it is truncated).
-// All VREC chunks come first, in vertex order, then all TRIS chunks in triangle order.
+// All VREC chunks come first, in vertex order, then all TRIS chunks in triangle order (a 2.1
+// skin: its MESH chunk alone).
 #pragma once
 
 #include <memory>
@@ -67,11 +86,13 @@ constexpr std::uint16_t kSkinMajor = 2;
 // 1.3: the optional HOLE chunk.
 // 2.0: sectioned chunks, VREC 2 (lossless) or 3 (on a grid), TRIS 2 (meshoptimizer), the
 // tolerance, grid and vertex order in the header.
+// 2.1: record encoding 4, the MESH chunk (formats/skin_mesh.hpp); 2.1 is written only for it.
 constexpr std::uint16_t kSkinMinor = 0;
 constexpr std::uint32_t kSkinEncodingFloat32 = 1;  // 1.x records and triangles; HOLE chunks
 constexpr std::uint32_t kSkinEncodingLossless = 2;  // 2.0 records: delta ids, binary32 planes
 constexpr std::uint32_t kSkinEncodingGrid = 3;      // 2.0 records: on the tolerance's grid
 constexpr std::uint32_t kSkinEncodingMeshopt = 2;   // 2.0 triangles
+constexpr std::uint32_t kSkinEncodingMesh = 4;      // 2.1 (`--tolerance --reorder`): one MESH chunk, the scan through Draco
 
 // The grid a `--tolerance` skin's records lie on (uv_steps 0: none, lossless).
 struct RecordGrid {
@@ -197,17 +218,32 @@ class SkinWriter {
 // Stored bytes by section, summed over a skin's chunks (dermis info).
 enum SkinSection : int {
   kSectionIds, kSectionU, kSectionV, kSectionD, kSectionEscapes, kSectionQu, kSectionQv, kSectionQd, kSectionEscaped,
-  kSectionIndices, kSectionRotations, kSectionRecords1, kSectionTriangles1, kSectionHoles, kSectionFraming, kSectionCount
+  kSectionIndices, kSectionRotations, kSectionRecords1, kSectionTriangles1, kSectionHoles, kSectionCaptureControl, kSectionDraco,
+  kSectionLinks, kSectionMeshEscapes, kSectionFraming, kSectionCount
 };
 const char* section_name(int section);
 
+// A vertex of a MESH chunk whose record the decoder's walk does not give (skin_mesh.hpp).
+struct MeshEscape {
+  enum Kind : std::uint8_t { kUnmapped = 0, kTriangle = 1, kExact = 2 };
+  std::uint32_t vertex = 0;  // among the chunk's vertices, ascending
+  Kind kind = kUnmapped;
+  TriangleIndex triangle = kNoTriangle;  // kTriangle, kExact: the record's triangle
+  float u = 0, v = 0, d = 0;             // kExact: the record, bit for bit
+};
+
 struct SkinChunk {
-  enum class Type { kVertices, kTriangles } type = Type::kVertices;
+  // kMesh (2.1): the scan's vertices (positions) and triangles together; its records are
+  // resolved against the capture control (engine/skin/mesh_records.hpp), `records` is empty.
+  enum class Type { kVertices, kTriangles, kMesh } type = Type::kVertices;
   std::uint64_t first = 0;
   std::uint64_t section_bytes[kSectionCount] = {};  // stored bytes of this chunk by section
   std::uint64_t escapes = 0;                         // VREC 3: mapped records off the grid
   std::vector<MappingRecord> records;   // kVertices
-  std::vector<VertexIndex> triangles;   // kTriangles: 3 per triangle
+  std::vector<VertexIndex> triangles;   // kTriangles, kMesh: 3 per triangle
+  std::vector<float> mesh_xyz;              // kMesh: each vertex's position on the tolerance's grid
+  std::vector<MeshEscape> mesh_escapes;     // kMesh
+  std::vector<float> capture_control_xyz;   // kMesh: the capture control before subdivision
 };
 
 // Reads and validates a skin: every chunk's checksums, sizes, order and values (triangle ids
@@ -252,6 +288,7 @@ class SkinReader {
 
  private:
   void decode_v2(const StoredChunk& stored, SkinChunk* chunk) const;
+  void decode_mesh(const StoredChunk& stored, const std::vector<unsigned char>* sections, SkinChunk* chunk) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

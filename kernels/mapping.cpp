@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <vector>
 
 namespace dermis {
 
@@ -277,6 +279,71 @@ Box3 region_cone_box(const RegionCone& c, const Box3& box) {
     if (double(out.hi[k]) < hi && out.hi[k] < box.hi[k]) out.hi[k] = std::nextafter(out.hi[k], std::numeric_limits<float>::infinity());
   }
   return out;
+}
+
+
+void triangle_neighbours(Span<const VertexIndex> triangles, Span<TriangleIndex> out) {
+  const std::size_t n = triangles.size() / 3;
+  // Every directed edge (a, b) as (min, max, direction, corner), sorted: an edge two triangles
+  // share in opposite directions is the only pair with its key.
+  struct Edge {
+    std::uint64_t key;
+    std::uint32_t corner;  // 3t + k, the corner opposite the edge
+    bool forward;          // a < b
+  };
+  std::vector<Edge> e(3 * n);
+  for (std::size_t t = 0; t < n; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const VertexIndex a = triangles[3 * t + (k + 1) % 3], b = triangles[3 * t + (k + 2) % 3];
+      e[3 * t + k] = {std::uint64_t(std::min(a, b)) << 32 | std::max(a, b), static_cast<std::uint32_t>(3 * t + k), a < b};
+    }
+  std::sort(e.begin(), e.end(), [](const Edge& x, const Edge& y) { return x.key != y.key ? x.key < y.key : x.corner < y.corner; });
+  for (std::size_t i = 0; i < 3 * n; ++i) out[i] = kNoTriangle;
+  for (std::size_t i = 0; i < e.size();) {
+    std::size_t j = i;
+    while (j < e.size() && e[j].key == e[i].key) ++j;
+    if (j - i == 2 && e[i].forward != e[i + 1].forward && (e[i].key >> 32) != (e[i].key & 0xffffffffu)) {
+      out[e[i].corner] = e[i + 1].corner / 3;
+      out[e[i + 1].corner] = e[i].corner / 3;
+    }
+    i = j;
+  }
+}
+
+bool walk_to_point(Span<const MappingTriangle> tris, Span<const TriangleIndex> neighbours, TriangleIndex start, const Vec3& V,
+                   int max_steps, Candidate* out, double* score) {
+  bool found = false;
+  double best = -std::numeric_limits<double>::infinity();
+  TriangleIndex t = start, previous = kNoTriangle;
+  for (int step = 0; step < max_steps && t < tris.size(); ++step) {
+    Candidate c;
+    if (!map_point(tris[t], t, V, Direction::kExact, &c)) break;
+    const double w[3] = {1 - c.u - c.v, c.u, c.v};
+    const int k = w[0] <= w[1] && w[0] <= w[2] ? 0 : w[1] <= w[2] ? 1 : 2;
+    if (!found || w[k] > best) {
+      *out = c;
+      best = w[k];
+      found = true;
+    }
+    if (w[k] >= 0) break;
+    const TriangleIndex next = neighbours[3 * std::size_t(t) + k];
+    if (next == previous) break;  // back and forth across one edge: V lies past both
+    previous = t;
+    t = next;
+  }
+  // Heuristics 1 and 5 among the triangle found and its neighbours: inside first, then the
+  // smallest |d| (a fold can hold V inside two parallel triangles at different heights).
+  if (found && best >= 0) {
+    const TriangleIndex at = out->triangle;
+    for (int k = 0; k < 3; ++k) {
+      const TriangleIndex nb = neighbours[3 * std::size_t(at) + k];
+      Candidate c;
+      if (nb >= tris.size() || !map_point(tris[nb], nb, V, Direction::kExact, &c) || !c.inside) continue;
+      if (std::fabs(c.d) < std::fabs(out->d)) *out = c;
+    }
+  }
+  *score = best;
+  return found;
 }
 
 }  // namespace dermis

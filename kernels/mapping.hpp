@@ -137,6 +137,20 @@ struct MappingRecord {
   float u, v, d;
 };
 
+// The triangle across each edge of a mesh: out[3t + k] is the triangle that shares the edge
+// opposite corner k of t (its corners k+1 and k+2) in the other direction, kNoTriangle on a
+// border, a non-manifold edge or an edge two triangles share in the same direction.
+void triangle_neighbours(Span<const VertexIndex> triangles, Span<TriangleIndex> out);
+
+// From `start`, walks across the edges of `tris` (neighbours as triangle_neighbours gives them)
+// toward the triangle that V maps inside (eq. 4.3, the parallel triangle through V, exact
+// direction): each step leaves across the edge opposite the most negative barycentric
+// coordinate, for at most `max_steps` triangles, stopping inside a triangle, at a border or at
+// an unusable triangle. *out receives the triangle visited with the largest smallest
+// coordinate (`*score`; >= 0: inside); false when no triangle on the way could map V.
+bool walk_to_point(Span<const MappingTriangle> tris, Span<const TriangleIndex> neighbours, TriangleIndex start, const Vec3& V,
+                   int max_steps, Candidate* out, double* score);
+
 // Reconstructs every mapped record into `out` (3 floats per record; unmapped records untouched).
 // `xyz`, `normals`: the control's positions and unit vertex normals; `triangles`: its index
 // triples. Each record's triangle must be < triangle count (the caller validates).

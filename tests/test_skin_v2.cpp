@@ -3,8 +3,12 @@
 // naming the byte.
 #include <catch2/catch.hpp>
 
+#include <array>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
+
+#include <zstd.h>
 
 #include "engine/mesh/simplify.hpp"
 #include "engine/skin/parameterize.hpp"
@@ -15,6 +19,7 @@
 #include "formats/mesh_io.hpp"
 #include "formats/ply.hpp"
 #include "formats/skin.hpp"
+#include "formats/skin_mesh.hpp"
 #include "support.hpp"
 
 using namespace dermis;
@@ -29,6 +34,7 @@ struct Decoded {
   std::vector<VertexIndex> triangles;
   std::vector<std::uint64_t> triangle_firsts;
   std::uint64_t sections[kSectionCount] = {};
+  std::uint64_t mesh_vertices = 0;  // a 2.1 skin's MESH chunk
 };
 
 Decoded decode(const std::string& path) {
@@ -37,7 +43,10 @@ Decoded decode(const std::string& path) {
   d.header = r.header();
   SkinChunk c;
   while (r.next(&c)) {
-    if (c.type == SkinChunk::Type::kVertices) {
+    if (c.type == SkinChunk::Type::kMesh) {
+      d.mesh_vertices += c.mesh_xyz.size() / 3;
+      d.triangles.insert(d.triangles.end(), c.triangles.begin(), c.triangles.end());
+    } else if (c.type == SkinChunk::Type::kVertices) {
       d.firsts.push_back(c.first);
       d.records.insert(d.records.end(), c.records.begin(), c.records.end());
     } else {
@@ -192,20 +201,70 @@ TEST_CASE("v2: lossless skins re-encode to the same bytes; --tolerance keeps eve
     CHECK(worst > 0.05 * tol * c.diag);  // the grid is not finer than it needs to be
     CHECK(double(pg.skin_bytes) < 0.75 * double(pl.skin_bytes));
 
-    // --reorder (with the tolerance): the codec's order, every vertex and triangle kept, the
-    // surfaces within T of each other both ways, and smaller again.
+    // --reorder (with the tolerance): the scan through Draco (2.1), every vertex and triangle
+    // kept, every vertex within T of its scan vertex, the triangles the scan's, and smaller again.
     const ParameterizeReport pr = capture(c, reordered, tol, true);
     const Decoded r = decode(reordered);
-    CHECK(r.header.order == VertexOrder::kReordered);  // on these scans the codec's order is the smaller
-    CHECK(r.records.size() == c.scan.vertex_count());
+    CHECK(r.header.order == VertexOrder::kReordered);
+    CHECK(r.header.record_encoding == kSkinEncodingMesh);
+    CHECK(pr.mesh_coded);
+    CHECK(r.mesh_vertices == c.scan.vertex_count());
     CHECK(r.triangles.size() == c.scan.triangles.size());
     CHECK_FALSE(same_triangles(r.triangles, c.scan.triangles));
-    CHECK(pr.skin_bytes < pg.skin_bytes);
-    CHECK(pr.reorder_codec_bytes < pr.reorder_file_bytes);
-    CHECK(double(pr.reorder_file_bytes) == Approx(double(pg.skin_bytes)).epsilon(0.01));  // the trial in the file's order: what --tolerance alone writes
+    CHECK(double(pr.skin_bytes) < 0.5 * double(pg.skin_bytes));
+    CHECK(pr.grid_max_error <= tol * c.diag);
+    // At most 2 % of the vertices need their triangle or record stored (1.5 % on
+    // ict_face_identity000, whose open borders stop walks).
+    CHECK(pr.mesh_escapes_triangle + pr.mesh_escapes_exact <= c.scan.vertex_count() / 50);
     const TriangleMesh ro = rebuild(c, reordered, t.path("reordered.ply"));
     REQUIRE(ro.vertex_count() == c.scan.vertex_count());
     REQUIRE(ro.triangle_count() == c.scan.triangle_count());
+    {
+      // Vertex for vertex (the capture reports each scan vertex's number in the skin): within T;
+      // the triangles, so renumbered, are the scan's with their corners in cyclic order.
+      const std::vector<std::uint32_t>& at = pr.skin_vertex_of_scan;
+      REQUIRE(at.size() == c.scan.vertex_count());
+      double worst_vertex = 0;
+      for (std::size_t i = 0; i < at.size(); ++i)
+        worst_vertex = std::max(worst_vertex, norm(load3(ro.xyz.data(), at[i]) - load3(c.scan.xyz.data(), i)));
+      INFO("worst vertex " << worst_vertex / c.diag << " of the diagonal");
+      CHECK(worst_vertex <= tol * c.diag);
+      CHECK(worst_vertex <= pr.grid_max_error * (1 + 1e-6));
+      const auto canonical = [](VertexIndex x, VertexIndex y, VertexIndex z) {
+        if (y < x && y <= z) return std::array<VertexIndex, 3>{y, z, x};
+        if (z < x && z < y) return std::array<VertexIndex, 3>{z, x, y};
+        return std::array<VertexIndex, 3>{x, y, z};
+      };
+      std::vector<std::array<VertexIndex, 3>> want, got;
+      for (std::size_t f = 0; f < c.scan.triangle_count(); ++f)
+        want.push_back(canonical(at[c.scan.triangles[3 * f]], at[c.scan.triangles[3 * f + 1]], at[c.scan.triangles[3 * f + 2]]));
+      for (std::size_t f = 0; f < ro.triangle_count(); ++f)
+        got.push_back(canonical(ro.triangles[3 * f], ro.triangles[3 * f + 1], ro.triangles[3 * f + 2]));
+      std::sort(want.begin(), want.end());
+      std::sort(got.begin(), got.end());
+      const bool same = want == got;
+      CHECK(same);
+    }
+    {
+      // The same control with its vertices numbered backwards (the skin's fingerprint holds for
+      // any numbering): the capture control the chunk carries is laid on its structure, so the
+      // rebuild is the same.
+      TriangleMesh ctl = read_mesh(c.control_path), back;
+      const std::size_t n = ctl.vertex_count();
+      back.xyz.resize(ctl.xyz.size());
+      for (std::size_t i = 0; i < n; ++i) std::copy_n(&ctl.xyz[3 * i], 3, &back.xyz[3 * (n - 1 - i)]);
+      back.triangles.resize(ctl.triangles.size());
+      for (std::size_t i = 0; i < ctl.triangles.size(); ++i) back.triangles[i] = static_cast<VertexIndex>(n - 1 - ctl.triangles[i]);
+      Capture other = c;
+      other.control_path = t.path("control_backwards.ply");
+      write_ply(other.control_path, back);
+      const TriangleMesh rb = rebuild(other, reordered, t.path("reordered_backwards.ply"));
+      REQUIRE(rb.vertex_count() == ro.vertex_count());
+      CHECK(rb.triangles == ro.triangles);
+      double most = 0;
+      for (std::size_t i = 0; i < ro.vertex_count(); ++i) most = std::max(most, norm(load3(rb.xyz.data(), i) - load3(ro.xyz.data(), i)));
+      CHECK(most <= 1e-9 * c.diag);
+    }
     // The same surface: the total area within 5e-5 (vertices move by up to T), every vertex of each within T of
     // the other's surface.
     const auto area = [](const TriangleMesh& m) {
@@ -341,5 +400,117 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       CHECK(r.exit_code == 3);
       CHECK_THAT(r.err, Catch::Contains("bad.skin") && Catch::Contains("byte"));
     }
+  }
+}
+
+namespace {
+// The four sections of a MESH chunk, decompressed.
+std::vector<std::string> mesh_sections(const std::string& bytes, std::size_t chunk) {
+  std::vector<std::string> out;
+  std::size_t at = chunk + 36;
+  for (int k = 0; k < 4; ++k) {
+    std::uint32_t sizes[2];
+    std::memcpy(sizes, bytes.data() + at, 8);
+    std::string raw(sizes[0], '\0');
+    if (sizes[0]) REQUIRE(ZSTD_decompress(&raw[0], raw.size(), bytes.data() + at + 8, sizes[1]) == sizes[0]);
+    out.push_back(raw);
+    at += 8 + sizes[1];
+  }
+  return out;
+}
+}  // namespace
+
+TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums is refused naming the byte, never a crash", "[skin][v2][bad]") {
+  TempDir t;
+  const TriangleMesh s = small_scan(3000);
+  write_ply(t.path("scan.ply"), s);
+  SimplifySettings ss;
+  ss.target_triangles = 150;
+  write_ply(t.path("control.ply"), simplify_mesh(s, ss));
+  ParameterizeSettings ps;
+  ps.scan_path = t.path("scan.ply");
+  ps.control_path = t.path("control.ply");
+  ps.output_path = t.path("x.skin");
+  ps.subdivide_levels = 1;
+  ps.tolerance = 1e-4;
+  ps.reorder = true;
+  const ParameterizeReport pr = parameterize(ps);
+  REQUIRE(pr.mesh_coded);
+  const std::string bytes = read_file(ps.output_path);
+  REQUIRE(error_of(bytes).empty());
+  const auto chunks = chunk_offsets(bytes);
+  REQUIRE(chunks.size() == 2);  // MESH, END!
+  const std::size_t m = chunks[0];
+  REQUIRE(bytes.compare(m, 4, "MESH") == 0);
+  SkinReader r(ByteSource::from_bytes("x.skin", bytes));
+  StoredChunk st;
+  REQUIRE(r.next_stored(&st));
+  SkinChunk c;
+  r.decode(st, &c);
+  REQUIRE(c.type == SkinChunk::Type::kMesh);
+  REQUIRE(!c.mesh_escapes.empty());
+  const std::vector<std::string> sec = mesh_sections(bytes, m);
+  REQUIRE(sec[2] == std::string(1, '\0'));  // no links
+  const std::vector<unsigned char> draco(sec[1].begin(), sec[1].end());
+  const std::uint64_t n = c.mesh_xyz.size() / 3;
+  const auto with = [&](const std::vector<unsigned char>& d, const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links,
+                        const std::vector<MeshEscape>& escapes) {
+    const EncodedChunk e = encode_mesh_chunk(n, c.capture_control_xyz, d, links, escapes, 1);
+    return bytes.substr(0, m) + std::string(e.bytes.begin(), e.bytes.end()) + bytes.substr(chunks[1]);
+  };
+  const std::string at = "byte " + std::to_string(m + 36);
+  // Re-encoded as it was: the same bytes.
+  CHECK(with(draco, {}, c.mesh_escapes) == bytes);
+  {  // an escape's triangle beyond the control
+    auto e = c.mesh_escapes;
+    e[0].kind = MeshEscape::kTriangle;
+    e[0].triangle = static_cast<TriangleIndex>(r.header().control.triangles);
+    CHECK_THAT(error_of(with(draco, {}, e)), Catch::Contains(at) && Catch::Contains("beyond the control"));
+  }
+  {  // an escape past the last vertex
+    auto e = c.mesh_escapes;
+    e.push_back({static_cast<std::uint32_t>(n + 4), MeshEscape::kUnmapped});
+    CHECK_THAT(error_of(with(draco, {}, e)), Catch::Contains(at) && Catch::Contains("names vertex"));
+  }
+  {  // a link the Draco mesh has no point for
+    CHECK_THAT(error_of(with(draco, {{5, 2}}, c.mesh_escapes)), Catch::Contains(at) && Catch::Contains("points"));
+  }
+  {  // the Draco mesh cut short, or with a byte changed: refused, or (a position changed) read
+    std::vector<unsigned char> cut(draco.begin(), draco.begin() + std::ptrdiff_t(draco.size() / 2));
+    CHECK_THAT(error_of(with(cut, {}, c.mesh_escapes)), Catch::Contains(at));
+    for (std::size_t k : {std::size_t(6), std::size_t(12), std::size_t(20), draco.size() / 3, draco.size() / 2, draco.size() - 3}) {
+      std::vector<unsigned char> d = draco;
+      d[k] ^= 0x5a;
+      INFO("Draco byte " << k);
+      const std::string e = error_of(with(d, {}, c.mesh_escapes));
+      CHECK((e.empty() || e.find(at) != std::string::npos));
+    }
+  }
+  {  // the MESH tag changed to VREC (checksums right)
+    std::string b = bytes;
+    b.replace(m, 4, "VREC");
+    CHECK_THAT(error_of(reseal(b, m)), Catch::Contains("byte " + std::to_string(m)) && Catch::Contains("other than MESH"));
+  }
+  // Truncated anywhere: refused.
+  for (std::size_t len : {m + 10, m + 36 + 50, bytes.size() / 2, bytes.size() - 20}) {
+    INFO("cut at " << len);
+    CHECK_THAT(error_of(bytes.substr(0, len)), Catch::Contains("byte"));
+  }
+  // The rebuild refuses a vertex whose record no walk gives: the first vertex's escape left out
+  // (it has no previous vertex to walk from). Exit 3 from the CLI, no output.
+  {
+    REQUIRE(c.mesh_escapes[0].vertex == 0);
+    auto e = c.mesh_escapes;
+    e.erase(e.begin());
+    write_file(t.path("bad.skin"), with(draco, {}, e));
+    ReconstructSettings rs;
+    rs.skin_path = t.path("bad.skin");
+    rs.control_path = t.path("control.ply");
+    rs.output_path = t.path("bad.ply");
+    CHECK_THROWS_WITH(reconstruct(rs), Catch::Contains("bad.skin") && Catch::Contains("vertex 0 maps on no control triangle"));
+    CHECK_FALSE(std::filesystem::exists(rs.output_path));
+    const RunResult x = run_dermis({"reconstruct", t.path("bad.skin"), "--control", t.path("control.ply"), "-o", t.path("bad.ply")});
+    CHECK(x.exit_code == 3);
+    CHECK_FALSE(std::filesystem::exists(rs.output_path));
   }
 }

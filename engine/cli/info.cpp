@@ -46,6 +46,8 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   cost_lines += total;
   if (h.record_encoding == kSkinEncodingGrid)
     cost_lines += "  (" + std::to_string(reader.escapes()) + " mapped records off the grid, stored as binary32)\n";
+  if (h.record_encoding == kSkinEncodingMesh)
+    cost_lines += "  (" + std::to_string(reader.escapes()) + " vertices whose record is not the decoder's walk's: their triangle or record stored)\n";
   *human = "dermis skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + ", " + std::to_string(reader.file_size()) +
            " bytes, all " + std::to_string(vchunks + tchunks + (holes.is_null() ? 0 : 1)) + " chunks verified\n" + hole_line + cost_lines + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
   return {{"schema", "dermis.info/1"}, {"file", path}, {"kind", "skin"}, {"bytes", reader.file_size()},
@@ -53,7 +55,7 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
           {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks}, {"holes", holes},
           {"sections", sections}, {"bytes_per_vertex", double(reader.file_size()) / nv},
-          {"escapes", h.record_encoding == kSkinEncodingGrid ? json(reader.escapes()) : json(nullptr)},
+          {"escapes", h.record_encoding == kSkinEncodingGrid || h.record_encoding == kSkinEncodingMesh ? json(reader.escapes()) : json(nullptr)},
           {"verified", true}, {"header", header_json(h)}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
 }
 

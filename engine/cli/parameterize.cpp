@@ -47,6 +47,10 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
                             ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}, {"records_off_grid", r.grid_escapes},
                                    {"max_error_bound", r.grid_max_error}, {"max_error_bound_rel", r.grid_max_error / diag},
                                    {"exact_rebuild_max", r.exact_rebuild_max}, {"uv_steps", h.grid.uv_steps}, {"d_step", h.grid.d_step}}
+                        : h.record_encoding == kSkinEncodingMesh
+                            ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}, {"encoding", "draco-mesh"},
+                                   {"escapes_triangle", r.mesh_escapes_triangle}, {"escapes_exact", r.mesh_escapes_exact}, {"links", r.mesh_links},
+                                   {"max_error_bound", r.grid_max_error}, {"max_error_bound_rel", r.grid_max_error / diag}}
                             : json(nullptr)},
           {"order", h.order == VertexOrder::kReordered ? "reordered" : "file"},
           {"reorder_compared_bytes", ps.reorder && r.reorder_file_bytes ? json{{"file", r.reorder_file_bytes}, {"codec", r.reorder_codec_bytes}} : json(nullptr)}, {"streamed", r.streamed},

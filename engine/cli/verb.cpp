@@ -193,9 +193,12 @@ json header_json(const SkinHeader& h) {
           {"record_encoding", h.record_encoding == kSkinEncodingFloat32  ? "float32-planes"
                               : h.record_encoding == kSkinEncodingLossless ? "lossless"
                               : h.record_encoding == kSkinEncodingGrid     ? "tolerance-grid"
+                              : h.record_encoding == kSkinEncodingMesh     ? "tolerance-draco-mesh"
                                                                            : "unknown"},
           {"tolerance", h.record_encoding == kSkinEncodingGrid
                             ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}, {"uv_steps", h.grid.uv_steps}, {"d_step", h.grid.d_step}}
+                        : h.record_encoding == kSkinEncodingMesh
+                            ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}}
                             : json(nullptr)},
           {"order", h.order == VertexOrder::kReordered ? "reordered" : "file"},
           {"subdivide_levels", h.params.subdivide_levels},

@@ -1,6 +1,8 @@
 // The capture: control, scan tiles through a TBB pipeline, the skin written as it maps.
 #include "engine/skin/parameterize.hpp"
 
+#include "engine/skin/mesh_records.hpp"
+
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -318,6 +320,10 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   Box3 scan_box;
   std::uint64_t triangles = 0, kept = 0, vertices_read = 0;
   double map_cpu = 0, write_s = 0;
+  // --tolerance --reorder along the exact direction: the scan's positions, for its Draco coding
+  // (one MESH chunk holds at most 2^21 vertices and triangles).
+  const bool try_mesh = s.reorder && s.tolerance > 0 && s.direction == Direction::kExact && nv <= (std::uint64_t(1) << 21);
+  std::vector<float> scan_xyz(try_mesh ? 3 * static_cast<std::size_t>(nv) : 0);
   const std::size_t tokens = 2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()) + 2;
   const int level = s.zstd_level;
   std::deque<std::unique_ptr<Tile>> ready;
@@ -362,6 +368,8 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
             if (tile.records[i].triangle != kNoTriangle) tile.rebuild_error = std::max(tile.rebuild_error, distance3(&back[3 * i], &tile.xyz[3 * i]));
         }
         store.put(tile.ids.data(), tile.records.data(), n);
+        if (try_mesh)
+          for (std::size_t i = 0; i < n; ++i) std::copy_n(tile.xyz.data() + 3 * i, 3, scan_xyz.data() + 3 * std::size_t(tile.ids[i]));
         for (std::size_t i = 0; i < n; ++i)
           if (tile.records[i].triangle == kNoTriangle) holes.add(tile.ids[i], tile.xyz.data() + 3 * i);
         tile.map_seconds = since(t0);
@@ -455,6 +463,53 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   std::atomic<std::uint64_t> grid_escapes{0}, encoded_escapes{0};
   std::mutex grid_mutex;
   double grid_error = 0;
+  if (try_mesh && !record_holes && file_triangles.size() <= 3 * (std::size_t(1) << 21)) {
+    // Every vertex must lie in a triangle for Draco to give it back.
+    std::vector<char> used(static_cast<std::size_t>(nv), 0);
+    for (VertexIndex v : file_triangles) used[v] = 1;
+    MeshSkinEncoding enc;
+    std::vector<std::uint32_t> order;
+    const float origin[3] = {scan_box.lo[0], scan_box.lo[1], scan_box.lo[2]};
+    if (!file_triangles.empty() && std::find(used.begin(), used.end(), 0) == used.end() &&
+        encode_mesh_skin(base, s.subdivide_levels, s.normals, s.alpha, scan_xyz, file_triangles, file_records, h.tolerance, origin, level,
+                         &enc, &order)) {
+      h.record_encoding = kSkinEncodingMesh;
+      h.minor = 1;
+      h.order = VertexOrder::kReordered;
+      h.chunk_vertices = static_cast<std::uint32_t>(nv);
+      h.scan_triangles = file_triangles.size() / 3;
+      h.mapped_vertices = rep.stats.mapped;
+      for (std::size_t i = 0; i < file_triangles.size(); i += 3)
+        kept += file_records[file_triangles[i]].triangle != kNoTriangle && file_records[file_triangles[i + 1]].triangle != kNoTriangle &&
+                file_records[file_triangles[i + 2]].triangle != kNoTriangle;
+      for (std::size_t i = 0; i < file_triangles.size(); i += 3) {
+        const VertexIndex x = file_triangles[i], y = file_triangles[i + 1], z = file_triangles[i + 2];
+        rep.scan_repeated_index_triangles += x == y || y == z || x == z;
+      }
+      h.kept_triangles = kept;
+      h.scan_diagonal = scan_box.diagonal();
+      rep.mesh_coded = true;
+      rep.mesh_escapes_triangle = enc.escapes_triangle;
+      rep.mesh_escapes_exact = enc.escapes_exact;
+      rep.mesh_links = enc.links;
+      rep.skin_vertex_of_scan = std::move(order);
+      rep.grid_escapes = enc.escapes_triangle + enc.escapes_exact;
+      rep.grid_max_error = enc.max_error;
+      rep.seconds_encode = since(t_enc);
+      const auto t_fin = Clock::now();
+      writer.write(enc.chunk);
+      writer.finish(h);
+      write_s += since(t_fin);
+      rep.skin_bytes = writer.bytes_written();
+      rep.seconds_stream = since(t);
+      rep.map_cpu_seconds = map_cpu;
+      rep.write_seconds = write_s;
+      rep.header = h;
+      rep.seconds_total = since(t_start);
+      return rep;
+    }
+  }
+  std::vector<float>().swap(scan_xyz);
   if (s.reorder) {
     // The codec's order is not always the smaller (a generated grid's own order beats it): both
     // are encoded (their bytes counted, not kept) and the smaller one written. With unmapped

@@ -96,6 +96,12 @@ struct ParameterizeReport {
   // With --reorder: the skin's bytes in the file's order and in the codec's (the smaller written).
   std::uint64_t reorder_file_bytes = 0, reorder_codec_bytes = 0;
   double grid_max_error = 0, exact_rebuild_max = 0;
+  // --tolerance --reorder, exact direction: the scan through Draco (skin 2.1, one MESH chunk);
+  // its vertices that the decoder's walk does not map (given their triangle, or their record),
+  // and the points Draco split off a vertex.
+  bool mesh_coded = false;
+  std::uint64_t mesh_escapes_triangle = 0, mesh_escapes_exact = 0, mesh_links = 0;
+  std::vector<std::uint32_t> skin_vertex_of_scan;  // mesh_coded: each scan vertex's number in the skin (and its rebuild)
 };
 
 // A thirty-second of the machine's physical memory (at least 64 MB).

@@ -20,6 +20,7 @@
 #include "formats/ply.hpp"
 #include "formats/skin.hpp"
 #include "engine/skin/hole_fill.hpp"
+#include "engine/skin/mesh_records.hpp"
 
 namespace dermis {
 
@@ -224,6 +225,56 @@ bool reconstruct_in_one_pass(const ReconstructSettings& s, const Control& contro
   return true;
 }
 
+// A skin coded through Draco (2.1): its one MESH chunk decoded, its records resolved on the
+// capture control it carries, rebuilt on this control. Unmapped vertices go with their
+// triangles, and a vertex left in no kept triangle goes too (thesis 4.4, first course).
+void reconstruct_mesh_skin(const ReconstructSettings& s, const TriangleMesh& base, const Control& control, ReconstructReport* rep) {
+  SkinReader skin = SkinReader::open(s.skin_path);
+  const SkinHeader& h = skin.header();
+  SkinChunk c;
+  if (!skin.next(&c) || c.type != SkinChunk::Type::kMesh) throw InputError(s.skin_path, "", "a skin coded through Draco without its MESH chunk");
+  SkinChunk end;
+  if (skin.next(&end)) throw InputError(s.skin_path, "", "a second chunk after the MESH chunk");
+  const Control capture = capture_control(c.capture_control_xyz, base, rep->subdivide_levels, h.params.normals, s.skin_path);
+  const std::vector<MappingRecord> records = MeshRecordResolver(capture, h.params.alpha).resolve(c, s.skin_path);
+  const auto t0 = Clock::now();
+  std::vector<float> xyz(3 * records.size());
+  reconstruct_all(control, records, rep->direction, xyz, rep->offset_factor);
+  rep->compute_seconds = since(t0);
+  const std::size_t n = records.size();
+  std::vector<char> kept(n, 0);
+  std::vector<VertexIndex> tris;
+  tris.reserve(c.triangles.size());
+  for (std::size_t i = 0; i < c.triangles.size(); i += 3) {
+    const VertexIndex* t = c.triangles.data() + i;
+    if (records[t[0]].triangle == kNoTriangle || records[t[1]].triangle == kNoTriangle || records[t[2]].triangle == kNoTriangle) continue;
+    kept[t[0]] = kept[t[1]] = kept[t[2]] = 1;
+    tris.insert(tris.end(), t, t + 3);
+  }
+  std::vector<VertexIndex> remap(n, kNoTriangle);
+  std::vector<float> out_xyz;
+  out_xyz.reserve(xyz.size());
+  VertexIndex next = 0;
+  std::uint64_t unreferenced = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!kept[i]) {
+      unreferenced += records[i].triangle != kNoTriangle;
+      continue;
+    }
+    remap[i] = next++;
+    out_xyz.insert(out_xyz.end(), xyz.begin() + 3 * i, xyz.begin() + 3 * i + 3);
+  }
+  for (VertexIndex& v : tris) v = remap[v];
+  MeshSink out(s.output_path, next, tris.size() / 3, std::string("dermis reconstruct, direction ") + to_string(rep->direction));
+  out.write_vertices(out_xyz.data(), next);
+  out.write_triangles(tris.data(), tris.size() / 3);
+  out.commit();
+  rep->output_vertices = next;
+  rep->output_triangles = tris.size() / 3;
+  rep->unreferenced_vertices = unreferenced;
+  rep->scan_vertices_in_no_triangle = 0;  // a MESH chunk holds only vertices of triangles
+}
+
 }  // namespace
 
 ReconstructReport reconstruct(const ReconstructSettings& s) {
@@ -257,6 +308,12 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
+  if (h.record_encoding == kSkinEncodingMesh) {
+    reconstruct_mesh_skin(s, base, control, &rep);
+    rep.seconds_stream = since(t);
+    rep.seconds_total = since(t_start);
+    return rep;
+  }
   const bool fill = s.unmapped == ReconstructSettings::Unmapped::kRbf && h.mapped_vertices != h.scan_vertices;
   if (!fill && reconstruct_in_one_pass(s, control, &rep)) {
     rep.seconds_stream = since(t);

@@ -1,0 +1,215 @@
+// Records of a skin coded through Draco: the capture control rebuilt from the chunk, walks.
+#include "engine/skin/mesh_records.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "formats/error.hpp"
+#include "formats/skin_mesh.hpp"
+
+namespace dermis {
+
+namespace {
+// The face list renumbered by first use, and the old vertex of each new one.
+TriangleMesh renumbered(const TriangleMesh& m, std::vector<VertexIndex>* old_of_new) {
+  std::vector<VertexIndex> label(m.vertex_count(), kNoTriangle);
+  TriangleMesh r;
+  r.triangles.resize(m.triangles.size());
+  old_of_new->clear();
+  for (std::size_t i = 0; i < m.triangles.size(); ++i) {
+    VertexIndex& l = label[m.triangles[i]];
+    if (l == kNoTriangle) {
+      l = static_cast<VertexIndex>(old_of_new->size());
+      old_of_new->push_back(m.triangles[i]);
+    }
+    r.triangles[i] = l;
+  }
+  return r;
+}
+}  // namespace
+
+std::vector<float> first_use_positions(const TriangleMesh& control) {
+  std::vector<VertexIndex> old;
+  renumbered(control, &old);
+  std::vector<float> xyz(3 * old.size());
+  for (std::size_t i = 0; i < old.size(); ++i)
+    for (int k = 0; k < 3; ++k) xyz[3 * i + k] = control.xyz[3 * std::size_t(old[i]) + k];
+  return xyz;
+}
+
+Control capture_control(Span<const float> xyz, const TriangleMesh& control, int levels, NormalWeighting weighting,
+                        const std::string& name) {
+  std::vector<VertexIndex> old;
+  TriangleMesh m = renumbered(control, &old);
+  if (3 * old.size() != xyz.size())
+    throw InputError(name, "", "the skin's capture control has " + std::to_string(xyz.size() / 3) + " vertices in its triangles; the control given has " +
+                                   std::to_string(old.size()));
+  m.xyz.assign(xyz.begin(), xyz.end());
+  return prepare_control(m, levels, weighting);
+}
+
+MeshRecordResolver::MeshRecordResolver(const Control& capture, double alpha)
+    : capture_(capture), tris_(mapping_triangles(capture)), across_(capture.mesh.triangles.size()), alpha_(alpha) {
+  triangle_neighbours(capture.mesh.triangles, across_);
+}
+
+namespace {
+// Each vertex's neighbours in the scan's triangles (CSR), for where its walk starts: the
+// triangle of its latest mapped neighbour before it, or else the previous mapped vertex's.
+struct WalkStarts {
+  std::vector<std::uint32_t> offset, nb;
+  WalkStarts(std::size_t n, Span<const VertexIndex> tris) : offset(n + 1, 0) {
+    for (VertexIndex v : tris) offset[v + 1] += 2;
+    for (std::size_t i = 0; i < n; ++i) offset[i + 1] += offset[i];
+    nb.resize(offset[n]);
+    std::vector<std::uint32_t> fill(offset.begin(), offset.end() - 1);
+    for (std::size_t i = 0; i + 2 < tris.size(); i += 3)
+      for (int k = 0; k < 3; ++k) {
+        const VertexIndex a = tris[i + k];
+        nb[fill[a]++] = tris[i + (k + 1) % 3];
+        nb[fill[a]++] = tris[i + (k + 2) % 3];
+      }
+  }
+  TriangleIndex start(std::uint32_t v, const std::vector<MappingRecord>& r, TriangleIndex prev) const {
+    std::uint32_t best = ~0u;
+    for (std::uint32_t j = offset[v]; j < offset[v + 1]; ++j) {
+      const std::uint32_t w = nb[j];
+      if (w < v && r[w].triangle != kNoTriangle && (best == ~0u || w > best)) best = w;
+    }
+    return best == ~0u ? prev : r[best].triangle;
+  }
+};
+}  // namespace
+
+static MappingRecord record_of(const Candidate& c) {
+  return {c.triangle, static_cast<float>(c.u), static_cast<float>(c.v), static_cast<float>(c.d)};
+}
+
+bool MeshRecordResolver::walk(const float* V, TriangleIndex start, MappingRecord* out) const {
+  Candidate c;
+  double score = 0;
+  if (start >= tris_.size() || !walk_to_point(tris_, across_, start, Vec3{V[0], V[1], V[2]}, kMeshWalkSteps, &c, &score) || score < alpha_)
+    return false;
+  *out = record_of(c);
+  return true;
+}
+
+bool MeshRecordResolver::map(const float* V, TriangleIndex t, MappingRecord* out) const {
+  Candidate c;
+  if (t >= tris_.size() || !map_point(tris_[t], t, Vec3{V[0], V[1], V[2]}, Direction::kExact, &c)) return false;
+  *out = record_of(c);
+  return true;
+}
+
+std::vector<MappingRecord> MeshRecordResolver::resolve(const SkinChunk& chunk, const std::string& name) const {
+  const std::size_t n = chunk.mesh_xyz.size() / 3;
+  std::vector<MappingRecord> r(n, MappingRecord{kNoTriangle, 0, 0, 0});
+  std::size_t e = 0;
+  TriangleIndex prev = kNoTriangle;
+  const WalkStarts starts(n, chunk.triangles);
+  for (std::size_t i = 0; i < n; ++i) {
+    const float* V = chunk.mesh_xyz.data() + 3 * i;
+    const MeshEscape* x = e < chunk.mesh_escapes.size() && chunk.mesh_escapes[e].vertex == i ? &chunk.mesh_escapes[e++] : nullptr;
+    bool ok = true;
+    if (x && x->kind == MeshEscape::kUnmapped) continue;
+    if (x && x->kind == MeshEscape::kExact)
+      r[i] = {x->triangle, x->u, x->v, x->d};
+    else if (x)
+      ok = map(V, x->triangle, &r[i]);
+    else
+      ok = walk(V, starts.start(static_cast<std::uint32_t>(i), r, prev), &r[i]);
+    if (!ok)
+      throw InputError(name, "", "vertex " + std::to_string(i) + (x ? " cannot be mapped on its escape's triangle " + std::to_string(x->triangle)
+                                                                   : " maps on no control triangle near the previous vertex's") +
+                                     " (a corrupted skin, or a build that maps differently)");
+    prev = r[i].triangle;
+  }
+  return r;
+}
+
+}  // namespace dermis
+
+namespace dermis {
+
+bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weighting, double alpha, Span<const float> xyz,
+                      Span<const VertexIndex> triangles, Span<const MappingRecord> records, double tolerance, const float origin[3],
+                      int zstd_level, MeshSkinEncoding* out, std::vector<std::uint32_t>* new_of_old) {
+  const std::size_t nv = xyz.size() / 3;
+  DracoRoundTrip rt;
+  const double step = 2 * tolerance / std::sqrt(3.0) * kMeshGridShare;
+  if (!draco_round_trip(xyz, triangles, step, origin, &rt)) return false;
+  const std::vector<float> control_xyz = first_use_positions(base);
+  const Control cap = capture_control(control_xyz, base, levels, weighting, "");
+  const MeshRecordResolver resolver(cap, alpha);
+  // The skin's vertices: the decoded points in order, a point of a vertex seen before a link.
+  const std::size_t np = rt.input_of_point.size();
+  std::vector<std::uint32_t> first_point(nv, ~0u), old_of_new;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> links;
+  old_of_new.reserve(nv);
+  std::vector<std::uint32_t> point_of_new;
+  point_of_new.reserve(nv);
+  for (std::uint32_t q = 0; q < np; ++q) {
+    const std::uint32_t o = rt.input_of_point[q];
+    if (first_point[o] != ~0u) {
+      links.push_back({q, first_point[o]});
+      continue;
+    }
+    first_point[o] = q;
+    old_of_new.push_back(o);
+    point_of_new.push_back(q);
+  }
+  if (old_of_new.size() != nv) return false;
+  std::vector<VertexIndex> faces(rt.faces.size());
+  {
+    std::vector<std::uint32_t> new_of_old_v(nv);
+    for (std::uint32_t k = 0; k < nv; ++k) new_of_old_v[old_of_new[k]] = k;
+    for (std::size_t i = 0; i < faces.size(); ++i) faces[i] = new_of_old_v[rt.input_of_point[rt.faces[i]]];
+  }
+  const WalkStarts starts(nv, faces);
+  std::vector<MappingRecord> done(nv, MappingRecord{kNoTriangle, 0, 0, 0});
+  std::vector<MeshEscape> escapes;
+  TriangleIndex prev = kNoTriangle;
+  const auto error_of = [&](const MappingRecord& r, std::uint32_t o) {
+    float back[3];
+    reconstruct_points(cap.mesh.xyz, cap.normals, cap.mesh.triangles, Span<const MappingRecord>(&r, 1), Direction::kExact, Span<float>(back, 3));
+    const double x = double(back[0]) - xyz[3 * o], y = double(back[1]) - xyz[3 * o + 1], z = double(back[2]) - xyz[3 * o + 2];
+    return std::sqrt(x * x + y * y + z * z);
+  };
+  for (std::uint32_t k = 0; k < nv; ++k) {
+    const std::uint32_t o = old_of_new[k];
+    const MappingRecord& want = records[o];
+    const float* V = rt.xyz.data() + 3 * std::size_t(point_of_new[k]);
+    if (want.triangle == kNoTriangle) {
+      escapes.push_back({k, MeshEscape::kUnmapped});
+      ++out->unmapped;
+      continue;
+    }
+    MappingRecord r;
+    double e = HUGE_VAL;
+    if (resolver.walk(V, starts.start(k, done, prev), &r) && std::fabs(r.d) <= 2 * std::fabs(want.d) + tolerance) e = error_of(r, o);
+    if (!(e <= tolerance)) {
+      MeshEscape x{k, MeshEscape::kTriangle, want.triangle};
+      if (resolver.map(V, want.triangle, &r)) e = error_of(r, o);
+      if (!(e <= tolerance)) {
+        x.kind = MeshEscape::kExact;
+        x.u = want.u, x.v = want.v, x.d = want.d;
+        r = want;
+        e = error_of(r, o);
+        ++out->escapes_exact;
+      } else {
+        ++out->escapes_triangle;
+      }
+      escapes.push_back(x);
+    }
+    out->max_error = std::max(out->max_error, e);
+    prev = r.triangle;
+    done[k] = r;
+  }
+  out->links = links.size();
+  new_of_old->assign(nv, 0);
+  for (std::uint32_t k = 0; k < nv; ++k) (*new_of_old)[old_of_new[k]] = k;
+  out->chunk = encode_mesh_chunk(nv, control_xyz, rt.bytes, links, escapes, zstd_level);
+  return true;
+}
+
+}  // namespace dermis

@@ -1,0 +1,68 @@
+// The records of a skin coded through Draco (skin 2.1, formats/skin_mesh.hpp): the chunk holds
+// the scan's vertices on the tolerance's grid and the control the scan was captured on; each
+// vertex is mapped onto that control (eq. 4.3, exact direction) by a walk from the previous
+// vertex's triangle, unless the chunk gives it an escape. The encoder runs the same code on the
+// same data, so the records it checked are the ones a decoder gets.
+#pragma once
+
+#include <vector>
+
+#include "engine/skin/control.hpp"
+#include "formats/skin.hpp"
+#include "kernels/mapping.hpp"
+
+namespace dermis {
+
+// The control a MESH chunk's vertices are mapped on: `xyz`, the capture control's positions in
+// order of first use in its face list, on the structure of `control` (a control of the skin's
+// fingerprint, in any numbering), subdivided `levels` times. InputError when the counts differ.
+Control capture_control(Span<const float> xyz, const TriangleMesh& control, int levels, NormalWeighting weighting,
+                        const std::string& name);
+// A control's positions in order of first use in its face list (what the chunk stores).
+std::vector<float> first_use_positions(const TriangleMesh& control);
+
+class MeshRecordResolver {
+ public:
+  MeshRecordResolver(const Control& capture, double alpha);
+  // V mapped by a walk from `start`: false when the walk finds no triangle whose barycentric
+  // coordinates all reach `alpha`.
+  bool walk(const float* V, TriangleIndex start, MappingRecord* out) const;
+  // V mapped on triangle t (an escape's): false when t cannot map it.
+  bool map(const float* V, TriangleIndex t, MappingRecord* out) const;
+  // Every record of a decoded MESH chunk, in its vertex order. InputError (naming `name`) when
+  // a vertex's walk or escape does not map it.
+  std::vector<MappingRecord> resolve(const SkinChunk& chunk, const std::string& name) const;
+  const Control& control() const { return capture_; }
+
+ private:
+  const Control& capture_;
+  std::vector<MappingTriangle> tris_;
+  std::vector<TriangleIndex> across_;
+  double alpha_;
+};
+
+constexpr int kMeshWalkSteps = 64;
+// The grid's corner error as a share of the tolerance; the rest is room for the float rounding
+// of the records (each checked; one that would pass the tolerance is an escape).
+constexpr double kMeshGridShare = 0.995;
+
+}  // namespace dermis
+
+namespace dermis {
+
+struct MeshSkinEncoding {
+  EncodedChunk chunk;
+  std::uint64_t escapes_triangle = 0, escapes_exact = 0, unmapped = 0, links = 0;
+  double max_error = 0;  // the largest distance of a vertex rebuilt on the capture control to the scan's
+};
+// A `--tolerance --reorder` skin's one MESH chunk: the scan (`xyz`, `triangles`, in the file's
+// numbering, with its capture `records`) through Draco on the grid whose corner error is kMeshGridShare x
+// `tolerance` (absolute) from `origin`, every record resolved as a decoder will and checked to
+// rebuild within `tolerance` on the capture control (`base` subdivided `levels` times with
+// `weighting`). False when Draco cannot code the mesh or give it back whole (the caller then
+// writes the grid's chunks). *new_of_old receives each file vertex's number in the skin's order.
+bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weighting, double alpha, Span<const float> xyz,
+                      Span<const VertexIndex> triangles, Span<const MappingRecord> records, double tolerance, const float origin[3],
+                      int zstd_level, MeshSkinEncoding* out, std::vector<std::uint32_t>* new_of_old);
+
+}  // namespace dermis
