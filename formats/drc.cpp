@@ -29,7 +29,7 @@ namespace {
 // of a bit (Draco's edgebreaker spends 1-2 bits per face, positions more).
 class DracoCounts {
  public:
-  DracoCounts(const std::string& path, std::string_view b) : path_(path), b_(b) {}
+  DracoCounts(const std::string& path, std::string_view b, std::uint64_t most = ~std::uint64_t(0)) : path_(path), b_(b), most_(most) {}
   void check() {
     if (b_.size() < 11 || b_.substr(0, 5) != "DRACO") return;  // the library says what is wrong
     const unsigned major = u8(), minor = (at_ = 6, u8());
@@ -101,6 +101,7 @@ class DracoCounts {
     }
   }
   void bound(std::uint64_t n, const char* what) {
+    if (n > most_) fail("Draco header declares " + std::to_string(n) + " " + what + ", more than the " + std::to_string(most_) + " expected");
     const std::uint64_t limit = 64 * std::uint64_t(b_.size()) + 4096;
     if (n > limit)
       fail("Draco header declares " + std::to_string(n) + " " + what + ", more than a " + std::to_string(b_.size()) +
@@ -110,11 +111,12 @@ class DracoCounts {
   std::string_view b_;
   std::size_t at_ = 5;
   unsigned version_ = 0;
+  std::uint64_t most_;
 };
 
 }  // namespace
 
-void check_draco_counts(const std::string& name, std::string_view bytes) { DracoCounts(name, bytes).check(); }
+void check_draco_counts(const std::string& name, std::string_view bytes, std::uint64_t most) { DracoCounts(name, bytes, most).check(); }
 
 TriangleMesh read_drc_bytes(const std::string& path, std::string_view bytes) {
   if (bytes.empty()) throw InputError(path, at_byte(0), "empty file");

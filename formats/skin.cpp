@@ -1024,7 +1024,7 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
   const std::vector<unsigned char>& db = raw[1];
   const std::string_view bytes(reinterpret_cast<const char*>(db.data()), db.size());
   try {
-    check_draco_counts(m.src.name(), bytes);
+    check_draco_counts(m.src.name(), bytes, std::max<std::uint64_t>(np, nt));
   } catch (const InputError& e) {
     m.fail(at, std::string("the chunk's Draco mesh: ") + e.what());
   }

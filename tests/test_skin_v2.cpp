@@ -436,6 +436,28 @@ TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums i
   ps.reorder = true;
   const ParameterizeReport pr = parameterize(ps);
   REQUIRE(pr.mesh_coded);
+  {
+    // A scan with a vertex in no triangle cannot go through Draco (it keeps only the vertices
+    // of faces): the skin falls back to the grid's chunks, in meshoptimizer's order or the
+    // file's, whichever is smaller (here the generated grid's own).
+    TriangleMesh lone = s;
+    lone.xyz.insert(lone.xyz.end(), {lone.xyz[0], lone.xyz[1], lone.xyz[2] + 0.01f});
+    write_ply(t.path("lone.ply"), lone);
+    ParameterizeSettings pl = ps;
+    pl.scan_path = t.path("lone.ply");
+    pl.output_path = t.path("lone.skin");
+    const ParameterizeReport p2 = parameterize(pl);
+    CHECK_FALSE(p2.mesh_coded);
+    CHECK(p2.header.record_encoding == kSkinEncodingGrid);
+    ReconstructSettings rs;
+    rs.skin_path = pl.output_path;
+    rs.control_path = ps.control_path;
+    rs.output_path = t.path("lone_back.ply");
+    const ReconstructReport rr = reconstruct(rs);
+    CHECK(rr.output_vertices == s.vertex_count());
+    CHECK(rr.output_triangles == s.triangle_count());
+    CHECK(compare_meshes(read_mesh(rs.output_path), s).hausdorff() <= 1e-4 * bounding_box(s.xyz).diagonal());
+  }
   const std::string bytes = read_file(ps.output_path);
   REQUIRE(error_of(bytes).empty());
   const auto chunks = chunk_offsets(bytes);

@@ -405,9 +405,18 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       tris.insert(tris.end(), batch.triangles.begin(), batch.triangles.end());
       throw_if_interrupted();
     }
-    std::vector<VertexIndex> optimized(tris.size());
-    meshopt_optimizeVertexCache(optimized.data(), tris.data(), tris.size(), static_cast<std::size_t>(nv));
     file_triangles.swap(tris);
+    file_records.resize(static_cast<std::size_t>(nv));
+    for (std::uint64_t first = 0; first < nv; first += tile_n) {
+      const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - first));
+      store.get(first, n, file_records.data() + first);
+    }
+    h.order = VertexOrder::kReordered;
+  }
+  // meshoptimizer's order (not needed when the scan goes through Draco, which finds its own).
+  const auto codec_order = [&] {
+    std::vector<VertexIndex> optimized(file_triangles.size());
+    meshopt_optimizeVertexCache(optimized.data(), file_triangles.data(), file_triangles.size(), static_cast<std::size_t>(nv));
     new_of_old.resize(static_cast<std::size_t>(nv));
     std::uint32_t used = static_cast<std::uint32_t>(meshopt_optimizeVertexFetchRemap(new_of_old.data(), optimized.data(), optimized.size(), static_cast<std::size_t>(nv)));
     for (std::uint32_t& v : new_of_old)
@@ -415,15 +424,11 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     for (VertexIndex& v : optimized) v = new_of_old[v];
     reordered_triangles.swap(optimized);
     reordered_records.resize(static_cast<std::size_t>(nv));
-    file_records.resize(static_cast<std::size_t>(nv));
-    for (std::uint64_t first = 0; first < nv; first += tile_n) {
-      const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - first));
-      store.get(first, n, file_records.data() + first);
-      for (std::size_t i = 0; i < n; ++i) reordered_records[new_of_old[first + i]] = file_records[first + i];
-    }
-    h.order = VertexOrder::kReordered;
+    for (std::size_t i = 0; i < static_cast<std::size_t>(nv); ++i) reordered_records[new_of_old[i]] = file_records[i];
     if (record_holes) holes.renumber(new_of_old);  // the codec's order then (below)
-  }
+  };
+  const bool mesh_possible = try_mesh && !record_holes && file_triangles.size() <= 3 * (std::size_t(1) << 21);
+  if (s.reorder && !mesh_possible) codec_order();
   std::vector<std::uint64_t> mapped((nv + 63) / 64, 0);  // one bit per vertex
   if (record_holes)
     holes.prepare(s.fill_radius * scan_box.diagonal(),
@@ -463,7 +468,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   std::atomic<std::uint64_t> grid_escapes{0}, encoded_escapes{0};
   std::mutex grid_mutex;
   double grid_error = 0;
-  if (try_mesh && !record_holes && file_triangles.size() <= 3 * (std::size_t(1) << 21)) {
+  if (mesh_possible) {
     // Every vertex must lie in a triangle for Draco to give it back.
     std::vector<char> used(static_cast<std::size_t>(nv), 0);
     for (VertexIndex v : file_triangles) used[v] = 1;
@@ -510,6 +515,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     }
   }
   std::vector<float>().swap(scan_xyz);
+  if (mesh_possible) codec_order();
   if (s.reorder) {
     // The codec's order is not always the smaller (a generated grid's own order beats it): both
     // are encoded (their bytes counted, not kept) and the smaller one written. With unmapped
