@@ -102,6 +102,18 @@ void resolve_parameterize_options(ParameterizeOptions* o) {
   ps.search = o->search == "grid" ? SearchMode::kGrid : o->search == "sweep" ? SearchMode::kSweep : SearchMode::kAuto;
 }
 
+// What a tolerance skin keeps to: the bound its records reached on the capture control.
+static std::string tolerance_line(const ParameterizeReport& r) {
+  const SkinHeader& h = r.header;
+  if (h.record_encoding != kSkinEncodingGrid && h.record_encoding != kSkinEncodingMesh) return "";
+  const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
+  std::string s = "; --tolerance " + format_number("%.3g", h.tolerance_relative) + ": every vertex rebuilt within " +
+                  format_number("%.3g", r.grid_max_error / diag) + " of the diagonal, ";
+  if (h.record_encoding == kSkinEncodingMesh)
+    return s + "the scan through Draco (" + std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle stored)";
+  return s + "records on a grid (" + std::to_string(r.grid_escapes) + " off it)";
+}
+
 std::string parameterize_summary(const ParameterizeReport& r) {
   const SkinHeader& h = r.header;
   const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
@@ -114,9 +126,10 @@ std::string parameterize_summary(const ParameterizeReport& r) {
                                          "(lower --fill-neighbours, or map them: --fallback nearest)\n"
                                    : std::string()) +
              how_mapped(r) +
-             "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal (" + to_string(h.params.direction) +
-             "); skin " + std::to_string(r.skin_bytes) + " bytes; " + format_number("%.3f", r.seconds_total) + " s on " +
-             std::to_string(thread_count()) + " threads\n";
+             "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal (the exact records, direction " +
+             to_string(h.params.direction) + ")" + tolerance_line(r) + "; skin " + std::to_string(r.skin_bytes) + " bytes (" +
+             format_number("%.2f", h.scan_vertices ? double(r.skin_bytes) / double(h.scan_vertices) : 0) + " per vertex); " +
+             format_number("%.3f", r.seconds_total) + " s on " + std::to_string(thread_count()) + " threads\n";
 }
 
 int parameterize_verdict(const ParameterizeReport& r, double min_coverage) {
