@@ -46,7 +46,8 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
           {"tolerance", h.record_encoding == kSkinEncodingGrid
                             ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}, {"records_off_grid", r.grid_escapes},
                                    {"max_error_bound", r.grid_max_error}, {"max_error_bound_rel", r.grid_max_error / diag},
-                                   {"exact_rebuild_max", r.exact_rebuild_max}, {"uv_steps", h.grid.uv_steps}, {"d_step", h.grid.d_step}}
+                                   {"exact_rebuild_max", r.exact_rebuild_max}, {"uv_steps", h.grid.uv_steps}, {"d_step", h.grid.d_step},
+                                   {"not_through_draco", r.mesh_fallback.empty() ? json(nullptr) : json(r.mesh_fallback)}}
                         : h.record_encoding == kSkinEncodingMesh
                             ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}, {"encoding", "draco-mesh"},
                                    {"escapes_triangle", r.mesh_escapes_triangle}, {"escapes_exact", r.mesh_escapes_exact}, {"links", r.mesh_links},
@@ -111,7 +112,8 @@ static std::string tolerance_line(const ParameterizeReport& r) {
                   format_number("%.3g", r.grid_max_error / diag) + " of the diagonal, ";
   if (h.record_encoding == kSkinEncodingMesh)
     return s + "the scan through Draco (" + std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle stored)";
-  return s + "records on a grid (" + std::to_string(r.grid_escapes) + " off it)";
+  return s + "records on a grid (" + std::to_string(r.grid_escapes) + " off it" +
+         (r.mesh_fallback.empty() ? std::string(")") : "; not through Draco: " + r.mesh_fallback + ")");
 }
 
 std::string parameterize_summary(const ParameterizeReport& r) {

@@ -131,13 +131,27 @@ std::vector<MappingRecord> MeshRecordResolver::resolve(const SkinChunk& chunk, c
 
 namespace dermis {
 
+static bool bound_alike(Span<const VertexIndex> tris, const MappingRecord& a, const MappingRecord& b, double tolerance) {
+  if (a.triangle == b.triangle) return true;
+  if (!(std::fabs(double(a.d) - double(b.d)) <= 0.02 * std::fabs(double(b.d)) + tolerance)) return false;
+  const VertexIndex* x = tris.data() + 3 * std::size_t(a.triangle);
+  const VertexIndex* y = tris.data() + 3 * std::size_t(b.triangle);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (x[i] == y[j]) return true;
+  return false;
+}
+
 bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weighting, double alpha, Span<const float> xyz,
                       Span<const VertexIndex> triangles, Span<const MappingRecord> records, double tolerance, const float origin[3],
                       int zstd_level, MeshSkinEncoding* out, std::vector<std::uint32_t>* new_of_old) {
   const std::size_t nv = xyz.size() / 3;
   DracoRoundTrip rt;
   const double step = 2 * tolerance / std::sqrt(3.0) * kMeshGridShare;
-  if (!draco_round_trip(xyz, triangles, step, origin, &rt)) return false;
+  if (!draco_round_trip(xyz, triangles, step, origin, &rt)) {
+    out->fallback = "Draco could not code the scan or give it back whole";
+    return false;
+  }
   const std::vector<float> control_xyz = first_use_positions(base);
   const Control cap = capture_control(control_xyz, base, levels, weighting, "");
   const MeshRecordResolver resolver(cap, alpha);
@@ -158,7 +172,10 @@ bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weig
     old_of_new.push_back(o);
     point_of_new.push_back(q);
   }
-  if (old_of_new.size() != nv) return false;
+  if (old_of_new.size() != nv) {
+    out->fallback = "Draco's decoding left out vertices";
+    return false;
+  }
   std::vector<VertexIndex> faces(rt.faces.size());
   {
     std::vector<std::uint32_t> new_of_old_v(nv);
@@ -186,7 +203,13 @@ bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weig
     }
     MappingRecord r;
     double e = HUGE_VAL;
-    if (resolver.walk(V, starts.start(k, done, prev), &r) && std::fabs(r.d) <= 2 * std::fabs(want.d) + tolerance) e = error_of(r, o);
+    // The walk's record stands for the capture's when it is on the same triangle, or on one
+    // sharing a corner with it at the same height (within 2 % of |d| and the tolerance; measured: 23 % of the
+    // ICT face's vertices, strongly edited, rebuild within 3.3e-4 of the diagonal of the
+    // capture's binding, against 4.6e-3 when any triangle within 2 |d| stood): on an
+    // edited control the two then move alike (the parallel triangles of neighbours meet along
+    // their shared edge), where a triangle further away or at another height would not.
+    if (resolver.walk(V, starts.start(k, done, prev), &r) && bound_alike(cap.mesh.triangles, r, want, tolerance)) e = error_of(r, o);
     if (!(e <= tolerance)) {
       MeshEscape x{k, MeshEscape::kTriangle, want.triangle};
       if (resolver.map(V, want.triangle, &r)) e = error_of(r, o);
@@ -204,6 +227,12 @@ bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weig
     out->max_error = std::max(out->max_error, e);
     prev = r.triangle;
     done[k] = r;
+  }
+  // A tolerance so fine that most records are stored anyway: the grid's chunks do better.
+  if (out->escapes_triangle + out->escapes_exact > nv / 10) {
+    out->fallback = "more than a tenth of the vertices (" + std::to_string(out->escapes_triangle + out->escapes_exact) +
+                    ") would store their triangle or record";
+    return false;
   }
   out->links = links.size();
   new_of_old->assign(nv, 0);

@@ -5,6 +5,7 @@
 // same data, so the records it checked are the ones a decoder gets.
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include "engine/skin/control.hpp"
@@ -54,13 +55,15 @@ struct MeshSkinEncoding {
   EncodedChunk chunk;
   std::uint64_t escapes_triangle = 0, escapes_exact = 0, unmapped = 0, links = 0;
   double max_error = 0;  // the largest distance of a vertex rebuilt on the capture control to the scan's
+  std::string fallback;  // why not, when encode_mesh_skin returns false
 };
 // A `--tolerance --reorder` skin's one MESH chunk: the scan (`xyz`, `triangles`, in the file's
 // numbering, with its capture `records`) through Draco on the grid whose corner error is kMeshGridShare x
 // `tolerance` (absolute) from `origin`, every record resolved as a decoder will and checked to
 // rebuild within `tolerance` on the capture control (`base` subdivided `levels` times with
 // `weighting`). False when Draco cannot code the mesh or give it back whole (the caller then
-// writes the grid's chunks). *new_of_old receives each file vertex's number in the skin's order.
+// writes the grid's chunks), or when more than a tenth of the vertices would be escapes (a
+// tolerance so fine that the grid does better). *new_of_old receives each file vertex's number in the skin's order.
 bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weighting, double alpha, Span<const float> xyz,
                       Span<const VertexIndex> triangles, Span<const MappingRecord> records, double tolerance, const float origin[3],
                       int zstd_level, MeshSkinEncoding* out, std::vector<std::uint32_t>* new_of_old);

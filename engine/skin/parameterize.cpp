@@ -428,6 +428,10 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     if (record_holes) holes.renumber(new_of_old);  // the codec's order then (below)
   };
   const bool mesh_possible = try_mesh && !record_holes && file_triangles.size() <= 3 * (std::size_t(1) << 21);
+  if (s.reorder && s.tolerance > 0 && !mesh_possible)
+    rep.mesh_fallback = s.direction != Direction::kExact ? "--direction thesis (the walks map along the exact direction)"
+                        : record_holes                   ? "unmapped vertices recorded for --unmapped rbf (a HOLE table)"
+                                                         : "more than 2^21 vertices or triangles (one MESH chunk holds at most 2^21)";
   if (s.reorder && !mesh_possible) codec_order();
   std::vector<std::uint64_t> mapped((nv + 63) / 64, 0);  // one bit per vertex
   if (record_holes)
@@ -475,7 +479,10 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     MeshSkinEncoding enc;
     std::vector<std::uint32_t> order;
     const float origin[3] = {scan_box.lo[0], scan_box.lo[1], scan_box.lo[2]};
-    if (!file_triangles.empty() && std::find(used.begin(), used.end(), 0) == used.end() &&
+    const std::size_t lone = static_cast<std::size_t>(std::count(used.begin(), used.end(), 0));
+    if (file_triangles.empty()) rep.mesh_fallback = "the scan has no triangles";
+    else if (lone) rep.mesh_fallback = std::to_string(lone) + " vertices in no triangle (Draco keeps only the vertices of faces)";
+    if (rep.mesh_fallback.empty() &&
         encode_mesh_skin(base, s.subdivide_levels, s.normals, s.alpha, scan_xyz, file_triangles, file_records, h.tolerance, origin, level,
                          &enc, &order)) {
       h.record_encoding = kSkinEncodingMesh;
@@ -513,6 +520,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       rep.seconds_total = since(t_start);
       return rep;
     }
+    if (rep.mesh_fallback.empty()) rep.mesh_fallback = enc.fallback;
   }
   std::vector<float>().swap(scan_xyz);
   if (mesh_possible) codec_order();

@@ -100,6 +100,7 @@ struct ParameterizeReport {
   // its vertices that the decoder's walk does not map (given their triangle, or their record),
   // and the points Draco split off a vertex.
   bool mesh_coded = false;
+  std::string mesh_fallback;  // --tolerance --reorder not through Draco: why
   std::uint64_t mesh_escapes_triangle = 0, mesh_escapes_exact = 0, mesh_links = 0;
   std::vector<std::uint32_t> skin_vertex_of_scan;  // mesh_coded: each scan vertex's number in the skin (and its rebuild)
 };

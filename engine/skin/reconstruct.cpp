@@ -235,7 +235,7 @@ void reconstruct_mesh_skin(const ReconstructSettings& s, const TriangleMesh& bas
   if (!skin.next(&c) || c.type != SkinChunk::Type::kMesh) throw InputError(s.skin_path, "", "a skin coded through Draco without its MESH chunk");
   SkinChunk end;
   if (skin.next(&end)) throw InputError(s.skin_path, "", "a second chunk after the MESH chunk");
-  const Control capture = capture_control(c.capture_control_xyz, base, rep->subdivide_levels, h.params.normals, s.skin_path);
+  const Control capture = capture_control(c.capture_control_xyz, base, static_cast<int>(h.params.subdivide_levels), h.params.normals, s.skin_path);
   const std::vector<MappingRecord> records = MeshRecordResolver(capture, h.params.alpha).resolve(c, s.skin_path);
   const auto t0 = Clock::now();
   std::vector<float> xyz(3 * records.size());
