@@ -472,6 +472,19 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   std::atomic<std::uint64_t> grid_escapes{0}, encoded_escapes{0};
   std::mutex grid_mutex;
   double grid_error = 0;
+  // The header rewritten with the final counts, the file committed, the report completed.
+  const auto finish_skin = [&] {
+    const auto t_fin = Clock::now();
+    writer.finish(h);
+    write_s += since(t_fin);
+    rep.skin_bytes = writer.bytes_written();
+    rep.seconds_stream = since(t);
+    rep.map_cpu_seconds = map_cpu;
+    rep.write_seconds = write_s;
+    rep.header = h;
+    rep.seconds_total = since(t_start);
+    return rep;
+  };
   if (mesh_possible) {
     // Every vertex must lie in a triangle for Draco to give it back.
     std::vector<char> used(static_cast<std::size_t>(nv), 0);
@@ -491,11 +504,9 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       h.chunk_vertices = static_cast<std::uint32_t>(nv);
       h.scan_triangles = file_triangles.size() / 3;
       h.mapped_vertices = rep.stats.mapped;
-      for (std::size_t i = 0; i < file_triangles.size(); i += 3)
-        kept += file_records[file_triangles[i]].triangle != kNoTriangle && file_records[file_triangles[i + 1]].triangle != kNoTriangle &&
-                file_records[file_triangles[i + 2]].triangle != kNoTriangle;
       for (std::size_t i = 0; i < file_triangles.size(); i += 3) {
         const VertexIndex x = file_triangles[i], y = file_triangles[i + 1], z = file_triangles[i + 2];
+        kept += file_records[x].triangle != kNoTriangle && file_records[y].triangle != kNoTriangle && file_records[z].triangle != kNoTriangle;
         rep.scan_repeated_index_triangles += x == y || y == z || x == z;
       }
       h.kept_triangles = kept;
@@ -508,17 +519,10 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       rep.grid_escapes = enc.escapes_triangle + enc.escapes_exact;
       rep.grid_max_error = enc.max_error;
       rep.seconds_encode = since(t_enc);
-      const auto t_fin = Clock::now();
+      const auto t_write = Clock::now();
       writer.write(enc.chunk);
-      writer.finish(h);
-      write_s += since(t_fin);
-      rep.skin_bytes = writer.bytes_written();
-      rep.seconds_stream = since(t);
-      rep.map_cpu_seconds = map_cpu;
-      rep.write_seconds = write_s;
-      rep.header = h;
-      rep.seconds_total = since(t_start);
-      return rep;
+      write_s += since(t_write);
+      return finish_skin();
     }
     if (rep.mesh_fallback.empty()) rep.mesh_fallback = enc.fallback;
   }
@@ -676,16 +680,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   h.mapped_vertices = rep.stats.mapped;
   h.kept_triangles = kept;
   h.scan_diagonal = scan_box.diagonal();
-  const auto t_fin = Clock::now();
-  writer.finish(h);
-  write_s += since(t_fin);
-  rep.skin_bytes = writer.bytes_written();
-  rep.seconds_stream = since(t);
-  rep.map_cpu_seconds = map_cpu;
-  rep.write_seconds = write_s;
-  rep.header = h;
-  rep.seconds_total = since(t_start);
-  return rep;
+  return finish_skin();
 }
 
 }  // namespace dermis
