@@ -2,6 +2,7 @@
 #include "engine/face/refine.hpp"
 
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 #include <memory>
@@ -282,13 +283,60 @@ std::size_t to_closest_past_border(const TriangleMesh& pre, const Topology& topo
   return n;
 }
 
-// Vertices placed by following their neighbours that the scan lies behind or before (its
-// closest point within `limit` and within 45 degrees of the model's normal there: across a
-// concave corner, under the chin, the extension spans a web the rays cannot reach), go to that
-// closest point, unless the move folds a triangle pair (then they stay). Vertices beside a hole
-// (an eye, the mouth) see its rim sideways and stay. Returns the number moved.
+// The edges of the scan's outer border (its boundary loop with the most edges; the others are
+// holes: eyes, mouth), as a mask per triangle: bit i for its edge (i, i+1).
+std::vector<unsigned char> outer_border_mask(const TriangleMesh& scan) {
+  const EdgeTable e = build_edge_table(scan.triangles, tbb_for);
+  std::vector<std::uint32_t> parent(scan.vertex_count());
+  for (std::size_t v = 0; v < parent.size(); ++v) parent[v] = static_cast<std::uint32_t>(v);
+  const auto root = [&](std::uint32_t v) {
+    while (parent[v] != v) v = parent[v] = parent[parent[v]];
+    return v;
+  };
+  for (std::size_t k = 0; k < e.keys.size(); ++k)
+    if (e.faces[k] == 1) {
+      const std::uint32_t a = root(e.low(k)), b = root(e.high(k));
+      if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    }
+  std::map<std::uint32_t, std::size_t> edges_of;
+  for (std::size_t k = 0; k < e.keys.size(); ++k)
+    if (e.faces[k] == 1) ++edges_of[root(e.low(k))];
+  std::vector<unsigned char> mask(scan.triangle_count(), 0);
+  if (edges_of.empty()) return mask;
+  std::uint32_t outer = edges_of.begin()->first;
+  for (const auto& [r, n] : edges_of)
+    if (n > edges_of[outer]) outer = r;
+  for (std::size_t k = 0; k < e.keys.size(); ++k)
+    if (e.faces[k] == 1 && root(e.low(k)) == outer) mask[e.corners[2 * k] / 3] |= static_cast<unsigned char>(1u << (e.corners[2 * k] % 3));
+  return mask;
+}
+
+// Whether c (a closest point on scan triangle t) lies on one of t's outer border edges.
+bool on_outer_border(const TriangleMesh& scan, const std::vector<unsigned char>& mask, TriangleIndex t, const Vec3& c) {
+  if (t >= mask.size() || !mask[t]) return false;
+  for (int i = 0; i < 3; ++i) {
+    if (!(mask[t] >> i & 1)) continue;
+    const Vec3 a = load3(scan.xyz.data(), scan.triangles[3 * std::size_t(t) + i]);
+    const Vec3 b = load3(scan.xyz.data(), scan.triangles[3 * std::size_t(t) + (i + 1) % 3]);
+    const Vec3 ab = b - a;
+    const double L2 = dot(ab, ab);
+    if (L2 == 0) continue;
+    const double f = std::clamp(dot(c - a, ab) / L2, 0.0, 1.0);
+    if (norm(c - (a + ab * f)) <= 1e-6 * std::sqrt(L2)) return true;
+  }
+  return false;
+}
+
+// Vertices placed by following their neighbours go to their closest scan point when the scan
+// lies behind or before them (that point within `limit` and within 45 degrees of the model's
+// normal there: across a concave corner, under the chin, the extension spans a web the rays
+// cannot reach), or when that point is on the scan's outer border (`outer`, outer_border_mask),
+// within twice `limit` (the level reaches past the scan's edge, behind an ear). A move that folds
+// a triangle pair is shortened instead (halved down to a sixteenth, then taken back). Vertices beside a
+// hole (an eye, the mouth) see its rim sideways and stay. Returns the number moved.
 std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const std::vector<unsigned char>& followed,
-                           const SurfaceQuery& query, double limit, TriangleMesh* out) {
+                           const TriangleMesh& scan, const std::vector<unsigned char>& outer, const SurfaceQuery& query, double limit,
+                           TriangleMesh* out) {
   const std::size_t nv = pre.vertex_count();
   std::vector<float> normals(out->xyz.size());
   vertex_normals(out->xyz, pre.triangles, NormalWeighting::kEqual, normals, tbb_for);
@@ -299,9 +347,11 @@ std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const 
       if (!followed[i]) continue;
       const Vec3 v = load3(out->xyz.data(), i), n = normalized(load3(normals.data(), i));
       Vec3 c;
-      const double d = query.distance_within(v, limit, &c);
-      if (!(d <= limit) || d == 0) continue;
-      if (std::fabs(dot((c - v) * (1.0 / d), n)) < std::sqrt(0.5)) continue;
+      TriangleIndex t = kNoTriangle;
+      const double d = query.distance_within(v, 2 * limit, &c, &t);
+      if (!(d <= 2 * limit) || d == 0) continue;
+      if (std::fabs(dot((c - v) * (1.0 / d), n)) < std::sqrt(0.5) && !on_outer_border(scan, outer, t, c)) continue;
+      if (d > limit && !on_outer_border(scan, outer, t, c)) continue;
       target[i] = c;
       go[i] = 1;
     }
@@ -309,17 +359,24 @@ std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const 
   const Buffer<float> before = out->xyz;
   for (std::size_t i = 0; i < nv; ++i)
     if (go[i]) store3(out->xyz.data() + 3 * i, target[i]);
-  // Moves that fold a pair are taken back, a few times over (taking one back can fold another).
+  // A move that folds a pair is halved, down to a sixteenth, then taken back, over up to ten
+  // passes (shortening one can fold another): a vertex the scan's border lies far from comes as
+  // close to it as its neighbours allow.
   const std::vector<Vec3> before_n = face_normals(before, pre.triangles);
-  for (int pass = 0; pass < 4; ++pass) {
+  std::vector<float> share(nv, 1.0f);
+  std::vector<unsigned> seen(nv, 0);
+  for (unsigned pass = 1; pass <= 10; ++pass) {
     std::size_t back = 0;
     for (std::uint32_t e : folded_edges(topo, face_normals(out->xyz, pre.triangles), &before_n))
       for (std::size_t f : {std::size_t(topo.edges.corners[2 * e] / 3), std::size_t(topo.edges.corners[2 * e + 1] / 3)})
         for (int c = 0; c < 3; ++c) {
           const VertexIndex v = pre.triangles[3 * f + c];
-          if (!go[v]) continue;
-          go[v] = 0;
-          for (int k = 0; k < 3; ++k) out->xyz[3 * v + k] = before[3 * v + k];
+          if (!go[v] || seen[v] == pass) continue;
+          seen[v] = pass;
+          share[v] = share[v] > 0.1f ? 0.5f * share[v] : 0.0f;
+          if (share[v] == 0 || pass == 10) go[v] = 0;
+          const Vec3 p = load3(before.data(), v);
+          store3(out->xyz.data() + 3 * std::size_t(v), go[v] ? p + (target[v] - p) * double(share[v]) : p);
           ++back;
         }
     if (back == 0) break;
@@ -444,8 +501,8 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
     rep.followed = follow_neighbours(pre, topo, follow, &out, limit * 1e-2, 30, &rep.turned, &rep.extension_sweeps);
     std::vector<unsigned char> followed(nv, 0);
     for (std::size_t i = 0; i < nv; ++i) followed[i] = follow[i] != 0;
-    rep.settled = settle_on_scan(pre, topo, followed, query, limit, &out);
-    rep.untangled = untangle(pre, topo, &out, 40, 2, &rep.folds_left);
+    rep.settled = settle_on_scan(pre, topo, followed, scan, outer_border_mask(scan), query, limit, &out);
+    rep.untangled = untangle(pre, topo, &out, 40, 8, &rep.folds_left);
   }
   for (std::size_t i = 0; i < nv; ++i) rep.grazing += grazing[i];
   rep.vertices = nv;
