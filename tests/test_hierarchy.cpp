@@ -173,7 +173,9 @@ TEST_CASE("hierarchy: a real scan with 7 landmarks gets every level, the nose ax
   for (const char* lv : {"low", "medium", "high"}) {
     INFO(lv);
     CHECK(m["refine"][lv]["nose_region"].get<int>() > 0);
-    CHECK(m["refine"][lv]["moved"].get<double>() > 0.95 * m["levels"][lv]["vertices"].get<double>());
+    // Put on the scan by their rays and kept there (94.8 % at low; the corners of triangles the
+    // rays turned over follow their neighbours instead and count as turned).
+    CHECK(m["refine"][lv]["moved"].get<double>() > 0.93 * m["levels"][lv]["vertices"].get<double>());
     CHECK(m["distances"][lv]["level_to_scan_max_rel"].get<double>() < 0.05);
   }
 }
@@ -189,12 +191,11 @@ TEST_CASE("hierarchy with 3D skins on ICT faces: every skin covers 99.5 % and re
     m[k] = run_full_hierarchy(shared_scan(people[k]), shared_landmarks(people[k]), out_dir);
     CHECK(m[k]["recomposition_exact"] == true);
     check_skins_rebuild_scan(m[k], shared_scan(people[k]), out_dir);
-    // Measured on these two: level to scan at most 0.70 % RMS and 5.5 % max (the web under the
-    // chin at low; 4.3-4.7 % at medium and high, since followed vertices past the scan's outer
-    // border settle on it), no fold at any level, the scan 0.66-0.70 % from the high level
-    // (0.58-0.63 % with the flat rings, whose levels lay 3.1 % / 29 % from the scan with 900 folds
-    // at high: the ears are what the rays reach less).
-    check_level_quality(m[k], 0.0085, 0.058, 0, 0.0075);
+    // Measured on these two: level to scan at most 0.43 % RMS and 5.05 % max (the web under the
+    // chin at low; 4.2-4.7 % at medium and high), no fold at any level, the scan 0.66-0.68 % from
+    // the high level (0.58-0.63 % with the flat rings, whose levels lay 3.1 % / 29 % from the scan
+    // with 900 folds at high: the ears are what the rays reach less).
+    check_level_quality(m[k], 0.006, 0.053, 0, 0.0075);
     // Scan to level: each level lies closer to the scan than the one below it.
     CHECK(m[k]["distances"]["medium"]["scan_to_level_rms_rel"].get<double>() < m[k]["distances"]["low"]["scan_to_level_rms_rel"].get<double>());
     CHECK(m[k]["distances"]["high"]["scan_to_level_rms_rel"].get<double>() < m[k]["distances"]["medium"]["scan_to_level_rms_rel"].get<double>());
@@ -237,8 +238,8 @@ TEST_CASE("hierarchy with 3D skins on facefuns composites, landmarks derived by 
     CHECK(m[k]["recomposition_exact"] == true);
     CHECK(m[k]["files"]["feature_points"]["given"].size() == 68);
     check_skins_rebuild_scan(m[k], shared_scan(people[k]), out_dir);
-    // Measured on these two: level to scan 0.18-0.24 % RMS and 3.7-4.0 % max (at low), no fold,
-    // the scan 0.09-0.10 % from the high level (0.37-0.51 % with the flat rings).
+    // Measured on these two: level to scan 0.17-0.22 % RMS and 3.7-4.0 % max (at low), no fold,
+    // the scan 0.09-0.13 % from the high level (0.37-0.51 % with the flat rings).
     check_level_quality(m[k], 0.003, 0.042, 0, 0.002);
   }
   for (const char* lv : {"feature_based", "low", "medium", "high"}) CHECK(m[0]["levels"][lv] == m[1]["levels"][lv]);

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -1131,6 +1132,31 @@ TEST_CASE("new user: -o naming a folder exits 4 at once - a wrong extension exit
   CHECK(r.exit_code == 2);
   CHECK(contains(r.err, ".skin"));
   CHECK(fs::file_size(copy) == fs::file_size(kSmallScan));
+}
+
+TEST_CASE("new user: a folder output named like a file (hierarchy -o x.ply) exits 2, a file in its place exits 4, nothing written",
+          "[newuser][formats]") {
+  TempDir t;
+  RunResult r = run_dermis({"capture", kSmallScan, "-o", t.path("x.ply")});
+  CHECK(r.exit_code == 2);
+  CHECK(contains(r.err, "the output is a folder"));
+  CHECK(contains(r.err, ".ply"));
+  CHECK(!fs::exists(t.path("x.ply")));
+  r = run_dermis({"hierarchy", kSmallScan, "--generic", generic_mesh(), "--features", generic_features(), "-o", t.path("h.skin")});
+  CHECK(r.exit_code == 2);
+  CHECK(contains(r.err, "the output is a folder"));
+  CHECK(!fs::exists(t.path("h.skin")));
+  r = run_dermis({"average", t.path("a"), t.path("b"), "-o", t.path("c.json")});
+  CHECK(r.exit_code == 2);
+  CHECK(!fs::exists(t.path("c.json")));
+  {
+    std::ofstream f(t.path("taken"));
+    f << "x";
+  }
+  r = run_dermis({"capture", kSmallScan, "-o", t.path("taken")});
+  CHECK(r.exit_code == 4);
+  CHECK(contains(r.err, "a file has that name"));
+  CHECK(fs::file_size(t.path("taken")) == 1);
 }
 
 TEST_CASE("new user: preview --range auto of an exact rebuild scales to at least 1e-9 of the diagonal", "[newuser][preview]") {

@@ -368,7 +368,8 @@ std::string without_extension(const std::string& rel) {
 }
 
 // Folder names: the file's stem; where stems collide, the path inside the argument with '_' for
-// '/'; where those collide too, the extension kept; then a counter.
+// '/'; where those collide too, the extension kept after a '_' (a folder named like a file,
+// face.obj, is refused by the item verbs); then a counter.
 void assign_names(std::vector<Item>* items) {
   std::map<std::string, int> stems;
   for (const Item& it : *items) stems[sanitize(fs::path(it.name).stem().string())]++;
@@ -379,7 +380,11 @@ void assign_names(std::vector<Item>* items) {
       std::string rel = without_extension(it.name);
       std::replace(rel.begin(), rel.end(), '/', '_');
       name = sanitize(rel);
-      if (taken.count(name)) name = sanitize(rel + extension_of(it.name));
+      if (taken.count(name)) {
+        std::string e = extension_of(it.name);
+        if (!e.empty() && e[0] == '.') e[0] = '_';
+        name = sanitize(rel + e);
+      }
     }
     const std::string base = name;
     for (int k = 2; taken.count(name); ++k) name = base + "-" + std::to_string(k);

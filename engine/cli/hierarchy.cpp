@@ -45,7 +45,7 @@ Run attach_hierarchy(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     HierarchySettings& hs = o->hs;
-    check_output(hs.out_dir, {hs.scan_path, hs.landmarks_path, hs.generic_path, hs.features_path});
+    check_folder_output(hs.out_dir, {hs.scan_path, hs.landmarks_path, hs.generic_path, hs.features_path});
     TriangleMesh scan;
     if (!o->input_name.empty()) {
       scan = read_scan_input(hs.scan_path, o->input_name);

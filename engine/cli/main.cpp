@@ -51,6 +51,21 @@ const Verb kVerbs[] = {
     {"generate", "Write a procedural scan-like surface (for demos and derived benchmarks)", attach_generate},
 };
 
+// CLI11's help, without the {false} it prints after a flag that sets false (--keep-missed): the
+// description says what the flag does.
+class HelpFormatter : public CLI::Formatter {
+ public:
+  std::string make_option_name(const CLI::Option* opt, bool is_positional) const override {
+    std::string name = CLI::Formatter::make_option_name(opt, is_positional);
+    for (std::size_t open; (open = name.find('{')) != std::string::npos;) {
+      const std::size_t close = name.find('}', open);
+      if (close == std::string::npos) break;
+      name.erase(open, close - open + 1);
+    }
+    return name;
+  }
+};
+
 int fail(int code, const std::string& message) {
   std::cerr << "dermis: error: " << message << "\n";
   return code;
@@ -70,8 +85,9 @@ int main(int argc, char** argv) {
   install_interrupt_handlers();
   pthread_sigmask(SIG_UNBLOCK, &stop_signals, nullptr);
   CLI::App app{"dermis: 3D-skin capture and reconstruction of high-resolution scans (Soon 2006)"};
+  app.formatter(std::make_shared<HelpFormatter>());
   app.require_subcommand(1);
-  app.set_version_flag("--version", "dermis 0.1.0 (skin format 1.0)");
+  app.set_version_flag("--version", "dermis 0.1.0 (writes skin formats 2.0 and 2.1; reads 1.0-2.1)");
   Common common;
   std::map<const CLI::App*, Run> runs;
   for (const Verb& v : kVerbs) {

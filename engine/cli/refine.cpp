@@ -38,7 +38,7 @@ Run attach_refine(CLI::App* app, Common& common) {
               {"center", {r.center.x, r.center.y, r.center.z}}, {"max_move", r.max_move},
               {"followed_vertices", r.followed}, {"turned_triangle_corners", r.turned}, {"follow", rf.follow},
               {"grazing_to_closest", r.grazing}, {"past_border_to_closest", r.past_border}, {"settled_vertices", r.settled},
-              {"untangled_vertices", r.untangled}, {"folds_left", r.folds_left},
+              {"untangled_vertices", r.untangled}, {"settled_after_untangling", r.settled_after_untangling}, {"folds_left", r.folds_left},
               {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
     emit(common, j, "refined: " + std::to_string(r.moved) + " of " + std::to_string(r.vertices) + " vertices moved onto the scan, " +
                         std::to_string(r.missed) + " missed, " + std::to_string(r.over_threshold) + " over the threshold" +
@@ -48,7 +48,8 @@ Run attach_refine(CLI::App* app, Common& common) {
                                          " followed their neighbours (" + std::to_string(r.turned) +
                                          " of them corners of turned or folded triangles), " + std::to_string(r.settled) +
                                          " of those then put on the scan behind them; " + std::to_string(r.untangled) +
-                                         " smoothed to take folds out, " + std::to_string(r.folds_left) + " folds left"
+                                         " smoothed to take folds out (" + std::to_string(r.settled_after_untangling) +
+                                         " of them then put back toward the scan), " + std::to_string(r.folds_left) + " folds left"
                                    : std::string()) +
                         "\n");
     return 0;

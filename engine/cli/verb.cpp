@@ -150,6 +150,22 @@ void refuse_folder(const std::string& path) {
 }
 }  // namespace
 
+void check_folder_output(const std::string& out, std::initializer_list<std::string> inputs) {
+  namespace fs = std::filesystem;
+  std::string e = fs::path(out).lexically_normal().filename().extension().string();
+  for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  static const char* const kFileEndings[] = {".ply", ".obj", ".stl", ".drc", ".skin", ".detail", ".csv", ".pp", ".json",
+                                             ".png", ".jpg", ".html", ".txt", ".zip", ".tar", ".tgz", ".gz", ".zst"};
+  for (const char* f : kFileEndings)
+    if (e == f)
+      throw SettingsError("-o", out + ": the output is a folder (of meshes, skins and a manifest.json), and this name ends in " + e +
+                                    " like a file; name a folder");
+  std::error_code ec;
+  if (fs::exists(out, ec) && !fs::is_directory(out, ec))
+    throw WriteError("cannot write " + out + ": a file has that name (the output is a folder)");
+  check_output(out, inputs);
+}
+
 void check_mesh_verb_output(const std::string& out, std::initializer_list<std::string> inputs) {
   check_mesh_output(out);  // a wrong name is a settings error (exit 2) before anything else
   refuse_folder(out);

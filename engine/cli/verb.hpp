@@ -60,6 +60,11 @@ int thread_count();
 // the OUT.part-PID left beside it by a process that no longer runs (a SIGKILL, a power cut).
 void check_output(const std::string& out, std::initializer_list<std::string> inputs);
 
+// check_output, then the checks of a verb that writes a folder: a name ending like a file
+// (x.ply, x.skin, x.json...) is refused (SettingsError, exit 2: the user meant a file), and so is
+// a regular file of that name (WriteError, exit 4).
+void check_folder_output(const std::string& out, std::initializer_list<std::string> inputs);
+
 // check_output, then check_mesh_output: the checks of a verb that writes a mesh.
 void check_mesh_verb_output(const std::string& out, std::initializer_list<std::string> inputs);
 

@@ -187,7 +187,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
                             {"nose_region", rr.nose_region}, {"max_move", rr.max_move},
                             {"grazing_to_closest", rr.grazing}, {"past_border_to_closest", rr.past_border},
                             {"followed", rr.followed}, {"turned", rr.turned}, {"extension_sweeps", rr.extension_sweeps},
-                            {"settled", rr.settled}, {"untangled", rr.untangled}, {"folds_left", rr.folds_left}};
+                            {"settled", rr.settled}, {"untangled", rr.untangled}, {"settled_after_untangling", rr.settled_after_untangling}, {"folds_left", rr.folds_left}};
     files["preliminary_" + name] = mesh_entry("preliminary_" + name + ".ply", pre);
     files[name] = mesh_entry(name + ".ply", refined);
     return std::make_pair(pre, refined);

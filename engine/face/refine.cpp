@@ -41,6 +41,7 @@ double nearest_hit(RTCScene scene, const Vec3& o, const Vec3& dir, double tfar, 
 // its edges and its border, shared by the extension and the untangling.
 struct Topology {
   std::vector<std::uint32_t> start, nbr;
+  std::vector<std::uint32_t> faces;  // each vertex's triangles, from start[v] / 2 (one per corner)
   EdgeTable edges;
   std::vector<unsigned char> border;
   std::vector<std::uint32_t> along;  // a border vertex's two border neighbours (2 per vertex)
@@ -50,10 +51,12 @@ struct Topology {
     for (VertexIndex v : m.triangles) start[v + 1] += 2;
     for (std::size_t i = 0; i < nv; ++i) start[i + 1] += start[i];
     nbr.resize(start.back());
+    faces.resize(start.back() / 2);
     std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
     for (std::size_t f = 0; f < nt; ++f)
       for (int c = 0; c < 3; ++c) {
         const VertexIndex v = m.triangles[3 * f + c];
+        faces[fill[v] / 2] = static_cast<std::uint32_t>(f);
         nbr[fill[v]++] = m.triangles[3 * f + (c + 1) % 3];
         nbr[fill[v]++] = m.triangles[3 * f + (c + 2) % 3];
       }
@@ -105,6 +108,87 @@ std::vector<std::uint32_t> folded_edges(const Topology& topo, const std::vector<
   return out;
 }
 
+// The folded pairs of a model whose vertices move a few at a time: face normals and each edge's
+// fold kept up to date from the vertices moved (their triangles and those triangles' edges), so
+// that a round costs what it moves, not the whole model. folded() gives what folded_edges would.
+class FoldTracker {
+ public:
+  FoldTracker(const Topology& topo, const Buffer<VertexIndex>& t, const Buffer<float>& xyz, const std::vector<Vec3>* pre)
+      : topo_(topo), t_(t), pre_(pre), n_(face_normals(xyz, t)), stamp_(n_.size(), 0) {
+    for (std::uint32_t e : folded_edges(topo, n_, pre)) list_.push_back(e);
+    flag_.assign(topo.edges.keys.size(), 0);
+    for (std::uint32_t e : list_) flag_[e] = 1;
+    if (pre) {
+      turned_flag_.assign(n_.size(), 0);
+      for (std::size_t f = 0; f < n_.size(); ++f)
+        if (dot(n_[f], (*pre)[f]) < 0) {
+          turned_flag_[f] = 1;
+          turned_list_.push_back(static_cast<std::uint32_t>(f));
+        }
+    }
+  }
+  // The vertices in `moved` have new positions in xyz.
+  template <class Ids>
+  void moved(const Buffer<float>& xyz, const Ids& moved) {
+    ++round_;
+    std::vector<std::uint32_t> changed;
+    for (std::uint32_t v : moved)
+      for (std::uint32_t k = topo_.start[v] / 2; k < topo_.start[v + 1] / 2; ++k) {
+        const std::uint32_t f = topo_.faces[k];
+        if (stamp_[f] == round_) continue;
+        stamp_[f] = round_;
+        changed.push_back(f);
+        const Vec3 a = load3(xyz.data(), t_[3 * f]), b = load3(xyz.data(), t_[3 * f + 1]), c = load3(xyz.data(), t_[3 * f + 2]);
+        n_[f] = cross(b - a, c - a);
+        if (pre_) {
+          const unsigned char now = dot(n_[f], (*pre_)[f]) < 0;
+          if (now && !turned_flag_[f]) turned_list_.push_back(f);
+          turned_flag_[f] = now;
+        }
+      }
+    const EdgeTable& edges = topo_.edges;
+    for (std::uint32_t f : changed)
+      for (int c = 0; c < 3; ++c) {
+        const std::uint32_t e = edges.of_corner[3 * std::size_t(f) + c];
+        if (edges.faces[e] != 2) continue;
+        const std::size_t f0 = edges.corners[2 * e] / 3, f1 = edges.corners[2 * e + 1] / 3;
+        const unsigned char now = dot(n_[f0], n_[f1]) < 0 && (!pre_ || dot((*pre_)[f0], (*pre_)[f1]) > 0);
+        if (now && !flag_[e]) list_.push_back(e);
+        flag_[e] = now;
+      }
+  }
+  // The folded edges, ascending.
+  std::vector<std::uint32_t> folded() {
+    std::vector<std::uint32_t> out;
+    for (std::uint32_t e : list_)
+      if (flag_[e]) out.push_back(e);
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    list_ = out;
+    return out;
+  }
+  // The triangles facing against their `pre` selves, ascending (given `pre`).
+  std::vector<std::uint32_t> turned() {
+    std::vector<std::uint32_t> out;
+    for (std::uint32_t f : turned_list_)
+      if (turned_flag_[f]) out.push_back(f);
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    turned_list_ = out;
+    return out;
+  }
+
+ private:
+  const Topology& topo_;
+  const Buffer<VertexIndex>& t_;
+  const std::vector<Vec3>* pre_;
+  std::vector<Vec3> n_;
+  std::vector<unsigned> stamp_;
+  unsigned round_ = 0;
+  std::vector<unsigned char> flag_, turned_flag_;
+  std::vector<std::uint32_t> list_, turned_list_;
+};
+
 // Vertices whose ray missed the scan or went past the threshold, and vertices of triangles the
 // projection turned over (a refined triangle facing against its preliminary self: rays of
 // neighbouring vertices that crossed, at a nostril, a lip, an ear, the face's silhouette),
@@ -116,7 +200,7 @@ std::vector<std::uint32_t> folded_edges(const Topology& topo, const std::vector<
 // times. Returns the number of vertices so placed; `turned` counts those freed for a triangle.
 std::size_t follow_neighbours(const TriangleMesh& pre, const Topology& topo, std::vector<unsigned char>& state, TriangleMesh* out,
                               double tolerance, int rounds, std::size_t* turned, std::size_t* sweeps_total) {
-  const std::size_t nv = pre.vertex_count(), nt = pre.triangle_count();
+  const std::size_t nv = pre.vertex_count();
   const auto& t = pre.triangles;
   const auto& start = topo.start;
   const auto& nbr = topo.nbr;
@@ -127,9 +211,13 @@ std::size_t follow_neighbours(const TriangleMesh& pre, const Topology& topo, std
   *turned = 0;
   *sweeps_total = 0;
   std::size_t freed = 0;
+  std::unique_ptr<FoldTracker> tracker;
+  std::vector<std::uint32_t> free_ids;
   for (int round = 0; round <= rounds; ++round) {
     if (round > 0) {
-      const std::vector<Vec3> n = face_normals(out->xyz, t);
+      // The last round moved free_ids.
+      if (!tracker) tracker = std::make_unique<FoldTracker>(topo, t, out->xyz, &pre_n);
+      else tracker->moved(out->xyz, free_ids);
       std::size_t added = 0;
       const auto release = [&](std::size_t f) {
         for (int c = 0; c < 3; ++c) {
@@ -140,9 +228,8 @@ std::size_t follow_neighbours(const TriangleMesh& pre, const Topology& topo, std
           }
         }
       };
-      for (std::size_t f = 0; f < nt; ++f)
-        if (dot(n[f], pre_n[f]) < 0) release(f);
-      for (std::uint32_t e : folded_edges(topo, n, &pre_n)) {
+      for (std::uint32_t f : tracker->turned()) release(f);
+      for (std::uint32_t e : tracker->folded()) {
         const std::size_t f0 = topo.edges.corners[2 * e] / 3, f1 = topo.edges.corners[2 * e + 1] / 3;
         const std::size_t before = added;
         release(f0);
@@ -161,7 +248,7 @@ std::size_t follow_neighbours(const TriangleMesh& pre, const Topology& topo, std
       *turned += added;
       if (added == 0) break;
     }
-    std::vector<std::uint32_t> free_ids;
+    free_ids.clear();
     for (std::size_t i = 0; i < nv; ++i)
       if (state[i] != 0) free_ids.push_back(static_cast<std::uint32_t>(i));
     freed = free_ids.size();
@@ -197,14 +284,16 @@ std::size_t follow_neighbours(const TriangleMesh& pre, const Topology& topo, std
 // mean of their neighbours' positions, border vertices to the mean of their two border
 // neighbours' (so the border does not shrink away from the scan's), ten Gauss-Seidel sweeps a
 // round, until no fold is left or `rounds` rounds have run. Returns the number of vertices moved.
-std::size_t untangle(const TriangleMesh& pre, const Topology& topo, TriangleMesh* out, int rounds, int grow, std::size_t* folds_left) {
+std::size_t untangle(const TriangleMesh& pre, const Topology& topo, TriangleMesh* out, int rounds, int grow, std::size_t* folds_left,
+                     std::vector<unsigned char>* moved_out = nullptr) {
   const std::size_t nv = pre.vertex_count();
   const auto& t = pre.triangles;
   std::vector<unsigned char> moved(nv, 0);
   std::size_t total = 0;
   *folds_left = 0;
+  FoldTracker tracker(topo, t, out->xyz, nullptr);
   for (int round = 0; round <= rounds; ++round) {
-    const std::vector<std::uint32_t> folds = folded_edges(topo, face_normals(out->xyz, t), nullptr);
+    const std::vector<std::uint32_t> folds = tracker.folded();
     *folds_left = folds.size();
     if (folds.empty() || round == rounds) break;
     std::vector<std::uint32_t> set;
@@ -243,7 +332,9 @@ std::size_t untangle(const TriangleMesh& pre, const Topology& topo, TriangleMesh
         moved[v] = 1;
         ++total;
       }
+    tracker.moved(out->xyz, set);
   }
+  if (moved_out) *moved_out = std::move(moved);
   return total;
 }
 
@@ -336,7 +427,7 @@ bool on_outer_border(const TriangleMesh& scan, const std::vector<unsigned char>&
 // hole (an eye, the mouth) see its rim sideways and stay. Returns the number moved.
 std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const std::vector<unsigned char>& followed,
                            const TriangleMesh& scan, const std::vector<unsigned char>& outer, const SurfaceQuery& query, double limit,
-                           TriangleMesh* out) {
+                           double min_cosine, TriangleMesh* out) {
   const std::size_t nv = pre.vertex_count();
   std::vector<float> normals(out->xyz.size());
   vertex_normals(out->xyz, pre.triangles, NormalWeighting::kEqual, normals, tbb_for);
@@ -350,7 +441,7 @@ std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const 
       TriangleIndex t = kNoTriangle;
       const double d = query.distance_within(v, 2 * limit, &c, &t);
       if (!(d <= 2 * limit) || d == 0) continue;
-      if (std::fabs(dot((c - v) * (1.0 / d), n)) < std::sqrt(0.5) && !on_outer_border(scan, outer, t, c)) continue;
+      if (std::fabs(dot((c - v) * (1.0 / d), n)) < min_cosine && !on_outer_border(scan, outer, t, c)) continue;
       if (d > limit && !on_outer_border(scan, outer, t, c)) continue;
       target[i] = c;
       go[i] = 1;
@@ -365,21 +456,25 @@ std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const 
   const std::vector<Vec3> before_n = face_normals(before, pre.triangles);
   std::vector<float> share(nv, 1.0f);
   std::vector<unsigned> seen(nv, 0);
-  for (unsigned pass = 1; pass <= 10; ++pass) {
-    std::size_t back = 0;
-    for (std::uint32_t e : folded_edges(topo, face_normals(out->xyz, pre.triangles), &before_n))
+  // Past the tenth pass every move left in a folded pair is taken back, until none is (each pass
+  // takes at least one back, so this ends, with no pair folded that was not before).
+  FoldTracker tracker(topo, pre.triangles, out->xyz, &before_n);
+  for (unsigned pass = 1;; ++pass) {
+    std::vector<std::uint32_t> back;
+    for (std::uint32_t e : tracker.folded())
       for (std::size_t f : {std::size_t(topo.edges.corners[2 * e] / 3), std::size_t(topo.edges.corners[2 * e + 1] / 3)})
         for (int c = 0; c < 3; ++c) {
           const VertexIndex v = pre.triangles[3 * f + c];
           if (!go[v] || seen[v] == pass) continue;
           seen[v] = pass;
-          share[v] = share[v] > 0.1f ? 0.5f * share[v] : 0.0f;
-          if (share[v] == 0 || pass == 10) go[v] = 0;
+          share[v] = share[v] > 0.1f && pass < 10 ? 0.5f * share[v] : 0.0f;
+          if (share[v] == 0) go[v] = 0;
           const Vec3 p = load3(before.data(), v);
           store3(out->xyz.data() + 3 * std::size_t(v), go[v] ? p + (target[v] - p) * double(share[v]) : p);
-          ++back;
+          back.push_back(v);
         }
-    if (back == 0) break;
+    if (back.empty()) break;
+    tracker.moved(out->xyz, back);
   }
   std::size_t moved = 0;
   for (std::size_t i = 0; i < nv; ++i) moved += go[i];
@@ -501,13 +596,25 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
     rep.followed = follow_neighbours(pre, topo, follow, &out, limit * 1e-2, 30, &rep.turned, &rep.extension_sweeps);
     std::vector<unsigned char> followed(nv, 0);
     for (std::size_t i = 0; i < nv; ++i) followed[i] = follow[i] != 0;
-    rep.settled = settle_on_scan(pre, topo, followed, scan, outer_border_mask(scan), query, limit, &out);
-    rep.untangled = untangle(pre, topo, &out, 40, 8, &rep.folds_left);
+    const std::vector<unsigned char> outer = outer_border_mask(scan);
+    rep.settled = settle_on_scan(pre, topo, followed, scan, outer, query, limit, std::sqrt(0.5), &out);
+    // The smoothing spans webs across concave corners (under the chin): what it moved goes back
+    // toward the scan as far as no pair folds; then folds left are smoothed again, and put back
+    // again (twice at most).
+    for (int round = 0; round < 2; ++round) {
+      std::vector<unsigned char> smoothed;
+      const std::size_t n = untangle(pre, topo, &out, 40, 8, &rep.folds_left, &smoothed);
+      rep.untangled += n;
+      if (n == 0) break;
+      rep.settled_after_untangling += settle_on_scan(pre, topo, smoothed, scan, outer, query, 2 * limit, 0.5, &out);
+      rep.folds_left = folded_edges(topo, face_normals(out.xyz, pre.triangles), nullptr).size();
+      if (rep.folds_left == 0) break;
+    }
   }
   for (std::size_t i = 0; i < nv; ++i) rep.grazing += grazing[i];
   rep.vertices = nv;
   for (std::size_t i = 0; i < nv; ++i) {
-    rep.moved += state[i] == 0;
+    rep.moved += state[i] == 0 && follow[i] == 0;
     rep.missed += state[i] == 1;
     rep.over_threshold += state[i] == 2;
     rep.nose_region += in_nose[i];

@@ -45,6 +45,8 @@ struct RefineSettings {
 };
 
 struct RefineReport {
+  // moved: vertices whose ray put them on the scan and that stay there (not freed later as a
+  // corner of a triangle the projection turned over: those count in `turned`).
   std::size_t vertices = 0, moved = 0, missed = 0, over_threshold = 0, nose_region = 0;
   bool nose_axis = false;
   Vec3 center, nose_point;
@@ -56,6 +58,7 @@ struct RefineReport {
   std::size_t extension_sweeps = 0;  // Gauss-Seidel sweeps of the extension, all rounds
   std::size_t settled = 0;           // of the followed, those then put on the scan behind them
   std::size_t untangled = 0;         // vertices smoothed to take folds out
+  std::size_t settled_after_untangling = 0;  // of those, put back toward the scan without folding a pair
   std::size_t folds_left = 0;        // folds (neighbours' normals > 90 degrees apart) left after that
   double seconds = 0;
 };
