@@ -36,5 +36,5 @@ mkdir -p "$p"
 "$d" preview "$data/scans/ict_face_identity001.ply" "$out/ict001_with_ict000_skin.ply" "$data/scans/ict_face_identity000.ply" --view front --view iso -o "$p/transfer_ict001_ict000skin_ict000.png" --size 1800x1200
 "$d" preview "$out/ict000_exaggerated/scan_exaggerated.ply" --against "$data/scans/ict_face_identity000.ply" --compare --view front -o "$p/exaggerated_ict000.png" --size 1800x700
 "$d" preview "$out/ict000_detail_exaggerated/high_exaggerated.ply" --against "$out/ict000/high.ply" --compare --view front -o "$p/detail_exaggerated_ict000.png" --size 1800x700
-"$d" report "$out" -o "$out/report.html"   # every mesh of the folder: the three transfers
+"$d" report "$out" -o "$out/report.html" --images "$p/report"   # every mesh of the folder: the three transfers
 echo "outputs in $out (pictures in $p, report.html)"

@@ -533,6 +533,19 @@ TEST_CASE("new user: report on a folder lists a mesh it cannot read and shows ea
   CHECK(contains(html, "scan.skin"));
   INFO("coverage " << coverage);
   CHECK(contains(html, coverage));
+  // --images: each picture of the page also as a PNG file, in page order.
+  r = run_dermis({"report", dir, "-o", t.path("r2.html"), "--images", t.path("pictures"), "--json"});
+  CHECK(r.exit_code == 0);
+  const json rj = last_json(r);
+  REQUIRE(rj["images"].get<int>() > 0);
+  REQUIRE(rj["image_files"].size() == rj["images"].get<std::size_t>());
+  for (const auto& f : rj["image_files"]) {
+    const std::string bytes = read_file(f.get<std::string>());
+    CHECK(bytes.size() > 1000);
+    CHECK(bytes.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0);
+    CHECK(contains(read_file(t.path("r2.html")), "data:image/png;base64,"));
+  }
+  CHECK(fs::path(rj["image_files"][0].get<std::string>()).filename().string().compare(0, 3, "01_") == 0);
 }
 
 TEST_CASE("new user: preview --camera inside the mesh's bounding box exits 2 naming --camera", "[newuser][preview]") {

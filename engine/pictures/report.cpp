@@ -72,11 +72,15 @@ class Page {
   void h2(const std::string& t) { body_ += "<h2>" + esc(t) + "</h2>\n"; }
   void p(const std::string& t) { body_ += "<p>" + esc(t) + "</p>\n"; }
   void image(const Image& img, const std::string& alt) {
+    std::vector<std::uint8_t> png = encode_png(img);
     body_ += "<figure><img alt=\"" + esc(alt) + "\" width=\"" + std::to_string(img.width) + "\" height=\"" +
-             std::to_string(img.height) + "\" src=\"data:image/png;base64," + base64(encode_png(img)) + "\"><figcaption>" +
+             std::to_string(img.height) + "\" src=\"data:image/png;base64," + base64(png) + "\"><figcaption>" +
              esc(alt) + "</figcaption></figure>\n";
     ++images_;
+    if (keep_pngs_) pngs_.emplace_back(alt, std::move(png));
   }
+  void keep_pngs() { keep_pngs_ = true; }
+  const std::vector<std::pair<std::string, std::vector<std::uint8_t>>>& pngs() const { return pngs_; }
   void table(const std::vector<std::string>& head, const std::vector<std::vector<std::string>>& rows) {
     body_ += "<table><tr>";
     for (const auto& h : head) body_ += "<th>" + esc(h) + "</th>";
@@ -105,7 +109,22 @@ class Page {
  private:
   std::string body_;
   int images_ = 0;
+  bool keep_pngs_ = false;
+  std::vector<std::pair<std::string, std::vector<std::uint8_t>>> pngs_;
 };
+
+// A file name from a caption: letters and digits kept (lower case), runs of anything else one '_'.
+std::string slug(const std::string& caption) {
+  std::string r;
+  for (char c : caption) {
+    const unsigned char u = static_cast<unsigned char>(c);
+    if (std::isalnum(u)) r += static_cast<char>(std::tolower(u));
+    else if (!r.empty() && r.back() != '_') r += '_';
+    if (r.size() >= 80) break;
+  }
+  while (!r.empty() && r.back() == '_') r.pop_back();
+  return r.empty() ? "image" : r;
+}
 
 TriangleMesh load(const std::string& path) {
   TriangleMesh m = read_valid_mesh(path);
@@ -289,11 +308,12 @@ void folder_report(const std::string& folder, Page* page, ReportSummary* s) {
 }
 }  // namespace
 
-ReportSummary write_report(const std::string& folder, const std::string& output_html) {
+ReportSummary write_report(const std::string& folder, const std::string& output_html, const std::string& images_dir) {
   const auto t0 = Clock::now();
   if (!fs::is_directory(folder)) throw InputError(folder, "", "is not a folder");
   ReportSummary s;
   Page page;
+  if (!images_dir.empty()) page.keep_pngs();
   const fs::path manifest = fs::path(folder) / "manifest.json";
   std::string title;
   if (fs::exists(manifest)) {
@@ -312,6 +332,19 @@ ReportSummary write_report(const std::string& folder, const std::string& output_
     title = "dermis: " + folder;
   }
   s.images = page.images();
+  if (!images_dir.empty()) {
+    std::error_code ec;
+    fs::create_directories(images_dir, ec);
+    if (!fs::is_directory(images_dir)) throw WriteError("cannot create the images folder " + images_dir);
+    int k = 0;
+    for (const auto& [caption, png] : page.pngs()) {
+      char prefix[16];
+      std::snprintf(prefix, sizeof prefix, "%02d_", ++k);
+      const std::string path = (fs::path(images_dir) / (prefix + slug(caption) + ".png")).string();
+      write_file_atomic(path, std::string(png.begin(), png.end()));
+      s.image_files.push_back(path);
+    }
+  }
   write_file_atomic(output_html, page.html(title));
   s.seconds = since(t0);
   return s;

@@ -11,16 +11,20 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 namespace dermis {
 
 struct ReportSummary {
   std::string kind;  // "hierarchy" or "meshes"
   int images = 0;
+  std::vector<std::string> image_files;  // the PNGs written to images_dir, in page order
   double seconds = 0;
 };
 
 // Throws InputError when the folder has nothing to report or a file named in it is unreadable.
-ReportSummary write_report(const std::string& folder, const std::string& output_html);
+// With `images_dir`, each picture of the page is also written there as a PNG (NN_caption.png,
+// the folder created), each file atomically, before the page.
+ReportSummary write_report(const std::string& folder, const std::string& output_html, const std::string& images_dir = "");
 
 }  // namespace dermis
