@@ -503,7 +503,7 @@ json hierarchy_rows(const std::string& self, const std::string& data, const Opti
 }
 
 // Child: the applications of chapter 5 timed on hierarchies already built: A's high-level skin
-// transferred onto B (5.1), the center of A and B, A's low level exaggerated by 0.6 against it
+// transferred onto B (5.1; and A's low- and medium-level skins), the center of A and B, A's low level exaggerated by 0.6 against it
 // and the scan rebuilt (5.2), and the center of the ten hierarchies listed in `ten` (one folder
 // a line).
 json child_applications(const std::string& a, const std::string& b, const std::string& ten, const std::string& out) {
@@ -522,6 +522,16 @@ json child_applications(const std::string& a, const std::string& b, const std::s
   j["seconds"]["transfer_compute"] = tr.rebuild.compute_seconds;
   j["seconds"]["transfer_stream"] = tr.rebuild.seconds_stream;
   j["vertices"] = tr.rebuild.output_vertices;
+  // The thesis's own transfer (5.1, eqs. 5.1-5.2) is on the low level, its D_O-L on the low model
+  // subdivided twice; and the medium level's.
+  for (const char* level : {"L", "M"}) {
+    TransferSettings tl = ts;
+    tl.skin_path = a + "/D_O-" + level + ".skin";
+    tl.output_path = out + "/AB_" + level + ".ply";
+    t = Clock::now();
+    transfer_skin(tl);
+    j["seconds"][std::string("transfer_") + (level[0] == 'L' ? "low" : "medium")] = since(t);
+  }
   t = Clock::now();
   center_faces({a, b}, out + "/C");
   j["seconds"]["average_2"] = since(t);

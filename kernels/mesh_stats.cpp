@@ -2,6 +2,7 @@
 #include "kernels/mesh_stats.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <array>
 #include <numeric>
 #include <vector>
@@ -53,8 +54,9 @@ MeshStats mesh_stats(Span<const float> xyz, Span<const VertexIndex> triangles) {
   return s;
 }
 
-std::size_t count_folds(Span<const float> xyz, Span<const VertexIndex> triangles) {
+std::size_t count_folds(Span<const float> xyz, Span<const VertexIndex> triangles, double degrees) {
   const std::size_t nt = triangles.size() / 3;
+  const double cos_limit = degrees == 90 ? 0.0 : std::cos(degrees * M_PI / 180.0);
   std::vector<double> n(3 * nt);
   for (std::size_t f = 0; f < nt; ++f) {
     const float* a = &xyz[3 * triangles[3 * f]];
@@ -89,7 +91,7 @@ std::size_t count_folds(Span<const float> xyz, Span<const VertexIndex> triangles
         const double* p = &n[3 * f];
         const double* q = &n[3 * it->f];
         const double pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2], qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
-        if (pp > 0 && qq > 0 && p[0] * q[0] + p[1] * q[1] + p[2] * q[2] < 0) ++folds;
+        if (pp > 0 && qq > 0 && p[0] * q[0] + p[1] * q[1] + p[2] * q[2] < cos_limit * std::sqrt(pp * qq)) ++folds;
       }
     }
   return folds;

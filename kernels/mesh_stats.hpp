@@ -24,8 +24,9 @@ MeshStats mesh_stats(Span<const float> xyz, Span<const VertexIndex> triangles);
 double mean_edge_length(Span<const float> xyz, Span<const VertexIndex> triangles);
 
 // Folds: pairs of triangles sharing an edge (with opposite orientation along it, as a
-// consistently oriented surface has) whose normals are more than 90 degrees apart. Pairs with a
-// zero-area triangle are not counted.
-std::size_t count_folds(Span<const float> xyz, Span<const VertexIndex> triangles);
+// consistently oriented surface has) whose normals are more than `degrees` apart (90: folded
+// over; 60: a sharp crease, such as a crumpled patch). Pairs with a zero-area triangle are not
+// counted.
+std::size_t count_folds(Span<const float> xyz, Span<const VertexIndex> triangles, double degrees = 90);
 
 }  // namespace dermis

@@ -16,7 +16,7 @@ Run attach_average(CLI::App* app, Common& common) {
   app->add_option("-o,--output", o->out, "Output folder: <level>.ply, center_D_*.detail, manifest.json")->required();
   add_common(app, common);
   return [o, &common] {
-    check_folder_output(o->out, {});
+    check_folder_output(o->out, {}, "-o", "level meshes, center details and a manifest.json");
     const CenterReport r = center_faces(o->dirs, o->out);
     json j = {{"schema", "dermis.average/1"}, {"faces", r.faces}, {"output", o->out}, {"levels", r.levels}, {"details", r.details},
               {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};

@@ -28,7 +28,7 @@ Run attach_capture(CLI::App* app, Common& common) {
   add_input_name(app, &o->input_name);
   add_common(app, common);
   return [o, &common] {
-    check_folder_output(o->cs.out_dir, {o->scan});
+    check_folder_output(o->cs.out_dir, {o->scan}, "-o", "a control, its 3D skin and a summary.json");
     resolve_parameterize_options(&o->po);
     const auto t0 = Clock::now();
     const TriangleMesh scan = read_scan_input(o->scan, o->input_name);

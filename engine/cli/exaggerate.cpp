@@ -17,7 +17,7 @@ Run attach_exaggerate(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     o->level = parse_level(o->level);
-    check_folder_output(o->out_dir, {});
+    check_folder_output(o->out_dir, {}, "-o", "meshes and a manifest.json");
     const ExaggerateReport r = exaggerate_and_rebuild(*o);
     json j = {{"schema", "dermis.exaggerate/1"}, {"person", o->person_dir}, {"center", o->center_dir}, {"level", r.level}, {"factor", o->factor},
               {"output", o->out_dir}, {"rebuilt", r.rebuilt}, {"output_vertices", r.scan_vertices}, {"output_triangles", r.scan_triangles},
@@ -40,7 +40,7 @@ Run attach_exaggerate_detail(CLI::App* app, Common& common) {
   app->add_option("-o,--output", o->out_dir, "Output folder: <level>_exaggerated.ply, manifest.json")->required();
   add_common(app, common);
   return [o, &common] {
-    check_folder_output(o->out_dir, {});
+    check_folder_output(o->out_dir, {}, "-o", "meshes and a manifest.json");
     const DetailExaggerateReport r = exaggerate_detail_and_recompose(*o);
     json j = {{"schema", "dermis.exaggerate-detail/1"}, {"person", o->person_dir}, {"center", o->center_dir}, {"detail", "D_" + r.detail},
               {"factor", o->factor}, {"output", o->out_dir}, {"base", r.base_level}, {"subdivisions", r.subdivisions}, {"output_vertices", r.vertices},

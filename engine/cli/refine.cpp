@@ -33,14 +33,15 @@ Run attach_refine(CLI::App* app, Common& common) {
     if (!o->forward.empty()) rf.forward = {o->forward[0], o->forward[1], o->forward[2]};
     const RefineReport r = refine_model(rf);
     json j = {{"schema", "dermis.refine/1"}, {"output", rf.output_path}, {"subject_vertices", r.vertices},
-              {"moved_vertices", r.moved}, {"missed_vertices", r.missed}, {"over_threshold_vertices", r.over_threshold},
+              {"moved_vertices", r.moved}, {"ray_hits_freed", r.ray_hits_freed}, {"missed_vertices", r.missed}, {"over_threshold_vertices", r.over_threshold},
               {"nose_region_vertices", r.nose_region}, {"nose_axis", r.nose_axis}, {"projection", o->mode},
               {"center", {r.center.x, r.center.y, r.center.z}}, {"max_move", r.max_move},
               {"followed_vertices", r.followed}, {"turned_triangle_corners", r.turned}, {"follow", rf.follow},
               {"grazing_to_closest", r.grazing}, {"past_border_to_closest", r.past_border}, {"settled_vertices", r.settled},
               {"untangled_vertices", r.untangled}, {"settled_after_untangling", r.settled_after_untangling}, {"folds_left", r.folds_left},
               {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
-    emit(common, j, "refined: " + std::to_string(r.moved) + " of " + std::to_string(r.vertices) + " vertices moved onto the scan, " +
+    emit(common, j, "refined: " + std::to_string(r.moved) + " of " + std::to_string(r.vertices) + " vertices moved onto the scan by their rays, " +
+                        (r.ray_hits_freed ? std::to_string(r.ray_hits_freed) + " hit but freed as corners of turned triangles, " : std::string()) +
                         std::to_string(r.missed) + " missed, " + std::to_string(r.over_threshold) + " over the threshold" +
                         (r.nose_axis ? ", " + std::to_string(r.nose_region) + " in the nose region" : "") +
                         (rf.follow ? "; " + std::to_string(r.past_border) + " past the scan's border and " + std::to_string(r.grazing) +

@@ -21,7 +21,7 @@ Run attach_report(CLI::App* app, Common& common) {
     if (o->out.empty()) o->out = (std::filesystem::path(o->dir) / "report.html").string();
     require_extension(o->out, ".html", "a report");
     check_output(o->out, {});
-    if (!o->images.empty()) check_folder_output(o->images, {});
+    if (!o->images.empty()) check_folder_output(o->images, {}, "--images", "PNG pictures");
     const ReportSummary r = write_report(o->dir, o->out, o->images);
     json j = {{"schema", "dermis.report/1"}, {"output", o->out}, {"kind", r.kind}, {"images", r.images}, {"image_files", r.image_files},
               {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};

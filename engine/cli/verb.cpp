@@ -150,15 +150,17 @@ void refuse_folder(const std::string& path) {
 }
 }  // namespace
 
-void check_folder_output(const std::string& out, std::initializer_list<std::string> inputs) {
+void check_folder_output(const std::string& out, std::initializer_list<std::string> inputs, const char* flag, const char* contents) {
   namespace fs = std::filesystem;
-  std::string e = fs::path(out).lexically_normal().filename().extension().string();
+  std::string name = out;
+  while (name.size() > 1 && name.back() == '/') name.pop_back();  // x.ply/ names the same folder
+  std::string e = fs::path(name).lexically_normal().filename().extension().string();
   for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   static const char* const kFileEndings[] = {".ply", ".obj", ".stl", ".drc", ".skin", ".detail", ".csv", ".pp", ".json",
                                              ".png", ".jpg", ".html", ".txt", ".zip", ".tar", ".tgz", ".gz", ".zst"};
   for (const char* f : kFileEndings)
     if (e == f)
-      throw SettingsError("-o", out + ": the output is a folder (of meshes, skins and a manifest.json), and this name ends in " + e +
+      throw SettingsError(flag, out + ": the output is a folder (of " + std::string(contents) + "), and this name ends in " + e +
                                     " like a file; name a folder");
   std::error_code ec;
   if (fs::exists(out, ec) && !fs::is_directory(out, ec))
@@ -247,10 +249,11 @@ void add_unmapped(CLI::App* app, ReconstructSettings::Unmapped* course) {
   app->add_option("--unmapped", *course,
                   "Vertices the capture left unmapped (parameterize --fallback none): remove (thesis 4.4, first course: they and their "
                   "triangles are dropped) or rbf (its second course: each filled by RBF networks over its mapped neighbours in the scan)")
-      ->transform(CLI::Transformer(kNames))
+      ->transform(CLI::Transformer(kNames).description(""))
       ->check(CLI::Validator([](std::string& v) -> std::string {
                 return v == "0" || v == "1" ? std::string() : "must be remove or rbf, not '" + v + "'";
-              }, "remove|rbf"))
+              }, ""))
+      ->type_name("remove|rbf")
       ->default_str("remove");
 }
 

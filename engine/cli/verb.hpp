@@ -63,7 +63,9 @@ void check_output(const std::string& out, std::initializer_list<std::string> inp
 // check_output, then the checks of a verb that writes a folder: a name ending like a file
 // (x.ply, x.skin, x.json...) is refused (SettingsError, exit 2: the user meant a file), and so is
 // a regular file of that name (WriteError, exit 4).
-void check_folder_output(const std::string& out, std::initializer_list<std::string> inputs);
+// `flag` and `contents` ("meshes, skins and a manifest.json") name the option and what it holds.
+void check_folder_output(const std::string& out, std::initializer_list<std::string> inputs, const char* flag = "-o",
+                         const char* contents = "meshes, skins and a manifest.json");
 
 // check_output, then check_mesh_output: the checks of a verb that writes a mesh.
 void check_mesh_verb_output(const std::string& out, std::initializer_list<std::string> inputs);

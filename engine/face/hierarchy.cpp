@@ -183,7 +183,7 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
     TriangleMesh refined;
     const RefineReport rr = refine_model(r, pre, scan, scan_scene, &refined);
     steps["refine_" + name] = since(t0);
-    refine_reports[name] = {{"moved", rr.moved}, {"missed", rr.missed}, {"over_threshold", rr.over_threshold},
+    refine_reports[name] = {{"moved", rr.moved}, {"ray_hits_freed", rr.ray_hits_freed}, {"missed", rr.missed}, {"over_threshold", rr.over_threshold},
                             {"nose_region", rr.nose_region}, {"max_move", rr.max_move},
                             {"grazing_to_closest", rr.grazing}, {"past_border_to_closest", rr.past_border},
                             {"followed", rr.followed}, {"turned", rr.turned}, {"extension_sweeps", rr.extension_sweeps},
@@ -218,12 +218,15 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
   const SurfaceQuery low_query(low), medium_query(medium), high_query(high);
   // Folds (adjacent normals more than 90 degrees apart) of each level beside the generic model's
   // carried through as many Loop subdivisions: what the level may have.
-  std::map<std::string, std::size_t> generic_folds;
+  // Creases (60 degrees) the same way: a crumpled patch has them without folding over.
+  std::map<std::string, std::size_t> generic_folds, generic_creases;
   {
     const TriangleMesh g0 = read_valid_mesh(s.generic_path);
     const TriangleMesh g1 = loop_subdivide(g0, 1, tbb_for), g3 = loop_subdivide(g1, 2, tbb_for), g5 = loop_subdivide(g3, 2, tbb_for);
     generic_folds = {{"generic", count_folds(g0.xyz, g0.triangles)}, {"low", count_folds(g1.xyz, g1.triangles)},
                      {"medium", count_folds(g3.xyz, g3.triangles)}, {"high", count_folds(g5.xyz, g5.triangles)}};
+    generic_creases = {{"low", count_folds(g1.xyz, g1.triangles, 60)}, {"medium", count_folds(g3.xyz, g3.triangles, 60)},
+                       {"high", count_folds(g5.xyz, g5.triangles, 60)}};
   }
   for (const auto& [name, m, q, out] : {std::tuple<const char*, const TriangleMesh*, const SurfaceQuery*, double*>{"low", &low, &low_query, &rep.low_rms},
                                         {"medium", &medium, &medium_query, &rep.medium_rms}, {"high", &high, &high_query, &rep.high_rms}}) {
@@ -232,7 +235,8 @@ HierarchyReport build_hierarchy(const HierarchySettings& s) {
     distances[name] = {{"level_to_scan_rms_rel", c.a_to_b.rms() / diag}, {"level_to_scan_max_rel", c.a_to_b.max / diag},
                        {"scan_to_level_rms_rel", c.b_to_a.rms() / diag}, {"scan_to_level_max_rel", c.b_to_a.max / diag},
                        {"hausdorff_rel", c.hausdorff() / diag}, {"folds", count_folds(m->xyz, m->triangles)},
-                       {"generic_folds_subdivided", generic_folds[name]}};
+                       {"generic_folds_subdivided", generic_folds[name]}, {"creases_60", count_folds(m->xyz, m->triangles, 60)},
+                       {"generic_creases_60_subdivided", generic_creases[name]}};
   }
   steps["distances"] = since(t);
   scan_query_owner.reset();

@@ -615,6 +615,7 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
   rep.vertices = nv;
   for (std::size_t i = 0; i < nv; ++i) {
     rep.moved += state[i] == 0 && follow[i] == 0;
+    rep.ray_hits_freed += state[i] == 0 && follow[i] != 0;
     rep.missed += state[i] == 1;
     rep.over_threshold += state[i] == 2;
     rep.nose_region += in_nose[i];

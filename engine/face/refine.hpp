@@ -45,9 +45,11 @@ struct RefineSettings {
 };
 
 struct RefineReport {
-  // moved: vertices whose ray put them on the scan and that stay there (not freed later as a
-  // corner of a triangle the projection turned over: those count in `turned`).
-  std::size_t vertices = 0, moved = 0, missed = 0, over_threshold = 0, nose_region = 0;
+  // moved: vertices whose ray put them on the scan and that stay there; ray_hits_freed: those
+  // whose ray hit but which follow their neighbours instead, as corners of triangles the
+  // projection turned over or folded (they count in `turned` too). moved + ray_hits_freed +
+  // missed + over_threshold = vertices.
+  std::size_t vertices = 0, moved = 0, missed = 0, over_threshold = 0, nose_region = 0, ray_hits_freed = 0;
   bool nose_axis = false;
   Vec3 center, nose_point;
   double max_move = 0;

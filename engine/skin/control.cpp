@@ -53,7 +53,7 @@ bool same_structure(const ControlFingerprint& recorded, std::uint16_t skin_minor
   return legacy == recorded;
 }
 
-Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting) {
+Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting, bool statistics) {
   Control c;
   c.base_mean_edge = mean_edge_length(base.xyz, base.triangles);
   c.base = base;
@@ -78,7 +78,7 @@ Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting we
     }
     c.diagonal = bounding_box(c.mesh.xyz).diagonal();
   });
-  side.run([&] {
+  if (statistics) side.run([&] {
     // mean_edge_length and the area in one pass over the triangles (each sum in its own order,
     // as the separate loops take them).
     const float* X = c.mesh.xyz.data();

@@ -45,8 +45,9 @@ bool same_structure(const ControlFingerprint& recorded, std::uint16_t skin_minor
 
 // Subdivides `base` `levels` times (Loop) and computes normals and fingerprint: the subdivided
 // counts, and fingerprint_of(base)'s hash with the level count hashed after it (levels > 0), the
-// subdivided structure being a function of those two.
-Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting);
+// subdivided structure being a function of those two. Without `statistics`, mean_edge and size
+// (a pass over every subdivided triangle, which a rebuild needs only to scale offsets) stay 0.
+Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting, bool statistics = true);
 
 // The mapping data (kernels/mapping.hpp) of triangle t of the subdivided control, and of all of
 // them in triangle order (in parallel).

@@ -292,7 +292,9 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   const TriangleMesh base = read_valid_mesh(s.control_path);
   rep.seconds_read_control = since(t);
   t = Clock::now();
-  const Control control = prepare_control(base, rep.subdivide_levels, h.params.normals);
+  // The control's size only scales offsets (--offset-scale control-size).
+  const Control control = prepare_control(base, rep.subdivide_levels, h.params.normals,
+                                          s.offset_scale == ReconstructSettings::OffsetScale::kControlSize);
   rep.seconds_subdivide = since(t);
   if (!same_structure(h.control, h.since(1, 1) ? 1 : 0, control.mesh, control.fingerprint))
     throw InputError(s.control_path, "",
