@@ -546,6 +546,11 @@ TEST_CASE("new user: report on a folder lists a mesh it cannot read and shows ea
     CHECK(contains(read_file(t.path("r2.html")), "data:image/png;base64,"));
   }
   CHECK(fs::path(rj["image_files"][0].get<std::string>()).filename().string().compare(0, 3, "01_") == 0);
+  // A page whose folder does not exist is refused before any rendering, and no PNG is left.
+  r = run_dermis({"report", dir, "-o", t.path("no/such/r3.html"), "--images", t.path("pictures3")});
+  CHECK(r.exit_code == 4);
+  CHECK(contains(r.err, "does not exist"));
+  CHECK(!fs::exists(t.path("pictures3")));
 }
 
 TEST_CASE("new user: preview --camera inside the mesh's bounding box exits 2 naming --camera", "[newuser][preview]") {
