@@ -158,25 +158,9 @@ class FoldTracker {
       }
   }
   // The folded edges, ascending.
-  std::vector<std::uint32_t> folded() {
-    std::vector<std::uint32_t> out;
-    for (std::uint32_t e : list_)
-      if (flag_[e]) out.push_back(e);
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
-    list_ = out;
-    return out;
-  }
+  std::vector<std::uint32_t> folded() { return live(&list_, flag_); }
   // The triangles facing against their `pre` selves, ascending (given `pre`).
-  std::vector<std::uint32_t> turned() {
-    std::vector<std::uint32_t> out;
-    for (std::uint32_t f : turned_list_)
-      if (turned_flag_[f]) out.push_back(f);
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
-    turned_list_ = out;
-    return out;
-  }
+  std::vector<std::uint32_t> turned() { return live(&turned_list_, turned_flag_); }
 
  private:
   const Topology& topo_;
@@ -187,6 +171,17 @@ class FoldTracker {
   unsigned round_ = 0;
   std::vector<unsigned char> flag_, turned_flag_;
   std::vector<std::uint32_t> list_, turned_list_;
+  // The entries of `list` still flagged, ascending and once each (a list gains an entry each
+  // time its flag is set again); the list becomes that.
+  static std::vector<std::uint32_t> live(std::vector<std::uint32_t>* list, const std::vector<unsigned char>& flag) {
+    std::vector<std::uint32_t> out;
+    for (std::uint32_t k : *list)
+      if (flag[k]) out.push_back(k);
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+    *list = out;
+    return out;
+  }
 };
 
 // Vertices whose ray missed the scan or went past the threshold, and vertices of triangles the
