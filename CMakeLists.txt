@@ -21,6 +21,7 @@ find_package(meshoptimizer REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
@@ -75,7 +76,7 @@ add_library(dermis_formats
   formats/landmarks.cpp
   formats/detail.cpp)
 target_include_directories(dermis_formats PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnings draco::draco zstd::libzstd_shared PkgConfig::ARCHIVE meshoptimizer::meshoptimizer)
+target_link_libraries(dermis_formats PUBLIC dermis_kernels PRIVATE dermis_warnings draco::draco zstd::libzstd_shared PkgConfig::ARCHIVE meshoptimizer::meshoptimizer ZLIB::ZLIB)
 
 # engine: the library behind the program, one folder per concern. It starts no threads of its
 # own (TBB's workers do the parallel work) and reads no environment variables.

@@ -1,10 +1,12 @@
 // Outputs written to NAME.part-PID and renamed when complete.
 #include "formats/atomic_file.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstdint>
 #include <cstring>
-#include <unistd.h>
 
 #include "formats/error.hpp"
 #include "formats/interrupt.hpp"
@@ -25,10 +27,26 @@ AtomicFile::~AtomicFile() {
 
 void AtomicFile::write(const void* data, std::size_t n) {
   // A long write stops at the next 16 MiB after an interrupt.
-  if ((written_ + n) >> 24 != written_ >> 24) throw_if_interrupted();
+  const bool boundary = (written_ + n) >> 24 != written_ >> 24;
+  if (boundary) throw_if_interrupted();
   if (n && std::fwrite(data, 1, n, file_) != n)
     throw WriteError("cannot write " + path_ + ": " + std::strerror(errno));
   written_ += n;
+  if (boundary) start_writeback();
+}
+
+// The bytes written so far handed to the disk now, without waiting for them: the page cache
+// would otherwise hold them all until commit()'s fsync (a file smaller than the kernel's
+// background threshold, a tenth of RAM, is not written back before), so a rebuild of 1.8 GB
+// waited 3.5 s after its last byte. Started every 16 MiB, the writeback runs beside the work and
+// the fsync finds little left (Linux; elsewhere the fsync does it all).
+void AtomicFile::start_writeback() {
+#ifdef __linux__
+  if (written_ < kicked_ + (std::uint64_t(16) << 20) || std::fflush(file_) != 0) return;
+  // Advice only: a failure here changes nothing that commit()'s fsync does not check.
+  (void)::sync_file_range(::fileno(file_), static_cast<off64_t>(kicked_), static_cast<off64_t>(written_ - kicked_), SYNC_FILE_RANGE_WRITE);
+  kicked_ = written_;
+#endif
 }
 
 void AtomicFile::write_at(std::uint64_t offset, const void* data, std::size_t n) {

@@ -28,8 +28,9 @@ class AtomicFile {
  private:
   std::string path_, temp_;
   std::FILE* file_ = nullptr;
-  std::uint64_t written_ = 0;
+  std::uint64_t written_ = 0, kicked_ = 0;  // kicked_: bytes whose writeback has been started
   bool committed_ = false;
+  void start_writeback();
 };
 
 // A folder of outputs that appears under its name only when complete: files are written in

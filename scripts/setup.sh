@@ -11,7 +11,7 @@ pkgs=(build-essential cmake pkg-config libembree-dev libtbb-dev libdraco-dev lib
       chromium fonts-dejavu-core   # chromium: the report's browser test (headless)
       clang libclang-rt-14-dev     # libFuzzer for the fuzz targets (scripts/fuzz.sh)
       draco                        # draco_encoder: the size anchor of the compact skin (bench --datasets codec)
-      libarchive-dev libxxhash-dev zstd  # batch: archives read in place, input identities; zstd for the bench's .tar.zst
+      libarchive-dev libxxhash-dev zstd zlib1g-dev  # batch: archives read in place, input identities; zstd for the bench's .tar.zst
       slurm-wlm munge slurmctld slurmd slurm-client  # batch --slurm's tests (../shared/tools/slurm-local)
       time)                        # /usr/bin/time: the tests' peak-RSS measurements
 missing=()
