@@ -184,7 +184,9 @@ TEST_CASE("hierarchy with 3D skins on ICT faces: every skin covers 99.5 % and re
           "[hierarchy][skins]") {
   TempDir t;
   nlohmann::json m[2];
-  const char* people[2] = {"ict_face_identity003", "ict_face_identity007"};
+  // 004: the face whose high level kept 12 folds under the chin until the smoothing reached
+  // past 8 rings; 007: the largest level-to-scan distance of the ten (5.05 %, low).
+  const char* people[2] = {"ict_face_identity004", "ict_face_identity007"};
   for (int k = 0; k < 2; ++k) {
     INFO(people[k]);
     const std::string out_dir = t.path(people[k]);
@@ -192,7 +194,7 @@ TEST_CASE("hierarchy with 3D skins on ICT faces: every skin covers 99.5 % and re
     CHECK(m[k]["recomposition_exact"] == true);
     check_skins_rebuild_scan(m[k], shared_scan(people[k]), out_dir);
     // Measured on these two: level to scan at most 0.43 % RMS and 5.05 % max (the web under the
-    // chin at low; 4.2-4.7 % at medium and high), no fold at any level, the scan 0.66-0.68 % from
+    // chin at low; 4.2-4.7 % at medium and high), no fold at any level, the scan 0.64-0.66 % from
     // the high level (0.58-0.63 % with the flat rings, whose levels lay 3.1 % / 29 % from the scan
     // with 900 folds at high: the ears are what the rays reach less).
     check_level_quality(m[k], 0.006, 0.053, 0, 0.0075);

@@ -595,10 +595,13 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
     rep.settled = settle_on_scan(pre, topo, followed, scan, outer, query, limit, std::sqrt(0.5), &out);
     // The smoothing spans webs across concave corners (under the chin): what it moved goes back
     // toward the scan as far as no pair folds; then folds left are smoothed again, and put back
-    // again (twice at most).
+    // again (twice at most). The smoothed region grows a ring a round up to 40: a crumpled patch
+    // of the scan spans more rings at the high level than below, and 8 rings left folds there
+    // (ict_face_identity002 and 004: 4 and 12 folded pairs under the chin, now none; the other
+    // 14 faces' levels are as before within 0.004 % of the diagonal).
     for (int round = 0; round < 2; ++round) {
       std::vector<unsigned char> smoothed;
-      const std::size_t n = untangle(pre, topo, &out, 40, 8, &rep.folds_left, &smoothed);
+      const std::size_t n = untangle(pre, topo, &out, 40, 40, &rep.folds_left, &smoothed);
       rep.untangled += n;
       if (n == 0) break;
       rep.settled_after_untangling += settle_on_scan(pre, topo, smoothed, scan, outer, query, 2 * limit, 0.5, &out);
