@@ -419,10 +419,11 @@ bool on_outer_border(const TriangleMesh& scan, const std::vector<unsigned char>&
 // cannot reach), or when that point is on the scan's outer border (`outer`, outer_border_mask),
 // within twice `limit` (the level reaches past the scan's edge, behind an ear). A move that folds
 // a triangle pair is shortened instead (halved down to a sixteenth, then taken back). Vertices beside a
-// hole (an eye, the mouth) see its rim sideways and stay. Returns the number moved.
+// hole (an eye, the mouth) see its rim sideways and stay. Vertices nearer the scan than
+// `min_distance` stay too. Returns the number moved.
 std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const std::vector<unsigned char>& followed,
                            const TriangleMesh& scan, const std::vector<unsigned char>& outer, const SurfaceQuery& query, double limit,
-                           double min_cosine, TriangleMesh* out) {
+                           double min_cosine, TriangleMesh* out, double min_distance = 0) {
   const std::size_t nv = pre.vertex_count();
   std::vector<float> normals(out->xyz.size());
   vertex_normals(out->xyz, pre.triangles, NormalWeighting::kEqual, normals, tbb_for);
@@ -435,7 +436,7 @@ std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const 
       Vec3 c;
       TriangleIndex t = kNoTriangle;
       const double d = query.distance_within(v, 2 * limit, &c, &t);
-      if (!(d <= 2 * limit) || d == 0) continue;
+      if (!(d <= 2 * limit) || d == 0 || d < min_distance) continue;
       if (std::fabs(dot((c - v) * (1.0 / d), n)) < min_cosine && !on_outer_border(scan, outer, t, c)) continue;
       if (d > limit && !on_outer_border(scan, outer, t, c)) continue;
       target[i] = c;
@@ -604,7 +605,17 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
       const std::size_t n = untangle(pre, topo, &out, 40, 40, &rep.folds_left, &smoothed);
       rep.untangled += n;
       if (n == 0) break;
-      rep.settled_after_untangling += settle_on_scan(pre, topo, smoothed, scan, outer, query, 2 * limit, 0.5, &out);
+      // A vertex whose move back would fold a pair stays; once its neighbours have gone back it
+      // often can follow, so the settle runs again (up to eight passes, while one moves any) for
+      // the vertices still a fifth of the threshold (1 % of the diagonal) or more off the scan.
+      // Measured on the 16 faces: the worst level-to-scan distance of the ICT faces 5.05 ->
+      // 4.92 %, their low levels' RMS 0.28-0.51 -> 0.25-0.39 %; passes for every distance also
+      // put back vertices a hair off a crumpled scan, which added 20-30 % creases at high.
+      for (int pass = 0; pass < 8; ++pass) {
+        const std::size_t n_back = settle_on_scan(pre, topo, smoothed, scan, outer, query, 2 * limit, 0.5, &out, pass == 0 ? 0.0 : 0.2 * limit);
+        rep.settled_after_untangling += n_back;
+        if (n_back == 0) break;
+      }
       rep.folds_left = folded_edges(topo, face_normals(out.xyz, pre.triangles), nullptr).size();
       if (rep.folds_left == 0) break;
     }
