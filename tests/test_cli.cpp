@@ -74,6 +74,17 @@ TEST_CASE("CLI: simplify, parameterize, reconstruct on an edited control, compar
   j = last_json(r);
   CHECK(j["a_to_b"]["max_rel"].get<double>() < 1e-5);
 
+  // Rebuilt along the other direction than the capture's: said, in the summary and the JSON.
+  r = run_dermis({"reconstruct", t.path("scan.skin"), "--control", t.path("same.ply"), "-o", t.path("thesis.ply"), "--direction", "thesis"});
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out.find("captured along --direction exact and is rebuilt along thesis") != std::string::npos);
+  r = run_dermis({"reconstruct", t.path("scan.skin"), "--control", t.path("same.ply"), "-o", t.path("thesis.ply"), "--direction", "thesis", "--json"});
+  j = last_json(r);
+  CHECK(j["direction"] == "thesis-4.5");
+  CHECK(j["skin_direction"] == "exact");
+  r = run_dermis({"reconstruct", t.path("scan.skin"), "--control", t.path("same.ply"), "-o", t.path("exact.ply")});
+  CHECK(r.out.find("is rebuilt along") == std::string::npos);
+
   r = run_dermis({"info", t.path("scan.skin"), "--json"});
   REQUIRE(r.exit_code == 0);
   j = last_json(r);

@@ -42,13 +42,24 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
               {"output_vertices", r.output_vertices}, {"output_triangles", r.output_triangles},
               {"unreferenced_vertices_dropped", r.unreferenced_vertices},
               {"scan_vertices_in_no_triangle", r.scan_vertices_in_no_triangle},
-              {"direction", to_string(r.direction)}, {"subdivide_levels", r.subdivide_levels},
+              {"direction", to_string(r.direction)}, {"skin_direction", to_string(h.params.direction)},
+              {"subdivide_levels", r.subdivide_levels},
               {"offset_scale", o->offsets}, {"offset_factor", r.offset_factor}, {"unmapped", unmapped_json(r, rs.unmapped)},
               {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide},
                            {"compute", r.compute_seconds}, {"stream", r.seconds_stream}, {"total", r.seconds_total}}},
               {"threads", thread_count()}};
     const std::uint64_t removed = h.scan_vertices - h.mapped_vertices - r.holes_filled;
-    emit(common, j, unmapped_text(r, rs.unmapped) + "rebuilt " + std::to_string(r.output_vertices) + " vertices, " + std::to_string(r.output_triangles) +
+    // Records solved along one direction and rebuilt along the other do not give the scan back:
+    // said, since the skin's error bound (and a --tolerance guarantee) hold along its own.
+    std::string note;
+    if (r.direction != h.params.direction) {
+      const auto flag = [](Direction d) { return std::string(d == Direction::kThesis ? "thesis" : "exact"); };
+      note = "note: the skin was captured along --direction " + flag(h.params.direction) + " and is rebuilt along " + flag(r.direction) +
+             ": the rebuild is not the scan (the skin's error bound";
+      note += h.tolerance > 0 ? " and its --tolerance guarantee hold" : " holds";
+      note += " along " + flag(h.params.direction) + " only)\n";
+    }
+    emit(common, j, note + unmapped_text(r, rs.unmapped) + "rebuilt " + std::to_string(r.output_vertices) + " vertices, " + std::to_string(r.output_triangles) +
                         " triangles (" + std::to_string(removed) + " unmapped vertices removed" +
                         (r.unreferenced_vertices ? ", " + std::to_string(r.unreferenced_vertices) + " mapped ones in no kept triangle" +
                                                        (r.scan_vertices_in_no_triangle ? " (" + std::to_string(r.scan_vertices_in_no_triangle) + " of them in no triangle of the scan)" : std::string())
