@@ -456,7 +456,40 @@ std::size_t PlyReader::read_face_element(const PlyElement& e, bool strips, std::
     return stop - begin;
   }
   const bool swap = header_.format == PlyFormat::kBinaryBigEndian;
+  // The usual face element (a little-endian list of three 32-bit indices after a one-byte count,
+  // nothing else): runs of records decoded straight into `out`. A record of another count, an
+  // index out of range (a negative int32 reads as one) or the file's end goes the general way
+  // below, which reports it or takes it as it is; then the runs resume.
+  const bool fast = !swap && !strips && il == 0 && e.properties.size() == 1 && type_size(e.properties[0].count_type) == 1 &&
+                    type_size(e.properties[0].type) == 4;
+  constexpr std::size_t kFaceBytes = 13;
+  if (fast) out.reserve(static_cast<std::size_t>(3 * (stop - begin)));
+  const auto fast_run = [&](std::uint64_t i) {
+    std::uint64_t done = 0;
+    while (i + done < stop) {
+      const std::size_t run = static_cast<std::size_t>(std::min<std::uint64_t>(
+          {stop - i - done, std::max<std::size_t>(1, src_.window() / 2 / kFaceBytes), src_.remaining() / kFaceBytes}));
+      if (run == 0) break;
+      const unsigned char* q = src_.need(run * kFaceBytes, "faces");
+      std::size_t k = 0;
+      for (; k < run; ++k) {
+        const unsigned char* r = q + kFaceBytes * k;
+        std::uint32_t x[3];
+        std::memcpy(x, r + 1, sizeof x);
+        if (r[0] != 3 || x[0] >= vertex_count_ || x[1] >= vertex_count_ || x[2] >= vertex_count_) break;
+        out.insert(out.end(), x, x + 3);
+      }
+      src_.consume(k * kFaceBytes);
+      done += k;
+      if (k < run) break;
+    }
+    return done;
+  };
   for (std::uint64_t i = begin; i < stop; ++i) {
+    if (fast) {
+      i += fast_run(i);
+      if (i >= stop) break;
+    }
     const std::uint64_t rec_offset = src_.offset();
     poly.clear();
     for (std::size_t p = 0; p < e.properties.size(); ++p) {

@@ -74,6 +74,14 @@ bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direct
   return true;
 }
 
+double rebuild_distance(const MappingTriangle& t, const Vec3& V, double u, double v, double d, Direction direction) {
+  const Vec3 P = ld(t.a) + ld(t.e1) * u + ld(t.e2) * v;
+  const Vec3 D = direction == Direction::kExact ? ld(t.ma) + ld(t.db) * u + ld(t.dc) * v : ld(t.na) + ld(t.dnb) * u + ld(t.dnc) * v;
+  const double len = norm(D);
+  if (!(len > 0)) return 0;
+  return norm(V - (P + D * (d / len)));
+}
+
 bool heuristics_accept(const HeuristicSettings& h, const Candidate* incumbent, const Candidate& s) {
   if (incumbent && incumbent->inside && !s.inside) return false;                 // 1
   const double uv = s.u + s.v;

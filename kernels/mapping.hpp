@@ -61,6 +61,10 @@ struct HeuristicSettings;
 bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direction direction, Candidate* out,
                const HeuristicSettings* range = nullptr);
 
+// |V - rebuilt| for a mapping (u, v, d) to t rebuilt along `direction` (map_point's error for
+// the other direction without solving the mapping again; 0 when the direction is undefined).
+double rebuild_distance(const MappingTriangle& t, const Vec3& V, double u, double v, double d, Direction direction);
+
 // Settings of the sequential heuristics of section 4.3.1.
 struct HeuristicSettings {
   double alpha = -0.1;  // accepted barycentric range [alpha, beta] for u, v and u + v

@@ -209,7 +209,9 @@ TEST_CASE("faults: SIGKILL in the middle of each writing verb leaves nothing und
   const std::vector<Case> cases = {
       {k + "/p.skin", {"parameterize", big.scan, "--control", big.control, "--subdivide-control", "2", "-o", k + "/p.skin", "-j", "1"}},
       {k + "/r.ply", {"reconstruct", t.path("big.skin"), "--control", big.control, "-o", k + "/r.ply", "-j", "1"}},
-      {k + "/s.ply", {"subdivide", big.control, "--levels", "5", "-o", k + "/s.ply", "-j", "1"}},
+      // Level 6 (12M triangles, 230 MB): level 5's 60 MB is written and synced within the 50 ms
+      // now that its writeback starts as it is written.
+      {k + "/s.ply", {"subdivide", big.control, "--levels", "6", "-o", k + "/s.ply", "-j", "1"}},
       {k + "/cap", {"capture", big.scan, "-o", k + "/cap", "-j", "1"}},
       {k + "/h", {"hierarchy", shared_scan("ict_face_identity000"), "--landmarks", shared_landmarks("ict_face_identity000"), "--generic",
                   generic_mesh(), "--features", generic_features(), "-o", k + "/h", "-j", "1"}},

@@ -100,6 +100,39 @@ TEST_CASE("PLY polygons are fan-triangulated - triangle strips restart at -1 and
   CHECK(std::vector<VertexIndex>(m.triangles.begin(), m.triangles.end()) == std::vector<VertexIndex>{0, 1, 3, 3, 1, 2});
 }
 
+TEST_CASE("binary PLY faces: triangles read in runs, a polygon among them fan-triangulated, a bad index named with its face and byte", "[formats][ply]") {
+  // 5 vertices; faces: 3 triangles, a quad, 2 triangles (the runs break at the quad and resume).
+  const auto file = [](std::int32_t bad_at, std::int32_t bad_value) {
+    std::string b = "ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
+                    "element face 6\nproperty list uchar int vertex_indices\nend_header\n";
+    for (float x : kXyz) put<float>(b, x);
+    const std::vector<std::vector<std::int32_t>> faces = {{0, 1, 4}, {1, 2, 4}, {2, 3, 4}, {0, 1, 2, 3}, {3, 0, 4}, {0, 2, 4}};
+    for (std::size_t f = 0; f < faces.size(); ++f) {
+      put<std::uint8_t>(b, static_cast<std::uint8_t>(faces[f].size()));
+      for (std::size_t k = 0; k < faces[f].size(); ++k) put<std::int32_t>(b, int(f) == bad_at && k == 1 ? bad_value : faces[f][k]);
+    }
+    return b;
+  };
+  const TriangleMesh m = parse(file(-1, 0));
+  CHECK(std::vector<VertexIndex>(m.triangles.begin(), m.triangles.end()) ==
+        std::vector<VertexIndex>{0, 1, 4, 1, 2, 4, 2, 3, 4, 0, 1, 2, 0, 2, 3, 3, 0, 4, 0, 2, 4});
+  const auto error = [&](std::int32_t at, std::int32_t value) {
+    try {
+      parse(file(at, value));
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  // Face 1 starts after the header, 60 bytes of vertices and face 0's 13 bytes.
+  const std::string header_end = "end_header\n";
+  const std::size_t body = file(-1, 0).find(header_end) + header_end.size();
+  CHECK_THAT(error(1, 7), Catch::Contains("face 1 has vertex index 7 (out of range: 5 vertices)") &&
+                              Catch::Contains("byte " + std::to_string(body + 60 + 13)));
+  CHECK_THAT(error(4, -2), Catch::Contains("face 4 has vertex index -2 (negative)"));
+  CHECK_THAT(error(5, 5), Catch::Contains("face 5 has vertex index 5"));
+}
+
 TEST_CASE("PLY is read in batches through a small window", "[formats][ply]") {
   const TriangleMesh big = small_scan(20000);
   TempDir tmp;

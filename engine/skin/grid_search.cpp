@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 namespace dermis {
 
@@ -221,7 +222,19 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
       for (int k = 0; k < 3; ++k) c[k] = static_cast<std::uint64_t>(std::clamp((double(p[k]) - box.lo[k]) * q, 0.0, 8191.0));
       order[i] = ((spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2) << 24) | i;
     }
-    std::sort(order.begin(), order.end());
+    // Sorted on the 39 code bits, 13 a pass (LSD radix; stable, so equal codes keep their index
+    // order): std::sort's order of the whole keys, without its n log n.
+    std::vector<std::uint64_t> sorted_keys(n);
+    std::vector<std::uint32_t> count(std::size_t(1) << 13);
+    for (int pass = 0; pass < 3; ++pass) {
+      const int shift = 24 + 13 * pass;
+      std::fill(count.begin(), count.end(), 0u);
+      for (std::uint64_t k : order) ++count[(k >> shift) & 8191];
+      std::uint32_t sum = 0;
+      for (std::uint32_t& c : count) sum += std::exchange(c, sum);
+      for (std::uint64_t k : order) sorted_keys[count[(k >> shift) & 8191]++] = k;
+      order.swap(sorted_keys);
+    }
   } else {
     for (std::size_t i = 0; i < n; ++i) order[i] = i;  // batches this large keep their order
   }

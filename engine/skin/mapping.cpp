@@ -138,10 +138,8 @@ void record_mapping(const Control& control, const Candidate* best, const Mapping
   s->inside += best->inside;
   s->max_error = std::max(s->max_error, error);
   s->sum_error += error;
-  const Vec3 V = load3(p);
-  Candidate other;
   const Direction o = chosen == Direction::kExact ? Direction::kThesis : Direction::kExact;
-  const double e_other = map_point(*t, best->triangle, V, o, &other) ? other.error : 0;
+  const double e_other = rebuild_distance(*t, load3(p), best->u, best->v, best->d, o);
   const double e_thesis = chosen == Direction::kThesis ? error : e_other;
   const double e_exact = chosen == Direction::kExact ? error : e_other;
   s->max_error_thesis = std::max(s->max_error_thesis, e_thesis);
