@@ -166,6 +166,12 @@ TEST_CASE("report: a hierarchy folder becomes one HTML page that headless Chromi
   CHECK(images == 4);  // the levels, and each of the three skins' rebuilds
   CHECK(html.find("D_O-H") != std::string::npos);
   CHECK(html.find("http") == std::string::npos);  // nothing to fetch
+  // The levels table: folds and creases beside the generic model's (the manifest's figures).
+  CHECK(html.find("<th>folds (generic)</th>") != std::string::npos);
+  const nlohmann::json m = nlohmann::json::parse(read_file(t.path("h") + "/manifest.json"));
+  const nlohmann::json& high = m["distances"]["high"];
+  CHECK(html.find("<td>" + high["folds"].dump() + " (" + high["generic_folds_subdivided"].dump() + ")</td>") != std::string::npos);
+  CHECK(html.find("<td>" + high["creases_60"].dump() + " (" + high["generic_creases_60_subdivided"].dump() + ")</td>") != std::string::npos);
 
   const char* chromium = "/usr/bin/chromium";
   REQUIRE(exists(chromium));  // installed by scripts/setup.sh

@@ -167,8 +167,15 @@ void hierarchy_report(const std::string& folder, const json& m, const std::strin
       r.push_back(num(100 * d["scan_to_level_rms_rel"].get<double>()) + " %");
       r.push_back(num(100 * d["scan_to_level_max_rel"].get<double>()) + " %");
       r.push_back(num(100 * d["level_to_scan_rms_rel"].get<double>()) + " %");
+      r.push_back(num(100 * d["level_to_scan_max_rel"].get<double>()) + " %");
+      // Folds and creases beside the generic model's carried through as many subdivisions.
+      const auto against = [&](const char* key, const char* generic) {
+        return d.contains(key) ? cell(d[key]) + (d.contains(generic) ? " (" + cell(d[generic]) + ")" : std::string()) : std::string();
+      };
+      r.push_back(against("folds", "generic_folds_subdivided"));
+      r.push_back(against("creases_60", "generic_creases_60_subdivided"));
     } else {
-      r.insert(r.end(), {"", "", ""});
+      r.insert(r.end(), {"", "", "", "", "", ""});
     }
     if (m["refine"].contains(n)) {
       const json& f = m["refine"][n];
@@ -179,7 +186,7 @@ void hierarchy_report(const std::string& folder, const json& m, const std::strin
     rows.push_back(r);
   }
   page->table({"level", "vertices", "triangles", "structure hash", "scan to level RMS", "scan to level max", "level to scan RMS",
-               "refined: moved", "missed", "over threshold"},
+               "level to scan max", "folds (generic)", "creases 60° (generic)", "refined: moved", "missed", "over threshold"},
               rows);
 
   if (m.contains("skins") && !m["skins"].empty()) {
