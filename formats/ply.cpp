@@ -491,6 +491,9 @@ std::size_t PlyReader::read_face_element(const PlyElement& e, bool strips, std::
       if (i >= stop) break;
     }
     const std::uint64_t rec_offset = src_.offset();
+    if (src_.remaining() == 0)
+      throw InputError(file, at_byte(rec_offset), "file ends early (truncated): " + e.name + " " + std::to_string(i) + " of the " +
+                                                     std::to_string(e.count) + " the header declares is missing");
     poly.clear();
     for (std::size_t p = 0; p < e.properties.size(); ++p) {
       const PlyProperty& prop = e.properties[p];

@@ -75,15 +75,22 @@ TEST_CASE("CLI: simplify, parameterize, reconstruct on an edited control, compar
   CHECK(j["a_to_b"]["max_rel"].get<double>() < 1e-5);
 
   // Rebuilt along the other direction than the capture's: said, in the summary and the JSON.
-  r = run_dermis({"reconstruct", t.path("scan.skin"), "--control", t.path("same.ply"), "-o", t.path("thesis.ply"), "--direction", "thesis"});
+  // (on stderr, with -q too).
+  r = run_dermis({"reconstruct", t.path("scan.skin"), "--control", t.path("same.ply"), "-o", t.path("thesis.ply"), "--direction", "thesis", "-q"});
   REQUIRE(r.exit_code == 0);
-  CHECK(r.out.find("captured along --direction exact and is rebuilt along thesis") != std::string::npos);
+  CHECK_THAT(r.err, Catch::Contains("captured along --direction exact and is rebuilt along thesis") &&
+                        Catch::Contains("the rebuild is not the scan (along exact it is)"));
   r = run_dermis({"reconstruct", t.path("scan.skin"), "--control", t.path("same.ply"), "-o", t.path("thesis.ply"), "--direction", "thesis", "--json"});
   j = last_json(r);
   CHECK(j["direction"] == "thesis-4.5");
   CHECK(j["skin_direction"] == "exact");
   r = run_dermis({"reconstruct", t.path("scan.skin"), "--control", t.path("same.ply"), "-o", t.path("exact.ply")});
-  CHECK(r.out.find("is rebuilt along") == std::string::npos);
+  CHECK(r.err.find("is rebuilt along") == std::string::npos);
+  // A skin captured along thesis gives the scan back along exact: said so.
+  REQUIRE(run_dermis({"parameterize", scan, "--control", t.path("control.ply"), "-o", t.path("thesis.skin"), "--direction", "thesis", "-q"}).exit_code == 0);
+  r = run_dermis({"reconstruct", t.path("thesis.skin"), "--control", t.path("same.ply"), "-o", t.path("exact2.ply"), "--direction", "exact"});
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.err, Catch::Contains("captured along --direction thesis and is rebuilt along exact, the inverse of the mapping: the rebuild is the scan"));
 
   r = run_dermis({"info", t.path("scan.skin"), "--json"});
   REQUIRE(r.exit_code == 0);

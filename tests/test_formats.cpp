@@ -131,6 +131,15 @@ TEST_CASE("binary PLY faces: triangles read in runs, a polygon among them fan-tr
                               Catch::Contains("byte " + std::to_string(body + 60 + 13)));
   CHECK_THAT(error(4, -2), Catch::Contains("face 4 has vertex index -2 (negative)"));
   CHECK_THAT(error(5, 5), Catch::Contains("face 5 has vertex index 5"));
+  // Cut at a face's start: the face is named.
+  const std::string whole = file(-1, 0);
+  try {
+    parse(whole.substr(0, body + 60 + 3 * 13));
+    FAIL("a truncated file was read");
+  } catch (const InputError& e) {
+    CHECK_THAT(std::string(e.what()), Catch::Contains("face 3 of the 6 the header declares is missing") &&
+                                          Catch::Contains("byte " + std::to_string(body + 60 + 3 * 13)));
+  }
 }
 
 TEST_CASE("PLY is read in batches through a small window", "[formats][ply]") {

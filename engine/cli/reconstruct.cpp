@@ -1,5 +1,8 @@
 // dermis reconstruct: a scan rebuilt from its 3D skin on a control (engine/skin/reconstruct.hpp).
 #include "engine/cli/verbs.hpp"
+
+#include <iostream>
+
 #include "formats/mesh_io.hpp"
 #include "engine/process/progress.hpp"
 #include "engine/skin/reconstruct.hpp"
@@ -42,24 +45,29 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
               {"output_vertices", r.output_vertices}, {"output_triangles", r.output_triangles},
               {"unreferenced_vertices_dropped", r.unreferenced_vertices},
               {"scan_vertices_in_no_triangle", r.scan_vertices_in_no_triangle},
-              {"direction", to_string(r.direction)}, {"skin_direction", to_string(h.params.direction)},
-              {"subdivide_levels", r.subdivide_levels},
+              {"direction", to_string(r.direction)}, {"subdivide_levels", r.subdivide_levels},
               {"offset_scale", o->offsets}, {"offset_factor", r.offset_factor}, {"unmapped", unmapped_json(r, rs.unmapped)},
               {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide},
                            {"compute", r.compute_seconds}, {"stream", r.seconds_stream}, {"total", r.seconds_total}}},
               {"threads", thread_count()}};
     const std::uint64_t removed = h.scan_vertices - h.mapped_vertices - r.holes_filled;
-    // Records solved along one direction and rebuilt along the other do not give the scan back:
-    // said, since the skin's error bound (and a --tolerance guarantee) hold along its own.
-    std::string note;
+    // The records are the parallel-triangle mapping's (eq. 4.3), whose exact inverse is the exact
+    // direction: rebuilt along thesis (eq. 4.5) they do not give the scan back, whichever
+    // direction the capture chose, and a --tolerance guarantee was checked along the capture's.
+    // A rebuild along the other direction than the capture's says which holds, on stderr (-q too).
     if (r.direction != h.params.direction) {
       const auto flag = [](Direction d) { return std::string(d == Direction::kThesis ? "thesis" : "exact"); };
-      note = "note: the skin was captured along --direction " + flag(h.params.direction) + " and is rebuilt along " + flag(r.direction) +
-             ": the rebuild is not the scan (the skin's error bound";
-      note += h.tolerance > 0 ? " and its --tolerance guarantee hold" : " holds";
-      note += " along " + flag(h.params.direction) + " only)\n";
+      std::string note = "dermis: note: the skin was captured along --direction " + flag(h.params.direction) + " and is rebuilt along " +
+                         flag(r.direction);
+      if (r.direction == Direction::kThesis)
+        note += " (eq. 4.5), which is not the inverse of the mapping: the rebuild is not the scan (along exact it is)";
+      else
+        note += ", the inverse of the mapping: the rebuild is the scan within float precision";
+      if (h.tolerance > 0) note += "; its --tolerance guarantee was checked along " + flag(h.params.direction) + " only";
+      std::cerr << note << "\n";
     }
-    emit(common, j, note + unmapped_text(r, rs.unmapped) + "rebuilt " + std::to_string(r.output_vertices) + " vertices, " + std::to_string(r.output_triangles) +
+    j["skin_direction"] = to_string(h.params.direction);
+    emit(common, j, unmapped_text(r, rs.unmapped) + "rebuilt " + std::to_string(r.output_vertices) + " vertices, " + std::to_string(r.output_triangles) +
                         " triangles (" + std::to_string(removed) + " unmapped vertices removed" +
                         (r.unreferenced_vertices ? ", " + std::to_string(r.unreferenced_vertices) + " mapped ones in no kept triangle" +
                                                        (r.scan_vertices_in_no_triangle ? " (" + std::to_string(r.scan_vertices_in_no_triangle) + " of them in no triangle of the scan)" : std::string())

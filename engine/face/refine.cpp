@@ -420,10 +420,11 @@ bool on_outer_border(const TriangleMesh& scan, const std::vector<unsigned char>&
 // within twice `limit` (the level reaches past the scan's edge, behind an ear). A move that folds
 // a triangle pair is shortened instead (halved down to a sixteenth, then taken back). Vertices beside a
 // hole (an eye, the mouth) see its rim sideways and stay. Vertices nearer the scan than
-// `min_distance` stay too. Returns the number moved.
+// `min_distance` stay too. Returns the number moved (marked in *moved_mask when given).
 std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const std::vector<unsigned char>& followed,
                            const TriangleMesh& scan, const std::vector<unsigned char>& outer, const SurfaceQuery& query, double limit,
-                           double min_cosine, TriangleMesh* out, double min_distance = 0) {
+                           double min_cosine, TriangleMesh* out, double min_distance = 0,
+                           std::vector<unsigned char>* moved_mask = nullptr) {
   const std::size_t nv = pre.vertex_count();
   std::vector<float> normals(out->xyz.size());
   vertex_normals(out->xyz, pre.triangles, NormalWeighting::kEqual, normals, tbb_for);
@@ -474,6 +475,8 @@ std::size_t settle_on_scan(const TriangleMesh& pre, const Topology& topo, const 
   }
   std::size_t moved = 0;
   for (std::size_t i = 0; i < nv; ++i) moved += go[i];
+  if (moved_mask)
+    for (std::size_t i = 0; i < nv; ++i) (*moved_mask)[i] |= go[i];
   return moved;
 }
 
@@ -600,11 +603,13 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
     // of the scan spans more rings at the high level than below, and 8 rings left folds there
     // (ict_face_identity002 and 004: 4 and 12 folded pairs under the chin, now none; the other
     // 14 faces' levels are as before within 0.004 % of the diagonal).
+    // The counts are of vertices: smoothed in either round, and of those, put back in any pass.
+    std::vector<unsigned char> ever_smoothed(nv, 0), ever_settled(nv, 0);
     for (int round = 0; round < 2; ++round) {
       std::vector<unsigned char> smoothed;
       const std::size_t n = untangle(pre, topo, &out, 40, 40, &rep.folds_left, &smoothed);
-      rep.untangled += n;
       if (n == 0) break;
+      for (std::size_t i = 0; i < nv; ++i) ever_smoothed[i] |= smoothed[i];
       // A vertex whose move back would fold a pair stays; once its neighbours have gone back it
       // often can follow, so the settle runs again (up to eight passes, while one moves any) for
       // the vertices still a fifth of the threshold (1 % of the diagonal) or more off the scan.
@@ -612,12 +617,16 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
       // 4.92 %, their low levels' RMS 0.28-0.51 -> 0.25-0.39 %; passes for every distance also
       // put back vertices a hair off a crumpled scan, which added 20-30 % creases at high.
       for (int pass = 0; pass < 8; ++pass) {
-        const std::size_t n_back = settle_on_scan(pre, topo, smoothed, scan, outer, query, 2 * limit, 0.5, &out, pass == 0 ? 0.0 : 0.2 * limit);
-        rep.settled_after_untangling += n_back;
+        const std::size_t n_back =
+            settle_on_scan(pre, topo, smoothed, scan, outer, query, 2 * limit, 0.5, &out, pass == 0 ? 0.0 : 0.2 * limit, &ever_settled);
         if (n_back == 0) break;
       }
       rep.folds_left = folded_edges(topo, face_normals(out.xyz, pre.triangles), nullptr).size();
       if (rep.folds_left == 0) break;
+    }
+    for (std::size_t i = 0; i < nv; ++i) {
+      rep.untangled += ever_smoothed[i];
+      rep.settled_after_untangling += ever_smoothed[i] && ever_settled[i];
     }
   }
   for (std::size_t i = 0; i < nv; ++i) rep.grazing += grazing[i];
