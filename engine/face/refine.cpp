@@ -566,10 +566,13 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
       Vec3 hit;
       double cosine = 1;
       double t = nearest_hit(scene.get(), v, dir, limit * 4 + 1e-30, &hit, &cosine);
-      if (s.follow && t <= limit && cosine < kGrazing) {
+      if (s.follow && t <= limit && cosine < kGrazing && !in_nose[i]) {
         // The ray grazes the scan (more than about 66 degrees off its normal: under the chin,
         // across a vertical axis), where a neighbour's ray meets it far away: the closest scan
-        // point instead (never farther than the hit).
+        // point instead (never farther than the hit). Not in the nose region: there the rays
+        // come from the nose axis and a grazing hit is a nostril's inside wall, which the closest
+        // point would pull out to the nose's outside (on the ten ICT faces that left the scan
+        // 0.006-0.056 % of the diagonal further from the high level, most of it from the nostrils).
         Vec3 c;
         const double dc = query.distance_within(v, t, &c);
         if (dc <= t) {
