@@ -194,11 +194,11 @@ TEST_CASE("hierarchy with 3D skins on ICT faces: every skin covers 99.5 % and re
     CHECK(m[k]["recomposition_exact"] == true);
     check_skins_rebuild_scan(m[k], shared_scan(people[k]), out_dir);
     // Measured on these two: level to scan at most 0.40 % RMS and 4.78 % max (the web under the
-    // chin at low; 4.1-4.7 % at medium and high), no fold at any level, the scan 0.635 % from the
-    // high level on both (0.641 / 0.655 % while grazing rays in the nose region took the closest
-    // point, out of the nostrils; 0.58-0.63 % with the flat rings, whose levels lay 3.1 % / 29 %
-    // from the scan with 900 folds at high: the ears are what the rays reach less).
-    check_level_quality(m[k], 0.005, 0.05, 0, 0.0064);
+    // chin at low; 4.0-4.7 % at medium and high), no fold at any level, the scan 0.553 / 0.583 %
+    // from the high level (0.641 / 0.655 % while grazing rays in the nose region took the closest
+    // point, out of the nostrils, and 30 rounds of release flattened nostrils and ears; 0.584 /
+    // 0.627 % with the flat rings, whose levels lay 3.1 % / 29 % from the scan with 900 folds at high).
+    check_level_quality(m[k], 0.005, 0.05, 0, 0.0060);
     // Scan to level: each level lies closer to the scan than the one below it.
     CHECK(m[k]["distances"]["medium"]["scan_to_level_rms_rel"].get<double>() < m[k]["distances"]["low"]["scan_to_level_rms_rel"].get<double>());
     CHECK(m[k]["distances"]["high"]["scan_to_level_rms_rel"].get<double>() < m[k]["distances"]["medium"]["scan_to_level_rms_rel"].get<double>());

@@ -595,7 +595,13 @@ RefineReport refine_model(const RefineSettings& s, const TriangleMesh& pre, cons
   if (s.follow) {
     const Topology topo(pre);
     rep.past_border = to_closest_past_border(pre, topo, state, query, &out, &follow);
-    rep.followed = follow_neighbours(pre, topo, follow, &out, limit * 1e-2, 30, &rep.turned, &rep.extension_sweeps);
+    // Three rounds of release: each round's extension turns triangles at the edge of what it
+    // moved, and releasing their corners again and again flattened whole nostrils and ears (30
+    // rounds: the scan 0.617-0.669 % of the diagonal from the ICT faces' high levels; 3 rounds:
+    // 0.553-0.590 %, the facefuns composites' within 0.01 % of before, every level still without
+    // folds and within 4.9 % of the scan). What the rounds leave turned, the smoothing below
+    // untangles locally.
+    rep.followed = follow_neighbours(pre, topo, follow, &out, limit * 1e-2, 3, &rep.turned, &rep.extension_sweeps);
     std::vector<unsigned char> followed(nv, 0);
     for (std::size_t i = 0; i < nv; ++i) followed[i] = follow[i] != 0;
     const std::vector<unsigned char> outer = outer_border_mask(scan);
