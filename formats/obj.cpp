@@ -89,7 +89,7 @@ bool ObjReader::next(Batch* b, std::size_t max_records) {
         poly_.push_back(idx);
       }
       if (poly_.size() < 3)
-        throw InputError(file, at_line(line_), "face has " + std::to_string(poly_.size()) + " vertices (at least 3 needed)");
+        throw InputError(file, at_line(line_), "face has " + std::to_string(poly_.size()) + (poly_.size() == 1 ? " vertex" : " vertices") + " (at least 3 needed)");
       if (!faces) {
         b->kind = Batch::Kind::kTriangles;
         b->first = read_faces_;

@@ -1,6 +1,8 @@
 // PLY reader (ascii, binary both endians, streamed) and writers.
 #include "formats/ply.hpp"
 
+#include <cctype>
+
 #include <charconv>
 #include <cstring>
 
@@ -225,7 +227,31 @@ bool PlyReader::next(Batch* b, std::size_t max_records) {
     skip_element(e);
     record_ = e.count;
   }
+  check_end();
   return false;
+}
+
+void PlyReader::check_end() {
+  if (end_checked_) return;
+  end_checked_ = true;
+  const std::string& file = src_.name();
+  // Bytes past the declared elements mean a count that is wrong (faces or vertices left unread)
+  // or two files joined: refused rather than silently dropped.
+  if (header_.format != PlyFormat::kAscii) {
+    if (src_.remaining() > 0)
+      throw InputError(file, at_byte(src_.offset()),
+                       std::to_string(src_.remaining()) + " bytes follow the last element the header declares (a wrong element count, or data appended)");
+    return;
+  }
+  while (src_.remaining() > 0) {
+    const std::string_view w = src_.peek(std::size_t(64) << 10);
+    if (w.empty()) break;
+    for (std::size_t k = 0; k < w.size(); ++k)
+      if (!std::isspace(static_cast<unsigned char>(w[k])))
+        throw InputError(file, at_byte(src_.offset() + k),
+                         "data follows the last element the header declares (a wrong element count, or data appended)");
+    src_.consume(w.size());
+  }
 }
 
 bool PlyReader::vertices_before_faces() const {
@@ -398,7 +424,7 @@ std::size_t PlyReader::read_face_element(const PlyElement& e, bool strips, std::
     if (!strips) {
       if (poly.size() < 3)
         throw InputError(file, where(),
-                         "face " + std::to_string(rec) + " has " + std::to_string(poly.size()) + " vertices (at least 3 needed)");
+                         "face " + std::to_string(rec) + " has " + std::to_string(poly.size()) + (poly.size() == 1 ? " vertex" : " vertices") + " (at least 3 needed)");
       for (std::size_t k = 1; k + 1 < poly.size(); ++k) {
         out.push_back(static_cast<VertexIndex>(poly[0]));
         out.push_back(static_cast<VertexIndex>(poly[k]));

@@ -87,10 +87,13 @@ class PlyReader {
   std::size_t read_vertex_element(const PlyElement& e, std::size_t max_records, std::vector<float>& out);
   std::size_t read_face_element(const PlyElement& e, bool strips, std::size_t max_records, std::vector<VertexIndex>& out);
   void skip_element(const PlyElement& e);
+  // After the last element: what follows must be nothing (binary) or white space (ascii).
+  void check_end();
 
   bool want_vertices_ = true, want_faces_ = true;
   std::size_t element_ = 0;    // cursor: current element
   std::uint64_t record_ = 0;   // cursor: records of it already read
+  bool end_checked_ = false;
   std::vector<std::int64_t> poly_;
 
   ByteSource src_;

@@ -142,6 +142,34 @@ TEST_CASE("binary PLY faces: triangles read in runs, a polygon among them fan-tr
   }
 }
 
+TEST_CASE("PLY data past the declared elements is refused (a wrong count), trailing white space in ascii is not", "[formats][ply][bad]") {
+  const auto error = [](const std::string& bytes) {
+    try {
+      parse(bytes);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  // Binary: the header declares 2 of the 3 faces that follow (and the camera element is gone).
+  std::string b = "ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
+                  "element face 2\nproperty list uchar int vertex_indices\nend_header\n";
+  const std::size_t body = b.size();
+  for (float x : kXyz) put<float>(b, x);
+  for (int t = 0; t < 3; ++t) {
+    put<std::uint8_t>(b, 3);
+    for (int k = 0; k < 3; ++k) put<std::int32_t>(b, static_cast<std::int32_t>(kTris[3 * t + k]));
+  }
+  CHECK_THAT(error(b), Catch::Contains("13 bytes follow the last element the header declares") &&
+                           Catch::Contains("byte " + std::to_string(body + 60 + 2 * 13)));
+  CHECK(error(b.substr(0, b.size() - 13)) == "no error");
+  // Ascii: a fourth face line past the three declared is refused; blank lines and spaces are not.
+  CHECK_THAT(error(ascii_ply() + "3 1 2 4\n"), Catch::Contains("data follows the last element the header declares"));
+  check_reference(parse(ascii_ply() + "\n\n  \t\n"));
+  // The binary fixture's own trailing element is read, not mistaken for extra bytes.
+  check_reference(parse(binary_ply(false)));
+}
+
 TEST_CASE("PLY is read in batches through a small window", "[formats][ply]") {
   const TriangleMesh big = small_scan(20000);
   TempDir tmp;
