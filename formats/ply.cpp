@@ -1,6 +1,7 @@
 // PLY reader (ascii, binary both endians, streamed) and writers.
 #include "formats/ply.hpp"
 
+#include <algorithm>
 #include <cctype>
 
 #include <charconv>
@@ -238,10 +239,18 @@ void PlyReader::check_end() {
   // Bytes past the declared elements mean a count that is wrong (faces or vertices left unread)
   // or two files joined: refused rather than silently dropped.
   if (header_.format != PlyFormat::kAscii) {
-    if (src_.remaining() > 0)
-      throw InputError(file, at_byte(src_.offset()),
-                       std::to_string(src_.remaining()) + " bytes follow the last element the header declares (a wrong element count, or data appended)");
-    return;
+    // A writer's final newline or a few bytes of zero padding are let through.
+    const std::uint64_t left = src_.remaining();
+    if (left == 0) return;
+    if (left <= 64) {
+      const std::string_view w = src_.peek(static_cast<std::size_t>(left));
+      if (w.size() == left && std::all_of(w.begin(), w.end(), [](char c) { return c == 0 || std::isspace(static_cast<unsigned char>(c)); })) {
+        src_.consume(w.size());
+        return;
+      }
+    }
+    throw InputError(file, at_byte(src_.offset()),
+                     std::to_string(left) + " bytes follow the last element the header declares (a wrong element count, or data appended)");
   }
   while (src_.remaining() > 0) {
     const std::string_view w = src_.peek(std::size_t(64) << 10);

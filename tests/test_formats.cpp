@@ -163,6 +163,9 @@ TEST_CASE("PLY data past the declared elements is refused (a wrong count), trail
   CHECK_THAT(error(b), Catch::Contains("13 bytes follow the last element the header declares") &&
                            Catch::Contains("byte " + std::to_string(body + 60 + 2 * 13)));
   CHECK(error(b.substr(0, b.size() - 13)) == "no error");
+  // A final newline or zero padding after the binary data is a writer's habit, not data.
+  CHECK(error(b.substr(0, b.size() - 13) + "\n") == "no error");
+  CHECK(error(b.substr(0, b.size() - 13) + std::string(8, '\0')) == "no error");
   // Ascii: a fourth face line past the three declared is refused; blank lines and spaces are not.
   CHECK_THAT(error(ascii_ply() + "3 1 2 4\n"), Catch::Contains("data follows the last element the header declares"));
   check_reference(parse(ascii_ply() + "\n\n  \t\n"));
