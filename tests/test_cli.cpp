@@ -107,7 +107,9 @@ TEST_CASE("CLI: simplify, parameterize, reconstruct on an edited control, compar
   // Human-readable summary without --json.
   r = run_dermis({"info", scan});
   CHECK(r.exit_code == 0);
-  CHECK(r.out.find("non_manifold_edges") != std::string::npos);
+  CHECK(r.out.find("non-manifold edges") != std::string::npos);
+  CHECK(r.out.find("vertices, ") != std::string::npos);
+  CHECK(r.out.find("{") == std::string::npos);  // a summary, not the JSON (that is --json's)
   CHECK(no_part_files(t.dir()));
 }
 

@@ -18,7 +18,7 @@ Run attach_fit(CLI::App* app, Common& common) {
   app->add_option("--landmarks", cfg.landmarks_path, "Scan feature points: name,x,y,z CSV or MeshLab .pp")->required();
   app->add_option("--generic", cfg.generic_path, "Generic model mesh")->required();
   app->add_option("--features", cfg.features_path, "Generic model feature points: name,vertex,kind CSV")->required();
-  app->add_option("-o,--output", cfg.output_path, "Output feature-based model (.ply)")->required();
+  app->add_option("-o,--output", cfg.output_path, "Output feature-based model (.ply .obj .stl .drc, by its extension)")->required();
   app->add_option("--placed", cfg.placed_path, "Also write the scan feature points used (given and placed) as CSV");
   app->add_option("--on-model", cfg.on_model_path, "Also write every feature point as it lies on the model (refine --landmarks reads it for the nose axis)");
   app->add_option("--border-rings", cfg.border_rings, "Border-extension rings added to the model (dermis hierarchy adds 4; default 0: none)")->check(CLI::Range(0, 8))->capture_default_str();

@@ -5,6 +5,7 @@
 #include "engine/timing.hpp"
 #include "formats/byte_source.hpp"
 #include "formats/mesh_io.hpp"
+#include "kernels/mesh_stats.hpp"
 
 namespace dermis::cli {
 
@@ -59,6 +60,27 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
           {"verified", true}, {"header", header_json(h)}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
 }
 
+// A mesh's soundness counts, one a line, as a reader would say them.
+std::string mesh_summary(const std::string& path, const MeshStats& s) {
+  const auto count = [](std::size_t n, const char* one, const char* many) {
+    return std::to_string(n) + " " + (n == 1 ? one : many);
+  };
+  std::string out = path + ": " + count(s.vertices, "vertex", "vertices") + ", " + count(s.triangles, "triangle", "triangles") + "\n";
+  char line[160];
+  const auto row = [&](const char* name, std::size_t n, const char* note) {
+    std::snprintf(line, sizeof line, "  %-22s %12zu%s\n", name, n, n ? note : "");
+    out += line;
+  };
+  row("degenerate triangles", s.degenerate_triangles, "  (a repeated corner or zero area)");
+  row("duplicate vertices", s.duplicate_vertices, "  (at the position of an earlier one)");
+  row("unreferenced vertices", s.unreferenced_vertices, "  (in no triangle)");
+  row("boundary edges", s.boundary_edges, "  (one face: the surface is open)");
+  row("non-manifold edges", s.non_manifold_edges, "  (three or more faces)");
+  std::snprintf(line, sizeof line, "  %-22s %12.6g\n  %-22s %12.6g\n", "bbox diagonal", s.bbox_diagonal, "mean edge length", s.mean_edge_length);
+  out += line;
+  return out;
+}
+
 }  // namespace
 
 Run attach_info(CLI::App* app, Common& common) {
@@ -97,7 +119,7 @@ Run attach_info(CLI::App* app, Common& common) {
     json j = {{"schema", "dermis.info/1"}, {"file", in}, {"kind", "mesh"}, {"subject_vertices", s.vertices},
               {"subject_triangles", s.triangles}, {"stats", mesh_stats_json(s)}, {"seconds", {{"total", since(t0)}}},
               {"threads", thread_count()}};
-    emit(common, j, mesh_stats_json(s).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n");
+    emit(common, j, mesh_summary(in, s));
     return 0;
   };
 }

@@ -14,7 +14,7 @@ Run attach_recompose(CLI::App* app, Common& common) {
   auto o = std::make_shared<Options>();
   app->add_option("preliminary", o->preliminary, "Preliminary model")->required();
   app->add_option("detail", o->detail, "A .detail computed on the same structure")->required();
-  app->add_option("-o,--output", o->out, "Output model (.ply)")->required();
+  app->add_option("-o,--output", o->out, "Output model (.ply .obj .stl .drc, by its extension)")->required();
   add_common(app, common);
   return [o, &common] {
     const auto t0 = Clock::now();

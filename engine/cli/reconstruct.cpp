@@ -21,7 +21,7 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
   ReconstructSettings& cfg = o->rs;
   app->add_option("skin", cfg.skin_path, "Input .skin")->required();
   app->add_option("--control", cfg.control_path, "Control model (same structure as at capture)")->required();
-  app->add_option("-o,--output", cfg.output_path, "Output .ply")->required();
+  app->add_option("-o,--output", cfg.output_path, "Output mesh (.ply .obj .stl .drc, by its extension)")->required();
   app->add_option("--subdivide-control", o->levels, "Override the skin's subdivision level")->check(CLI::Range(0, 6));
   app->add_option("--direction", o->direction, "thesis (eq. 4.5) or exact (default: the skin's)")->check(CLI::IsMember({"thesis", "exact"}));
   app->add_option("--offset-scale", o->offsets, "none: d is a length (eq. 4.5); control-size: d scales with the control's size (sqrt of its area)")->check(CLI::IsMember({"none", "control-size"}))->capture_default_str();
