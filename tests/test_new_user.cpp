@@ -204,13 +204,21 @@ TEST_CASE("new user: SIGTERM stops a verb with exit 143 (128 + 15) and no output
   CHECK(no_staging_left(t.dir()));
 }
 
-TEST_CASE("new user: Ctrl-C half a second into generating a 20M-triangle scan exits 130 and leaves no file", "[newuser][interrupt]") {
+TEST_CASE("new user: Ctrl-C while generating a 20M-triangle scan exits 130 and leaves no file", "[newuser][interrupt]") {
   TempDir t;
   Child c;
   start_dermis(&c, {"generate", "--triangles", "20000000", "-o", t.path("big.ply")}, false);
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  // Interrupted once its output is being written (a fixed half second was not enough: on a warm
+  // machine the 20M triangles are written in 0.5 s).
+  bool writing = false;
+  for (int i = 0; i < 3000 && !writing; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    writing = !no_staging_left(t.dir());
+  }
   ::kill(c.pid, SIGINT);
   const RunResult r = wait_dermis(&c);
+  REQUIRE(writing);
+  INFO(r.out << r.err);
   CHECK(r.exit_code == 130);  // not killed by the signal (-2): the program's handler had it
   CHECK_FALSE(exists(t.path("big.ply")));
   CHECK(no_staging_left(t.dir()));
