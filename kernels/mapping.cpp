@@ -8,7 +8,7 @@
 
 namespace dermis {
 
-const char* to_string(Direction d) { return d == Direction::kExact ? "exact" : "thesis-4.5"; }
+const char* to_string(Direction d) { return d == Direction::kExact ? "exact" : "thesis"; }  // the names --direction takes
 
 namespace {
 inline Vec3 ld(const float* p) { return {p[0], p[1], p[2]}; }

@@ -82,7 +82,7 @@ TEST_CASE("CLI: simplify, parameterize, reconstruct on an edited control, compar
                         Catch::Contains("the rebuild is not the scan (along exact it is)"));
   r = run_dermis({"reconstruct", t.path("scan.skin"), "--control", t.path("same.ply"), "-o", t.path("thesis.ply"), "--direction", "thesis", "--json"});
   j = last_json(r);
-  CHECK(j["direction"] == "thesis-4.5");
+  CHECK(j["direction"] == "thesis");  // the name --direction takes
   CHECK(j["skin_direction"] == "exact");
   r = run_dermis({"reconstruct", t.path("scan.skin"), "--control", t.path("same.ply"), "-o", t.path("exact.ply")});
   CHECK(r.err.find("is rebuilt along") == std::string::npos);

@@ -316,7 +316,7 @@ TEST_CASE("round trips on real scans: every vertex mapped and rebuilt within 1e-
       }
       std::cout << "roundtrip " << name << " control " << h.control.triangles << " tris: coverage "
                 << 100 * coverage << " %, unmapped " << h.scan_vertices - h.mapped_vertices << ", max error exact "
-                << worst[int(Direction::kExact)] / diag << ", thesis-4.5 " << worst[int(Direction::kThesis)] / diag
+                << worst[int(Direction::kExact)] / diag << ", thesis " << worst[int(Direction::kThesis)] / diag
                 << " of the diagonal" << (defaults ? ", beyond 1e-9: " + std::to_string(beyond) : std::string()) << "\n";
     }
   }

@@ -174,14 +174,14 @@ void hierarchy_report(const std::string& folder, const json& m, const std::strin
       };
       r.push_back(against("folds", "generic_folds_subdivided"));
       r.push_back(against("creases_60", "generic_creases_60_subdivided"));
-    } else {
-      r.insert(r.end(), {"", "", "", "", "", ""});
+    } else {  // the feature-based model: the RBF fit, measured only through the levels built on it
+      r.insert(r.end(), {"not measured", "-", "-", "-", "-", "-"});
     }
     if (m["refine"].contains(n)) {
       const json& f = m["refine"][n];
       r.insert(r.end(), {cell(f["moved"]), cell(f["missed"]), cell(f["over_threshold"])});
     } else {
-      r.insert(r.end(), {"", "", ""});
+      r.insert(r.end(), {"not refined (RBF fit)", "-", "-"});
     }
     rows.push_back(r);
   }
