@@ -110,6 +110,10 @@ TEST_CASE("CLI: simplify, parameterize, reconstruct on an edited control, compar
   CHECK(r.out.find("non-manifold edges") != std::string::npos);
   CHECK(r.out.find("vertices, ") != std::string::npos);
   CHECK(r.out.find("{") == std::string::npos);  // a summary, not the JSON (that is --json's)
+  r = run_dermis({"info", t.path("scan.skin")});
+  CHECK(r.exit_code == 0);
+  CHECK(r.out.find(std::to_string(mapped) + " mapped (") != std::string::npos);
+  CHECK(r.out.find(" unmapped; ") != std::string::npos);
   CHECK(no_part_files(t.dir()));
 }
 

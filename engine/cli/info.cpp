@@ -49,8 +49,15 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
     cost_lines += "  (" + std::to_string(reader.escapes()) + " mapped records off the grid, stored as binary32)\n";
   if (h.record_encoding == kSkinEncodingMesh)
     cost_lines += "  (" + std::to_string(reader.escapes()) + " vertices whose record is not the decoder's walk's: their triangle or record stored)\n";
+  char mapped_line[256];
+  std::snprintf(mapped_line, sizeof mapped_line, "scan: %llu vertices, %llu mapped (%.4g %%), %llu unmapped; %llu of its %llu triangles kept\n",
+                static_cast<unsigned long long>(h.scan_vertices), static_cast<unsigned long long>(h.mapped_vertices),
+                h.scan_vertices ? 100.0 * double(h.mapped_vertices) / double(h.scan_vertices) : 100.0,
+                static_cast<unsigned long long>(h.scan_vertices - h.mapped_vertices), static_cast<unsigned long long>(h.kept_triangles),
+                static_cast<unsigned long long>(h.scan_triangles));
   *human = "dermis skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + ", " + std::to_string(reader.file_size()) +
-           " bytes, all " + std::to_string(vchunks + tchunks + (holes.is_null() ? 0 : 1)) + " chunks verified\n" + hole_line + cost_lines + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
+           " bytes, all " + std::to_string(vchunks + tchunks + (holes.is_null() ? 0 : 1)) + " chunks verified\n" + mapped_line + hole_line +
+           cost_lines + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
   return {{"schema", "dermis.info/1"}, {"file", path}, {"kind", "skin"}, {"bytes", reader.file_size()},
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
