@@ -942,6 +942,24 @@ TEST_CASE("new user: panels side by side share one frame: a mesh scaled 1.2 cove
   CHECK(own < 1.1);
 }
 
+TEST_CASE("new user: a skin piped to reconstruct ('-') rebuilds what the file does; a bad one is named <stdin>, no copy left", "[newuser][stdin]") {
+  TempDir t;
+  REQUIRE(run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("s.skin"), "-q"}).exit_code == 0);
+  REQUIRE(run_dermis({"reconstruct", t.path("s.skin"), "--control", kSmallControl, "-o", t.path("file.ply"), "-q"}).exit_code == 0);
+  RunResult r = run_dermis_piped({"reconstruct", "-", "--control", kSmallControl, "-o", t.path("pipe.ply"), "--json"}, read_file(t.path("s.skin")));
+  INFO(r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK(read_file(t.path("pipe.ply")) == read_file(t.path("file.ply")));
+  CHECK(last_json(r)["skin"] == "-");
+  CHECK(no_staging_left(t.dir()));
+  r = run_dermis_piped({"reconstruct", "-", "--control", kSmallControl, "-o", t.path("bad.ply")}, read_file(kSmallScan));
+  CHECK(r.exit_code == 3);
+  CHECK(contains(r.err, "<stdin>"));
+  CHECK_FALSE(contains(r.err, ".part-"));
+  CHECK_FALSE(exists(t.path("bad.ply")));
+  CHECK(no_staging_left(t.dir()));
+}
+
 TEST_CASE("new user: '-' reads stdin: info and compare on a piped mesh give the file's figures", "[newuser][stdin]") {
   const std::string bytes = read_file(kSmallScan);
   RunResult r = run_dermis_piped({"info", "-", "--json"}, bytes);

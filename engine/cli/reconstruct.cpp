@@ -3,6 +3,7 @@
 
 #include <iostream>
 
+#include "formats/error.hpp"
 #include "formats/mesh_io.hpp"
 #include "engine/process/progress.hpp"
 #include "engine/skin/reconstruct.hpp"
@@ -36,7 +37,17 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
     if (o->offsets == "control-size") rs.offset_scale = ReconstructSettings::OffsetScale::kControlSize;
     ProgressBar bar("reconstruct", !common.quiet);
     rs.progress = [&](double f) { bar.update(f); };
-    const ReconstructReport r = reconstruct(rs);
+    const std::string skin_arg = rs.skin_path;
+    const SpooledInput skin(skin_arg, rs.output_path);  // a skin from stdin or a pipe, read twice
+    rs.skin_path = skin.path();
+    ReconstructReport r;
+    try {
+      r = reconstruct(rs);
+    } catch (const InputError& e) {  // errors name the skin as given, not its copy
+      if (e.file() != skin.path()) throw;
+      throw InputError(skin_arg == "-" ? "<stdin>" : skin_arg, e.where(), e.reason());
+    }
+    rs.skin_path = skin_arg;
     bar.done();
     const SkinHeader& h = r.header;
     json j = {{"schema", "dermis.reconstruct/1"}, {"skin", rs.skin_path}, {"control", rs.control_path}, {"output", rs.output_path},

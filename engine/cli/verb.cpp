@@ -10,6 +10,7 @@
 #include <cctype>
 #include <cerrno>
 #include <csignal>
+#include <cstring>
 #include <unistd.h>
 #include <cmath>
 #include <filesystem>
@@ -188,6 +189,43 @@ TriangleMesh read_scan_input(const std::string& path, const std::string& name) {
   TriangleMesh m = read_mesh_bytes(name, read_stream(path));
   validate_mesh(m, name);
   return m;
+}
+
+SpooledInput::SpooledInput(const std::string& path, const std::string& out) : path_(path) {
+  if (!is_stream_path(path)) return;
+  spool_ = out + ".stdin.part-" + std::to_string(::getpid());
+  std::FILE* in = path == "-" ? stdin : std::fopen(path.c_str(), "rb");
+  if (!in) throw InputError(path, "", std::string("cannot open: ") + std::strerror(errno));
+  std::FILE* f = std::fopen(spool_.c_str(), "wb");
+  if (!f) {
+    if (in != stdin) std::fclose(in);
+    throw WriteError("cannot write " + spool_ + " (the copy of " + path + " a rebuild reads twice): " + std::strerror(errno));
+  }
+  path_ = spool_;
+  char buf[1 << 16];
+  std::size_t n;
+  std::uint64_t copied = 0;
+  bool wrote = true, interrupted = false;
+  while ((n = std::fread(buf, 1, sizeof buf, in)) > 0) {
+    if ((interrupted = interrupt_requested())) break;
+    if (std::fwrite(buf, 1, n, f) != n) {
+      wrote = false;
+      break;
+    }
+    copied += n;
+  }
+  const bool read_failed = std::ferror(in) != 0;
+  if (in != stdin) std::fclose(in);
+  if (std::fclose(f) != 0) wrote = false;
+  // The destructor does not run for a constructor that throws: the copy goes here.
+  if (interrupted || read_failed || !wrote) ::unlink(spool_.c_str());
+  throw_if_interrupted();
+  if (read_failed) throw InputError(path, at_byte(copied), "read error");
+  if (!wrote) throw WriteError("cannot write " + spool_ + " (the copy of " + path + " a rebuild reads twice): " + std::strerror(errno));
+}
+
+SpooledInput::~SpooledInput() {
+  if (!spool_.empty()) ::unlink(spool_.c_str());
 }
 
 void add_input_name(CLI::App* app, std::string* name) {

@@ -79,6 +79,21 @@ void require_extension(const std::string& path, const char* extension, const cha
 TriangleMesh read_scan_input(const std::string& path, const std::string& name);
 void add_input_name(CLI::App* app, std::string* name);
 
+// A skin given as '-' (stdin) or a pipe is read more than once by a rebuild: it is copied, as it
+// streams, into OUT.stdin.part-PID beside the output `out` (removed when this goes, on an error
+// or an interrupt too), and path() names that copy. A regular file is used in place.
+class SpooledInput {
+ public:
+  SpooledInput(const std::string& path, const std::string& out);
+  ~SpooledInput();
+  SpooledInput(const SpooledInput&) = delete;
+  SpooledInput& operator=(const SpooledInput&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_, spool_;
+};
+
 json stats_json(const DistanceStats& s, double diag);
 json mesh_stats_json(const MeshStats& s);
 json header_json(const SkinHeader& h);
