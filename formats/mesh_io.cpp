@@ -7,10 +7,14 @@
 #include <cerrno>
 #include <cstdio>
 #include <fstream>
+#include <fcntl.h>
+#include <poll.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "formats/drc.hpp"
 #include "formats/error.hpp"
+#include "formats/interrupt.hpp"
 #include "formats/obj.hpp"
 #include "formats/ply.hpp"
 #include "formats/stl.hpp"
@@ -49,16 +53,47 @@ bool is_stream_path(const std::string& path) {
   return ::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISDIR(st.st_mode);
 }
 
+StreamInput::StreamInput(const std::string& path) : name_(path == "-" ? std::string("<stdin>") : path) {
+  if (path == "-") {
+    fd_ = 0;
+    return;
+  }
+  // Non-blocking open: a FIFO's open would otherwise wait for its writer, deaf to an interrupt;
+  // the reads then block again (after a poll), as a pipe's do.
+  fd_ = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd_ < 0) throw InputError(path, "", std::string("cannot open: ") + std::strerror(errno));
+  own_ = true;
+  const int flags = ::fcntl(fd_, F_GETFL);
+  if (flags >= 0) ::fcntl(fd_, F_SETFL, flags & ~O_NONBLOCK);
+}
+
+StreamInput::~StreamInput() {
+  if (own_) ::close(fd_);
+}
+
+std::size_t StreamInput::read_some(char* buf, std::size_t n) {
+  for (;;) {
+    throw_if_interrupted();
+    pollfd p{fd_, POLLIN, 0};
+    const int ready = ::poll(&p, 1, 100);  // never restarted after a signal: EINTR, then the check
+    if (ready < 0 && errno != EINTR) throw InputError(name_, at_byte(offset_), std::string("read error: ") + std::strerror(errno));
+    if (ready <= 0) continue;
+    const ssize_t got = ::read(fd_, buf, n);
+    if (got < 0) {
+      if (errno == EINTR || errno == EAGAIN) continue;
+      throw InputError(name_, at_byte(offset_), std::string("read error: ") + std::strerror(errno));
+    }
+    offset_ += static_cast<std::uint64_t>(got);
+    return static_cast<std::size_t>(got);
+  }
+}
+
 std::string read_stream(const std::string& path) {
-  std::FILE* f = path == "-" ? stdin : std::fopen(path.c_str(), "rb");
-  if (!f) throw InputError(path, "", std::string("cannot open: ") + std::strerror(errno));
+  StreamInput in(path);
   std::string bytes;
   char buf[1 << 16];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.append(buf, n);
-  const bool failed = std::ferror(f) != 0;
-  if (f != stdin) std::fclose(f);
-  if (failed) throw InputError(path, at_byte(bytes.size()), "read error");
+  while (const std::size_t n = in.read_some(buf, sizeof buf)) bytes.append(buf, n);
+  throw_if_interrupted();  // an interrupt that came with the end is still an interrupt
   return bytes;
 }
 

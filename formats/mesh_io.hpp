@@ -17,6 +17,24 @@ MeshFormat detect_mesh_format(const std::string& path);
 bool is_stream_path(const std::string& path);
 // The whole stream (stdin for "-"). Throws InputError.
 std::string read_stream(const std::string& path);
+// Reading stdin ("-") or a pipe/FIFO in pieces that an interrupt ends (within 0.1 s, even while
+// no byte arrives): open, then read_some until it returns 0 (the end). Throws InputError, and
+// Interrupted when the run is interrupted.
+class StreamInput {
+ public:
+  explicit StreamInput(const std::string& path);
+  ~StreamInput();
+  StreamInput(const StreamInput&) = delete;
+  StreamInput& operator=(const StreamInput&) = delete;
+  std::size_t read_some(char* buf, std::size_t n);
+  const std::string& name() const { return name_; }  // "<stdin>" for "-"
+
+ private:
+  std::string name_;
+  int fd_ = -1;
+  bool own_ = false;
+  std::uint64_t offset_ = 0;
+};
 // A mesh from bytes in memory, by `name`'s extension, else by its first bytes.
 TriangleMesh read_mesh_bytes(const std::string& name, std::string_view bytes);
 

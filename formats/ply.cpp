@@ -250,15 +250,24 @@ void PlyReader::check_end() {
       }
     }
     throw InputError(file, at_byte(src_.offset()),
-                     std::to_string(left) + " bytes follow the last element the header declares (a wrong element count, or data appended)");
+                     std::to_string(left) + (left == 1 ? " byte follows" : " bytes follow") +
+                         " the last element the header declares (a wrong element count, or data appended)");
   }
+  // The line of the first text past the last record (line_ is the last line read, its newline
+  // consumed: what remains starts the next one).
+  std::uint64_t line = line_ + 1;
   while (src_.remaining() > 0) {
     const std::string_view w = src_.peek(std::size_t(64) << 10);
     if (w.empty()) break;
-    for (std::size_t k = 0; k < w.size(); ++k)
+    for (std::size_t k = 0; k < w.size(); ++k) {
+      if (w[k] == '\n') {
+        ++line;
+        continue;
+      }
       if (!std::isspace(static_cast<unsigned char>(w[k])))
-        throw InputError(file, at_byte(src_.offset() + k),
+        throw InputError(file, at_line(line),
                          "data follows the last element the header declares (a wrong element count, or data appended)");
+    }
     src_.consume(w.size());
   }
 }

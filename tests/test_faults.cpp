@@ -223,7 +223,9 @@ TEST_CASE("faults: SIGKILL in the middle of each writing verb leaves nothing und
     bool exited = false;
     const bool caught = wait_until(pid, [&] { return has_part(k); }, 60, &status, &exited);
     REQUIRE(caught);  // each verb writes long enough to be caught in the middle
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    // Killed 5 ms after its .part appears (50 ms let reconstruct finish and commit first, now and
+    // then: its output is written as fast as it is rebuilt).
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
     ::kill(pid, SIGKILL);
     ::waitpid(pid, &status, 0);
     CHECK_FALSE(fs::exists(c.out));

@@ -167,7 +167,9 @@ TEST_CASE("PLY data past the declared elements is refused (a wrong count), trail
   CHECK(error(b.substr(0, b.size() - 13) + "\n") == "no error");
   CHECK(error(b.substr(0, b.size() - 13) + std::string(8, '\0')) == "no error");
   // Ascii: a fourth face line past the three declared is refused; blank lines and spaces are not.
-  CHECK_THAT(error(ascii_ply() + "3 1 2 4\n"), Catch::Contains("data follows the last element the header declares"));
+  // ascii_ply() has 10 header lines and 8 records: the extra face is line 19, after a blank one 20.
+  CHECK_THAT(error(ascii_ply() + "3 1 2 4\n"), Catch::Contains("data follows the last element the header declares") && Catch::Contains("line 19"));
+  CHECK_THAT(error(ascii_ply() + "\n  3 1 2 4\n"), Catch::Contains("line 20"));
   check_reference(parse(ascii_ply() + "\n\n  \t\n"));
   // The binary fixture's own trailing element is read, not mistaken for extra bytes.
   check_reference(parse(binary_ply(false)));

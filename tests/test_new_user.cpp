@@ -958,6 +958,15 @@ TEST_CASE("new user: a skin piped to reconstruct ('-') rebuilds what the file do
   CHECK_FALSE(contains(r.err, ".part-"));
   CHECK_FALSE(exists(t.path("bad.ply")));
   CHECK(no_staging_left(t.dir()));
+  // The skin and the control cannot both come from stdin: a usage error.
+  r = run_dermis_piped({"reconstruct", "-", "--control", "-", "-o", t.path("both.ply")}, read_file(t.path("s.skin")));
+  CHECK(r.exit_code == 2);
+  // A killed run's copy of a piped skin is removed by the next run writing that output.
+  write_file(t.path("pipe.ply.stdin-999999"), "x");
+  r = run_dermis_piped({"reconstruct", "-", "--control", kSmallControl, "-o", t.path("pipe.ply")}, read_file(t.path("s.skin")));
+  CHECK(r.exit_code == 0);
+  CHECK((contains(r.err, "removed") && contains(r.err, "pipe.ply.stdin-999999")));
+  for (const auto& e : fs::directory_iterator(t.dir())) CHECK_FALSE(contains(e.path().filename().string(), ".stdin-"));
 }
 
 TEST_CASE("new user: '-' reads stdin: info and compare on a piped mesh give the file's figures", "[newuser][stdin]") {

@@ -81,7 +81,7 @@ std::string mesh_summary(const std::string& path, const MeshStats& s) {
   row("degenerate triangles", s.degenerate_triangles, "  (a repeated corner or zero area)");
   row("duplicate vertices", s.duplicate_vertices, "  (at the position of an earlier one)");
   row("unreferenced vertices", s.unreferenced_vertices, "  (in no triangle)");
-  row("boundary edges", s.boundary_edges, "  (one face: the surface is open)");
+  row("boundary edges", s.boundary_edges, "  (in one triangle only: the surface is open)");
   row("non-manifold edges", s.non_manifold_edges, "  (three or more faces)");
   std::snprintf(line, sizeof line, "  %-22s %12.6g\n  %-22s %12.6g\n", "bbox diagonal", s.bbox_diagonal, "mean edge length", s.mean_edge_length);
   out += line;
@@ -126,7 +126,7 @@ Run attach_info(CLI::App* app, Common& common) {
     json j = {{"schema", "dermis.info/1"}, {"file", in}, {"kind", "mesh"}, {"subject_vertices", s.vertices},
               {"subject_triangles", s.triangles}, {"stats", mesh_stats_json(s)}, {"seconds", {{"total", since(t0)}}},
               {"threads", thread_count()}};
-    emit(common, j, mesh_summary(in, s));
+    emit(common, j, mesh_summary(in == "-" ? std::string("<stdin>") : in, s));
     return 0;
   };
 }

@@ -32,6 +32,8 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
   return [o, &common] {
     ReconstructSettings& rs = o->rs;
     check_mesh_verb_output(rs.output_path, {rs.skin_path, rs.control_path});
+    if (is_stream_path(rs.skin_path) && rs.skin_path == rs.control_path)
+      throw SettingsError("--control", "the skin and the control cannot both be read from " + rs.skin_path);
     if (o->levels >= 0) rs.subdivide_levels = o->levels;
     if (!o->direction.empty()) rs.direction = parse_direction(o->direction);
     if (o->offsets == "control-size") rs.offset_scale = ReconstructSettings::OffsetScale::kControlSize;

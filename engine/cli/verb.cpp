@@ -115,11 +115,15 @@ void remove_stale_parts(const std::string& out) {
   fs::path p = fs::path(out).lexically_normal();
   if (p.filename().empty()) p = p.parent_path();
   const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
-  // OUT.part-PID (an uncommitted output) and OUT.spill-PID (a capture's spill folder).
-  const std::string part = p.filename().string() + ".part-", spill = p.filename().string() + ".spill-";
+  // OUT.part-PID (an uncommitted output), OUT.spill-PID (a capture's spill folder) and
+  // OUT.stdin-PID (a rebuild's copy of a skin read from stdin).
+  const std::string part = p.filename().string() + ".part-", spill = p.filename().string() + ".spill-",
+                    piped = p.filename().string() + ".stdin-";
   for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string name = it->path().filename().string();
-    const std::size_t plen = name.compare(0, part.size(), part) == 0 ? part.size() : name.compare(0, spill.size(), spill) == 0 ? spill.size() : 0;
+    std::size_t plen = 0;
+    for (const std::string* prefix : {&part, &spill, &piped})
+      if (name.compare(0, prefix->size(), *prefix) == 0) plen = prefix->size();
     if (plen == 0) continue;
     const std::string digits = name.substr(plen);
     if (digits.empty() || digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) continue;
@@ -193,35 +197,31 @@ TriangleMesh read_scan_input(const std::string& path, const std::string& name) {
 
 SpooledInput::SpooledInput(const std::string& path, const std::string& out) : path_(path) {
   if (!is_stream_path(path)) return;
-  spool_ = out + ".stdin.part-" + std::to_string(::getpid());
-  std::FILE* in = path == "-" ? stdin : std::fopen(path.c_str(), "rb");
-  if (!in) throw InputError(path, "", std::string("cannot open: ") + std::strerror(errno));
-  std::FILE* f = std::fopen(spool_.c_str(), "wb");
-  if (!f) {
-    if (in != stdin) std::fclose(in);
-    throw WriteError("cannot write " + spool_ + " (the copy of " + path + " a rebuild reads twice): " + std::strerror(errno));
-  }
-  path_ = spool_;
-  char buf[1 << 16];
-  std::size_t n;
-  std::uint64_t copied = 0;
-  bool wrote = true, interrupted = false;
-  while ((n = std::fread(buf, 1, sizeof buf, in)) > 0) {
-    if ((interrupted = interrupt_requested())) break;
-    if (std::fwrite(buf, 1, n, f) != n) {
-      wrote = false;
-      break;
+  StreamInput in(path);
+  const std::string spool = out + ".stdin-" + std::to_string(::getpid());
+  std::FILE* f = std::fopen(spool.c_str(), "wb");
+  if (!f)
+    throw WriteError("cannot write beside " + out + ": " + std::strerror(errno) + " (a skin read from " + in.name() +
+                     " is copied there to be read twice)");
+  spool_ = path_ = spool;
+  try {
+    char buf[1 << 16];
+    while (const std::size_t n = in.read_some(buf, sizeof buf))
+      if (std::fwrite(buf, 1, n, f) != n)
+        throw WriteError("cannot write beside " + out + ": " + std::strerror(errno) + " (a skin read from " + in.name() +
+                         " is copied there to be read twice)");
+    throw_if_interrupted();
+    if (std::fclose(f) != 0) {
+      f = nullptr;
+      throw WriteError("cannot write beside " + out + ": " + std::strerror(errno) + " (a skin read from " + in.name() +
+                       " is copied there to be read twice)");
     }
-    copied += n;
+  } catch (...) {
+    // The destructor does not run for a constructor that throws: the copy goes here.
+    if (f) std::fclose(f);
+    ::unlink(spool_.c_str());
+    throw;
   }
-  const bool read_failed = std::ferror(in) != 0;
-  if (in != stdin) std::fclose(in);
-  if (std::fclose(f) != 0) wrote = false;
-  // The destructor does not run for a constructor that throws: the copy goes here.
-  if (interrupted || read_failed || !wrote) ::unlink(spool_.c_str());
-  throw_if_interrupted();
-  if (read_failed) throw InputError(path, at_byte(copied), "read error");
-  if (!wrote) throw WriteError("cannot write " + spool_ + " (the copy of " + path + " a rebuild reads twice): " + std::strerror(errno));
 }
 
 SpooledInput::~SpooledInput() {

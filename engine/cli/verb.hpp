@@ -80,8 +80,9 @@ TriangleMesh read_scan_input(const std::string& path, const std::string& name);
 void add_input_name(CLI::App* app, std::string* name);
 
 // A skin given as '-' (stdin) or a pipe is read more than once by a rebuild: it is copied, as it
-// streams, into OUT.stdin.part-PID beside the output `out` (removed when this goes, on an error
-// or an interrupt too), and path() names that copy. A regular file is used in place.
+// streams, into OUT.stdin-PID beside the output `out` (removed when this goes, on an error or an
+// interrupt too; a killed run's copy is removed by the next run's check of OUT, as OUT.part-PID
+// files are), and path() names that copy. A regular file is used in place.
 class SpooledInput {
  public:
   SpooledInput(const std::string& path, const std::string& out);
