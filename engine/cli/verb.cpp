@@ -198,24 +198,22 @@ TriangleMesh read_scan_input(const std::string& path, const std::string& name) {
 SpooledInput::SpooledInput(const std::string& path, const std::string& out) : path_(path) {
   if (!is_stream_path(path)) return;
   StreamInput in(path);
+  const auto cannot_write = [&] {
+    return WriteError("cannot write beside " + out + ": " + std::strerror(errno) + " (a skin read from " + in.name() +
+                      " is copied there to be read twice)");
+  };
   const std::string spool = out + ".stdin-" + std::to_string(::getpid());
   std::FILE* f = std::fopen(spool.c_str(), "wb");
-  if (!f)
-    throw WriteError("cannot write beside " + out + ": " + std::strerror(errno) + " (a skin read from " + in.name() +
-                     " is copied there to be read twice)");
+  if (!f) throw cannot_write();
   spool_ = path_ = spool;
   try {
     char buf[1 << 16];
     while (const std::size_t n = in.read_some(buf, sizeof buf))
-      if (std::fwrite(buf, 1, n, f) != n)
-        throw WriteError("cannot write beside " + out + ": " + std::strerror(errno) + " (a skin read from " + in.name() +
-                         " is copied there to be read twice)");
+      if (std::fwrite(buf, 1, n, f) != n) throw cannot_write();
     throw_if_interrupted();
-    if (std::fclose(f) != 0) {
-      f = nullptr;
-      throw WriteError("cannot write beside " + out + ": " + std::strerror(errno) + " (a skin read from " + in.name() +
-                       " is copied there to be read twice)");
-    }
+    const int closed = std::fclose(f);
+    f = nullptr;
+    if (closed != 0) throw cannot_write();
   } catch (...) {
     // The destructor does not run for a constructor that throws: the copy goes here.
     if (f) std::fclose(f);
