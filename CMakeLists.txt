@@ -71,6 +71,7 @@ add_library(dermis_formats
   formats/mesh_io.cpp
   formats/skin.cpp
   formats/skin_mesh.cpp
+  formats/skin_positions.cpp
   formats/checksum.cpp
   formats/mesh_stream.cpp
   formats/landmarks.cpp

@@ -102,8 +102,10 @@ class DracoCounts {
   }
   void bound(std::uint64_t n, const char* what) {
     if (n > most_) fail("Draco header declares " + std::to_string(n) + " " + what + ", more than the " + std::to_string(most_) + " expected");
+    // With a count the caller expects, that bounds what Draco allocates (a skin's connectivity
+    // alone codes a regular grid in far less than an eighth of a bit per face).
     const std::uint64_t limit = 64 * std::uint64_t(b_.size()) + 4096;
-    if (n > limit)
+    if (most_ == ~std::uint64_t(0) && n > limit)
       fail("Draco header declares " + std::to_string(n) + " " + what + ", more than a " + std::to_string(b_.size()) +
            "-byte file can hold");
   }

@@ -1,5 +1,6 @@
 // The.skin format: chunked, checksummed reader and writer.
 #include "formats/skin.hpp"
+#include "formats/skin_positions.hpp"
 
 #include <meshoptimizer.h>
 #include <zstd.h>
@@ -161,7 +162,8 @@ const char* section_name(int section) {
   static const char* const names[kSectionCount] = {"triangle ids", "u", "v", "d", "escape list", "u on the grid", "v on the grid",
                                                    "d on the grid", "escaped records", "triangle indices", "triangle rotations",
                                                    "records (1.x)", "triangles (1.x)", "HOLE table", "capture control",
-                                                   "mesh (Draco)", "mesh links", "mesh escapes", "headers and framing"};
+                                                   "mesh (Draco)", "mesh links", "mesh escapes", "position bit lengths",
+                                                   "position bits", "headers and framing"};
   return section >= 0 && section < kSectionCount ? names[section] : "?";
 }
 
@@ -363,7 +365,12 @@ EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> 
   return finish_sections(kTagVertices, kSkinEncodingGrid, first, static_cast<std::uint32_t>(n), sections, level);
 }
 
-EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> input, int level, bool keep_corners) {
+namespace {
+// The triangle codec's candidates for `input`: (indices, rotations) section pairs, the smaller
+// to be kept. meshoptimizer's index-buffer codec (which may start a triangle at another corner:
+// with `keep_corners`, the rotations that give the file's back) and its sequence codec.
+std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> triangle_candidates(Span<const VertexIndex> input,
+                                                                                                    bool keep_corners) {
   const std::size_t n = input.size(), nt = n / 3;
   if (n % 3) throw WriteError("internal: a triangle chunk of " + std::to_string(n) + " indices");
   // Indices relative to a base (wrapping): the lowest of the chunk's highest vertex numbers
@@ -392,16 +399,17 @@ EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> 
     if (k == 0) throw WriteError("internal: meshoptimizer's index codec failed");
     out->resize(5 + k);
   };
+  std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> out;
   std::vector<unsigned char> buf;
   with_mode(&buf, true);
   if (!keep_corners) {
     buf[0] = 2;
-    return finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(nt),
-                           {{kSectionIndices, std::move(buf)}, {kSectionRotations, {}}}, level);
+    out.push_back({std::move(buf), {}});
+    return out;
   }
   std::vector<unsigned char> seq;
   with_mode(&seq, false);
-  // The triangle codec may start a triangle at another corner: which one, to give the file's back.
+  // The corner each triangle starts at, to give the file's back.
   std::vector<VertexIndex> back(n);
   std::vector<unsigned char> rot(nt);
   bool ok = meshopt_decodeIndexBuffer(back.data(), n, 4, buf.data() + 5, buf.size() - 5) == 0;
@@ -418,39 +426,48 @@ EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> 
   std::vector<VertexIndex> seq_back(n);
   const bool seq_ok = meshopt_decodeIndexSequence(seq_back.data(), n, 4, seq.data() + 5, seq.size() - 5) == 0 &&
                       std::equal(seq_back.begin(), seq_back.end(), triangles.begin());
-  std::vector<VertexIndex>().swap(seq_back);
   if (!seq_ok && !ok) throw WriteError("internal: meshoptimizer's index codecs do not give this triangle chunk back");
-  EncodedChunk by_sequence = finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(nt),
-                                             {{kSectionIndices, std::move(seq)}, {kSectionRotations, {}}}, level);
-  if (!ok) return by_sequence;
-  if (!seq_ok) by_sequence.bytes.clear();
-  buf[0] = 1;
-  EncodedChunk by_triangles = finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(nt),
-                                              {{kSectionIndices, std::move(buf)}, {kSectionRotations, std::move(rot)}}, level);
-  return by_sequence.bytes.empty() || by_triangles.bytes.size() < by_sequence.bytes.size() ? by_triangles : by_sequence;
+  if (seq_ok) out.push_back({std::move(seq), {}});
+  if (ok) {
+    buf[0] = 1;
+    out.push_back({std::move(buf), std::move(rot)});
+  }
+  return out;
+}
+}  // namespace
+
+EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> input, int level, bool keep_corners) {
+  EncodedChunk best;
+  for (auto& c : triangle_candidates(input, keep_corners)) {
+    EncodedChunk e = finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(input.size() / 3),
+                                     {{kSectionIndices, std::move(c.first)}, {kSectionRotations, std::move(c.second)}}, level);
+    if (best.bytes.empty() || e.bytes.size() < best.bytes.size()) best = std::move(e);
+  }
+  return best;
 }
 
-
-EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control_xyz, const std::vector<unsigned char>& draco,
-                               const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links,
-                               const std::vector<MeshEscape>& escapes, int level) {
+namespace {
+// A MESH chunk's capture control: its count, then each coordinate's binary32 bits as the zigzag
+// change from the previous vertex's (nearby in first-use order: the high bytes mostly 0), in
+// byte planes.
+std::vector<unsigned char> control_section(Span<const float> control_xyz) {
   std::vector<unsigned char> control(4 + 4 * control_xyz.size());
   const auto nc = static_cast<std::uint32_t>(control_xyz.size() / 3);
   std::memcpy(control.data(), &nc, 4);
-  {
-    // Each coordinate's binary32 bits as the zigzag change from the previous vertex's (nearby
-    // in first-use order: the high bytes mostly 0), in byte planes.
-    std::vector<std::uint32_t> z(control_xyz.size());
-    std::uint32_t last[3] = {0, 0, 0};
-    for (std::size_t i = 0; i < control_xyz.size(); ++i) {
-      std::uint32_t b;
-      std::memcpy(&b, &control_xyz[i], 4);
-      z[i] = static_cast<std::uint32_t>(zigzag(std::int64_t(std::int32_t(b - last[i % 3]))));
-      last[i % 3] = b;
-    }
-    to_planes(reinterpret_cast<const unsigned char*>(z.data()), z.size(), control.data() + 4);
+  std::vector<std::uint32_t> z(control_xyz.size());
+  std::uint32_t last[3] = {0, 0, 0};
+  for (std::size_t i = 0; i < control_xyz.size(); ++i) {
+    std::uint32_t b;
+    std::memcpy(&b, &control_xyz[i], 4);
+    z[i] = static_cast<std::uint32_t>(zigzag(std::int64_t(std::int32_t(b - last[i % 3]))));
+    last[i % 3] = b;
   }
-  std::vector<unsigned char> l, e;
+  to_planes(reinterpret_cast<const unsigned char*>(z.data()), z.size(), control.data() + 4);
+  return control;
+}
+
+std::vector<unsigned char> links_section(const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links) {
+  std::vector<unsigned char> l;
   put_varint(l, links.size());
   std::uint32_t prev = 0;
   for (std::size_t k = 0; k < links.size(); ++k) {
@@ -458,7 +475,12 @@ EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control
     put_varint(l, links[k].first - links[k].second - 1);  // how far back its first point is
     prev = links[k].first;
   }
-  prev = 0;
+  return l;
+}
+
+std::vector<unsigned char> escapes_section(const std::vector<MeshEscape>& escapes) {
+  std::vector<unsigned char> e;
+  std::uint32_t prev = 0;
   TriangleIndex prev_t = 0;
   for (std::size_t k = 0; k < escapes.size(); ++k) {
     const MeshEscape& x = escapes[k];
@@ -475,10 +497,49 @@ EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control
       e.insert(e.end(), b, b + 12);
     }
   }
+  return e;
+}
+}  // namespace
+
+EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control_xyz, const std::vector<unsigned char>& draco,
+                               const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links,
+                               const std::vector<MeshEscape>& escapes, int level) {
   return finish_sections(kTagMesh, kSkinEncodingMesh, 0, static_cast<std::uint32_t>(vertices),
-                         {{kSectionCaptureControl, std::move(control)}, {kSectionDraco, draco}, {kSectionLinks, std::move(l)},
-                          {kSectionMeshEscapes, std::move(e)}},
+                         {{kSectionCaptureControl, control_section(control_xyz)}, {kSectionDraco, draco}, {kSectionLinks, links_section(links)},
+                          {kSectionMeshEscapes, escapes_section(escapes)}},
                          level);
+}
+
+EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const VertexIndex> triangles, const std::vector<unsigned char>* draco,
+                                    const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links, Span<const std::int64_t> q,
+                                    const std::vector<MeshEscape>& escapes, int level) {
+  const std::uint64_t n = q.size() / 3;
+  std::vector<Section> sections;
+  sections.push_back({kSectionCaptureControl, control_section(control_xyz)});
+  if (draco) {
+    sections.push_back({kSectionDraco, *draco});
+    sections.push_back({kSectionRotations, {}});
+  } else {
+    // The smaller of the triangle codec's candidates, as a TRIS chunk keeps it.
+    std::size_t best = ~std::size_t(0);
+    for (auto& c : triangle_candidates(triangles, true)) {
+      std::vector<unsigned char> tmp(ZSTD_compressBound(c.first.size()) + ZSTD_compressBound(c.second.size()) + 16);
+      std::size_t size = ZSTD_compress(tmp.data(), tmp.size(), c.first.data(), c.first.size(), level);
+      if (!c.second.empty()) size += ZSTD_compress(tmp.data(), tmp.size(), c.second.data(), c.second.size(), level);
+      if (size < best) {
+        best = size;
+        sections.resize(1);
+        sections.push_back({kSectionIndices, std::move(c.first)});
+        sections.push_back({kSectionRotations, std::move(c.second)});
+      }
+    }
+  }
+  sections.push_back({kSectionLinks, links_section(links)});
+  PositionStreams p = encode_positions(q, triangles);
+  sections.push_back({kSectionPositionLengths, std::move(p.classes)});
+  sections.push_back({kSectionPositionBits, std::move(p.bits)});
+  sections.push_back({kSectionMeshEscapes, escapes_section(escapes)});
+  return finish_sections(kTagMesh, kSkinEncodingPositions, 0, static_cast<std::uint32_t>(n), sections, level);
 }
 
 std::uint64_t hole_chunk_raw_size(const HoleTable& t) {
@@ -586,9 +647,9 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   if (major == 1 && h.record_encoding != kSkinEncodingFloat32)
     m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) + " in a 1.x skin (1 = float32 planes)");
   if (major == 2 && h.record_encoding != kSkinEncodingLossless && h.record_encoding != kSkinEncodingGrid &&
-      !(h.record_encoding == kSkinEncodingMesh && minor >= 1))
+      !(h.record_encoding == kSkinEncodingMesh && minor >= 1) && !(h.record_encoding == kSkinEncodingPositions && minor >= 2))
     m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) +
-                   " (this build reads 2 = lossless, 3 = on a tolerance's grid, and from 2.1 on 4 = the scan through Draco)");
+                   " (this build reads 2 = lossless, 3 = on a tolerance's grid, from 2.1 on 4 = the scan through Draco, from 2.2 on 5 = the scan's positions)");
   h.params.subdivide_levels = in.get<std::uint32_t>();
   const auto normals = in.get<std::uint8_t>(), direction = in.get<std::uint8_t>(), unmapped = in.get<std::uint8_t>();
   const auto fallback = in.get<std::uint8_t>();
@@ -633,7 +694,7 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
     if (order > 1 || r0 || r1 || r2) m.fail(at + 28, "unknown vertex order code " + std::to_string(order) + " or reserved bytes not zero");
     h.order = static_cast<VertexOrder>(order);
     if (h.record_encoding == kSkinEncodingMesh && h.order != VertexOrder::kReordered) m.fail(at + 28, "a skin coded through Draco in the file's vertex order");
-    if (h.record_encoding == kSkinEncodingLossless) {
+    if (h.record_encoding == kSkinEncodingLossless || h.record_encoding == kSkinEncodingPositions) {
       if (h.tolerance_relative != 0 || h.tolerance != 0 || h.grid.uv_steps != 0 || h.grid.d_step != 0)
         m.fail(at, "a lossless skin with a tolerance or a grid");
     } else if (!(h.tolerance_relative > 0) || !std::isfinite(h.tolerance_relative) || !(h.tolerance > 0) || !std::isfinite(h.tolerance) ||
@@ -757,9 +818,9 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
     return false;
   }
   const bool v2 = h.major >= 2;
-  const bool mesh_skin = v2 && h.record_encoding == kSkinEncodingMesh;
+  const bool mesh_skin = v2 && mesh_encoding(h.record_encoding);
   if (mesh_skin != (chunk_tag == kTagMesh) && chunk_tag != kTagEnd)
-    m.fail(at, mesh_skin ? "a chunk other than MESH in a skin coded through Draco" : "a MESH chunk in a skin not coded through Draco");
+    m.fail(at, mesh_skin ? "a chunk other than MESH in a skin of one MESH chunk" : "a MESH chunk in a skin of records");
   const std::uint32_t want = !v2 || chunk_tag == kTagHoles ? kSkinEncodingFloat32
                              : chunk_tag == kTagVertices || chunk_tag == kTagMesh ? h.record_encoding
                                                                                   : kSkinEncodingMeshopt;
@@ -815,6 +876,34 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   return true;
 }
 
+void SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, const std::vector<unsigned char>& rot, std::size_t n,
+                                          std::uint64_t first, std::uint64_t payload_at, std::vector<VertexIndex>* triangles) const {
+  const Impl& m = *impl_;
+  const SkinHeader& h = m.h;
+  if (x.empty() || x[0] > 2) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
+  const int mode = x[0];
+  if (mode == 2 && h.order != VertexOrder::kReordered) m.fail(payload_at, "triangle indices without their corners' order in a skin kept in the file's order");
+  if (rot.size() != (mode == 1 ? n : 0)) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes for " + std::to_string(n) + " triangles in mode " + std::to_string(mode));
+  if (x.size() < 5 + (mode == 0 ? 3 * n : n / 2)) m.fail(payload_at, "triangle indices: " + std::to_string(x.size()) + " bytes for " + std::to_string(n) + " triangles");
+  std::uint32_t base;
+  std::memcpy(&base, x.data() + 1, 4);
+  triangles->resize(3 * n);
+  const int e = mode == 0 ? meshopt_decodeIndexSequence(triangles->data(), 3 * n, 4, x.data() + 5, x.size() - 5)
+                          : meshopt_decodeIndexBuffer(triangles->data(), 3 * n, 4, x.data() + 5, x.size() - 5);
+  if (e != 0) m.fail(payload_at, "triangle indices: meshoptimizer's decoder refused them (error " + std::to_string(e) + ")");
+  for (VertexIndex& v : *triangles) v += base;
+  for (std::size_t t = 0; t < n && mode == 1; ++t) {
+    if (rot[t] > 2) m.fail(payload_at, "triangle " + std::to_string(first + t) + ": rotation " + std::to_string(rot[t]));
+    VertexIndex* tr = triangles->data() + 3 * t;
+    const VertexIndex b[3] = {tr[0], tr[1], tr[2]};
+    for (int j = 0; j < 3; ++j) tr[j] = b[(rot[t] + j) % 3];
+  }
+  for (std::size_t i = 0; i < triangles->size(); ++i)
+    if ((*triangles)[i] >= h.scan_vertices)
+      m.fail(payload_at, "triangle " + std::to_string(first + i / 3) + " refers to vertex " + std::to_string((*triangles)[i]) + " of " +
+                             std::to_string(h.scan_vertices));
+}
+
 void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
   const Impl& m = *impl_;
   const SkinHeader& h = m.h;
@@ -825,13 +914,15 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
   static const int kVertexGrid[] = {kSectionIds, kSectionEscapes, kSectionQu, kSectionQv, kSectionQd, kSectionEscaped};
   static const int kTriangles[] = {kSectionIndices, kSectionRotations};
   static const int kMesh[] = {kSectionCaptureControl, kSectionDraco, kSectionLinks, kSectionMeshEscapes};
-  const bool mesh = c.tag == kTagMesh;
-  const int* ids = mesh ? kMesh : !vertices ? kTriangles : grid ? kVertexGrid : kVertexLossless;
-  const int k = mesh ? 4 : !vertices ? 2 : grid ? 6 : 4;
+  const bool mesh = c.tag == kTagMesh, positions = mesh && h.record_encoding == kSkinEncodingPositions;
+  const int kPositions[] = {kSectionCaptureControl, h.order == VertexOrder::kReordered ? kSectionDraco : kSectionIndices, kSectionRotations,
+                            kSectionLinks, kSectionPositionLengths, kSectionPositionBits, kSectionMeshEscapes};
+  const int* ids = positions ? kPositions : mesh ? kMesh : !vertices ? kTriangles : grid ? kVertexGrid : kVertexLossless;
+  const int k = positions ? 7 : mesh ? 4 : !vertices ? 2 : grid ? 6 : 4;
   std::fill(std::begin(chunk->section_bytes), std::end(chunk->section_bytes), 0);
   chunk->escapes = 0;
   // The sections: sizes checked against the chunk's before anything is decompressed.
-  std::vector<unsigned char> raw[6];
+  std::vector<unsigned char> raw[7];
   std::size_t at = 0;
   std::uint64_t raw_total = 0;
   for (int s = 0; s < k; ++s) {
@@ -859,30 +950,7 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
   if (mesh) return decode_mesh(c, raw, chunk);
   if (!vertices) {
     chunk->type = SkinChunk::Type::kTriangles;
-    const std::vector<unsigned char>& x = raw[0];
-    const std::vector<unsigned char>& rot = raw[1];
-    if (x.empty() || x[0] > 2) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
-    const int mode = x[0];
-    if (mode == 2 && h.order != VertexOrder::kReordered) m.fail(payload_at, "triangle indices without their corners' order in a skin kept in the file's order");
-    if (rot.size() != (mode == 1 ? n : 0)) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes for " + std::to_string(n) + " triangles in mode " + std::to_string(mode));
-    if (x.size() < 5 + (mode == 0 ? 3 * n : n / 2)) m.fail(payload_at, "triangle indices: " + std::to_string(x.size()) + " bytes for " + std::to_string(n) + " triangles");
-    std::uint32_t base;
-    std::memcpy(&base, x.data() + 1, 4);
-    chunk->triangles.resize(3 * n);
-    const int e = mode == 0 ? meshopt_decodeIndexSequence(chunk->triangles.data(), 3 * n, 4, x.data() + 5, x.size() - 5)
-                            : meshopt_decodeIndexBuffer(chunk->triangles.data(), 3 * n, 4, x.data() + 5, x.size() - 5);
-    if (e != 0) m.fail(payload_at, "triangle indices: meshoptimizer's decoder refused them (error " + std::to_string(e) + ")");
-    for (VertexIndex& v : chunk->triangles) v += base;
-    for (std::size_t t = 0; t < n && mode == 1; ++t) {
-      if (rot[t] > 2) m.fail(payload_at, "triangle " + std::to_string(first + t) + ": rotation " + std::to_string(rot[t]));
-      VertexIndex* tr = chunk->triangles.data() + 3 * t;
-      const VertexIndex b[3] = {tr[0], tr[1], tr[2]};
-      for (int j = 0; j < 3; ++j) tr[j] = b[(rot[t] + j) % 3];
-    }
-    for (std::size_t i = 0; i < chunk->triangles.size(); ++i)
-      if (chunk->triangles[i] >= h.scan_vertices)
-        m.fail(payload_at, "triangle " + std::to_string(first + i / 3) + " refers to vertex " + std::to_string(chunk->triangles[i]) + " of " +
-                               std::to_string(h.scan_vertices));
+    decode_triangle_sections(raw[0], raw[1], n, first, payload_at, &chunk->triangles);
     return;
   }
   chunk->type = SkinChunk::Type::kVertices;
@@ -982,11 +1050,16 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
   const SkinHeader& h = m.h;
   const std::uint64_t at = c.payload_at;
   const std::size_t n = c.count, nt = static_cast<std::size_t>(h.scan_triangles);
+  const bool positions = h.record_encoding == kSkinEncodingPositions;
+  // Sections: 2.1 {control, Draco, links, escapes}; 2.2 {control, Draco or indices, rotations,
+  // links, position bit lengths, position bits, escapes}.
+  const std::vector<unsigned char>& cc = raw[0];
+  const std::vector<unsigned char>& lb = raw[positions ? 3 : 2];
+  const std::vector<unsigned char>& eb = raw[positions ? 6 : 3];
   chunk->type = SkinChunk::Type::kMesh;
   chunk->records.clear();
   chunk->escapes = 0;
   // The capture control.
-  const std::vector<unsigned char>& cc = raw[0];
   std::uint32_t nc = 0;
   if (cc.size() >= 4) std::memcpy(&nc, cc.data(), 4);
   if (cc.size() < 4 || nc < 3 || cc.size() != 4 + 12 * std::uint64_t(nc))
@@ -1004,10 +1077,10 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
   for (float x : chunk->capture_control_xyz)
     if (!std::isfinite(x)) m.fail(at, "capture control: a non-finite coordinate");
   // Links: decoded points that repeat an earlier point's vertex.
-  const std::vector<unsigned char>& lb = raw[2];
   std::size_t p = 0;
   std::uint64_t nl = 0;
   if (!get_varint(lb, &p, &nl) || nl > n) m.fail(at, "mesh links: a truncated count or more links than the chunk's " + std::to_string(n) + " vertices");
+  if (nl && positions && h.order == VertexOrder::kFile) m.fail(at, "mesh links in a skin kept in the file's order");
   const std::uint64_t np = n + nl;
   std::vector<std::uint32_t> link_of(static_cast<std::size_t>(np), ~0u);  // decoded point -> its first point
   std::uint64_t prev = 0;
@@ -1020,53 +1093,69 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
     link_of[static_cast<std::size_t>(point)] = static_cast<std::uint32_t>(point - back - 1);
   }
   if (p != lb.size()) m.fail(at, "mesh links: " + std::to_string(lb.size() - p) + " bytes after the last entry");
-  // The Draco mesh, its counts bounded before Draco allocates for them.
-  const std::vector<unsigned char>& db = raw[1];
-  const std::string_view bytes(reinterpret_cast<const char*>(db.data()), db.size());
-  try {
-    check_draco_counts(m.src.name(), bytes, std::max<std::uint64_t>(np, nt));
-  } catch (const InputError& e) {
-    m.fail(at, std::string("the chunk's Draco mesh: ") + e.what());
-  }
-  draco::DecoderBuffer buffer;
-  buffer.Init(bytes.data(), bytes.size());
-  draco::Decoder decoder;
-  auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
-  if (!decoded.ok()) m.fail(at, "the chunk's Draco mesh: " + decoded.status().error_msg_string());
-  const std::unique_ptr<draco::Mesh> mesh = std::move(decoded).value();
-  const draco::PointAttribute* pos = mesh->GetNamedAttribute(draco::GeometryAttribute::POSITION);
-  if (!pos || pos->num_components() != 3 || pos->data_type() != draco::DT_FLOAT32)
-    m.fail(at, "the chunk's Draco mesh has no 3-component float POSITION attribute");
-  if (mesh->num_points() != np || mesh->num_faces() != nt)
-    m.fail(at, "the chunk's Draco mesh has " + std::to_string(mesh->num_points()) + " points and " + std::to_string(mesh->num_faces()) +
-                   " faces; its links and the header make " + std::to_string(np) + " and " + std::to_string(nt));
-  std::vector<std::uint32_t> vertex_of(static_cast<std::size_t>(np));
   chunk->mesh_xyz.resize(3 * n);
-  std::uint32_t next = 0;
-  for (std::uint32_t q = 0; q < np; ++q) {
-    if (link_of[q] != ~0u) {
-      vertex_of[q] = vertex_of[link_of[q]];
-      continue;
+  if (positions && h.order == VertexOrder::kFile) {
+    decode_triangle_sections(raw[1], raw[2], nt, 0, at, &chunk->triangles);
+  } else {
+    if (positions && !raw[2].empty()) m.fail(at, "triangle rotations in a skin whose triangles go through Draco");
+    // The Draco mesh, its counts bounded before Draco allocates for them.
+    const std::vector<unsigned char>& db = raw[1];
+    const std::string_view bytes(reinterpret_cast<const char*>(db.data()), db.size());
+    try {
+      check_draco_counts(m.src.name(), bytes, std::max<std::uint64_t>(np, nt));
+    } catch (const InputError& e) {
+      m.fail(at, std::string("the chunk's Draco mesh: ") + e.what());
     }
-    if (next >= n) m.fail(at, "the chunk's Draco mesh has more unlinked points than its " + std::to_string(n) + " vertices");
-    vertex_of[q] = next;
-    float* x = chunk->mesh_xyz.data() + 3 * std::size_t(next);
-    if (!pos->ConvertValue<float, 3>(pos->mapped_index(draco::PointIndex(q)), x) || !std::isfinite(x[0]) || !std::isfinite(x[1]) ||
-        !std::isfinite(x[2]))
-      m.fail(at, "the chunk's Draco mesh: point " + std::to_string(q) + " has no finite position");
-    ++next;
+    draco::DecoderBuffer buffer;
+    buffer.Init(bytes.data(), bytes.size());
+    draco::Decoder decoder;
+    auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
+    if (!decoded.ok()) m.fail(at, "the chunk's Draco mesh: " + decoded.status().error_msg_string());
+    const std::unique_ptr<draco::Mesh> mesh = std::move(decoded).value();
+    const draco::PointAttribute* pos = mesh->GetNamedAttribute(draco::GeometryAttribute::POSITION);
+    if (!pos || pos->num_components() != 3 || pos->data_type() != draco::DT_FLOAT32)
+      m.fail(at, "the chunk's Draco mesh has no 3-component float POSITION attribute");
+    if (mesh->num_points() != np || mesh->num_faces() != nt)
+      m.fail(at, "the chunk's Draco mesh has " + std::to_string(mesh->num_points()) + " points and " + std::to_string(mesh->num_faces()) +
+                     " faces; its links and the header make " + std::to_string(np) + " and " + std::to_string(nt));
+    std::vector<std::uint32_t> vertex_of(static_cast<std::size_t>(np));
+    std::uint32_t next = 0;
+    for (std::uint32_t q = 0; q < np; ++q) {
+      if (link_of[q] != ~0u) {
+        vertex_of[q] = vertex_of[link_of[q]];
+        continue;
+      }
+      if (next >= n) m.fail(at, "the chunk's Draco mesh has more unlinked points than its " + std::to_string(n) + " vertices");
+      vertex_of[q] = next;
+      float* x = chunk->mesh_xyz.data() + 3 * std::size_t(next);
+      // 2.2: Draco holds only the connectivity (its positions are 0); the positions follow.
+      if (!positions && (!pos->ConvertValue<float, 3>(pos->mapped_index(draco::PointIndex(q)), x) || !std::isfinite(x[0]) ||
+                         !std::isfinite(x[1]) || !std::isfinite(x[2])))
+        m.fail(at, "the chunk's Draco mesh: point " + std::to_string(q) + " has no finite position");
+      ++next;
+    }
+    if (next != n) m.fail(at, "the chunk's Draco mesh has " + std::to_string(next) + " unlinked points for " + std::to_string(n) + " vertices");
+    chunk->triangles.resize(3 * nt);
+    for (std::uint32_t f = 0; f < nt; ++f) {
+      const auto& face = mesh->face(draco::FaceIndex(f));
+      for (int k = 0; k < 3; ++k) {
+        if (face[k].value() >= np) m.fail(at, "the chunk's Draco mesh: face " + std::to_string(f) + " refers to point " + std::to_string(face[k].value()));
+        chunk->triangles[3 * std::size_t(f) + k] = vertex_of[face[k].value()];
+      }
+    }
   }
-  if (next != n) m.fail(at, "the chunk's Draco mesh has " + std::to_string(next) + " unlinked points for " + std::to_string(n) + " vertices");
-  chunk->triangles.resize(3 * nt);
-  for (std::uint32_t f = 0; f < nt; ++f) {
-    const auto& face = mesh->face(draco::FaceIndex(f));
-    for (int k = 0; k < 3; ++k) {
-      if (face[k].value() >= np) m.fail(at, "the chunk's Draco mesh: face " + std::to_string(f) + " refers to point " + std::to_string(face[k].value()));
-      chunk->triangles[3 * std::size_t(f) + k] = vertex_of[face[k].value()];
+  if (positions) {
+    // The exact positions, predicted through the triangles just decoded.
+    std::vector<std::int64_t> q;
+    std::string why;
+    if (!decode_positions(raw[4], raw[5], chunk->triangles, n, -(std::int64_t(1) << 31), (std::int64_t(1) << 31) - 1, &q, &why))
+      m.fail(at, "positions: " + why);
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      chunk->mesh_xyz[i] = from_ordered_bits(q[i]);
+      if (!std::isfinite(chunk->mesh_xyz[i])) m.fail(at, "positions: vertex " + std::to_string(i / 3) + " has a non-finite coordinate");
     }
   }
   // Escapes.
-  const std::vector<unsigned char>& eb = raw[3];
   chunk->mesh_escapes.clear();
   p = 0;
   prev = 0;

@@ -87,12 +87,17 @@ constexpr std::uint16_t kSkinMajor = 2;
 // 2.0: sectioned chunks, VREC 2 (lossless) or 3 (on a grid), TRIS 2 (meshoptimizer), the
 // tolerance, grid and vertex order in the header.
 // 2.1: record encoding 4, the MESH chunk (formats/skin_mesh.hpp); 2.1 is written only for it.
+// 2.2: record encoding 5, a MESH chunk of the scan's exact positions (formats/skin_positions.hpp);
+// 2.2 is written only for it.
 constexpr std::uint16_t kSkinMinor = 0;
 constexpr std::uint32_t kSkinEncodingFloat32 = 1;  // 1.x records and triangles; HOLE chunks
 constexpr std::uint32_t kSkinEncodingLossless = 2;  // 2.0 records: delta ids, binary32 planes
 constexpr std::uint32_t kSkinEncodingGrid = 3;      // 2.0 records: on the tolerance's grid
 constexpr std::uint32_t kSkinEncodingMeshopt = 2;   // 2.0 triangles
 constexpr std::uint32_t kSkinEncodingMesh = 4;      // 2.1 (`--tolerance --reorder`): one MESH chunk, the scan through Draco
+constexpr std::uint32_t kSkinEncodingPositions = 5;  // 2.2 (`--codec positions`): one MESH chunk, the scan's exact positions
+// Record encodings whose one MESH chunk holds the scan's positions, the records resolved on the capture control.
+inline bool mesh_encoding(std::uint32_t e) { return e == kSkinEncodingMesh || e == kSkinEncodingPositions; }
 
 // The grid a `--tolerance` skin's records lie on (uv_steps 0: none, lossless).
 struct RecordGrid {
@@ -219,7 +224,7 @@ class SkinWriter {
 enum SkinSection : int {
   kSectionIds, kSectionU, kSectionV, kSectionD, kSectionEscapes, kSectionQu, kSectionQv, kSectionQd, kSectionEscaped,
   kSectionIndices, kSectionRotations, kSectionRecords1, kSectionTriangles1, kSectionHoles, kSectionCaptureControl, kSectionDraco,
-  kSectionLinks, kSectionMeshEscapes, kSectionFraming, kSectionCount
+  kSectionLinks, kSectionMeshEscapes, kSectionPositionLengths, kSectionPositionBits, kSectionFraming, kSectionCount
 };
 const char* section_name(int section);
 
@@ -289,6 +294,8 @@ class SkinReader {
  private:
   void decode_v2(const StoredChunk& stored, SkinChunk* chunk) const;
   void decode_mesh(const StoredChunk& stored, const std::vector<unsigned char>* sections, SkinChunk* chunk) const;
+  void decode_triangle_sections(const std::vector<unsigned char>& indices, const std::vector<unsigned char>& rotations, std::size_t n,
+                                std::uint64_t first, std::uint64_t payload_at, std::vector<VertexIndex>* triangles) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -36,4 +36,13 @@ EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control
                                const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links,
                                const std::vector<MeshEscape>& escapes, int zstd_level);
 
+// The MESH chunk of skin 2.2 (record encoding 5): the capture control; the triangles through
+// meshoptimizer's codec in their order (`draco` null: the file's order kept) or the Draco buffer
+// of their connectivity (positions 0) with its `links`; `q`, the vertices' exact positions
+// (ordered_bits, 3 per vertex, in the skin's order) coded through `triangles` (in the skin's
+// numbering, formats/skin_positions.hpp); the escapes.
+EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const VertexIndex> triangles, const std::vector<unsigned char>* draco,
+                                    const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links, Span<const std::int64_t> q,
+                                    const std::vector<MeshEscape>& escapes, int zstd_level);
+
 }  // namespace dermis

@@ -9,6 +9,7 @@ add_executable(dermis_tests
   test_formats.cpp
   test_skin.cpp
   test_skin_v2.cpp
+  test_skin_positions.cpp
   test_tiles.cpp
   test_streams.cpp
   test_engine.cpp

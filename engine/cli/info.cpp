@@ -47,7 +47,7 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   cost_lines += total;
   if (h.record_encoding == kSkinEncodingGrid)
     cost_lines += "  (" + std::to_string(reader.escapes()) + " mapped records off the grid, stored as binary32)\n";
-  if (h.record_encoding == kSkinEncodingMesh)
+  if (mesh_encoding(h.record_encoding))
     cost_lines += "  (" + std::to_string(reader.escapes()) + " vertices whose record is not the decoder's walk's: their triangle or record stored)\n";
   char mapped_line[256];
   std::snprintf(mapped_line, sizeof mapped_line, "scan: %llu vertices, %llu mapped (%.4g %%), %llu unmapped; %llu of its %llu triangles kept\n",
@@ -63,7 +63,7 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
           {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks}, {"holes", holes},
           {"sections", sections}, {"bytes_per_vertex", double(reader.file_size()) / nv},
-          {"escapes", h.record_encoding == kSkinEncodingGrid || h.record_encoding == kSkinEncodingMesh ? json(reader.escapes()) : json(nullptr)},
+          {"escapes", h.record_encoding == kSkinEncodingGrid || mesh_encoding(h.record_encoding) ? json(reader.escapes()) : json(nullptr)},
           {"verified", true}, {"header", header_json(h)}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
 }
 

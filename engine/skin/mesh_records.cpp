@@ -3,9 +3,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "formats/error.hpp"
+#include "engine/skin/mapping.hpp"
 #include "formats/skin_mesh.hpp"
+#include "formats/skin_positions.hpp"
 
 namespace dermis {
 
@@ -48,9 +51,19 @@ Control capture_control(Span<const float> xyz, const TriangleMesh& control, int 
   return prepare_control(m, levels, weighting);
 }
 
-MeshRecordResolver::MeshRecordResolver(const Control& capture, double alpha)
-    : capture_(capture), tris_(mapping_triangles(capture)), across_(capture.mesh.triangles.size()), alpha_(alpha) {
+MeshRecordResolver::MeshRecordResolver(const Control& capture, double alpha, const HeuristicSettings* exact)
+    : capture_(capture), tris_(mapping_triangles(capture)), across_(capture.mesh.triangles.size()), alpha_(alpha), exact_(exact != nullptr) {
   triangle_neighbours(capture.mesh.triangles, across_);
+  if (!exact) return;
+  heuristics_ = *exact;
+  const auto& t = capture.mesh.triangles;
+  const std::size_t nv = capture.mesh.vertex_count();
+  vt_offset_.assign(nv + 1, 0);
+  for (VertexIndex v : t) ++vt_offset_[v + 1];
+  for (std::size_t i = 0; i < nv; ++i) vt_offset_[i + 1] += vt_offset_[i];
+  vt_.resize(t.size());
+  std::vector<std::uint32_t> at(vt_offset_.begin(), vt_offset_.end() - 1);
+  for (std::size_t c = 0; c < t.size(); ++c) vt_[at[t[c]]++] = static_cast<std::uint32_t>(c / 3);
 }
 
 namespace {
@@ -81,7 +94,12 @@ struct WalkStarts {
 };
 }  // namespace
 
-static MappingRecord record_of(const Candidate& c) {
+MappingRecord MeshRecordResolver::record_of(const Candidate& c, const float* V) const {
+  if (exact_) {
+    double error;
+    bool moved;
+    return polished_record(capture_, c, V, &error, &moved);
+  }
   return {c.triangle, static_cast<float>(c.u), static_cast<float>(c.v), static_cast<float>(c.d)};
 }
 
@@ -90,14 +108,32 @@ bool MeshRecordResolver::walk(const float* V, TriangleIndex start, MappingRecord
   double score = 0;
   if (start >= tris_.size() || !walk_to_point(tris_, across_, start, Vec3{V[0], V[1], V[2]}, kMeshWalkSteps, &c, &score) || score < alpha_)
     return false;
-  *out = record_of(c);
+  if (exact_) {
+    // The capture's choice among the triangles around the walk's.
+    TriangleIndex near[64];
+    int n = 0;
+    const VertexIndex* k = capture_.mesh.triangles.data() + 3 * std::size_t(c.triangle);
+    for (int j = 0; j < 3; ++j)
+      for (std::uint32_t x = vt_offset_[k[j]]; x < vt_offset_[k[j] + 1] && n < 64; ++x) near[n++] = vt_[x];
+    std::sort(near, near + n);
+    n = static_cast<int>(std::unique(near, near + n) - near);
+    Candidate best, cand;
+    bool have = false;
+    const Vec3 P{V[0], V[1], V[2]};
+    for (int j = 0; j < n; ++j) {
+      if (!map_point(tris_[near[j]], near[j], P, Direction::kExact, &cand, &heuristics_)) continue;
+      if (heuristics_accept(heuristics_, have ? &best : nullptr, cand)) best = cand, have = true;
+    }
+    if (have) c = best;
+  }
+  *out = record_of(c, V);
   return true;
 }
 
 bool MeshRecordResolver::map(const float* V, TriangleIndex t, MappingRecord* out) const {
   Candidate c;
   if (t >= tris_.size() || !map_point(tris_[t], t, Vec3{V[0], V[1], V[2]}, Direction::kExact, &c)) return false;
-  *out = record_of(c);
+  *out = record_of(c, V);
   return true;
 }
 
@@ -142,6 +178,111 @@ static bool bound_alike(Span<const VertexIndex> tris, const MappingRecord& a, co
   return false;
 }
 
+namespace {
+// The skin's vertices from a Draco round trip: the decoded points in order, a point of a vertex
+// seen before a link; the faces renumbered so. False when Draco left out a vertex.
+bool draco_order(const DracoRoundTrip& rt, std::size_t nv, std::vector<std::uint32_t>* old_of_new, std::vector<std::uint32_t>* point_of_new,
+                 std::vector<std::pair<std::uint32_t, std::uint32_t>>* links, std::vector<VertexIndex>* faces) {
+  const std::size_t np = rt.input_of_point.size();
+  std::vector<std::uint32_t> first_point(nv, ~0u);
+  old_of_new->clear();
+  point_of_new->clear();
+  links->clear();
+  old_of_new->reserve(nv);
+  point_of_new->reserve(nv);
+  for (std::uint32_t q = 0; q < np; ++q) {
+    const std::uint32_t o = rt.input_of_point[q];
+    if (first_point[o] != ~0u) {
+      links->push_back({q, first_point[o]});
+      continue;
+    }
+    first_point[o] = q;
+    old_of_new->push_back(o);
+    point_of_new->push_back(q);
+  }
+  if (old_of_new->size() != nv) return false;
+  faces->resize(rt.faces.size());
+  std::vector<std::uint32_t> new_of_old_v(nv);
+  for (std::uint32_t k = 0; k < nv; ++k) new_of_old_v[(*old_of_new)[k]] = k;
+  for (std::size_t i = 0; i < faces->size(); ++i) (*faces)[i] = new_of_old_v[rt.input_of_point[rt.faces[i]]];
+  return true;
+}
+
+bool same_record(const MappingRecord& a, const MappingRecord& b) {
+  return a.triangle == b.triangle && std::memcmp(&a.u, &b.u, 4) == 0 && std::memcmp(&a.v, &b.v, 4) == 0 && std::memcmp(&a.d, &b.d, 4) == 0;
+}
+}  // namespace
+
+bool encode_position_skin(const Control& capture, Span<const float> control_xyz, const HeuristicSettings& heuristics, Span<const float> xyz,
+                          Span<const VertexIndex> triangles, Span<const MappingRecord> records, bool reorder, int zstd_level,
+                          PositionSkinEncoding* out, std::vector<std::uint32_t>* new_of_old) {
+  const std::size_t nv = xyz.size() / 3;
+  std::vector<std::uint32_t> old_of_new, point_of_new;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> links;
+  std::vector<VertexIndex> faces;
+  DracoRoundTrip rt;
+  if (reorder) {
+    // Draco codes the connectivity alone: every position 0 on a one-step grid.
+    const std::vector<float> zeros(xyz.size(), 0.0f);
+    const float origin[3] = {0, 0, 0};
+    if (!draco_round_trip(zeros, triangles, 1.0, origin, &rt) || !draco_order(rt, nv, &old_of_new, &point_of_new, &links, &faces)) {
+      out->fallback = "Draco could not code the scan's triangles or give them back whole";
+      return false;
+    }
+  } else {
+    old_of_new.resize(nv);
+    for (std::uint32_t k = 0; k < nv; ++k) old_of_new[k] = k;
+    faces.assign(triangles.begin(), triangles.end());
+  }
+  std::vector<float> V(3 * nv);
+  std::vector<std::int64_t> q(3 * nv);
+  for (std::size_t k = 0; k < nv; ++k)
+    for (int j = 0; j < 3; ++j) {
+      V[3 * k + j] = xyz[3 * std::size_t(old_of_new[k]) + j];
+      q[3 * k + j] = ordered_bits(V[3 * k + j]);
+    }
+  const MeshRecordResolver resolver(capture, heuristics.alpha, &heuristics);
+  const WalkStarts starts(nv, faces);
+  std::vector<MappingRecord> done(nv, MappingRecord{kNoTriangle, 0, 0, 0});
+  std::vector<MeshEscape> escapes;
+  TriangleIndex prev = kNoTriangle;
+  for (std::uint32_t k = 0; k < nv; ++k) {
+    const MappingRecord& want = records[old_of_new[k]];
+    const float* p = V.data() + 3 * std::size_t(k);
+    if (want.triangle == kNoTriangle) {
+      escapes.push_back({k, MeshEscape::kUnmapped});
+      ++out->unmapped;
+      continue;
+    }
+    MappingRecord r;
+    if (!resolver.walk(p, starts.start(k, done, prev), &r) || !same_record(r, want)) {
+      MeshEscape x{k, MeshEscape::kTriangle, want.triangle};
+      if (!resolver.map(p, want.triangle, &r) || !same_record(r, want)) {
+        x.kind = MeshEscape::kExact;
+        x.u = want.u, x.v = want.v, x.d = want.d;
+        ++out->escapes_exact;
+      } else {
+        ++out->escapes_triangle;
+      }
+      escapes.push_back(x);
+    }
+    prev = want.triangle;
+    done[k] = want;
+  }
+  if (out->escapes_triangle + out->escapes_exact > nv / 10) {
+    out->fallback = "more than a tenth of the vertices (" + std::to_string(out->escapes_triangle + out->escapes_exact) +
+                    ") would store their triangle or record";
+    return false;
+  }
+  out->links = links.size();
+  if (reorder) {
+    new_of_old->assign(nv, 0);
+    for (std::uint32_t k = 0; k < nv; ++k) (*new_of_old)[old_of_new[k]] = k;
+  }
+  out->chunk = encode_positions_chunk(control_xyz, faces, reorder ? &rt.bytes : nullptr, links, q, escapes, zstd_level);
+  return true;
+}
+
 bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weighting, double alpha, Span<const float> xyz,
                       Span<const VertexIndex> triangles, Span<const MappingRecord> records, double tolerance, const float origin[3],
                       int zstd_level, MeshSkinEncoding* out, std::vector<std::uint32_t>* new_of_old) {
@@ -155,32 +296,12 @@ bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weig
   const std::vector<float> control_xyz = first_use_positions(base);
   const Control cap = capture_control(control_xyz, base, levels, weighting, "");
   const MeshRecordResolver resolver(cap, alpha);
-  // The skin's vertices: the decoded points in order, a point of a vertex seen before a link.
-  const std::size_t np = rt.input_of_point.size();
-  std::vector<std::uint32_t> first_point(nv, ~0u), old_of_new;
+  std::vector<std::uint32_t> old_of_new, point_of_new;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> links;
-  old_of_new.reserve(nv);
-  std::vector<std::uint32_t> point_of_new;
-  point_of_new.reserve(nv);
-  for (std::uint32_t q = 0; q < np; ++q) {
-    const std::uint32_t o = rt.input_of_point[q];
-    if (first_point[o] != ~0u) {
-      links.push_back({q, first_point[o]});
-      continue;
-    }
-    first_point[o] = q;
-    old_of_new.push_back(o);
-    point_of_new.push_back(q);
-  }
-  if (old_of_new.size() != nv) {
+  std::vector<VertexIndex> faces;
+  if (!draco_order(rt, nv, &old_of_new, &point_of_new, &links, &faces)) {
     out->fallback = "Draco's decoding left out vertices";
     return false;
-  }
-  std::vector<VertexIndex> faces(rt.faces.size());
-  {
-    std::vector<std::uint32_t> new_of_old_v(nv);
-    for (std::uint32_t k = 0; k < nv; ++k) new_of_old_v[old_of_new[k]] = k;
-    for (std::size_t i = 0; i < faces.size(); ++i) faces[i] = new_of_old_v[rt.input_of_point[rt.faces[i]]];
   }
   const WalkStarts starts(nv, faces);
   std::vector<MappingRecord> done(nv, MappingRecord{kNoTriangle, 0, 0, 0});

@@ -24,7 +24,11 @@ std::vector<float> first_use_positions(const TriangleMesh& control);
 
 class MeshRecordResolver {
  public:
-  MeshRecordResolver(const Control& capture, double alpha);
+  // `exact` (skin 2.2: the capture's heuristics): the walk's triangle and those sharing a corner
+  // with it go through the sequential heuristics (4.3.1) in triangle order, as the capture's
+  // candidates did, and the record is polished as the capture polished it (polished_record), so
+  // that a vertex's record mostly comes back bit for bit; null (2.1): the walk's, as map_point gives it.
+  MeshRecordResolver(const Control& capture, double alpha, const HeuristicSettings* exact = nullptr);
   // V mapped by a walk from `start`: false when the walk finds no triangle whose barycentric
   // coordinates all reach `alpha`.
   bool walk(const float* V, TriangleIndex start, MappingRecord* out) const;
@@ -36,10 +40,14 @@ class MeshRecordResolver {
   const Control& control() const { return capture_; }
 
  private:
+  MappingRecord record_of(const Candidate& c, const float* V) const;
   const Control& capture_;
   std::vector<MappingTriangle> tris_;
   std::vector<TriangleIndex> across_;
   double alpha_;
+  bool exact_;
+  HeuristicSettings heuristics_;
+  std::vector<std::uint32_t> vt_offset_, vt_;  // exact: each subdivided vertex's triangles
 };
 
 constexpr int kMeshWalkSteps = 64;
@@ -64,6 +72,23 @@ struct MeshSkinEncoding {
 // `weighting`). False when Draco cannot code the mesh or give it back whole (the caller then
 // writes the grid's chunks), or when more than a tenth of the vertices would be escapes (a
 // tolerance so fine that the grid does better). *new_of_old receives each file vertex's number in the skin's order.
+// A lossless skin's one MESH chunk (skin 2.2, record encoding 5): the scan's exact positions
+// (`xyz`, `triangles` in the file's numbering, with its capture `records`), every record resolved
+// as a decoder will and stored as an escape unless the decoder's comes back bit for bit.
+// `capture` must be the control the records were captured on and capture_control(`control_xyz`,
+// ...) build it (control_xyz = first_use_positions of the control as given), so that a decoder
+// has it bit for bit. `reorder`: the vertices and triangles in the order of Draco's Edgebreaker
+// (*new_of_old: each file vertex's number in the skin), else the file's. False with out->fallback
+// when Draco cannot code the connectivity or more than a tenth of the vertices would be escapes.
+struct PositionSkinEncoding {
+  EncodedChunk chunk;
+  std::uint64_t escapes_triangle = 0, escapes_exact = 0, unmapped = 0, links = 0;
+  std::string fallback;
+};
+bool encode_position_skin(const Control& capture, Span<const float> control_xyz, const HeuristicSettings& heuristics, Span<const float> xyz,
+                          Span<const VertexIndex> triangles, Span<const MappingRecord> records, bool reorder, int zstd_level,
+                          PositionSkinEncoding* out, std::vector<std::uint32_t>* new_of_old);
+
 bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weighting, double alpha, Span<const float> xyz,
                       Span<const VertexIndex> triangles, Span<const MappingRecord> records, double tolerance, const float origin[3],
                       int zstd_level, MeshSkinEncoding* out, std::vector<std::uint32_t>* new_of_old);

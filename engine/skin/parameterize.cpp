@@ -253,7 +253,17 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
-  Control control = prepare_control(base, s.subdivide_levels, s.normals);
+  // --codec positions: the capture on the control a decoder builds from the positions the skin
+  // carries (first-use order), so that the records it finds again are these bit for bit.
+  const bool want_positions = s.codec == ParameterizeSettings::Codec::kPositions && s.tolerance == 0 && s.direction == Direction::kExact &&
+                              !s.control_query;
+  if (s.codec == ParameterizeSettings::Codec::kPositions && !want_positions)
+    rep.positions_fallback = s.tolerance > 0        ? "--tolerance (a tolerance's skin is coded on its grid)"
+                             : s.direction != Direction::kExact ? "--direction thesis (the decoder maps along the exact direction)"
+                                                                : "a control with its own closest-point query";
+  const std::vector<float> capture_xyz = want_positions ? first_use_positions(base) : std::vector<float>();
+  Control control = want_positions ? capture_control(capture_xyz, base, s.subdivide_levels, s.normals, s.control_path)
+                                   : prepare_control(base, s.subdivide_levels, s.normals);
   control.base_query = s.control_query;
   rep.seconds_subdivide = since(t);
   throw_if_interrupted();
@@ -323,7 +333,9 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   // --tolerance --reorder along the exact direction: the scan's positions, for its Draco coding
   // (one MESH chunk holds at most 2^21 vertices and triangles).
   const bool try_mesh = s.reorder && s.tolerance > 0 && s.direction == Direction::kExact && nv <= (std::uint64_t(1) << 21);
-  std::vector<float> scan_xyz(try_mesh ? 3 * static_cast<std::size_t>(nv) : 0);
+  const bool try_positions = want_positions && nv <= (std::uint64_t(1) << 21);
+  if (want_positions && !try_positions) rep.positions_fallback = "more than 2^21 vertices (one MESH chunk holds at most 2^21)";
+  std::vector<float> scan_xyz(try_mesh || try_positions ? 3 * static_cast<std::size_t>(nv) : 0);
   const std::size_t tokens = 2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()) + 2;
   const int level = s.zstd_level;
   std::deque<std::unique_ptr<Tile>> ready;
@@ -368,7 +380,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
             if (tile.records[i].triangle != kNoTriangle) tile.rebuild_error = std::max(tile.rebuild_error, distance3(&back[3 * i], &tile.xyz[3 * i]));
         }
         store.put(tile.ids.data(), tile.records.data(), n);
-        if (try_mesh)
+        if (try_mesh || try_positions)
           for (std::size_t i = 0; i < n; ++i) std::copy_n(tile.xyz.data() + 3 * i, 3, scan_xyz.data() + 3 * std::size_t(tile.ids[i]));
         for (std::size_t i = 0; i < n; ++i)
           if (tile.records[i].triangle == kNoTriangle) holes.add(tile.ids[i], tile.xyz.data() + 3 * i);
@@ -397,7 +409,8 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   std::vector<VertexIndex> reordered_triangles, file_triangles;
   std::vector<MappingRecord> reordered_records, file_records;
   std::vector<std::uint32_t> new_of_old;
-  if (s.reorder) {
+  const bool triangles_in_memory = s.reorder || try_positions;
+  if (triangles_in_memory) {
     std::vector<VertexIndex> tris;
     while (have_held || scan.next(&batch, read_n)) {
       if (batch.kind != PlyReader::Batch::Kind::kTriangles) throw InputError(s.scan_path, "", "vertices after the faces");
@@ -411,7 +424,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - first));
       store.get(first, n, file_records.data() + first);
     }
-    h.order = VertexOrder::kReordered;
+    if (s.reorder) h.order = VertexOrder::kReordered;
   }
   // meshoptimizer's order (not needed when the scan goes through Draco, which finds its own).
   const auto codec_order = [&] {
@@ -432,7 +445,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     rep.mesh_fallback = s.direction != Direction::kExact ? "--direction thesis (the walks map along the exact direction)"
                         : record_holes                   ? "unmapped vertices recorded for --unmapped rbf (a HOLE table)"
                                                          : "more than 2^21 vertices or triangles (one MESH chunk holds at most 2^21)";
-  if (s.reorder && !mesh_possible) codec_order();
+  if (s.reorder && !mesh_possible && !try_positions) codec_order();
   std::vector<std::uint64_t> mapped((nv + 63) / 64, 0);  // one bit per vertex
   if (record_holes)
     holes.prepare(s.fill_radius * scan_box.diagonal(),
@@ -485,6 +498,45 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     rep.seconds_total = since(t_start);
     return rep;
   };
+  if (try_positions) {
+    std::vector<char> used(static_cast<std::size_t>(nv), 0);
+    for (VertexIndex v : file_triangles) used[v] = 1;
+    const std::size_t lone = static_cast<std::size_t>(std::count(used.begin(), used.end(), 0));
+    if (record_holes) rep.positions_fallback = "unmapped vertices recorded for --unmapped rbf (a HOLE table)";
+    else if (file_triangles.empty()) rep.positions_fallback = "the scan has no triangles";
+    else if (file_triangles.size() > 3 * (std::size_t(1) << 21)) rep.positions_fallback = "more than 2^21 triangles (one MESH chunk holds at most 2^21)";
+    else if (lone) rep.positions_fallback = std::to_string(lone) + " vertices in no triangle";
+    PositionSkinEncoding enc;
+    std::vector<std::uint32_t> order;
+    if (rep.positions_fallback.empty() &&
+        encode_position_skin(control, capture_xyz, ms.heuristics, scan_xyz, file_triangles, file_records, s.reorder, level, &enc, &order)) {
+      h.record_encoding = kSkinEncodingPositions;
+      h.minor = 2;
+      h.chunk_vertices = static_cast<std::uint32_t>(nv);
+      h.scan_triangles = file_triangles.size() / 3;
+      h.mapped_vertices = rep.stats.mapped;
+      for (std::size_t i = 0; i < file_triangles.size(); i += 3) {
+        const VertexIndex x = file_triangles[i], y = file_triangles[i + 1], z = file_triangles[i + 2];
+        kept += file_records[x].triangle != kNoTriangle && file_records[y].triangle != kNoTriangle && file_records[z].triangle != kNoTriangle;
+        rep.scan_repeated_index_triangles += x == y || y == z || x == z;
+      }
+      h.kept_triangles = kept;
+      h.scan_diagonal = scan_box.diagonal();
+      rep.positions_coded = true;
+      rep.mesh_escapes_triangle = enc.escapes_triangle;
+      rep.mesh_escapes_exact = enc.escapes_exact;
+      rep.mesh_links = enc.links;
+      rep.skin_vertex_of_scan = std::move(order);
+      rep.seconds_encode = since(t_enc);
+      const auto t_write = Clock::now();
+      writer.write(enc.chunk);
+      write_s += since(t_write);
+      return finish_skin();
+    }
+    if (rep.positions_fallback.empty()) rep.positions_fallback = enc.fallback;
+    if (s.reorder) codec_order();
+    else reordered_triangles.swap(file_triangles);  // the TRIS chunks below read them from memory
+  }
   if (mesh_possible) {
     // Every vertex must lie in a triangle for Draco to give it back.
     std::vector<char> used(static_cast<std::size_t>(nv), 0);
@@ -581,6 +633,8 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
           c.records.resize(static_cast<std::size_t>(std::min<std::uint64_t>(tile_n, nv - next)));
           if (s.reorder)
             std::copy_n(reordered_records.begin() + std::ptrdiff_t(next), c.records.size(), c.records.begin());
+          else if (triangles_in_memory)  // the store was read out for the positions' coding
+            std::copy_n(file_records.begin() + std::ptrdiff_t(next), c.records.size(), c.records.begin());
           else
             store.get(next, c.records.size(), c.records.data());
           next += c.records.size();
@@ -637,7 +691,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   run_in_order<Tris>(
       tokens,
       [&](Tris& c) {
-        if (s.reorder) {
+        if (triangles_in_memory) {
           const std::size_t at = static_cast<std::size_t>(3 * triangles);
           if (at >= reordered_triangles.size()) return false;
           const std::size_t k = std::min<std::size_t>(3 * read_n, reordered_triangles.size() - at);

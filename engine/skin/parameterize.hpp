@@ -50,6 +50,13 @@ struct ParameterizeSettings {
   // know); the rebuild comes out in the order the header records. Holds the scan's triangles and
   // the records in memory (about 60 bytes per vertex).
   bool reorder = false;
+  // How a lossless skin stores the records. kRecords: each record (triangle id, u, v, d), in
+  // tiles (skin 2.0; a rebuild reads them and rebuilds). kPositions: the scan's exact positions
+  // and the capture control in one MESH chunk, the records found again by the decoder and checked
+  // bit for bit here (skin 2.2: about half the size; a rebuild maps every vertex first). Taken
+  // when the direction is exact, the scan has at most 2^21 vertices and triangles, every vertex
+  // lies in a triangle and no HOLE table is needed; else kRecords (the report says why).
+  enum class Codec { kRecords, kPositions } codec = Codec::kRecords;
   // Bytes the capture may hold for scan vertices waiting in their tiles and for the records
   // before they are encoded in vertex order (the control and its search structures are apart);
   // past it, tiles are mapped before they fill and the records spill to a folder beside the
@@ -102,7 +109,10 @@ struct ParameterizeReport {
   bool mesh_coded = false;
   std::string mesh_fallback;  // --tolerance --reorder not through Draco: why
   std::uint64_t mesh_escapes_triangle = 0, mesh_escapes_exact = 0, mesh_links = 0;
-  std::vector<std::uint32_t> skin_vertex_of_scan;  // mesh_coded: each scan vertex's number in the skin (and its rebuild)
+  std::vector<std::uint32_t> skin_vertex_of_scan;  // mesh_coded, reordered: each scan vertex's number in the skin (and its rebuild)
+  // --codec positions: whether the skin holds the positions (2.2), or why not.
+  bool positions_coded = false;
+  std::string positions_fallback;
 };
 
 // A thirty-second of the machine's physical memory (at least 64 MB).

@@ -3,6 +3,7 @@
 
 
 #include <chrono>
+#include <cstring>
 #include <filesystem>
 #include <memory>
 
@@ -225,22 +226,53 @@ bool reconstruct_in_one_pass(const ReconstructSettings& s, const Control& contro
   return true;
 }
 
-// A skin coded through Draco (2.1): its one MESH chunk decoded, its records resolved on the
+void write_mesh_skin_output(const ReconstructSettings& s, const SkinChunk& c, const std::vector<MappingRecord>& records,
+                            const std::vector<float>& xyz, ReconstructReport* rep);
+
+// A skin of one MESH chunk (2.1 through Draco, 2.2 its positions): decoded, its records resolved on the
 // capture control it carries, rebuilt on this control. Unmapped vertices go with their
 // triangles, and a vertex left in no kept triangle goes too (thesis 4.4, first course).
 void reconstruct_mesh_skin(const ReconstructSettings& s, const TriangleMesh& base, const Control& control, ReconstructReport* rep) {
   SkinReader skin = SkinReader::open(s.skin_path);
   const SkinHeader& h = skin.header();
   SkinChunk c;
-  if (!skin.next(&c) || c.type != SkinChunk::Type::kMesh) throw InputError(s.skin_path, "", "a skin coded through Draco without its MESH chunk");
+  if (!skin.next(&c) || c.type != SkinChunk::Type::kMesh) throw InputError(s.skin_path, "", "a skin of one MESH chunk without it");
   SkinChunk end;
   if (skin.next(&end)) throw InputError(s.skin_path, "", "a second chunk after the MESH chunk");
+  // 2.2 on the control it was captured on, along the exact direction, offsets unscaled: the
+  // rebuild is the scan's own positions (which the records rebuild to within float precision).
+  if (h.record_encoding == kSkinEncodingPositions && rep->direction == Direction::kExact && rep->offset_factor == 1 &&
+      rep->subdivide_levels == static_cast<int>(h.params.subdivide_levels)) {
+    const std::vector<float> given = first_use_positions(base);
+    if (given.size() == c.capture_control_xyz.size() &&
+        std::memcmp(given.data(), c.capture_control_xyz.data(), given.size() * sizeof(float)) == 0) {
+      std::vector<MappingRecord> records(c.mesh_xyz.size() / 3, MappingRecord{0, 0, 0, 0});
+      for (const MeshEscape& e : c.mesh_escapes)
+        if (e.kind == MeshEscape::kUnmapped) records[e.vertex].triangle = kNoTriangle;
+      rep->positions_as_stored = true;
+      write_mesh_skin_output(s, c, records, c.mesh_xyz, rep);
+      return;
+    }
+  }
   const Control capture = capture_control(c.capture_control_xyz, base, static_cast<int>(h.params.subdivide_levels), h.params.normals, s.skin_path);
-  const std::vector<MappingRecord> records = MeshRecordResolver(capture, h.params.alpha).resolve(c, s.skin_path);
+  HeuristicSettings heuristics;
+  heuristics.alpha = h.params.alpha;
+  heuristics.beta = h.params.beta;
+  heuristics.max_abs_d = h.params.max_abs_d;
+  heuristics.max_error = h.params.max_error;
+  const std::vector<MappingRecord> records =
+      MeshRecordResolver(capture, h.params.alpha, h.record_encoding == kSkinEncodingPositions ? &heuristics : nullptr).resolve(c, s.skin_path);
   const auto t0 = Clock::now();
   std::vector<float> xyz(3 * records.size());
   reconstruct_all(control, records, rep->direction, xyz, rep->offset_factor);
   rep->compute_seconds = since(t0);
+  write_mesh_skin_output(s, c, records, xyz, rep);
+}
+
+// The rebuilt vertices of a MESH chunk's skin and its triangles, the unmapped vertices going with
+// their triangles and a vertex left in no kept triangle too (thesis 4.4, first course).
+void write_mesh_skin_output(const ReconstructSettings& s, const SkinChunk& c, const std::vector<MappingRecord>& records,
+                            const std::vector<float>& xyz, ReconstructReport* rep) {
   const std::size_t n = records.size();
   std::vector<char> kept(n, 0);
   std::vector<VertexIndex> tris;
@@ -310,7 +342,7 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   throw_if_interrupted();
 
   t = Clock::now();
-  if (h.record_encoding == kSkinEncodingMesh) {
+  if (mesh_encoding(h.record_encoding)) {
     reconstruct_mesh_skin(s, base, control, &rep);
     rep.seconds_stream = since(t);
     rep.seconds_total = since(t_start);

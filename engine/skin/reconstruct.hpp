@@ -38,6 +38,9 @@ struct ReconstructReport {
   std::uint64_t scan_vertices_in_no_triangle = 0;  // of those, in no triangle of the scan at all (the scan's own unreferenced vertices)
   double seconds_read_control = 0, seconds_subdivide = 0, seconds_stream = 0, seconds_total = 0;
   double compute_seconds = 0;  // reconstruction arithmetic only
+  // A 2.2 skin (positions) on the control it was captured on, exact direction: its positions as
+  // stored, no mapping (the records would rebuild them within float precision).
+  bool positions_as_stored = false;
   double offset_factor = 1;    // applied to every d
   // Unmapped::kRbf: the skin's recorded holes, how many were filled (and of those by the
   // inverse-distance fallback), how many had no neighbour within the radius.

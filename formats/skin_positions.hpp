@@ -1,0 +1,34 @@
+// A scan's vertex positions as integers (binary32 bits in a monotone order, or grid steps),
+// coded against the positions before them through the scan's own triangles: each vertex is
+// predicted by the mean of the parallelograms its triangles complete with earlier vertices
+// (Touma-Gotsman), else by the mean of its earlier neighbours, else by the vertex before it.
+// The residuals go out as a bit length per coordinate (one byte, three planes: they compress)
+// and the bits below each residual's leading one (which do not). Any vertex order codes; a
+// coherent one codes smaller. Used by skin 2.2 (formats/skin.hpp, record encoding 5).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "kernels/types.hpp"
+
+namespace dermis {
+
+// A binary32's bits as an integer in the order of the values (-0 below +0), and back.
+std::int64_t ordered_bits(float f);
+float from_ordered_bits(std::int64_t q);  // q in [-2^31, 2^31)
+
+struct PositionStreams {
+  std::vector<unsigned char> classes;  // 3 planes of `vertices` bytes: x, y, z
+  std::vector<unsigned char> bits;     // the residuals' low bits, least significant first
+};
+
+// `q`: 3 integers per vertex; `triangles`: indices below q.size() / 3.
+PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIndex> triangles);
+// The inverse. `lo`, `hi`: the range every decoded integer must lie in. False with *why (the
+// first vertex that fails and how) on streams that do not decode to `vertices` positions in range.
+bool decode_positions(const std::vector<unsigned char>& classes, const std::vector<unsigned char>& bits, Span<const VertexIndex> triangles,
+                      std::size_t vertices, std::int64_t lo, std::int64_t hi, std::vector<std::int64_t>* q, std::string* why);
+
+}  // namespace dermis

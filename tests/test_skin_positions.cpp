@@ -1,0 +1,377 @@
+// Skin 2.2 (issue 12, `--codec positions`): a lossless skin of the scan's exact positions and the
+// capture control, the records found again by the decoder bit for bit; the position coder; damaged
+// 2.2 skins refused naming the byte.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cstring>
+#include <filesystem>
+#include <random>
+
+#include <zstd.h>
+
+#include "engine/mesh/simplify.hpp"
+#include "engine/skin/control.hpp"
+#include "engine/skin/mesh_records.hpp"
+#include "engine/skin/parameterize.hpp"
+#include "engine/skin/reconstruct.hpp"
+#include "formats/checksum.hpp"
+#include "formats/error.hpp"
+#include "formats/mesh_io.hpp"
+#include "formats/ply.hpp"
+#include "formats/skin.hpp"
+#include "formats/skin_positions.hpp"
+#include "support.hpp"
+
+using namespace dermis;
+using namespace dermis::test;
+
+namespace {
+
+bool same_bits(const MappingRecord& a, const MappingRecord& b) {
+  return a.triangle == b.triangle && std::memcmp(&a.u, &b.u, 4) == 0 && std::memcmp(&a.v, &b.v, 4) == 0 && std::memcmp(&a.d, &b.d, 4) == 0;
+}
+
+bool same_floats(const Buffer<float>& a, const Buffer<float>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+std::string error_of(const std::string& bytes) {
+  try {
+    SkinReader r(ByteSource::from_bytes("test.skin", bytes));
+    SkinChunk c;
+    while (r.next(&c)) {
+    }
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// The control in the order of first use of its face list: what the capture maps on for 2.2,
+// so that a records skin captured on it holds the records a 2.2 decoder must find.
+TriangleMesh first_use(const TriangleMesh& m) {
+  std::vector<VertexIndex> label(m.vertex_count(), kNoTriangle);
+  TriangleMesh r;
+  r.triangles.resize(m.triangles.size());
+  for (std::size_t i = 0; i < m.triangles.size(); ++i) {
+    VertexIndex& l = label[m.triangles[i]];
+    if (l == kNoTriangle) {
+      l = static_cast<VertexIndex>(r.xyz.size() / 3);
+      r.xyz.insert(r.xyz.end(), &m.xyz[3 * std::size_t(m.triangles[i])], &m.xyz[3 * std::size_t(m.triangles[i])] + 3);
+    }
+    r.triangles[i] = l;
+  }
+  return r;
+}
+
+ParameterizeSettings settings(const std::string& scan, const std::string& control, const std::string& out, bool positions, bool reorder) {
+  ParameterizeSettings ps;
+  ps.scan_path = scan;
+  ps.control_path = control;
+  ps.output_path = out;
+  ps.subdivide_levels = 2;
+  ps.reorder = reorder;
+  ps.codec = positions ? ParameterizeSettings::Codec::kPositions : ParameterizeSettings::Codec::kRecords;
+  return ps;
+}
+
+TriangleMesh rebuild(const std::string& skin, const std::string& control, const std::string& out, ReconstructReport* rep = nullptr) {
+  ReconstructSettings rs;
+  rs.skin_path = skin;
+  rs.control_path = control;
+  rs.output_path = out;
+  const ReconstructReport r = reconstruct(rs);
+  if (rep) *rep = r;
+  return read_mesh(out);
+}
+
+// The records a 2.2 skin's decoder finds, on the control it carries.
+std::vector<MappingRecord> resolved(const std::string& skin, const TriangleMesh& control) {
+  SkinReader r = SkinReader::open(skin);
+  const SkinHeader& h = r.header();
+  SkinChunk c;
+  REQUIRE(r.next(&c));
+  REQUIRE(c.type == SkinChunk::Type::kMesh);
+  const Control cap = capture_control(c.capture_control_xyz, control, static_cast<int>(h.params.subdivide_levels), h.params.normals, skin);
+  HeuristicSettings hs;
+  hs.alpha = h.params.alpha;
+  hs.beta = h.params.beta;
+  hs.max_abs_d = h.params.max_abs_d;
+  hs.max_error = h.params.max_error;
+  return MeshRecordResolver(cap, hs.alpha, &hs).resolve(c, skin);
+}
+
+std::vector<MappingRecord> records_of(const std::string& skin) {
+  std::vector<MappingRecord> out;
+  SkinReader r = SkinReader::open(skin);
+  SkinChunk c;
+  while (r.next(&c))
+    if (c.type == SkinChunk::Type::kVertices) out.insert(out.end(), c.records.begin(), c.records.end());
+  return out;
+}
+
+std::array<VertexIndex, 3> canonical(VertexIndex x, VertexIndex y, VertexIndex z) {
+  if (y < x && y <= z) return {y, z, x};
+  if (z < x && z < y) return {z, x, y};
+  return {x, y, z};
+}
+
+}  // namespace
+
+TEST_CASE("position coder: any vertex order round-trips bit for bit; damaged streams are refused", "[skin][v2][positions]") {
+  const TriangleMesh scan = read_mesh(shared_scan("igea"));
+  const std::size_t n = scan.vertex_count();
+  // The file's order and a shuffled one (the triangles renumbered alike).
+  std::vector<std::uint32_t> perm(n);
+  for (std::size_t i = 0; i < n; ++i) perm[i] = static_cast<std::uint32_t>(i);
+  std::mt19937 rng(7);
+  std::shuffle(perm.begin(), perm.end(), rng);
+  std::size_t file_bytes = 0;
+  for (bool shuffled : {false, true}) {
+    INFO("shuffled " << shuffled);
+    std::vector<std::int64_t> q(3 * n);
+    std::vector<VertexIndex> tris(scan.triangles.begin(), scan.triangles.end());
+    for (std::size_t i = 0; i < n; ++i)
+      for (int k = 0; k < 3; ++k) q[3 * (shuffled ? perm[i] : i) + k] = ordered_bits(scan.xyz[3 * i + k]);
+    if (shuffled)
+      for (VertexIndex& v : tris) v = perm[v];
+    const PositionStreams s = encode_positions(q, tris);
+    std::vector<std::int64_t> back;
+    std::string why;
+    REQUIRE(decode_positions(s.classes, s.bits, tris, n, INT32_MIN, INT32_MAX, &back, &why));
+    CHECK(back == q);
+    // Well under the 12 bytes of three binary32 (measured on igea: 6.4 in the file's order).
+    const std::size_t bytes = s.classes.size() / 3 + s.bits.size();  // the lengths compress to under a third
+    CHECK(bytes < 8 * n);
+    if (!shuffled) file_bytes = s.bits.size();
+    if (shuffled) CHECK(double(s.bits.size()) < 1.5 * double(file_bytes));  // a shuffled order still finds earlier neighbours
+    // Damage: cut bits, a length past 62 bits, a stream too short, a decoded value out of range.
+    std::vector<unsigned char> cut(s.bits.begin(), s.bits.begin() + std::ptrdiff_t(s.bits.size() / 2));
+    CHECK_FALSE(decode_positions(s.classes, cut, tris, n, INT32_MIN, INT32_MAX, &back, &why));
+    CHECK_THAT(why, Catch::Contains("truncated"));
+    std::vector<unsigned char> lengths = s.classes;
+    lengths[n / 2] = 63;
+    CHECK_FALSE(decode_positions(lengths, s.bits, tris, n, INT32_MIN, INT32_MAX, &back, &why));
+    CHECK_THAT(why, Catch::Contains("vertex"));
+    CHECK_FALSE(decode_positions(std::vector<unsigned char>(s.classes.begin(), s.classes.end() - 1), s.bits, tris, n, INT32_MIN, INT32_MAX, &back, &why));
+    CHECK_FALSE(decode_positions(s.classes, s.bits, tris, n, 0, 1000, &back, &why));
+    CHECK_THAT(why, Catch::Contains("out of range"));
+  }
+  // The order of the bits: -0 below +0, and back exactly.
+  for (float f : {0.0f, -0.0f, 1e-42f, -1e-42f, 1.5f, -1.5f, 3.4e38f, -3.4e38f}) {
+    const float g = from_ordered_bits(ordered_bits(f));
+    CHECK(std::memcmp(&f, &g, 4) == 0);
+  }
+  CHECK(ordered_bits(-0.0f) < ordered_bits(0.0f));
+  CHECK(ordered_bits(-1.5f) < ordered_bits(-1e-42f));
+  CHECK(ordered_bits(1e-42f) < ordered_bits(1.5f));
+}
+
+TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the scan exactly, in the file's order or Draco's, at about half the bytes", "[skin][v2][positions][slow]") {
+  TempDir t;
+  for (const char* name : {"igea", "stanford_dragon_vrip", "ict_face_identity000"}) {
+    INFO(name);
+    const std::string scan_path = shared_scan(name);
+    const TriangleMesh scan = read_mesh(scan_path);
+    SimplifySettings ss;
+    ss.target_triangles = scan.triangle_count() / 50;
+    const TriangleMesh control = first_use(simplify_mesh(scan, ss));
+    const std::string ctl = t.path("control.ply");
+    write_ply(ctl, control);
+
+    const ParameterizeReport pl = parameterize(settings(scan_path, ctl, t.path("records.skin"), false, false));
+    const ParameterizeReport pp = parameterize(settings(scan_path, ctl, t.path("positions.skin"), true, false));
+    INFO("not positions: " << pp.positions_fallback);
+    REQUIRE(pp.positions_coded);
+    CHECK(pp.header.record_encoding == kSkinEncodingPositions);
+    CHECK(pp.header.major == 2);
+    CHECK(pp.header.minor == 2);
+    CHECK(pp.header.order == VertexOrder::kFile);
+    CHECK(pp.header.mapped_vertices == pl.header.mapped_vertices);
+    CHECK(pp.header.kept_triangles == pl.header.kept_triangles);
+    // Smaller than the records (measured: dragon 12.97 against 17.68 bytes a vertex, igea about half).
+    INFO("bytes a vertex: records " << double(pl.skin_bytes) / scan.vertex_count() << ", positions " << double(pp.skin_bytes) / scan.vertex_count());
+    CHECK(double(pp.skin_bytes) < 0.8 * double(pl.skin_bytes));
+    // Few escapes: the decoder's walk and heuristics find the capture's triangle (measured: dragon
+    // 0.7 %; the small face 7 %, its control of 190 triangles before Loop folding more).
+    INFO("escapes " << pp.mesh_escapes_triangle + pp.mesh_escapes_exact);
+    CHECK(pp.mesh_escapes_triangle + pp.mesh_escapes_exact <= scan.vertex_count() / (std::string(name) == "ict_face_identity000" ? 10 : 50));
+
+    // The records the decoder finds are the capture's, bit for bit (the records skin was
+    // captured on the same control, in the numbering 2.2 maps on).
+    const std::vector<MappingRecord> want = records_of(t.path("records.skin"));
+    const std::vector<MappingRecord> got = resolved(t.path("positions.skin"), control);
+    REQUIRE(got.size() == want.size());
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < want.size(); ++i) differ += !same_bits(want[i], got[i]);
+    CHECK(differ == 0);
+
+    // On the unmodified control: the scan itself, every position bit for bit, the file's triangles.
+    ReconstructReport rr;
+    const TriangleMesh back = rebuild(t.path("positions.skin"), ctl, t.path("back.ply"), &rr);
+    CHECK(rr.positions_as_stored);
+    CHECK(same_floats(back.xyz, scan.xyz));
+    CHECK(back.triangles == scan.triangles);
+    // On an edited control: the records rebuilt, as the records skin's are (to float precision).
+    TriangleMesh edited = control;
+    for (std::size_t i = 0; i < edited.xyz.size(); i += 3) edited.xyz[i + 1] += 0.02f * edited.xyz[i];
+    write_ply(t.path("edited.ply"), edited);
+    const TriangleMesh ep = rebuild(t.path("positions.skin"), t.path("edited.ply"), t.path("ep.ply"), &rr);
+    CHECK_FALSE(rr.positions_as_stored);
+    const TriangleMesh er = rebuild(t.path("records.skin"), t.path("edited.ply"), t.path("er.ply"));
+    REQUIRE(ep.vertex_count() == er.vertex_count());
+    CHECK(ep.triangles == er.triangles);
+    CHECK(same_floats(ep.xyz, er.xyz));
+
+    // --reorder: Draco's order; each scan vertex comes back exactly at the number the capture
+    // reports, the triangles the scan's with their corners in cyclic order.
+    const ParameterizeReport pr = parameterize(settings(scan_path, ctl, t.path("reordered.skin"), true, true));
+    INFO("not positions: " << pr.positions_fallback);
+    REQUIRE(pr.positions_coded);
+    CHECK(pr.header.order == VertexOrder::kReordered);
+    CHECK(pr.skin_bytes < pp.skin_bytes);
+    if (std::string(name) == "stanford_dragon_vrip") CHECK(double(pr.skin_bytes) / scan.vertex_count() <= 8.0);  // issue 12's lossless target (measured 7.10)
+    const TriangleMesh ro = rebuild(t.path("reordered.skin"), ctl, t.path("ro.ply"));
+    const std::vector<std::uint32_t>& at = pr.skin_vertex_of_scan;
+    REQUIRE(at.size() == scan.vertex_count());
+    REQUIRE(ro.vertex_count() == scan.vertex_count());
+    std::size_t moved = 0;
+    for (std::size_t i = 0; i < at.size(); ++i) moved += std::memcmp(&ro.xyz[3 * std::size_t(at[i])], &scan.xyz[3 * i], 12) != 0;
+    CHECK(moved == 0);
+    std::vector<std::array<VertexIndex, 3>> a, b;
+    for (std::size_t f = 0; f < scan.triangle_count(); ++f)
+      a.push_back(canonical(at[scan.triangles[3 * f]], at[scan.triangles[3 * f + 1]], at[scan.triangles[3 * f + 2]]));
+    for (std::size_t f = 0; f < ro.triangle_count(); ++f) b.push_back(canonical(ro.triangles[3 * f], ro.triangles[3 * f + 1], ro.triangles[3 * f + 2]));
+    std::sort(a.begin(), a.end());
+    std::sort(b.begin(), b.end());
+    CHECK(a == b);
+  }
+}
+
+TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused naming the byte, never a crash", "[skin][v2][positions][bad]") {
+  TempDir t;
+  const TriangleMesh s = small_scan(3000);
+  write_ply(t.path("scan.ply"), s);
+  SimplifySettings ss;
+  ss.target_triangles = 600;
+  write_ply(t.path("control.ply"), simplify_mesh(s, ss));
+  ParameterizeSettings ps = settings(t.path("scan.ply"), t.path("control.ply"), t.path("x.skin"), true, false);
+  ps.subdivide_levels = 1;
+  const ParameterizeReport pr = parameterize(ps);
+  INFO("not positions: " << pr.positions_fallback);
+  REQUIRE(pr.positions_coded);
+  const std::string bytes = read_file(ps.output_path);
+  REQUIRE(error_of(bytes).empty());
+  std::uint32_t m;
+  std::memcpy(&m, bytes.data() + 12, 4);
+  REQUIRE(bytes.compare(m, 4, "MESH") == 0);
+  std::uint32_t stored;
+  std::memcpy(&stored, bytes.data() + m + 24, 4);
+  const std::size_t end = m + 36 + stored;
+  // The chunk's seven sections, raw.
+  std::vector<std::string> sec;
+  for (std::size_t at = m + 36; at < end;) {
+    std::uint32_t sizes[2];
+    std::memcpy(sizes, bytes.data() + at, 8);
+    std::string raw(sizes[0], '\0');
+    if (sizes[0]) REQUIRE(ZSTD_decompress(&raw[0], raw.size(), bytes.data() + at + 8, sizes[1]) == sizes[0]);
+    sec.push_back(raw);
+    at += 8 + sizes[1];
+  }
+  REQUIRE(sec.size() == 7);
+  // The chunk again from (changed) sections, its checksums right: only the decoder's own checks can refuse it.
+  const auto with = [&](const std::vector<std::string>& x) {
+    std::string payload;
+    std::uint32_t raw_total = 0;
+    for (const std::string& r : x) {
+      std::string z(ZSTD_compressBound(r.size()), '\0');
+      const std::uint32_t sizes[2] = {static_cast<std::uint32_t>(r.size()),
+                                      r.empty() ? 0u : static_cast<std::uint32_t>(ZSTD_compress(&z[0], z.size(), r.data(), r.size(), 1))};
+      payload.append(reinterpret_cast<const char*>(sizes), 8);
+      payload.append(z.data(), sizes[1]);
+      raw_total += 8 + sizes[0];
+    }
+    std::string head = bytes.substr(m, 36);
+    const std::uint32_t ps_ = static_cast<std::uint32_t>(payload.size());
+    std::memcpy(&head[20], &raw_total, 4);
+    std::memcpy(&head[24], &ps_, 4);
+    const std::uint32_t pc = crc32(reinterpret_cast<const unsigned char*>(payload.data()), payload.size());
+    std::memcpy(&head[28], &pc, 4);
+    const std::uint32_t hc = crc32(reinterpret_cast<const unsigned char*>(head.data()), 32);
+    std::memcpy(&head[32], &hc, 4);
+    return bytes.substr(0, m) + head + payload + bytes.substr(end);
+  };
+  CHECK(error_of(with(sec)).empty());
+  const std::string at = "byte " + std::to_string(m + 36);
+  {  // the position bits cut short
+    auto x = sec;
+    x[5].resize(x[5].size() / 2);
+    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("positions") && Catch::Contains("truncated"));
+  }
+  {  // a bit length of 63
+    auto x = sec;
+    x[4][10] = char(63);
+    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("positions"));
+  }
+  {  // the bit lengths of one vertex too few
+    auto x = sec;
+    x[4].resize(x[4].size() - 1);
+    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("bit lengths"));
+  }
+  {  // triangle indices cut, or a mode byte unknown
+    auto x = sec;
+    x[1].resize(x[1].size() / 2);
+    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("triangle"));
+    x = sec;
+    x[1][0] = char(7);
+    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("unknown mode"));
+  }
+  {  // a link in a skin kept in the file's order
+    auto x = sec;
+    x[3] = std::string("\x01\x05\x02", 3);
+    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("links"));
+  }
+  {  // an escape naming a vertex past the last, or a triangle beyond the control
+    auto x = sec;
+    const std::uint64_t v = s.vertex_count() + 3;
+    std::string e;
+    for (std::uint64_t z = v << 2; ; z >>= 7) {
+      e.push_back(char((z & 127) | (z >= 128 ? 128 : 0)));
+      if (z < 128) break;
+    }
+    x[6] = e;
+    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("names vertex"));
+    x[6] = std::string("\x01\xff\xff\xff\x0f", 5);  // vertex 0, kind triangle, id 2^31 - 1 (zigzag)
+    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("beyond the control"));
+  }
+  {  // the capture control one vertex short
+    auto x = sec;
+    std::uint32_t nc;
+    std::memcpy(&nc, x[0].data(), 4);
+    --nc;
+    std::memcpy(&x[0][0], &nc, 4);
+    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("capture control"));
+  }
+  // Truncated anywhere, or a byte of the stored chunk flipped: refused, naming a byte.
+  for (std::size_t len : {std::size_t(m) + 10, std::size_t(m) + 36 + 50, bytes.size() / 2, bytes.size() - 20}) {
+    INFO("cut at " << len);
+    CHECK_THAT(error_of(bytes.substr(0, len)), Catch::Contains("byte"));
+  }
+  for (std::size_t k : {std::size_t(m) + 40, std::size_t(m) + 200, end - 10}) {
+    std::string b = bytes;
+    b[k] = char(b[k] ^ 0x21);
+    CHECK_THAT(error_of(b), Catch::Contains("byte"));
+  }
+  // The CLI names the file and the byte, exit 3, for the cut bits.
+  {
+    auto x = sec;
+    x[5].resize(x[5].size() / 2);
+    write_file(t.path("cut.skin"), with(x));
+    const RunResult r = run_dermis({"reconstruct", t.path("cut.skin"), "--control", t.path("control.ply"), "-o", t.path("cut.ply")});
+    CHECK(r.exit_code == 3);
+    CHECK_THAT(r.err, Catch::Contains("cut.skin") && Catch::Contains(at));
+    CHECK_FALSE(std::filesystem::exists(t.path("cut.ply")));
+  }
+}
