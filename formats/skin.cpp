@@ -512,7 +512,7 @@ EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control
 
 EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const VertexIndex> triangles, const std::vector<unsigned char>* draco,
                                     const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links, Span<const std::int64_t> q,
-                                    const std::vector<MeshEscape>& escapes, int level) {
+                                    const float* grid_origin, const std::vector<MeshEscape>& escapes, int level) {
   const std::uint64_t n = q.size() / 3;
   std::vector<Section> sections;
   sections.push_back({kSectionCaptureControl, control_section(control_xyz)});
@@ -536,6 +536,8 @@ EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const Ve
   }
   sections.push_back({kSectionLinks, links_section(links)});
   PositionStreams p = encode_positions(q, triangles);
+  if (grid_origin) p.classes.insert(p.classes.begin(), reinterpret_cast<const unsigned char*>(grid_origin),
+                                    reinterpret_cast<const unsigned char*>(grid_origin) + 12);
   sections.push_back({kSectionPositionLengths, std::move(p.classes)});
   sections.push_back({kSectionPositionBits, std::move(p.bits)});
   sections.push_back({kSectionMeshEscapes, escapes_section(escapes)});
@@ -694,7 +696,11 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
     if (order > 1 || r0 || r1 || r2) m.fail(at + 28, "unknown vertex order code " + std::to_string(order) + " or reserved bytes not zero");
     h.order = static_cast<VertexOrder>(order);
     if (h.record_encoding == kSkinEncodingMesh && h.order != VertexOrder::kReordered) m.fail(at + 28, "a skin coded through Draco in the file's vertex order");
-    if (h.record_encoding == kSkinEncodingLossless || h.record_encoding == kSkinEncodingPositions) {
+    if (h.record_encoding == kSkinEncodingPositions && h.tolerance != 0) {
+      if (!(h.tolerance_relative > 0) || !std::isfinite(h.tolerance_relative) || !(h.tolerance > 0) || !std::isfinite(h.tolerance) ||
+          h.grid.uv_steps != 0 || !(h.grid.d_step > 0) || !std::isfinite(h.grid.d_step))
+        m.fail(at, "a skin of positions on a grid without a positive finite tolerance and step");
+    } else if (h.record_encoding == kSkinEncodingLossless || h.record_encoding == kSkinEncodingPositions) {
       if (h.tolerance_relative != 0 || h.tolerance != 0 || h.grid.uv_steps != 0 || h.grid.d_step != 0)
         m.fail(at, "a lossless skin with a tolerance or a grid");
     } else if (!(h.tolerance_relative > 0) || !std::isfinite(h.tolerance_relative) || !(h.tolerance > 0) || !std::isfinite(h.tolerance) ||
@@ -1148,10 +1154,20 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
     // The exact positions, predicted through the triangles just decoded.
     std::vector<std::int64_t> q;
     std::string why;
-    if (!decode_positions(raw[4], raw[5], chunk->triangles, n, -(std::int64_t(1) << 31), (std::int64_t(1) << 31) - 1, &q, &why))
+    const bool on_grid = h.tolerance > 0;
+    float origin[3] = {0, 0, 0};
+    std::vector<unsigned char> lengths;
+    if (on_grid) {
+      if (raw[4].size() < 12) m.fail(at, "position bit lengths: no grid origin");
+      std::memcpy(origin, raw[4].data(), 12);
+      if (!std::isfinite(origin[0]) || !std::isfinite(origin[1]) || !std::isfinite(origin[2])) m.fail(at, "positions: a non-finite grid origin");
+      lengths.assign(raw[4].begin() + 12, raw[4].end());
+    }
+    if (!decode_positions(on_grid ? lengths : raw[4], raw[5], chunk->triangles, n, on_grid ? 0 : -(std::int64_t(1) << 31),
+                          on_grid ? kMaxPositionGrid : (std::int64_t(1) << 31) - 1, &q, &why))
       m.fail(at, "positions: " + why);
     for (std::size_t i = 0; i < q.size(); ++i) {
-      chunk->mesh_xyz[i] = from_ordered_bits(q[i]);
+      chunk->mesh_xyz[i] = on_grid ? grid_position(origin[i % 3], h.grid.d_step, q[i]) : from_ordered_bits(q[i]);
       if (!std::isfinite(chunk->mesh_xyz[i])) m.fail(at, "positions: vertex " + std::to_string(i / 3) + " has a non-finite coordinate");
     }
   }

@@ -106,6 +106,9 @@ struct RecordGrid {
   bool operator==(const RecordGrid& o) const { return uv_steps == o.uv_steps && d_step == o.d_step; }
 };
 constexpr std::int64_t kMaxGridValue = std::int64_t(1) << 30;
+// Skin 2.2 with a tolerance: a position on the cube grid of `step` from `origin`, q in [0, 2^30].
+constexpr std::int64_t kMaxPositionGrid = std::int64_t(1) << 30;
+inline float grid_position(float origin, double step, std::int64_t q) { return static_cast<float>(double(origin) + double(q) * step); }
 // A grid value as every encoder and decoder computes it.
 inline float grid_uv(const RecordGrid& g, std::int64_t q) { return static_cast<float>(double(q) / double(g.uv_steps)); }
 inline float grid_d(const RecordGrid& g, std::int64_t q) { return static_cast<float>(double(q) * g.d_step); }

@@ -40,9 +40,10 @@ EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control
 // meshoptimizer's codec in their order (`draco` null: the file's order kept) or the Draco buffer
 // of their connectivity (positions 0) with its `links`; `q`, the vertices' exact positions
 // (ordered_bits, 3 per vertex, in the skin's order) coded through `triangles` (in the skin's
-// numbering, formats/skin_positions.hpp); the escapes.
+// numbering, formats/skin_positions.hpp): exact (ordered_bits), or with `grid_origin` (3 floats,
+// then the first 12 bytes of the bit lengths' section) steps of the header's grid; the escapes.
 EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const VertexIndex> triangles, const std::vector<unsigned char>* draco,
                                     const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links, Span<const std::int64_t> q,
-                                    const std::vector<MeshEscape>& escapes, int zstd_level);
+                                    const float* grid_origin, const std::vector<MeshEscape>& escapes, int zstd_level);
 
 }  // namespace dermis

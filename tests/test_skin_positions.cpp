@@ -225,6 +225,39 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
     CHECK(ep.triangles == er.triangles);
     CHECK(same_floats(ep.xyz, er.xyz));
 
+    // --tolerance 1e-5 (in the file's order): the positions on a grid; every vertex rebuilt on
+    // the unmodified control within T, as stored and through the records the decoder finds.
+    {
+      const double tol = 1e-5, diag = bounding_box(scan.xyz).diagonal();
+      ParameterizeSettings pt = settings(scan_path, ctl, t.path("grid.skin"), false, false);
+      pt.codec = ParameterizeSettings::Codec::kAuto;
+      pt.tolerance = tol;
+      const ParameterizeReport pg = parameterize(pt);
+      INFO("not positions: " << pg.positions_fallback);
+      REQUIRE(pg.positions_coded);
+      CHECK(pg.header.record_encoding == kSkinEncodingPositions);
+      CHECK(pg.header.tolerance == Approx(tol * diag).epsilon(1e-9));
+      CHECK(pg.grid_max_error <= tol * diag);
+      CHECK(pg.skin_bytes < pp.skin_bytes / 2 + pp.skin_bytes / 4);  // dragon 9.39 against 12.97 (its triangles 6.19 in both)
+      const TriangleMesh gb = rebuild(t.path("grid.skin"), ctl, t.path("gb.ply"), &rr);
+      CHECK(rr.positions_as_stored);
+      CHECK(gb.triangles == scan.triangles);
+      REQUIRE(gb.vertex_count() == scan.vertex_count());
+      const std::vector<MappingRecord> recs = resolved(t.path("grid.skin"), control);
+      const Control cap = prepare_control(control, 2, NormalWeighting::kEqual);
+      std::vector<float> through(3 * recs.size());
+      reconstruct_points(cap.mesh.xyz, cap.normals, cap.mesh.triangles, recs, Direction::kExact, through);
+      double stored = 0, mapped = 0;
+      for (std::size_t i = 0; i < scan.vertex_count(); ++i) {
+        stored = std::max(stored, norm(load3(gb.xyz.data(), i) - load3(scan.xyz.data(), i)));
+        mapped = std::max(mapped, norm(load3(through.data(), i) - load3(scan.xyz.data(), i)));
+      }
+      INFO("worst vertex as stored " << stored / diag << ", through the records " << mapped / diag << " of the diagonal");
+      CHECK(stored <= tol * diag);
+      CHECK(mapped <= tol * diag);
+      CHECK(stored > 0.3 * tol * diag);  // the grid is not finer than it needs to be
+    }
+
     // --reorder: Draco's order; each scan vertex comes back exactly at the number the capture
     // reports, the triangles the scan's with their corners in cyclic order.
     const ParameterizeReport pr = parameterize(settings(scan_path, ctl, t.path("reordered.skin"), true, true));

@@ -131,6 +131,7 @@ ParameterizeReport capture(const Capture& c, const std::string& out, double tole
   ps.subdivide_levels = 2;
   ps.tolerance = tolerance;
   ps.reorder = reorder;
+  ps.codec = ParameterizeSettings::Codec::kRecords;  // the 2.0 records (test_skin_positions.cpp has 2.2)
   return parameterize(ps);
 }
 
@@ -301,6 +302,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
     ps.subdivide_levels = 1;
     ps.tile_vertices = 500;
     ps.tolerance = tol;
+    ps.codec = ParameterizeSettings::Codec::kRecords;  // 2.0's chunks (2.2's MESH chunk: test_skin_positions.cpp)
     parameterize(ps);
     const std::string bytes = read_file(ps.output_path);
     REQUIRE(error_of(bytes).empty());

@@ -48,8 +48,9 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
                                    {"max_error_bound", r.grid_max_error}, {"max_error_bound_rel", r.grid_max_error / diag},
                                    {"exact_rebuild_max", r.exact_rebuild_max}, {"uv_steps", h.grid.uv_steps}, {"d_step", h.grid.d_step},
                                    {"not_through_draco", r.mesh_fallback.empty() ? json(nullptr) : json(r.mesh_fallback)}}
-                        : h.record_encoding == kSkinEncodingMesh
-                            ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}, {"encoding", "draco-mesh"},
+                        : h.record_encoding == kSkinEncodingMesh || (h.record_encoding == kSkinEncodingPositions && h.tolerance > 0)
+                            ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance},
+                                   {"encoding", h.record_encoding == kSkinEncodingMesh ? "draco-mesh" : "positions"},
                                    {"escapes_triangle", r.mesh_escapes_triangle}, {"escapes_exact", r.mesh_escapes_exact}, {"links", r.mesh_links},
                                    {"max_error_bound", r.grid_max_error}, {"max_error_bound_rel", r.grid_max_error / diag}}
                             : json(nullptr)},
@@ -92,7 +93,7 @@ void add_parameterize_options(CLI::App* app, ParameterizeOptions* o) {
   app->add_option("--tile-vertices", cfg.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
   app->add_option("--tolerance", cfg.tolerance, "Store u, v, d on a grid instead of bit for bit, so that every vertex rebuilt on the unmodified control stays within T (relative to the scan's bbox diagonal) of its position in the scan (each record checked; one that would not is stored exactly). Default: lossless")->check(finite_in(1e-8, 1e-2));
   app->add_flag("--reorder", cfg.reorder, "Let the codec choose the vertex and triangle order for the smallest skin: meshoptimizer's vertex cache and fetch orders, or the file's if that encodes smaller (both are tried; the header says which). The rebuild comes out in that order. Holds the triangles and records in memory (about 60 bytes per vertex)");
-  app->add_option("--codec", o->codec, "How a lossless skin stores the records: records (each triangle id, u, v, d; a rebuild reads them) or positions (the scan's exact positions, the records found again by the decoder and checked bit for bit at capture: skin 2.2, about half the size, a rebuild maps every vertex first; up to 2^21 vertices, every one in a triangle, --direction exact, else records)")->check(CLI::IsMember({"records", "positions"}))->capture_default_str();
+  app->add_option("--codec", o->codec, "How the skin stores the records: records (each triangle id, u, v, d, in tiles; a rebuild reads them), positions (the scan's positions, exact or with --tolerance on a grid, and the capture control: the records found again by the decoder and checked at capture, bit for bit when lossless; skin 2.2, a half to a quarter of the size; a rebuild on an edited control maps every vertex first, on the capture control gives the positions; up to 2^21 vertices, each in a triangle, --direction exact, else records), auto (records lossless, positions with --tolerance; with --tolerance --reorder the scan goes through Draco)")->check(CLI::IsMember({"auto", "records", "positions"}))->capture_default_str();
   app->add_option("--zstd-level", cfg.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
   app->add_option("--memory-limit", o->memory_limit, "Bytes (K, M, G suffixes) for scan vertices waiting in their spatial tiles and records waiting to be encoded in vertex order; past it tiles are mapped before they fill and the records spill to OUT.spill-PID beside the output, removed at the end (default: a thirty-second of RAM)");
   add_min_coverage(app, &o->min_coverage);
@@ -105,18 +106,23 @@ void resolve_parameterize_options(ParameterizeOptions* o) {
   ps.direction = parse_direction(o->direction);
   ps.nearest_fallback = o->fallback == "nearest";
   if (!o->memory_limit.empty()) ps.memory_limit = parse_bytes("--memory-limit", o->memory_limit);
-  ps.codec = o->codec == "positions" ? ParameterizeSettings::Codec::kPositions : ParameterizeSettings::Codec::kRecords;
+  ps.codec = o->codec == "positions" ? ParameterizeSettings::Codec::kPositions
+             : o->codec == "records"   ? ParameterizeSettings::Codec::kRecords
+                                       : ParameterizeSettings::Codec::kAuto;
   ps.search = o->search == "grid" ? SearchMode::kGrid : o->search == "sweep" ? SearchMode::kSweep : SearchMode::kAuto;
 }
 
 // What a tolerance skin keeps to: the bound its records reached on the capture control.
 static std::string tolerance_line(const ParameterizeReport& r) {
   const SkinHeader& h = r.header;
+  const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
   if (h.record_encoding == kSkinEncodingPositions)
-    return "; the scan's positions (" + std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle or record stored)";
+    return (h.tolerance > 0 ? "; --tolerance " + format_number("%.3g", h.tolerance_relative) + ": every vertex rebuilt within " +
+                                  format_number("%.3g", r.grid_max_error / diag) + " of the diagonal, the scan's positions on a grid ("
+                            : std::string("; the scan's exact positions (")) +
+           std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle or record stored)";
   if (!r.positions_fallback.empty()) return "; records (not positions: " + r.positions_fallback + ")";
   if (h.record_encoding != kSkinEncodingGrid && h.record_encoding != kSkinEncodingMesh) return "";
-  const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
   std::string s = "; --tolerance " + format_number("%.3g", h.tolerance_relative) + ": every vertex rebuilt within " +
                   format_number("%.3g", r.grid_max_error / diag) + " of the diagonal, ";
   if (h.record_encoding == kSkinEncodingMesh)

@@ -248,11 +248,11 @@ json header_json(const SkinHeader& h) {
                               : h.record_encoding == kSkinEncodingLossless ? "lossless"
                               : h.record_encoding == kSkinEncodingGrid     ? "tolerance-grid"
                               : h.record_encoding == kSkinEncodingMesh     ? "tolerance-draco-mesh"
-                              : h.record_encoding == kSkinEncodingPositions ? "lossless-positions"
+                              : h.record_encoding == kSkinEncodingPositions ? (h.tolerance > 0 ? "tolerance-positions" : "lossless-positions")
                                                                            : "unknown"},
           {"tolerance", h.record_encoding == kSkinEncodingGrid
                             ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}, {"uv_steps", h.grid.uv_steps}, {"d_step", h.grid.d_step}}
-                        : h.record_encoding == kSkinEncodingMesh
+                        : h.record_encoding == kSkinEncodingMesh || (h.record_encoding == kSkinEncodingPositions && h.tolerance > 0)
                             ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance}}
                             : json(nullptr)},
           {"order", h.order == VertexOrder::kReordered ? "reordered" : "file"},

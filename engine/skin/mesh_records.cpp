@@ -167,6 +167,7 @@ std::vector<MappingRecord> MeshRecordResolver::resolve(const SkinChunk& chunk, c
 
 namespace dermis {
 
+
 static bool bound_alike(Span<const VertexIndex> tris, const MappingRecord& a, const MappingRecord& b, double tolerance) {
   if (a.triangle == b.triangle) return true;
   if (!(std::fabs(double(a.d) - double(b.d)) <= 0.02 * std::fabs(double(b.d)) + tolerance)) return false;
@@ -214,8 +215,8 @@ bool same_record(const MappingRecord& a, const MappingRecord& b) {
 }  // namespace
 
 bool encode_position_skin(const Control& capture, Span<const float> control_xyz, const HeuristicSettings& heuristics, Span<const float> xyz,
-                          Span<const VertexIndex> triangles, Span<const MappingRecord> records, bool reorder, int zstd_level,
-                          PositionSkinEncoding* out, std::vector<std::uint32_t>* new_of_old) {
+                          Span<const VertexIndex> triangles, Span<const MappingRecord> records, bool reorder, double tolerance,
+                          const float origin[3], int zstd_level, PositionSkinEncoding* out, std::vector<std::uint32_t>* new_of_old) {
   const std::size_t nv = xyz.size() / 3;
   std::vector<std::uint32_t> old_of_new, point_of_new;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> links;
@@ -234,13 +235,44 @@ bool encode_position_skin(const Control& capture, Span<const float> control_xyz,
     for (std::uint32_t k = 0; k < nv; ++k) old_of_new[k] = k;
     faces.assign(triangles.begin(), triangles.end());
   }
+  // The positions: exact, or on the tolerance's cube grid (as the decoder computes them).
+  const double step = tolerance > 0 ? 2 * tolerance / std::sqrt(3.0) * kMeshGridShare : 0;
+  out->step = step;
   std::vector<float> V(3 * nv);
   std::vector<std::int64_t> q(3 * nv);
   for (std::size_t k = 0; k < nv; ++k)
     for (int j = 0; j < 3; ++j) {
-      V[3 * k + j] = xyz[3 * std::size_t(old_of_new[k]) + j];
-      q[3 * k + j] = ordered_bits(V[3 * k + j]);
+      const float x = xyz[3 * std::size_t(old_of_new[k]) + j];
+      if (step > 0) {
+        const double g = std::nearbyint((double(x) - origin[j]) / step);
+        if (!(g >= 0 && g <= double(kMaxPositionGrid))) {
+          out->fallback = "a position beyond the grid's 2^30 steps";
+          return false;
+        }
+        q[3 * k + j] = std::int64_t(g);
+        V[3 * k + j] = grid_position(origin[j], step, q[3 * k + j]);
+      } else {
+        V[3 * k + j] = x;
+        q[3 * k + j] = ordered_bits(x);
+      }
     }
+  const auto error_of = [&](const MappingRecord& r, std::uint32_t o) {
+    float back[3];
+    reconstruct_points(capture.mesh.xyz, capture.normals, capture.mesh.triangles, Span<const MappingRecord>(&r, 1), Direction::kExact,
+                       Span<float>(back, 3));
+    const double x = double(back[0]) - xyz[3 * o], y = double(back[1]) - xyz[3 * o + 1], z = double(back[2]) - xyz[3 * o + 2];
+    return std::sqrt(x * x + y * y + z * z);
+  };
+  // A decoder's record stands for the capture's: bit for bit (lossless), or (on a grid) bound
+  // alike and rebuilding within the tolerance.
+  const auto stands = [&](const MappingRecord& r, const MappingRecord& want, std::uint32_t o) {
+    if (step == 0) return same_record(r, want);
+    if (!bound_alike(capture.mesh.triangles, r, want, tolerance)) return false;
+    const double e = error_of(r, o);
+    if (!(e <= tolerance)) return false;
+    out->max_error = std::max(out->max_error, e);
+    return true;
+  };
   const MeshRecordResolver resolver(capture, heuristics.alpha, &heuristics);
   const WalkStarts starts(nv, faces);
   std::vector<MappingRecord> done(nv, MappingRecord{kNoTriangle, 0, 0, 0});
@@ -254,20 +286,23 @@ bool encode_position_skin(const Control& capture, Span<const float> control_xyz,
       ++out->unmapped;
       continue;
     }
+    const std::uint32_t o = old_of_new[k];
     MappingRecord r;
-    if (!resolver.walk(p, starts.start(k, done, prev), &r) || !same_record(r, want)) {
+    if (!resolver.walk(p, starts.start(k, done, prev), &r) || !stands(r, want, o)) {
       MeshEscape x{k, MeshEscape::kTriangle, want.triangle};
-      if (!resolver.map(p, want.triangle, &r) || !same_record(r, want)) {
+      if (!resolver.map(p, want.triangle, &r) || !stands(r, want, o)) {
         x.kind = MeshEscape::kExact;
         x.u = want.u, x.v = want.v, x.d = want.d;
+        r = want;
+        out->max_error = std::max(out->max_error, step > 0 ? error_of(r, o) : 0.0);
         ++out->escapes_exact;
       } else {
         ++out->escapes_triangle;
       }
       escapes.push_back(x);
     }
-    prev = want.triangle;
-    done[k] = want;
+    prev = r.triangle;
+    done[k] = r;
   }
   if (out->escapes_triangle + out->escapes_exact > nv / 10) {
     out->fallback = "more than a tenth of the vertices (" + std::to_string(out->escapes_triangle + out->escapes_exact) +
@@ -279,7 +314,7 @@ bool encode_position_skin(const Control& capture, Span<const float> control_xyz,
     new_of_old->assign(nv, 0);
     for (std::uint32_t k = 0; k < nv; ++k) (*new_of_old)[old_of_new[k]] = k;
   }
-  out->chunk = encode_positions_chunk(control_xyz, faces, reorder ? &rt.bytes : nullptr, links, q, escapes, zstd_level);
+  out->chunk = encode_positions_chunk(control_xyz, faces, reorder ? &rt.bytes : nullptr, links, q, step > 0 ? origin : nullptr, escapes, zstd_level);
   return true;
 }
 

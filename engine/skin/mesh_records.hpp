@@ -80,14 +80,19 @@ struct MeshSkinEncoding {
 // has it bit for bit. `reorder`: the vertices and triangles in the order of Draco's Edgebreaker
 // (*new_of_old: each file vertex's number in the skin), else the file's. False with out->fallback
 // when Draco cannot code the connectivity or more than a tenth of the vertices would be escapes.
+// `tolerance` > 0 (absolute): the positions on the cube grid of step 2 kMeshGridShare tolerance
+// / sqrt(3) from `origin`, and a record stands where it rebuilds within the tolerance on the
+// capture control (as 2.1's: the walk's when bound alike to the capture's).
 struct PositionSkinEncoding {
   EncodedChunk chunk;
   std::uint64_t escapes_triangle = 0, escapes_exact = 0, unmapped = 0, links = 0;
+  double step = 0;       // the grid (0: exact positions)
+  double max_error = 0;  // the largest distance of a vertex rebuilt on the capture control to the scan's
   std::string fallback;
 };
 bool encode_position_skin(const Control& capture, Span<const float> control_xyz, const HeuristicSettings& heuristics, Span<const float> xyz,
-                          Span<const VertexIndex> triangles, Span<const MappingRecord> records, bool reorder, int zstd_level,
-                          PositionSkinEncoding* out, std::vector<std::uint32_t>* new_of_old);
+                          Span<const VertexIndex> triangles, Span<const MappingRecord> records, bool reorder, double tolerance,
+                          const float origin[3], int zstd_level, PositionSkinEncoding* out, std::vector<std::uint32_t>* new_of_old);
 
 bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weighting, double alpha, Span<const float> xyz,
                       Span<const VertexIndex> triangles, Span<const MappingRecord> records, double tolerance, const float origin[3],

@@ -255,12 +255,12 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   t = Clock::now();
   // --codec positions: the capture on the control a decoder builds from the positions the skin
   // carries (first-use order), so that the records it finds again are these bit for bit.
-  const bool want_positions = s.codec == ParameterizeSettings::Codec::kPositions && s.tolerance == 0 && s.direction == Direction::kExact &&
-                              !s.control_query;
-  if (s.codec == ParameterizeSettings::Codec::kPositions && !want_positions)
-    rep.positions_fallback = s.tolerance > 0        ? "--tolerance (a tolerance's skin is coded on its grid)"
-                             : s.direction != Direction::kExact ? "--direction thesis (the decoder maps along the exact direction)"
-                                                                : "a control with its own closest-point query";
+  const bool positions_asked = s.codec == ParameterizeSettings::Codec::kPositions ||
+                               (s.codec == ParameterizeSettings::Codec::kAuto && s.tolerance > 0);
+  const bool want_positions = positions_asked && !(s.tolerance > 0 && s.reorder) && s.direction == Direction::kExact && !s.control_query;
+  if (positions_asked && !want_positions && !(s.tolerance > 0 && s.reorder))
+    rep.positions_fallback = s.direction != Direction::kExact ? "--direction thesis (the decoder maps along the exact direction)"
+                                                              : "a control with its own closest-point query";
   const std::vector<float> capture_xyz = want_positions ? first_use_positions(base) : std::vector<float>();
   Control control = want_positions ? capture_control(capture_xyz, base, s.subdivide_levels, s.normals, s.control_path)
                                    : prepare_control(base, s.subdivide_levels, s.normals);
@@ -508,10 +508,15 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     else if (lone) rep.positions_fallback = std::to_string(lone) + " vertices in no triangle";
     PositionSkinEncoding enc;
     std::vector<std::uint32_t> order;
+    const float origin[3] = {scan_box.lo[0], scan_box.lo[1], scan_box.lo[2]};
     if (rep.positions_fallback.empty() &&
-        encode_position_skin(control, capture_xyz, ms.heuristics, scan_xyz, file_triangles, file_records, s.reorder, level, &enc, &order)) {
+        encode_position_skin(control, capture_xyz, ms.heuristics, scan_xyz, file_triangles, file_records, s.reorder, h.tolerance, origin, level,
+                             &enc, &order)) {
       h.record_encoding = kSkinEncodingPositions;
       h.minor = 2;
+      h.grid = RecordGrid{0, enc.step};  // the positions' cube grid (0: exact)
+      rep.grid_escapes = enc.escapes_triangle + enc.escapes_exact;
+      rep.grid_max_error = enc.max_error;
       h.chunk_vertices = static_cast<std::uint32_t>(nv);
       h.scan_triangles = file_triangles.size() / 3;
       h.mapped_vertices = rep.stats.mapped;

@@ -50,13 +50,16 @@ struct ParameterizeSettings {
   // know); the rebuild comes out in the order the header records. Holds the scan's triangles and
   // the records in memory (about 60 bytes per vertex).
   bool reorder = false;
-  // How a lossless skin stores the records. kRecords: each record (triangle id, u, v, d), in
-  // tiles (skin 2.0; a rebuild reads them and rebuilds). kPositions: the scan's exact positions
-  // and the capture control in one MESH chunk, the records found again by the decoder and checked
-  // bit for bit here (skin 2.2: about half the size; a rebuild maps every vertex first). Taken
-  // when the direction is exact, the scan has at most 2^21 vertices and triangles, every vertex
-  // lies in a triangle and no HOLE table is needed; else kRecords (the report says why).
-  enum class Codec { kRecords, kPositions } codec = Codec::kRecords;
+  // How the skin stores the records. kRecords: each record (triangle id, u, v, d, on the
+  // tolerance's grid with one), in tiles (skin 2.0; a rebuild reads them and rebuilds).
+  // kPositions: the scan's positions (exact, or on a cube grid within the tolerance) and the
+  // capture control in one MESH chunk, the records found again by the decoder and checked here
+  // (skin 2.2, lossless: bit for bit; a rebuild on another control maps every vertex first, on
+  // the capture control it gives the positions). With --tolerance --reorder the scan goes through
+  // Draco (2.1) instead. Taken when the direction is exact, the scan has at most 2^21 vertices
+  // and triangles, every vertex lies in a triangle and no HOLE table is needed; else kRecords
+  // (the report says why). kAuto: kRecords lossless, kPositions with a tolerance.
+  enum class Codec { kAuto, kRecords, kPositions } codec = Codec::kAuto;
   // Bytes the capture may hold for scan vertices waiting in their tiles and for the records
   // before they are encoded in vertex order (the control and its search structures are apart);
   // past it, tiles are mapped before they fill and the records spill to a folder beside the
