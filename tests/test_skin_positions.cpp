@@ -100,7 +100,7 @@ std::vector<MappingRecord> resolved(const std::string& skin, const TriangleMesh&
   hs.beta = h.params.beta;
   hs.max_abs_d = h.params.max_abs_d;
   hs.max_error = h.params.max_error;
-  return MeshRecordResolver(cap, hs.alpha, &hs).resolve(c, skin);
+  return MeshRecordResolver(cap, hs.alpha, &hs, h.tolerance == 0).resolve(c, skin);
 }
 
 std::vector<MappingRecord> records_of(const std::string& skin) {

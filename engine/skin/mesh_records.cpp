@@ -2,6 +2,8 @@
 #include "engine/skin/mesh_records.hpp"
 
 #include <algorithm>
+
+#include <tbb/parallel_for.h>
 #include <cmath>
 #include <cstring>
 
@@ -51,8 +53,13 @@ Control capture_control(Span<const float> xyz, const TriangleMesh& control, int 
   return prepare_control(m, levels, weighting);
 }
 
-MeshRecordResolver::MeshRecordResolver(const Control& capture, double alpha, const HeuristicSettings* exact)
-    : capture_(capture), tris_(mapping_triangles(capture)), across_(capture.mesh.triangles.size()), alpha_(alpha), exact_(exact != nullptr) {
+MeshRecordResolver::MeshRecordResolver(const Control& capture, double alpha, const HeuristicSettings* exact, bool polish)
+    : capture_(capture),
+      tris_(mapping_triangles(capture)),
+      across_(capture.mesh.triangles.size()),
+      alpha_(alpha),
+      exact_(exact != nullptr),
+      polish_(polish && exact != nullptr) {
   triangle_neighbours(capture.mesh.triangles, across_);
   if (!exact) return;
   heuristics_ = *exact;
@@ -83,11 +90,12 @@ struct WalkStarts {
         nb[fill[a]++] = tris[i + (k + 2) % 3];
       }
   }
-  TriangleIndex start(std::uint32_t v, const std::vector<MappingRecord>& r, TriangleIndex prev) const {
+  // Neighbours from `lo` on only (the vertex's block).
+  TriangleIndex start(std::uint32_t v, const std::vector<MappingRecord>& r, TriangleIndex prev, std::uint32_t lo = 0) const {
     std::uint32_t best = ~0u;
     for (std::uint32_t j = offset[v]; j < offset[v + 1]; ++j) {
       const std::uint32_t w = nb[j];
-      if (w < v && r[w].triangle != kNoTriangle && (best == ~0u || w > best)) best = w;
+      if (w < v && w >= lo && r[w].triangle != kNoTriangle && (best == ~0u || w > best)) best = w;
     }
     return best == ~0u ? prev : r[best].triangle;
   }
@@ -95,7 +103,7 @@ struct WalkStarts {
 }  // namespace
 
 MappingRecord MeshRecordResolver::record_of(const Candidate& c, const float* V) const {
-  if (exact_) {
+  if (polish_) {
     double error;
     bool moved;
     return polished_record(capture_, c, V, &error, &moved);
@@ -138,28 +146,38 @@ bool MeshRecordResolver::map(const float* V, TriangleIndex t, MappingRecord* out
 }
 
 std::vector<MappingRecord> MeshRecordResolver::resolve(const SkinChunk& chunk, const std::string& name) const {
-  const std::size_t n = chunk.mesh_xyz.size() / 3;
+  const std::size_t n = chunk.mesh_xyz.size() / 3, block_n = block(n), blocks = (n + block_n - 1) / block_n;
   std::vector<MappingRecord> r(n, MappingRecord{kNoTriangle, 0, 0, 0});
-  std::size_t e = 0;
-  TriangleIndex prev = kNoTriangle;
   const WalkStarts starts(n, chunk.triangles);
-  for (std::size_t i = 0; i < n; ++i) {
-    const float* V = chunk.mesh_xyz.data() + 3 * i;
-    const MeshEscape* x = e < chunk.mesh_escapes.size() && chunk.mesh_escapes[e].vertex == i ? &chunk.mesh_escapes[e++] : nullptr;
-    bool ok = true;
-    if (x && x->kind == MeshEscape::kUnmapped) continue;
-    if (x && x->kind == MeshEscape::kExact)
-      r[i] = {x->triangle, x->u, x->v, x->d};
-    else if (x)
-      ok = map(V, x->triangle, &r[i]);
-    else
-      ok = walk(V, starts.start(static_cast<std::uint32_t>(i), r, prev), &r[i]);
-    if (!ok)
-      throw InputError(name, "", "vertex " + std::to_string(i) + (x ? " cannot be mapped on its escape's triangle " + std::to_string(x->triangle)
-                                                                   : " maps on no control triangle near the previous vertex's") +
-                                     " (a corrupted skin, or a build that maps differently)");
-    prev = r[i].triangle;
-  }
+  const auto& esc = chunk.mesh_escapes;
+  std::vector<std::string> failed(blocks);
+  tbb::parallel_for(std::size_t(0), blocks, [&](std::size_t b) {
+    const std::size_t lo = b * block_n, hi = std::min(n, lo + block_n);
+    std::size_t e = static_cast<std::size_t>(
+        std::lower_bound(esc.begin(), esc.end(), lo, [](const MeshEscape& x, std::size_t v) { return x.vertex < v; }) - esc.begin());
+    TriangleIndex prev = kNoTriangle;
+    for (std::size_t i = lo; i < hi; ++i) {
+      const float* V = chunk.mesh_xyz.data() + 3 * i;
+      const MeshEscape* x = e < esc.size() && esc[e].vertex == i ? &esc[e++] : nullptr;
+      bool ok = true;
+      if (x && x->kind == MeshEscape::kUnmapped) continue;
+      if (x && x->kind == MeshEscape::kExact)
+        r[i] = {x->triangle, x->u, x->v, x->d};
+      else if (x)
+        ok = map(V, x->triangle, &r[i]);
+      else
+        ok = walk(V, starts.start(static_cast<std::uint32_t>(i), r, prev, static_cast<std::uint32_t>(lo)), &r[i]);
+      if (!ok) {
+        failed[b] = "vertex " + std::to_string(i) + (x ? " cannot be mapped on its escape's triangle " + std::to_string(x->triangle)
+                                                       : " maps on no control triangle near the previous vertex's") +
+                    " (a corrupted skin, or a build that maps differently)";
+        return;
+      }
+      prev = r[i].triangle;
+    }
+  });
+  for (const std::string& f : failed)
+    if (!f.empty()) throw InputError(name, "", f);
   return r;
 }
 
@@ -265,44 +283,64 @@ bool encode_position_skin(const Control& capture, Span<const float> control_xyz,
   };
   // A decoder's record stands for the capture's: bit for bit (lossless), or (on a grid) bound
   // alike and rebuilding within the tolerance.
-  const auto stands = [&](const MappingRecord& r, const MappingRecord& want, std::uint32_t o) {
+  const auto stands = [&](const MappingRecord& r, const MappingRecord& want, std::uint32_t o, double* e) {
     if (step == 0) return same_record(r, want);
     if (!bound_alike(capture.mesh.triangles, r, want, tolerance)) return false;
-    const double e = error_of(r, o);
-    if (!(e <= tolerance)) return false;
-    out->max_error = std::max(out->max_error, e);
-    return true;
+    *e = error_of(r, o);
+    return *e <= tolerance;
   };
-  const MeshRecordResolver resolver(capture, heuristics.alpha, &heuristics);
+  const MeshRecordResolver resolver(capture, heuristics.alpha, &heuristics, step == 0);
   const WalkStarts starts(nv, faces);
   std::vector<MappingRecord> done(nv, MappingRecord{kNoTriangle, 0, 0, 0});
-  std::vector<MeshEscape> escapes;
+  // The decoder's blocks, in parallel: each its escapes and counts, merged in order.
+  const std::size_t block_n = resolver.block(nv), blocks = (nv + block_n - 1) / block_n;
+  struct Block {
+    std::vector<MeshEscape> escapes;
+    std::uint64_t triangle = 0, exact = 0, unmapped = 0;
+    double max_error = 0;
+  };
+  std::vector<Block> per(blocks);
+  tbb::parallel_for(std::size_t(0), blocks, [&](std::size_t b) {
+  Block& out = per[b];
+  std::vector<MeshEscape>& escapes = out.escapes;
+  const std::uint32_t lo = static_cast<std::uint32_t>(b * block_n), hi = static_cast<std::uint32_t>(std::min<std::size_t>(nv, lo + block_n));
   TriangleIndex prev = kNoTriangle;
-  for (std::uint32_t k = 0; k < nv; ++k) {
+  for (std::uint32_t k = lo; k < hi; ++k) {
     const MappingRecord& want = records[old_of_new[k]];
     const float* p = V.data() + 3 * std::size_t(k);
     if (want.triangle == kNoTriangle) {
       escapes.push_back({k, MeshEscape::kUnmapped});
-      ++out->unmapped;
+      ++out.unmapped;
       continue;
     }
     const std::uint32_t o = old_of_new[k];
     MappingRecord r;
-    if (!resolver.walk(p, starts.start(k, done, prev), &r) || !stands(r, want, o)) {
+    double e = 0;
+    if (!resolver.walk(p, starts.start(k, done, prev, lo), &r) || !stands(r, want, o, &e)) {
       MeshEscape x{k, MeshEscape::kTriangle, want.triangle};
-      if (!resolver.map(p, want.triangle, &r) || !stands(r, want, o)) {
+      if (!resolver.map(p, want.triangle, &r) || !stands(r, want, o, &e)) {
         x.kind = MeshEscape::kExact;
         x.u = want.u, x.v = want.v, x.d = want.d;
         r = want;
-        out->max_error = std::max(out->max_error, step > 0 ? error_of(r, o) : 0.0);
-        ++out->escapes_exact;
+        e = step > 0 ? error_of(r, o) : 0.0;
+        ++out.exact;
       } else {
-        ++out->escapes_triangle;
+        ++out.triangle;
       }
       escapes.push_back(x);
     }
+    out.max_error = std::max(out.max_error, e);
     prev = r.triangle;
     done[k] = r;
+  }
+  });
+  std::vector<MeshEscape> escapes;
+  for (const Block& b : per) {
+    escapes.insert(escapes.end(), b.escapes.begin(), b.escapes.end());
+    out->escapes_triangle += b.triangle;
+    out->escapes_exact += b.exact;
+    out->unmapped += b.unmapped;
+    out->max_error = std::max(out->max_error, b.max_error);
   }
   if (out->escapes_triangle + out->escapes_exact > nv / 10) {
     out->fallback = "more than a tenth of the vertices (" + std::to_string(out->escapes_triangle + out->escapes_exact) +

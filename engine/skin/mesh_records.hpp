@@ -28,7 +28,13 @@ class MeshRecordResolver {
   // with it go through the sequential heuristics (4.3.1) in triangle order, as the capture's
   // candidates did, and the record is polished as the capture polished it (polished_record), so
   // that a vertex's record mostly comes back bit for bit; null (2.1): the walk's, as map_point gives it.
-  MeshRecordResolver(const Control& capture, double alpha, const HeuristicSettings* exact = nullptr);
+  // `polish` (2.2 lossless) needs `exact`. With `exact` the vertices resolve in blocks of
+  // kResolveBlock (in parallel): a walk starts from a neighbour in its own block only, the first
+  // vertex of a block from no triangle (an escape).
+  MeshRecordResolver(const Control& capture, double alpha, const HeuristicSettings* exact = nullptr, bool polish = false);
+  // The block the vertices resolve in (the chunk's vertex count for 2.1).
+  std::size_t block(std::size_t n) const { return exact_ ? kResolveBlock : std::max<std::size_t>(n, 1); }
+  static constexpr std::size_t kResolveBlock = std::size_t(1) << 15;
   // V mapped by a walk from `start`: false when the walk finds no triangle whose barycentric
   // coordinates all reach `alpha`.
   bool walk(const float* V, TriangleIndex start, MappingRecord* out) const;
@@ -45,7 +51,7 @@ class MeshRecordResolver {
   std::vector<MappingTriangle> tris_;
   std::vector<TriangleIndex> across_;
   double alpha_;
-  bool exact_;
+  bool exact_, polish_;
   HeuristicSettings heuristics_;
   std::vector<std::uint32_t> vt_offset_, vt_;  // exact: each subdivided vertex's triangles
 };

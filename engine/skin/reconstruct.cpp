@@ -261,7 +261,8 @@ void reconstruct_mesh_skin(const ReconstructSettings& s, const TriangleMesh& bas
   heuristics.max_abs_d = h.params.max_abs_d;
   heuristics.max_error = h.params.max_error;
   const std::vector<MappingRecord> records =
-      MeshRecordResolver(capture, h.params.alpha, h.record_encoding == kSkinEncodingPositions ? &heuristics : nullptr).resolve(c, s.skin_path);
+      MeshRecordResolver(capture, h.params.alpha, h.record_encoding == kSkinEncodingPositions ? &heuristics : nullptr, h.tolerance == 0)
+          .resolve(c, s.skin_path);
   const auto t0 = Clock::now();
   std::vector<float> xyz(3 * records.size());
   reconstruct_all(control, records, rep->direction, xyz, rep->offset_factor);
