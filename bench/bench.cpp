@@ -861,7 +861,7 @@ json codec_rows(const std::string& data, const Options& o) {
                                    {"generated_2m", gen, 0.01}, {"generated_2m_shuffled", gen_sh, 0.01}};
   json rows = json::array();
   std::printf("\ncodec: skin bytes per vertex (all-in) and max vertex error (of the bbox diagonal), median seconds of %d, 2 threads\n", o.repeat);
-  std::printf("%-24s %-28s %9s %11s %9s %9s\n", "dataset", "encoding", "B/vertex", "max_err", "encode_s", "decode_s");
+  std::printf("%-24s %-36s %9s %11s %9s %9s %9s\n", "dataset", "encoding", "B/vertex", "max_err", "encode_s", "decode_s", "edited_s");
   for (const Case& c : cases) {
     const TriangleMesh scan = read_mesh(c.scan);
     const double diag = bounding_box(scan.xyz).diagonal();
@@ -872,17 +872,30 @@ json codec_rows(const std::string& data, const Options& o) {
       // The shuffled copy's control is the coherent one's (the same surface).
       write_ply(control, simplify_mesh(c.name == "generated_2m_shuffled" ? read_mesh(gen) : scan, ss));
     }
-    const auto row = [&](const std::string& encoding, double bytes, double max_err, const std::vector<double>& enc, const std::vector<double>& dec) {
-      const double e = median(enc), d = dec.empty() ? 0 : median(dec);
-      std::printf("%-24s %-28s %9.3f %11.3e %9.3f %9.3f\n", c.name.c_str(), encoding.c_str(), bytes / double(scan.vertex_count()), max_err, e, d);
+    // The control edited (sheared: y += 0.02 x), for rebuilds that cannot take the stored positions.
+    const std::string edited = o.cache + "/codec_control_" + c.name + "_edited.ply";
+    if (!fs::exists(edited)) {
+      TriangleMesh e = read_mesh(control);
+      for (std::size_t i = 0; i < e.xyz.size(); i += 3) e.xyz[i + 1] += 0.02f * e.xyz[i];
+      write_ply(edited, e);
+    }
+    const auto row = [&](const std::string& encoding, double bytes, double max_err, const std::vector<double>& enc, const std::vector<double>& dec,
+                         const std::vector<double>& ed) {
+      const double e = median(enc), d = dec.empty() ? 0 : median(dec), x = ed.empty() ? 0 : median(ed);
+      std::printf("%-24s %-36s %9.3f %11.3e %9.3f %9.3f %9.3f\n", c.name.c_str(), encoding.c_str(), bytes / double(scan.vertex_count()), max_err, e, d, x);
       rows.push_back({{"dataset", c.name}, {"encoding", encoding}, {"vertices", scan.vertex_count()}, {"bytes", bytes},
-                      {"bytes_per_vertex", bytes / double(scan.vertex_count())}, {"max_error_rel", max_err}, {"encode_seconds", e}, {"decode_seconds", d}});
+                      {"bytes_per_vertex", bytes / double(scan.vertex_count())}, {"max_error_rel", max_err}, {"encode_seconds", e}, {"decode_seconds", d},
+                      {"rebuild_edited_seconds", ed.empty() ? json(nullptr) : json(x)}});
     };
-    struct Variant { const char* name; double tolerance; bool reorder; };
-    for (const Variant& v : {Variant{"lossless", 0, false}, Variant{"lossless --reorder", 0, true}, Variant{"--tolerance 1e-5", 1e-5, false},
-                             Variant{"--tolerance 1e-5 --reorder", 1e-5, true}}) {
+    using Codec = ParameterizeSettings::Codec;
+    struct Variant { const char* name; double tolerance; bool reorder; Codec codec; };
+    for (const Variant& v : {Variant{"lossless", 0, false, Codec::kRecords}, Variant{"lossless --reorder", 0, true, Codec::kRecords},
+                             Variant{"lossless --codec positions", 0, false, Codec::kPositions},
+                             Variant{"lossless --codec positions --reorder", 0, true, Codec::kPositions},
+                             Variant{"--tolerance 1e-5 --codec records", 1e-5, false, Codec::kRecords},
+                             Variant{"--tolerance 1e-5", 1e-5, false, Codec::kAuto}, Variant{"--tolerance 1e-5 --reorder", 1e-5, true, Codec::kAuto}}) {
       const std::string skin = o.cache + "/codec.skin", out = o.cache + "/codec_rebuilt.ply";
-      std::vector<double> enc, dec;
+      std::vector<double> enc, dec, ed;
       ParameterizeReport pr;
       double worst = 0;
       for (int r = 0; r < o.repeat; ++r) {
@@ -893,23 +906,31 @@ json codec_rows(const std::string& data, const Options& o) {
         ps.subdivide_levels = 2;
         ps.tolerance = v.tolerance;
         ps.reorder = v.reorder;
+        ps.codec = v.codec;
         pr = parameterize(ps);
         enc.push_back(pr.seconds_total);
         ReconstructSettings rs;
         rs.skin_path = skin;
-        rs.control_path = control;
+        rs.control_path = edited;
         rs.output_path = out;
-        const auto t0 = std::chrono::steady_clock::now();
+        auto t0 = std::chrono::steady_clock::now();
+        reconstruct(rs);
+        ed.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        rs.control_path = control;
+        t0 = std::chrono::steady_clock::now();
         reconstruct(rs);
         dec.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       }
       const TriangleMesh back = read_mesh(out);
       if (SkinReader::open(skin).header().order == VertexOrder::kFile) {
         for (std::size_t i = 0; i < scan.vertex_count(); ++i) worst = std::max(worst, norm(load3(back.xyz.data(), i) - load3(scan.xyz.data(), i)));
+      } else if (pr.skin_vertex_of_scan.size() == scan.vertex_count()) {  // Draco's order, each vertex's number known
+        for (std::size_t i = 0; i < scan.vertex_count(); ++i)
+          worst = std::max(worst, norm(load3(back.xyz.data(), pr.skin_vertex_of_scan[i]) - load3(scan.xyz.data(), i)));
       } else {
         worst = compare_meshes(back, scan).hausdorff();  // another order: surface to surface
       }
-      row("skin " + std::to_string(pr.header.major) + "." + std::to_string(pr.header.minor) + " " + v.name, double(pr.skin_bytes), worst / diag, enc, dec);
+      row("skin " + std::to_string(pr.header.major) + "." + std::to_string(pr.header.minor) + " " + v.name, double(pr.skin_bytes), worst / diag, enc, dec, ed);
     }
     // Draco at 16 bits, compression level 10; its error surface to surface (it welds duplicates).
     const std::string drc = o.cache + "/codec.drc";
@@ -929,7 +950,7 @@ json codec_rows(const std::string& data, const Options& o) {
     }
     if (!enc.empty()) {
       const TriangleMesh d = read_mesh(drc);
-      row("draco -qp 16 -cl 10", double(fs::file_size(drc)), compare_meshes(d, scan).hausdorff() / diag, enc, dec);
+      row("draco -qp 16 -cl 10", double(fs::file_size(drc)), compare_meshes(d, scan).hausdorff() / diag, enc, dec, {});
       std::printf("%-24s %-28s %zu vertices, %zu triangles kept of %zu, %zu\n", "", "  (draco)", d.vertex_count(), d.triangle_count(),
                   scan.vertex_count(), scan.triangle_count());
     }

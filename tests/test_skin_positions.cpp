@@ -192,7 +192,7 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
     CHECK(pp.header.mapped_vertices == pl.header.mapped_vertices);
     CHECK(pp.header.kept_triangles == pl.header.kept_triangles);
     // Smaller than the records (measured: dragon 12.97 against 17.68 bytes a vertex, igea about half).
-    INFO("bytes a vertex: records " << double(pl.skin_bytes) / scan.vertex_count() << ", positions " << double(pp.skin_bytes) / scan.vertex_count());
+    INFO("bytes a vertex: records " << double(pl.skin_bytes) / double(scan.vertex_count()) << ", positions " << double(pp.skin_bytes) / double(scan.vertex_count()));
     CHECK(double(pp.skin_bytes) < 0.8 * double(pl.skin_bytes));
     // Few escapes: the decoder's walk and heuristics find the capture's triangle (measured: dragon
     // 0.7 %; the small face 7 %, its control of 190 triangles before Loop folding more).
@@ -265,7 +265,7 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
     REQUIRE(pr.positions_coded);
     CHECK(pr.header.order == VertexOrder::kReordered);
     CHECK(pr.skin_bytes < pp.skin_bytes);
-    if (std::string(name) == "stanford_dragon_vrip") CHECK(double(pr.skin_bytes) / scan.vertex_count() <= 8.0);  // issue 12's lossless target (measured 7.10)
+    if (std::string(name) == "stanford_dragon_vrip") CHECK(double(pr.skin_bytes) / double(scan.vertex_count()) <= 8.0);  // issue 12's lossless target (measured 7.10)
     const TriangleMesh ro = rebuild(t.path("reordered.skin"), ctl, t.path("ro.ply"));
     const std::vector<std::uint32_t>& at = pr.skin_vertex_of_scan;
     REQUIRE(at.size() == scan.vertex_count());

@@ -71,6 +71,50 @@ MeshRecordResolver::MeshRecordResolver(const Control& capture, double alpha, con
   vt_.resize(t.size());
   std::vector<std::uint32_t> at(vt_offset_.begin(), vt_offset_.end() - 1);
   for (std::size_t c = 0; c < t.size(); ++c) vt_[at[t[c]]++] = static_cast<std::uint32_t>(c / 3);
+  // The seed grid: about two triangles a cell, each cell its lowest triangle.
+  const std::size_t nt = t.size() / 3;
+  std::vector<float> cen(3 * nt);
+  double lo[3] = {HUGE_VAL, HUGE_VAL, HUGE_VAL}, hi[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+  for (std::size_t f = 0; f < nt; ++f)
+    for (int k = 0; k < 3; ++k) {
+      const float* x = capture.mesh.xyz.data();
+      cen[3 * f + k] = static_cast<float>((double(x[3 * t[3 * f] + k]) + x[3 * t[3 * f + 1] + k] + x[3 * t[3 * f + 2] + k]) / 3);
+      lo[k] = std::min(lo[k], double(cen[3 * f + k]));
+      hi[k] = std::max(hi[k], double(cen[3 * f + k]));
+    }
+  if (nt == 0) return;
+  double ext[3], vol = 1;
+  for (int k = 0; k < 3; ++k) ext[k] = std::max(hi[k] - lo[k], 1e-30), vol *= ext[k];
+  double cell = std::cbrt(vol / std::max(1.0, double(nt) / 2.0));
+  for (int k = 0; k < 3; ++k) cell = std::max(cell, ext[k] / 4096);
+  for (int k = 0; k < 3; ++k) {
+    seed_lo_[k] = lo[k];
+    seed_dims_[k] = std::max(1, std::min(4096, static_cast<int>(ext[k] / cell) + 1));
+  }
+  seed_inv_ = 1 / cell;
+  seed_cell_.assign(std::size_t(seed_dims_[0]) * seed_dims_[1] * seed_dims_[2], kNoTriangle);
+  for (std::size_t f = 0; f < nt; ++f) {
+    int c[3];
+    for (int k = 0; k < 3; ++k) c[k] = std::clamp(static_cast<int>(std::floor((double(cen[3 * f + k]) - seed_lo_[k]) * seed_inv_)), 0, seed_dims_[k] - 1);
+    TriangleIndex& x = seed_cell_[(std::size_t(c[2]) * seed_dims_[1] + c[1]) * seed_dims_[0] + c[0]];
+    if (x == kNoTriangle) x = static_cast<TriangleIndex>(f);
+  }
+}
+
+TriangleIndex MeshRecordResolver::seed(const float* V) const {
+  if (seed_cell_.empty()) return 0;
+  int c[3];
+  for (int k = 0; k < 3; ++k) c[k] = std::clamp(static_cast<int>(std::floor((double(V[k]) - seed_lo_[k]) * seed_inv_)), 0, seed_dims_[k] - 1);
+  for (int r = 0; r <= 3; ++r)
+    for (int z = c[2] - r; z <= c[2] + r; ++z)
+      for (int y = c[1] - r; y <= c[1] + r; ++y)
+        for (int x = c[0] - r; x <= c[0] + r; ++x) {
+          if (std::max({std::abs(x - c[0]), std::abs(y - c[1]), std::abs(z - c[2])}) != r) continue;  // the shell
+          if (x < 0 || y < 0 || z < 0 || x >= seed_dims_[0] || y >= seed_dims_[1] || z >= seed_dims_[2]) continue;
+          const TriangleIndex t = seed_cell_[(std::size_t(z) * seed_dims_[1] + y) * seed_dims_[0] + x];
+          if (t != kNoTriangle) return t;
+        }
+  return 0;
 }
 
 namespace {
@@ -100,6 +144,14 @@ struct WalkStarts {
     return best == ~0u ? prev : r[best].triangle;
   }
 };
+
+// A 2.2 walk's start: the triangle of the vertex's latest mapped neighbour before it in its
+// block, else the seed grid's.
+TriangleIndex start_2_2(const MeshRecordResolver& res, const WalkStarts& starts, std::uint32_t v, const std::vector<MappingRecord>& r,
+                        std::uint32_t lo, const float* V) {
+  const TriangleIndex t = starts.start(v, r, kNoTriangle, lo);
+  return t != kNoTriangle ? t : res.seed(V);
+}
 }  // namespace
 
 MappingRecord MeshRecordResolver::record_of(const Candidate& c, const float* V) const {
@@ -166,7 +218,8 @@ std::vector<MappingRecord> MeshRecordResolver::resolve(const SkinChunk& chunk, c
       else if (x)
         ok = map(V, x->triangle, &r[i]);
       else
-        ok = walk(V, starts.start(static_cast<std::uint32_t>(i), r, prev, static_cast<std::uint32_t>(lo)), &r[i]);
+        ok = walk(V, exact_ ? start_2_2(*this, starts, static_cast<std::uint32_t>(i), r, static_cast<std::uint32_t>(lo), V)
+                            : starts.start(static_cast<std::uint32_t>(i), r, prev), &r[i]);
       if (!ok) {
         failed[b] = "vertex " + std::to_string(i) + (x ? " cannot be mapped on its escape's triangle " + std::to_string(x->triangle)
                                                        : " maps on no control triangle near the previous vertex's") +
@@ -243,8 +296,8 @@ bool encode_position_skin(const Control& capture, Span<const float> control_xyz,
   if (reorder) {
     // Draco codes the connectivity alone: every position 0 on a one-step grid.
     const std::vector<float> zeros(xyz.size(), 0.0f);
-    const float origin[3] = {0, 0, 0};
-    if (!draco_round_trip(zeros, triangles, 1.0, origin, &rt) || !draco_order(rt, nv, &old_of_new, &point_of_new, &links, &faces)) {
+    const float zero[3] = {0, 0, 0};
+    if (!draco_round_trip(zeros, triangles, 1.0, zero, &rt) || !draco_order(rt, nv, &old_of_new, &point_of_new, &links, &faces)) {
       out->fallback = "Draco could not code the scan's triangles or give them back whole";
       return false;
     }
@@ -301,36 +354,34 @@ bool encode_position_skin(const Control& capture, Span<const float> control_xyz,
   };
   std::vector<Block> per(blocks);
   tbb::parallel_for(std::size_t(0), blocks, [&](std::size_t b) {
-  Block& out = per[b];
-  std::vector<MeshEscape>& escapes = out.escapes;
+  Block& mine = per[b];
+  std::vector<MeshEscape>& escapes = mine.escapes;
   const std::uint32_t lo = static_cast<std::uint32_t>(b * block_n), hi = static_cast<std::uint32_t>(std::min<std::size_t>(nv, lo + block_n));
-  TriangleIndex prev = kNoTriangle;
   for (std::uint32_t k = lo; k < hi; ++k) {
     const MappingRecord& want = records[old_of_new[k]];
     const float* p = V.data() + 3 * std::size_t(k);
     if (want.triangle == kNoTriangle) {
       escapes.push_back({k, MeshEscape::kUnmapped});
-      ++out.unmapped;
+      ++mine.unmapped;
       continue;
     }
     const std::uint32_t o = old_of_new[k];
     MappingRecord r;
     double e = 0;
-    if (!resolver.walk(p, starts.start(k, done, prev, lo), &r) || !stands(r, want, o, &e)) {
+    if (!resolver.walk(p, start_2_2(resolver, starts, k, done, lo, p), &r) || !stands(r, want, o, &e)) {
       MeshEscape x{k, MeshEscape::kTriangle, want.triangle};
       if (!resolver.map(p, want.triangle, &r) || !stands(r, want, o, &e)) {
         x.kind = MeshEscape::kExact;
         x.u = want.u, x.v = want.v, x.d = want.d;
         r = want;
         e = step > 0 ? error_of(r, o) : 0.0;
-        ++out.exact;
+        ++mine.exact;
       } else {
-        ++out.triangle;
+        ++mine.triangle;
       }
       escapes.push_back(x);
     }
-    out.max_error = std::max(out.max_error, e);
-    prev = r.triangle;
+    mine.max_error = std::max(mine.max_error, e);
     done[k] = r;
   }
   });

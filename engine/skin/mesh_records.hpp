@@ -38,6 +38,9 @@ class MeshRecordResolver {
   // V mapped by a walk from `start`: false when the walk finds no triangle whose barycentric
   // coordinates all reach `alpha`.
   bool walk(const float* V, TriangleIndex start, MappingRecord* out) const;
+  // With `exact`: where a walk starts that has no neighbour before it in its block: a triangle
+  // whose centroid shares V's cell of a uniform grid over the centroids (or a nearby cell's).
+  TriangleIndex seed(const float* V) const;
   // V mapped on triangle t (an escape's): false when t cannot map it.
   bool map(const float* V, TriangleIndex t, MappingRecord* out) const;
   // Every record of a decoded MESH chunk, in its vertex order. InputError (naming `name`) when
@@ -54,6 +57,9 @@ class MeshRecordResolver {
   bool exact_, polish_;
   HeuristicSettings heuristics_;
   std::vector<std::uint32_t> vt_offset_, vt_;  // exact: each subdivided vertex's triangles
+  double seed_lo_[3] = {0, 0, 0}, seed_inv_ = 1;  // exact: the seed grid
+  int seed_dims_[3] = {1, 1, 1};
+  std::vector<TriangleIndex> seed_cell_;
 };
 
 constexpr int kMeshWalkSteps = 64;
