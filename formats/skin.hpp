@@ -62,10 +62,25 @@
 //            walk_to_point) on the capture control subdivided as the header says, from the
 //            triangle of the vertex's latest mapped neighbour before it in the skin's
 //            triangles (else the previous mapped vertex's); see engine/skin/mesh_records.hpp.
+//   MESH 5   (2.2, `--codec positions`, and `--tolerance` in the file's order; exact direction;
+//            the same place and counts as MESH 4) sections: capture control (as MESH 4),
+//            connectivity, rotations, links, position bit lengths, position bits, escapes (as
+//            MESH 4). connectivity: in the file's order a TRIS 2 indices section (rotations as
+//            TRIS 2's, links empty); reordered, a Draco buffer of the triangles alone (every
+//            position 0; links as MESH 4, rotations empty). position bit lengths: with a
+//            tolerance first the grid's origin (3 binary32; its step is the header's d step),
+//            then one byte per coordinate in 3 planes (x, y, z): the bit length of the residual's
+//            zigzag; position bits: the bits below each residual's leading one, least significant
+//            first, vertex by vertex (formats/skin_positions.hpp). The values: each coordinate's
+//            binary32 bits in the order of the values (lossless) or its grid step count (0 to
+//            2^30). The records are resolved as engine/skin/mesh_records.hpp says: in blocks of
+//            2^15 vertices, walks from a neighbour before the vertex in its block (else from the
+//            seed grid), the sequential heuristics around the walk's triangle, lossless records
+//            polished as the capture polished them.
 //   END!     u64 scan vertices, scan triangles, mapped vertices, kept triangles (must match the
 //            header; a file without it is truncated).
-// All VREC chunks come first, in vertex order, then all TRIS chunks in triangle order (a 2.1
-// skin: its MESH chunk alone).
+// All VREC chunks come first, in vertex order, then all TRIS chunks in triangle order (a 2.1 or
+// 2.2 skin: its MESH chunk alone).
 #pragma once
 
 #include <memory>
