@@ -256,6 +256,32 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
       CHECK(stored <= tol * diag);
       CHECK(mapped <= tol * diag);
       CHECK(stored > 0.3 * tol * diag);  // the grid is not finer than it needs to be
+      // On the edited control the records stay on the captured triangles: the rebuild within
+      // the grid's error of the lossless skin's (2.1's looser binding strayed 1e-4 on the ICT face).
+      const TriangleMesh ge = rebuild(t.path("grid.skin"), t.path("edited.ply"), t.path("ge.ply"));
+      REQUIRE(ge.vertex_count() == er.vertex_count());
+      double apart = 0;
+      for (std::size_t i = 0; i < er.vertex_count(); ++i) apart = std::max(apart, norm(load3(ge.xyz.data(), i) - load3(er.xyz.data(), i)));
+      INFO("edited control: " << apart / diag << " of the diagonal from the lossless rebuild");
+      CHECK(apart <= 2 * tol * diag);
+      // An explicit codec with --reorder: positions on the grid in Draco's order (2.2), or the
+      // records (2.0); each vertex within T at the number the capture reports.
+      pt.reorder = true;
+      pt.codec = ParameterizeSettings::Codec::kPositions;
+      pt.output_path = t.path("grid_reordered.skin");
+      const ParameterizeReport pgr = parameterize(pt);
+      CHECK(pgr.positions_coded);
+      CHECK(pgr.header.record_encoding == kSkinEncodingPositions);
+      CHECK(pgr.header.order == VertexOrder::kReordered);
+      const TriangleMesh gr = rebuild(pt.output_path, ctl, t.path("gr.ply"));
+      REQUIRE(pgr.skin_vertex_of_scan.size() == scan.vertex_count());
+      double worst = 0;
+      for (std::size_t i = 0; i < scan.vertex_count(); ++i)
+        worst = std::max(worst, norm(load3(gr.xyz.data(), pgr.skin_vertex_of_scan[i]) - load3(scan.xyz.data(), i)));
+      CHECK(worst <= tol * diag);
+      pt.codec = ParameterizeSettings::Codec::kRecords;
+      pt.output_path = t.path("grid_records.skin");
+      CHECK(parameterize(pt).header.record_encoding == kSkinEncodingGrid);
     }
 
     // --reorder: Draco's order; each scan vertex comes back exactly at the number the capture

@@ -131,7 +131,8 @@ ParameterizeReport capture(const Capture& c, const std::string& out, double tole
   ps.subdivide_levels = 2;
   ps.tolerance = tolerance;
   ps.reorder = reorder;
-  ps.codec = ParameterizeSettings::Codec::kRecords;  // the 2.0 records (test_skin_positions.cpp has 2.2)
+  // The 2.0 records, or with --tolerance --reorder 2.1 (test_skin_positions.cpp has 2.2).
+  ps.codec = reorder && tolerance > 0 ? ParameterizeSettings::Codec::kAuto : ParameterizeSettings::Codec::kRecords;
   return parameterize(ps);
 }
 

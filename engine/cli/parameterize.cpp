@@ -56,8 +56,8 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
                             : json(nullptr)},
           {"codec", {{"encoding", h.record_encoding == kSkinEncodingPositions ? "positions" : h.record_encoding == kSkinEncodingMesh ? "draco-mesh" : "records"},
                      {"positions_fallback", r.positions_fallback.empty() ? json(nullptr) : json(r.positions_fallback)},
-                     {"escapes_triangle", r.positions_coded ? json(r.mesh_escapes_triangle) : json(nullptr)},
-                     {"escapes_exact", r.positions_coded ? json(r.mesh_escapes_exact) : json(nullptr)}}},
+                     {"escapes_triangle", r.positions_coded || r.mesh_coded ? json(r.mesh_escapes_triangle) : json(nullptr)},
+                     {"escapes_exact", r.positions_coded || r.mesh_coded ? json(r.mesh_escapes_exact) : json(nullptr)}}},
           {"order", h.order == VertexOrder::kReordered ? "reordered" : "file"},
           {"reorder_compared_bytes", ps.reorder && r.reorder_file_bytes ? json{{"file", r.reorder_file_bytes}, {"codec", r.reorder_codec_bytes}} : json(nullptr)}, {"streamed", r.streamed},
           {"search", to_string(r.search)}, {"tile_vertices", r.tile_vertices},
@@ -93,7 +93,7 @@ void add_parameterize_options(CLI::App* app, ParameterizeOptions* o) {
   app->add_option("--tile-vertices", cfg.tile_vertices, "Vertices per streamed tile / skin chunk (default: 65536 for the grid search, the scan in tiles of at most 2^21 for the sweep)")->check(CLI::Range(1, 1 << 21));
   app->add_option("--tolerance", cfg.tolerance, "Store u, v, d on a grid instead of bit for bit, so that every vertex rebuilt on the unmodified control stays within T (relative to the scan's bbox diagonal) of its position in the scan (each record checked; one that would not is stored exactly). Default: lossless")->check(finite_in(1e-8, 1e-2));
   app->add_flag("--reorder", cfg.reorder, "Let the codec choose the vertex and triangle order for the smallest skin: meshoptimizer's vertex cache and fetch orders, or the file's if that encodes smaller (both are tried; the header says which). The rebuild comes out in that order. Holds the triangles and records in memory (about 60 bytes per vertex)");
-  app->add_option("--codec", o->codec, "How the skin stores the records: records (each triangle id, u, v, d, in tiles; a rebuild reads them), positions (the scan's positions, exact or with --tolerance on a grid, and the capture control: the records found again by the decoder and checked at capture, bit for bit when lossless; skin 2.2, a half to a quarter of the size; a rebuild on an edited control maps every vertex first, on the capture control gives the positions; up to 2^21 vertices, each in a triangle, --direction exact, else records), auto (records lossless, positions with --tolerance; with --tolerance --reorder the scan goes through Draco)")->check(CLI::IsMember({"auto", "records", "positions"}))->capture_default_str();
+  app->add_option("--codec", o->codec, "How the skin stores the records: records (each triangle id, u, v, d, in tiles; a rebuild reads them), positions (the scan's positions, exact or with --tolerance on a grid, and the capture control: the records found again by the decoder and checked at capture, bit for bit when lossless; skin 2.2, measured on real scans 0.65-0.87 of the records' size in the file's order, 0.55-0.72 with --reorder; a rebuild on an edited control maps every vertex first (about ten times the records' time), on the capture control gives the positions; up to 2^21 vertices, each in a triangle, --direction exact, else records), auto (records lossless, positions with --tolerance; with --tolerance --reorder the scan through Draco, skin 2.1)")->check(CLI::IsMember({"auto", "records", "positions"}))->capture_default_str();
   app->add_option("--zstd-level", cfg.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
   app->add_option("--memory-limit", o->memory_limit, "Bytes (K, M, G suffixes) for scan vertices waiting in their spatial tiles and records waiting to be encoded in vertex order; past it tiles are mapped before they fill and the records spill to OUT.spill-PID beside the output, removed at the end (default: a thirty-second of RAM)");
   add_min_coverage(app, &o->min_coverage);
@@ -135,6 +135,7 @@ std::string parameterize_summary(const ParameterizeReport& r) {
   const SkinHeader& h = r.header;
   const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
   const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
+  const std::string codec = h.record_encoding == kSkinEncodingPositions ? "positions" : h.record_encoding == kSkinEncodingMesh ? "the scan through Draco" : "records";
   return   "captured " + std::to_string(h.mapped_vertices) + " of " + std::to_string(h.scan_vertices) + " vertices (" +
              format_number("%.4f", 100 * cov) + " %) on a control of " + std::to_string(h.control.triangles) + " triangles; " +
              std::to_string(h.kept_triangles) + " of " + std::to_string(h.scan_triangles) + " triangles kept\n" +
@@ -144,7 +145,8 @@ std::string parameterize_summary(const ParameterizeReport& r) {
                                    : std::string()) +
              how_mapped(r) +
              "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal (the exact records, direction " +
-             to_string(h.params.direction) + ")" + tolerance_line(r) + "; skin " + std::to_string(r.skin_bytes) + " bytes (" +
+             to_string(h.params.direction) + ")" + tolerance_line(r) + "; skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + " (" + codec + "), " +
+             std::to_string(r.skin_bytes) + " bytes (" +
              format_number("%.2f", h.scan_vertices ? double(r.skin_bytes) / double(h.scan_vertices) : 0) + " per vertex); " +
              format_number("%.3f", r.seconds_total) + " s on " + std::to_string(thread_count()) + " threads\n";
 }

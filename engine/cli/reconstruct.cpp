@@ -60,6 +60,7 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
               {"scan_vertices_in_no_triangle", r.scan_vertices_in_no_triangle},
               {"direction", to_string(r.direction)}, {"subdivide_levels", r.subdivide_levels},
               {"offset_scale", o->offsets}, {"offset_factor", r.offset_factor}, {"unmapped", unmapped_json(r, rs.unmapped)},
+              {"positions_as_stored", r.positions_as_stored},
               {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide},
                            {"compute", r.compute_seconds}, {"stream", r.seconds_stream}, {"total", r.seconds_total}}},
               {"threads", thread_count()}};
@@ -85,7 +86,8 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
                         (r.unreferenced_vertices ? ", " + std::to_string(r.unreferenced_vertices) + " mapped ones in no kept triangle" +
                                                        (r.scan_vertices_in_no_triangle ? " (" + std::to_string(r.scan_vertices_in_no_triangle) + " of them in no triangle of the scan)" : std::string())
                                                  : "") +
-                        ") in " + format_number("%.3f", r.seconds_total) + " s\n");
+                        ")" + (r.positions_as_stored ? std::string(", the skin's positions as stored (this is the control it was captured on)") : std::string()) +
+                        " in " + format_number("%.3f", r.seconds_total) + " s\n");
     // Coverage of the scan's surface: its own vertices in no triangle (which no rebuild keeps) are not counted.
     const std::uint64_t surface = h.scan_vertices - r.scan_vertices_in_no_triangle;
     const double cov = surface ? double(r.output_vertices) / double(surface) : 0;

@@ -334,11 +334,13 @@ bool encode_position_skin(const Control& capture, Span<const float> control_xyz,
     const double x = double(back[0]) - xyz[3 * o], y = double(back[1]) - xyz[3 * o + 1], z = double(back[2]) - xyz[3 * o + 2];
     return std::sqrt(x * x + y * y + z * z);
   };
-  // A decoder's record stands for the capture's: bit for bit (lossless), or (on a grid) bound
-  // alike and rebuilding within the tolerance.
+  // A decoder's record stands for the capture's: bit for bit (lossless), or (on a grid) on the
+  // captured triangle and rebuilding within the tolerance. (2.1's looser rule, a triangle bound
+  // alike, let an edited control's rebuild stray up to 1e-4 of the diagonal from the lossless
+  // skin's on ict_face_identity000, where the captured triangle keeps it within the grid's error.)
   const auto stands = [&](const MappingRecord& r, const MappingRecord& want, std::uint32_t o, double* e) {
     if (step == 0) return same_record(r, want);
-    if (!bound_alike(capture.mesh.triangles, r, want, tolerance)) return false;
+    if (r.triangle != want.triangle) return false;
     *e = error_of(r, o);
     return *e <= tolerance;
   };

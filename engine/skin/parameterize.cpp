@@ -255,10 +255,12 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   t = Clock::now();
   // --codec positions: the capture on the control a decoder builds from the positions the skin
   // carries (first-use order), so that the records it finds again are these bit for bit.
+  // --tolerance --reorder with --codec auto: the scan through Draco (2.1), below.
+  const bool draco_asked = s.codec == ParameterizeSettings::Codec::kAuto && s.tolerance > 0 && s.reorder;
   const bool positions_asked = s.codec == ParameterizeSettings::Codec::kPositions ||
-                               (s.codec == ParameterizeSettings::Codec::kAuto && s.tolerance > 0);
-  const bool want_positions = positions_asked && !(s.tolerance > 0 && s.reorder) && s.direction == Direction::kExact && !s.control_query;
-  if (positions_asked && !want_positions && !(s.tolerance > 0 && s.reorder))
+                               (s.codec == ParameterizeSettings::Codec::kAuto && s.tolerance > 0 && !draco_asked);
+  const bool want_positions = positions_asked && s.direction == Direction::kExact && !s.control_query;
+  if (positions_asked && !want_positions)
     rep.positions_fallback = s.direction != Direction::kExact ? "--direction thesis (the decoder maps along the exact direction)"
                                                               : "a control with its own closest-point query";
   const std::vector<float> capture_xyz = want_positions ? first_use_positions(base) : std::vector<float>();
@@ -332,7 +334,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   double map_cpu = 0, write_s = 0;
   // --tolerance --reorder along the exact direction: the scan's positions, for its Draco coding
   // (one MESH chunk holds at most 2^21 vertices and triangles).
-  const bool try_mesh = s.reorder && s.tolerance > 0 && s.direction == Direction::kExact && nv <= (std::uint64_t(1) << 21);
+  const bool try_mesh = draco_asked && s.direction == Direction::kExact && nv <= (std::uint64_t(1) << 21);
   const bool try_positions = want_positions && nv <= (std::uint64_t(1) << 21);
   if (want_positions && !try_positions) rep.positions_fallback = "more than 2^21 vertices (one MESH chunk holds at most 2^21)";
   std::vector<float> scan_xyz(try_mesh || try_positions ? 3 * static_cast<std::size_t>(nv) : 0);
