@@ -1213,6 +1213,7 @@ void SkinReader::decode(const StoredChunk& c, SkinChunk* chunk) const {
   const std::uint64_t payload_at = c.payload_at, first = c.first;
   if (crc32(c.payload.data(), c.payload.size()) != c.payload_crc)
     m.fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
+  chunk->at = c.at;
   if (h.major >= 2) return decode_v2(c, chunk);
   // The chunk's raw size is a claim: the buffer grows only as the frame produces bytes.
   std::vector<unsigned char> raw;

@@ -256,10 +256,11 @@ struct MeshEscape {
 };
 
 struct SkinChunk {
-  // kMesh (2.1): the scan's vertices (positions) and triangles together; its records are
+  // kMesh (2.1, 2.2): the scan's vertices (positions) and triangles together; its records are
   // resolved against the capture control (engine/skin/mesh_records.hpp), `records` is empty.
   enum class Type { kVertices, kTriangles, kMesh } type = Type::kVertices;
   std::uint64_t first = 0;
+  std::uint64_t at = 0;  // the chunk's byte in the file (for errors found after decoding)
   std::uint64_t section_bytes[kSectionCount] = {};  // stored bytes of this chunk by section
   std::uint64_t escapes = 0;                         // VREC 3: mapped records off the grid
   std::vector<MappingRecord> records;   // kVertices

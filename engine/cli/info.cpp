@@ -15,8 +15,8 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   SkinReader reader(std::move(probe));
   const SkinHeader h = reader.header();
   SkinChunk c;
-  std::uint64_t vchunks = 0, tchunks = 0;
-  while (reader.next(&c)) (c.type == SkinChunk::Type::kVertices ? vchunks : tchunks)++;
+  std::uint64_t vchunks = 0, tchunks = 0, mchunks = 0;
+  while (reader.next(&c)) (c.type == SkinChunk::Type::kVertices ? vchunks : c.type == SkinChunk::Type::kMesh ? mchunks : tchunks)++;
   json holes = nullptr;
   std::string hole_line;
   if (const HoleTable* t = reader.holes()) {
@@ -56,12 +56,15 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
                 static_cast<unsigned long long>(h.scan_vertices - h.mapped_vertices), static_cast<unsigned long long>(h.kept_triangles),
                 static_cast<unsigned long long>(h.scan_triangles));
   *human = "dermis skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + ", " + std::to_string(reader.file_size()) +
-           " bytes, all " + std::to_string(vchunks + tchunks + (holes.is_null() ? 0 : 1)) + " chunks verified\n" + mapped_line + hole_line +
+           " bytes, " + (vchunks + tchunks + mchunks + (holes.is_null() ? 0 : 1) == 1 ? std::string("its one chunk verified")
+                                                                                          : "all " + std::to_string(vchunks + tchunks + mchunks + (holes.is_null() ? 0 : 1)) + " chunks verified") +
+           (mchunks ? " (one MESH chunk: the scan's positions and triangles; its records are found again on the capture control it carries)" : "") +
+           "\n" + mapped_line + hole_line +
            cost_lines + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
   return {{"schema", "dermis.info/1"}, {"file", path}, {"kind", "skin"}, {"bytes", reader.file_size()},
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
-          {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks}, {"holes", holes},
+          {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks}, {"mesh_chunks", mchunks}, {"holes", holes},
           {"sections", sections}, {"bytes_per_vertex", double(reader.file_size()) / nv},
           {"escapes", h.record_encoding == kSkinEncodingGrid || mesh_encoding(h.record_encoding) ? json(reader.escapes()) : json(nullptr)},
           {"verified", true}, {"header", header_json(h)}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};

@@ -230,7 +230,7 @@ std::vector<MappingRecord> MeshRecordResolver::resolve(const SkinChunk& chunk, c
     }
   });
   for (const std::string& f : failed)
-    if (!f.empty()) throw InputError(name, "", f);
+    if (!f.empty()) throw InputError(name, at_byte(chunk.at), "the MESH chunk: " + f);
   return r;
 }
 
