@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -14,6 +15,8 @@
 #include <stdexcept>
 
 #include "engine/mesh/generate.hpp"
+#include "formats/error.hpp"
+#include "formats/skin.hpp"
 
 extern char** environ;
 
@@ -101,5 +104,30 @@ HierarchySettings face_hierarchy(const std::string& scan_path, const std::string
 }
 
 TriangleMesh small_scan(std::size_t triangles) { return generate_scan_like(triangles, 7); }
+
+bool same_bits(const MappingRecord& a, const MappingRecord& b) {
+  return a.triangle == b.triangle && std::memcmp(&a.u, &b.u, 4) == 0 && std::memcmp(&a.v, &b.v, 4) == 0 && std::memcmp(&a.d, &b.d, 4) == 0;
+}
+
+std::string skin_error(const std::string& bytes) {
+  try {
+    SkinReader r(ByteSource::from_bytes("test.skin", bytes));
+    SkinChunk c;
+    while (r.next(&c)) {
+    }
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+std::vector<MappingRecord> skin_records(const std::string& path) {
+  std::vector<MappingRecord> out;
+  SkinReader r = SkinReader::open(path);
+  SkinChunk c;
+  while (r.next(&c))
+    if (c.type == SkinChunk::Type::kVertices) out.insert(out.end(), c.records.begin(), c.records.end());
+  return out;
+}
 
 }  // namespace dermis::test

@@ -6,6 +6,7 @@
 
 #include "engine/face/hierarchy.hpp"
 #include "kernels/loop_subdivision.hpp"
+#include "kernels/mapping.hpp"
 
 namespace dermis::test {
 
@@ -48,5 +49,12 @@ HierarchySettings face_hierarchy(const std::string& scan_path, const std::string
 
 // A small scan-like mesh: an open, curved height field with detail.
 TriangleMesh small_scan(std::size_t triangles);
+
+// Two records the same to the bit.
+bool same_bits(const MappingRecord& a, const MappingRecord& b);
+// The InputError a skin's bytes get when every chunk is read ("" when none).
+std::string skin_error(const std::string& bytes);
+// The records of a skin's vertex chunks, in order (none for a skin of one MESH chunk).
+std::vector<MappingRecord> skin_records(const std::string& path);
 
 }  // namespace dermis::test

@@ -29,24 +29,8 @@ using namespace dermis::test;
 
 namespace {
 
-bool same_bits(const MappingRecord& a, const MappingRecord& b) {
-  return a.triangle == b.triangle && std::memcmp(&a.u, &b.u, 4) == 0 && std::memcmp(&a.v, &b.v, 4) == 0 && std::memcmp(&a.d, &b.d, 4) == 0;
-}
-
 bool same_floats(const Buffer<float>& a, const Buffer<float>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
-}
-
-std::string error_of(const std::string& bytes) {
-  try {
-    SkinReader r(ByteSource::from_bytes("test.skin", bytes));
-    SkinChunk c;
-    while (r.next(&c)) {
-    }
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
 }
 
 // The control in the order of first use of its face list: what the capture maps on for 2.2,
@@ -101,15 +85,6 @@ std::vector<MappingRecord> resolved(const std::string& skin, const TriangleMesh&
   hs.max_abs_d = h.params.max_abs_d;
   hs.max_error = h.params.max_error;
   return MeshRecordResolver(cap, hs.alpha, &hs, h.tolerance == 0).resolve(c, skin);
-}
-
-std::vector<MappingRecord> records_of(const std::string& skin) {
-  std::vector<MappingRecord> out;
-  SkinReader r = SkinReader::open(skin);
-  SkinChunk c;
-  while (r.next(&c))
-    if (c.type == SkinChunk::Type::kVertices) out.insert(out.end(), c.records.begin(), c.records.end());
-  return out;
 }
 
 std::array<VertexIndex, 3> canonical(VertexIndex x, VertexIndex y, VertexIndex z) {
@@ -201,7 +176,7 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
 
     // The records the decoder finds are the capture's, bit for bit (the records skin was
     // captured on the same control, in the numbering 2.2 maps on).
-    const std::vector<MappingRecord> want = records_of(t.path("records.skin"));
+    const std::vector<MappingRecord> want = skin_records(t.path("records.skin"));
     const std::vector<MappingRecord> got = resolved(t.path("positions.skin"), control);
     REQUIRE(got.size() == want.size());
     std::size_t differ = 0;
@@ -322,7 +297,7 @@ TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused 
   INFO("not positions: " << pr.positions_fallback);
   REQUIRE(pr.positions_coded);
   const std::string bytes = read_file(ps.output_path);
-  REQUIRE(error_of(bytes).empty());
+  REQUIRE(skin_error(bytes).empty());
   std::uint32_t m;
   std::memcpy(&m, bytes.data() + 12, 4);
   REQUIRE(bytes.compare(m, 4, "MESH") == 0);
@@ -362,35 +337,35 @@ TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused 
     std::memcpy(&head[32], &hc, 4);
     return bytes.substr(0, m) + head + payload + bytes.substr(end);
   };
-  CHECK(error_of(with(sec)).empty());
+  CHECK(skin_error(with(sec)).empty());
   const std::string at = "byte " + std::to_string(m + 36);
   {  // the position bits cut short
     auto x = sec;
     x[5].resize(x[5].size() / 2);
-    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("positions") && Catch::Contains("truncated"));
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("positions") && Catch::Contains("truncated"));
   }
   {  // a bit length of 63
     auto x = sec;
     x[4][10] = char(63);
-    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("positions"));
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("positions"));
   }
   {  // the bit lengths of one vertex too few
     auto x = sec;
     x[4].resize(x[4].size() - 1);
-    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("bit lengths"));
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("bit lengths"));
   }
   {  // triangle indices cut, or a mode byte unknown
     auto x = sec;
     x[1].resize(x[1].size() / 2);
-    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("triangle"));
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("triangle"));
     x = sec;
     x[1][0] = char(7);
-    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("unknown mode"));
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("unknown mode"));
   }
   {  // a link in a skin kept in the file's order
     auto x = sec;
     x[3] = std::string("\x01\x05\x02", 3);
-    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("links"));
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("links"));
   }
   {  // an escape naming a vertex past the last, or a triangle beyond the control
     auto x = sec;
@@ -401,9 +376,9 @@ TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused 
       if (z < 128) break;
     }
     x[6] = e;
-    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("names vertex"));
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("names vertex"));
     x[6] = std::string("\x01\xff\xff\xff\x0f", 5);  // vertex 0, kind triangle, id 2^31 - 1 (zigzag)
-    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("beyond the control"));
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("beyond the control"));
   }
   {  // the capture control one vertex short
     auto x = sec;
@@ -411,17 +386,17 @@ TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused 
     std::memcpy(&nc, x[0].data(), 4);
     --nc;
     std::memcpy(&x[0][0], &nc, 4);
-    CHECK_THAT(error_of(with(x)), Catch::Contains(at) && Catch::Contains("capture control"));
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("capture control"));
   }
   // Truncated anywhere, or a byte of the stored chunk flipped: refused, naming a byte.
   for (std::size_t len : {std::size_t(m) + 10, std::size_t(m) + 36 + 50, bytes.size() / 2, bytes.size() - 20}) {
     INFO("cut at " << len);
-    CHECK_THAT(error_of(bytes.substr(0, len)), Catch::Contains("byte"));
+    CHECK_THAT(skin_error(bytes.substr(0, len)), Catch::Contains("byte"));
   }
   for (std::size_t k : {std::size_t(m) + 40, std::size_t(m) + 200, end - 10}) {
     std::string b = bytes;
     b[k] = char(b[k] ^ 0x21);
-    CHECK_THAT(error_of(b), Catch::Contains("byte"));
+    CHECK_THAT(skin_error(b), Catch::Contains("byte"));
   }
   // The CLI names the file and the byte, exit 3, for the cut bits.
   {

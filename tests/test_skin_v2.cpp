@@ -62,22 +62,6 @@ bool same_triangles(const std::vector<VertexIndex>& a, const Buffer<VertexIndex>
   return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin());
 }
 
-bool same_bits(const MappingRecord& a, const MappingRecord& b) {
-  return a.triangle == b.triangle && std::memcmp(&a.u, &b.u, 4) == 0 && std::memcmp(&a.v, &b.v, 4) == 0 && std::memcmp(&a.d, &b.d, 4) == 0;
-}
-
-std::string error_of(const std::string& bytes) {
-  try {
-    SkinReader r(ByteSource::from_bytes("test.skin", bytes));
-    SkinChunk c;
-    while (r.next(&c)) {
-    }
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "";
-}
-
 // Offsets of the chunk headers of a skin (after its header).
 std::vector<std::size_t> chunk_offsets(const std::string& bytes) {
   std::uint32_t at;
@@ -306,7 +290,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
     ps.codec = ParameterizeSettings::Codec::kRecords;  // 2.0's chunks (2.2's MESH chunk: test_skin_positions.cpp)
     parameterize(ps);
     const std::string bytes = read_file(ps.output_path);
-    REQUIRE(error_of(bytes).empty());
+    REQUIRE(skin_error(bytes).empty());
     const auto chunks = chunk_offsets(bytes);
     REQUIRE(chunks.size() >= 4);
     const std::size_t v0 = chunks[0], v1 = chunks[1];
@@ -316,7 +300,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
     // Two vertex chunks swapped.
     {
       std::string b = bytes.substr(0, v0) + bytes.substr(v1, chunks[2] - v1) + bytes.substr(v0, v1 - v0) + bytes.substr(chunks[2]);
-      CHECK_THAT(error_of(b), Catch::Contains("byte " + std::to_string(v0)) && Catch::Contains("vertex chunk starts at"));
+      CHECK_THAT(skin_error(b), Catch::Contains("byte " + std::to_string(v0)) && Catch::Contains("vertex chunk starts at"));
     }
     // A chunk claiming more vertices than its ids hold (count + 1, checksums right).
     {
@@ -326,7 +310,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       ++count;
       std::memcpy(&b[v0 + 16], &count, 4);
       b = reseal(b, v0);
-      const std::string e = error_of(b);
+      const std::string e = skin_error(b);
       CHECK_THAT(e, Catch::Contains("byte"));
       CHECK_FALSE(e.empty());
     }
@@ -350,7 +334,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       count += 1000000;
       std::memcpy(&b[chunk + 16], &count, 4);
       b = reseal(b, chunk);
-      CHECK_THAT(error_of(b), Catch::Contains("byte " + std::to_string(chunk)) && Catch::Contains("disagrees with its count"));
+      CHECK_THAT(skin_error(b), Catch::Contains("byte " + std::to_string(chunk)) && Catch::Contains("disagrees with its count"));
     }
     // Damage inside the payload with the checksums made right: a section size, the ids' frame.
     for (std::size_t at : {v0 + 36, v0 + 36 + 4, v0 + 36 + 12, v0 + 36 + 20}) {
@@ -358,7 +342,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       b[at] = static_cast<char>(b[at] ^ 0x5a);
       b = reseal(b, v0);
       INFO("byte " << at);
-      const std::string e = error_of(b);
+      const std::string e = skin_error(b);
       CHECK_THAT(e, Catch::Contains("byte"));
     }
     // A triangle index out of range inside a valid checksum: a triangle chunk re-encoded with
@@ -380,7 +364,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       const EncodedChunk bad = encode_triangle_chunk(first, tri);
       const std::size_t end = tris + 36 + [&] { std::uint32_t x; std::memcpy(&x, bytes.data() + tris + 24, 4); return x; }();
       const std::string b = bytes.substr(0, tris) + std::string(bad.bytes.begin(), bad.bytes.end()) + bytes.substr(end);
-      CHECK_THAT(error_of(b), Catch::Contains("byte " + std::to_string(tris + 36)) && Catch::Contains("refers to vertex " + std::to_string(s.vertex_count())));
+      CHECK_THAT(skin_error(b), Catch::Contains("byte " + std::to_string(tris + 36)) && Catch::Contains("refers to vertex " + std::to_string(s.vertex_count())));
     }
     // A triangle id beyond the control inside a valid checksum.
     {
@@ -393,7 +377,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       const EncodedChunk bad = encode_vertex_chunk(0, c.records, 1, r.header().grid);
       const std::string b = std::string(bad.bytes.begin(), bad.bytes.end());
       const std::string all = bytes.substr(0, v0) + b + bytes.substr(v1);
-      CHECK_THAT(error_of(all), Catch::Contains("byte " + std::to_string(v0 + 36)) && Catch::Contains("vertex 7 refers to triangle"));
+      CHECK_THAT(skin_error(all), Catch::Contains("byte " + std::to_string(v0 + 36)) && Catch::Contains("vertex 7 refers to triangle"));
     }
     // The CLI: exit 3 naming the byte.
     {
@@ -465,7 +449,7 @@ TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums i
     CHECK(compare_meshes(read_mesh(rs.output_path), s).hausdorff() <= 1e-4 * bounding_box(s.xyz).diagonal());
   }
   const std::string bytes = read_file(ps.output_path);
-  REQUIRE(error_of(bytes).empty());
+  REQUIRE(skin_error(bytes).empty());
   const auto chunks = chunk_offsets(bytes);
   REQUIRE(chunks.size() == 2);  // MESH, END!
   const std::size_t m = chunks[0];
@@ -493,36 +477,36 @@ TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums i
     auto e = c.mesh_escapes;
     e[0].kind = MeshEscape::kTriangle;
     e[0].triangle = static_cast<TriangleIndex>(r.header().control.triangles);
-    CHECK_THAT(error_of(with(draco, {}, e)), Catch::Contains(at) && Catch::Contains("beyond the control"));
+    CHECK_THAT(skin_error(with(draco, {}, e)), Catch::Contains(at) && Catch::Contains("beyond the control"));
   }
   {  // an escape past the last vertex
     auto e = c.mesh_escapes;
     e.push_back({static_cast<std::uint32_t>(n + 4), MeshEscape::kUnmapped});
-    CHECK_THAT(error_of(with(draco, {}, e)), Catch::Contains(at) && Catch::Contains("names vertex"));
+    CHECK_THAT(skin_error(with(draco, {}, e)), Catch::Contains(at) && Catch::Contains("names vertex"));
   }
   {  // a link the Draco mesh has no point for
-    CHECK_THAT(error_of(with(draco, {{5, 2}}, c.mesh_escapes)), Catch::Contains(at) && Catch::Contains("points"));
+    CHECK_THAT(skin_error(with(draco, {{5, 2}}, c.mesh_escapes)), Catch::Contains(at) && Catch::Contains("points"));
   }
   {  // the Draco mesh cut short, or with a byte changed: refused, or (a position changed) read
     std::vector<unsigned char> cut(draco.begin(), draco.begin() + std::ptrdiff_t(draco.size() / 2));
-    CHECK_THAT(error_of(with(cut, {}, c.mesh_escapes)), Catch::Contains(at));
+    CHECK_THAT(skin_error(with(cut, {}, c.mesh_escapes)), Catch::Contains(at));
     for (std::size_t k : {std::size_t(6), std::size_t(12), std::size_t(20), draco.size() / 3, draco.size() / 2, draco.size() - 3}) {
       std::vector<unsigned char> d = draco;
       d[k] ^= 0x5a;
       INFO("Draco byte " << k);
-      const std::string e = error_of(with(d, {}, c.mesh_escapes));
+      const std::string e = skin_error(with(d, {}, c.mesh_escapes));
       CHECK((e.empty() || e.find(at) != std::string::npos));
     }
   }
   {  // the MESH tag changed to VREC (checksums right)
     std::string b = bytes;
     b.replace(m, 4, "VREC");
-    CHECK_THAT(error_of(reseal(b, m)), Catch::Contains("byte " + std::to_string(m)) && Catch::Contains("other than MESH"));
+    CHECK_THAT(skin_error(reseal(b, m)), Catch::Contains("byte " + std::to_string(m)) && Catch::Contains("other than MESH"));
   }
   // Truncated anywhere: refused.
   for (std::size_t len : {m + 10, m + 36 + 50, bytes.size() / 2, bytes.size() - 20}) {
     INFO("cut at " << len);
-    CHECK_THAT(error_of(bytes.substr(0, len)), Catch::Contains("byte"));
+    CHECK_THAT(skin_error(bytes.substr(0, len)), Catch::Contains("byte"));
   }
   // The rebuild refuses a vertex whose record no walk gives: the first vertex's escape left out
   // (it has no previous vertex to walk from). Exit 3 from the CLI, no output.

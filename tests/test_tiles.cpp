@@ -21,20 +21,6 @@ using namespace dermis::test;
 
 namespace {
 
-std::vector<MappingRecord> records_of(const std::string& skin) {
-  std::vector<MappingRecord> out;
-  SkinReader r = SkinReader::open(skin);
-  SkinChunk c;
-  while (r.next(&c))
-    if (c.type == SkinChunk::Type::kVertices) out.insert(out.end(), c.records.begin(), c.records.end());
-  return out;
-}
-
-bool same_record(const MappingRecord& a, const MappingRecord& b) {
-  return a.triangle == b.triangle && std::memcmp(&a.u, &b.u, 4) == 0 && std::memcmp(&a.v, &b.v, 4) == 0 &&
-         std::memcmp(&a.d, &b.d, 4) == 0;
-}
-
 bool nothing_spilled_beside(const std::string& dir) {
   for (const auto& e : std::filesystem::directory_iterator(dir)) {
     const std::string n = e.path().filename().string();
@@ -84,11 +70,11 @@ TEST_CASE("spatial tiles: shuffled and coherent copies of igea and the dragon ma
     CHECK(a.header.mapped_vertices == n);
     CHECK(b.header.mapped_vertices == n);
     CHECK(a.header.kept_triangles == b.header.kept_triangles);
-    const std::vector<MappingRecord> ra = records_of(t.path("coherent.skin")), rb = records_of(t.path("shuffled.skin"));
+    const std::vector<MappingRecord> ra = skin_records(t.path("coherent.skin")), rb = skin_records(t.path("shuffled.skin"));
     REQUIRE(ra.size() == n);
     REQUIRE(rb.size() == n);
     std::size_t differ = 0;
-    for (std::size_t i = 0; i < n; ++i) differ += !same_record(ra[i], rb[perm[i]]);
+    for (std::size_t i = 0; i < n; ++i) differ += !same_bits(ra[i], rb[perm[i]]);
     CHECK(differ == 0);
     CHECK(a.tiles >= 2);  // more than one tile, so the tiles' composition differed
     CHECK(nothing_spilled_beside(t.dir()));

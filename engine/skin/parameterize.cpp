@@ -500,6 +500,32 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     rep.seconds_total = since(t_start);
     return rep;
   };
+  // A skin of one MESH chunk (2.1 or 2.2): the header's counts from the file's triangles and
+  // records, the chunk written, the file committed.
+  const auto write_mesh_chunk = [&](const EncodedChunk& chunk, std::uint64_t escapes_triangle, std::uint64_t escapes_exact, std::uint64_t links,
+                                    double max_error, std::vector<std::uint32_t>* order) {
+    h.chunk_vertices = static_cast<std::uint32_t>(nv);
+    h.scan_triangles = file_triangles.size() / 3;
+    h.mapped_vertices = rep.stats.mapped;
+    for (std::size_t i = 0; i < file_triangles.size(); i += 3) {
+      const VertexIndex x = file_triangles[i], y = file_triangles[i + 1], z = file_triangles[i + 2];
+      kept += file_records[x].triangle != kNoTriangle && file_records[y].triangle != kNoTriangle && file_records[z].triangle != kNoTriangle;
+      rep.scan_repeated_index_triangles += x == y || y == z || x == z;
+    }
+    h.kept_triangles = kept;
+    h.scan_diagonal = scan_box.diagonal();
+    rep.mesh_escapes_triangle = escapes_triangle;
+    rep.mesh_escapes_exact = escapes_exact;
+    rep.mesh_links = links;
+    rep.skin_vertex_of_scan = std::move(*order);
+    rep.grid_escapes = escapes_triangle + escapes_exact;
+    rep.grid_max_error = max_error;
+    rep.seconds_encode = since(t_enc);
+    const auto t_write = Clock::now();
+    writer.write(chunk);
+    write_s += since(t_write);
+    return finish_skin();
+  };
   if (try_positions) {
     std::vector<char> used(static_cast<std::size_t>(nv), 0);
     for (VertexIndex v : file_triangles) used[v] = 1;
@@ -517,28 +543,8 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       h.record_encoding = kSkinEncodingPositions;
       h.minor = 2;
       h.grid = RecordGrid{0, enc.step};  // the positions' cube grid (0: exact)
-      rep.grid_escapes = enc.escapes_triangle + enc.escapes_exact;
-      rep.grid_max_error = enc.max_error;
-      h.chunk_vertices = static_cast<std::uint32_t>(nv);
-      h.scan_triangles = file_triangles.size() / 3;
-      h.mapped_vertices = rep.stats.mapped;
-      for (std::size_t i = 0; i < file_triangles.size(); i += 3) {
-        const VertexIndex x = file_triangles[i], y = file_triangles[i + 1], z = file_triangles[i + 2];
-        kept += file_records[x].triangle != kNoTriangle && file_records[y].triangle != kNoTriangle && file_records[z].triangle != kNoTriangle;
-        rep.scan_repeated_index_triangles += x == y || y == z || x == z;
-      }
-      h.kept_triangles = kept;
-      h.scan_diagonal = scan_box.diagonal();
       rep.positions_coded = true;
-      rep.mesh_escapes_triangle = enc.escapes_triangle;
-      rep.mesh_escapes_exact = enc.escapes_exact;
-      rep.mesh_links = enc.links;
-      rep.skin_vertex_of_scan = std::move(order);
-      rep.seconds_encode = since(t_enc);
-      const auto t_write = Clock::now();
-      writer.write(enc.chunk);
-      write_s += since(t_write);
-      return finish_skin();
+      return write_mesh_chunk(enc.chunk, enc.escapes_triangle, enc.escapes_exact, enc.links, enc.max_error, &order);
     }
     if (rep.positions_fallback.empty()) rep.positions_fallback = enc.fallback;
     if (s.reorder) codec_order();
@@ -560,28 +566,8 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       h.record_encoding = kSkinEncodingMesh;
       h.minor = 1;
       h.order = VertexOrder::kReordered;
-      h.chunk_vertices = static_cast<std::uint32_t>(nv);
-      h.scan_triangles = file_triangles.size() / 3;
-      h.mapped_vertices = rep.stats.mapped;
-      for (std::size_t i = 0; i < file_triangles.size(); i += 3) {
-        const VertexIndex x = file_triangles[i], y = file_triangles[i + 1], z = file_triangles[i + 2];
-        kept += file_records[x].triangle != kNoTriangle && file_records[y].triangle != kNoTriangle && file_records[z].triangle != kNoTriangle;
-        rep.scan_repeated_index_triangles += x == y || y == z || x == z;
-      }
-      h.kept_triangles = kept;
-      h.scan_diagonal = scan_box.diagonal();
       rep.mesh_coded = true;
-      rep.mesh_escapes_triangle = enc.escapes_triangle;
-      rep.mesh_escapes_exact = enc.escapes_exact;
-      rep.mesh_links = enc.links;
-      rep.skin_vertex_of_scan = std::move(order);
-      rep.grid_escapes = enc.escapes_triangle + enc.escapes_exact;
-      rep.grid_max_error = enc.max_error;
-      rep.seconds_encode = since(t_enc);
-      const auto t_write = Clock::now();
-      writer.write(enc.chunk);
-      write_s += since(t_write);
-      return finish_skin();
+      return write_mesh_chunk(enc.chunk, enc.escapes_triangle, enc.escapes_exact, enc.links, enc.max_error, &order);
     }
     if (rep.mesh_fallback.empty()) rep.mesh_fallback = enc.fallback;
   }
