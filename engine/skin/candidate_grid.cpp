@@ -51,10 +51,17 @@ CandidateGrid CandidateGrid::build(std::vector<Box3> expanded, const std::vector
   for (int k = 0; k < 3; ++k) g.dims_[k] = static_cast<int>(std::floor(size[k] / cell)) + 1;
   g.inv_cell_ = 1.0 / cell;
   const std::size_t ncell = std::size_t(g.dims_[0]) * g.dims_[1] * g.dims_[2];
-  g.search_ = search;
-  g.owner_.resize(search.size());
+  for (int k = 0; k < 3; ++k) g.qscale_[k] = 65535.0 / size[k];
+  std::vector<Entry> boxes(search.size());
   for (std::size_t t = 0; t < nt; ++t)
-    for (std::uint32_t s = search_offsets[t]; s < search_offsets[t + 1]; ++s) g.owner_[s] = static_cast<TriangleIndex>(t);
+    for (std::uint32_t s = search_offsets[t]; s < search_offsets[t + 1]; ++s) {
+      Entry& e = boxes[s];
+      for (int k = 0; k < 3; ++k) {
+        e.lo[k] = g.quantize(k, search[s].lo[k]);
+        e.hi[k] = g.quantize(k, search[s].hi[k]);
+      }
+      e.owner = static_cast<TriangleIndex>(t);
+    }
   const auto for_cells = [&](const Box3& b, auto&& fn) {
     int lo[3], hi[3];
     for (int k = 0; k < 3; ++k) {
@@ -68,15 +75,15 @@ CandidateGrid CandidateGrid::build(std::vector<Box3> expanded, const std::vector
   g.offsets_.assign(ncell + 1, 0);
   for (const Box3& b : search) for_cells(b, [&](std::size_t c) { ++g.offsets_[c + 1]; });
   for (std::size_t c = 0; c < ncell; ++c) g.offsets_[c + 1] += g.offsets_[c];
-  g.items_.resize(g.offsets_[ncell]);
+  g.entries_.resize(g.offsets_[ncell]);
   std::vector<std::uint32_t> fill(g.offsets_.begin(), g.offsets_.end() - 1);
   for (std::size_t s = 0; s < search.size(); ++s)
-    for_cells(search[s], [&](std::size_t c) { g.items_[fill[c]++] = static_cast<std::uint32_t>(s); });
+    for_cells(search[s], [&](std::size_t c) { g.entries_[fill[c]++] = boxes[s]; });
   return g;
 }
 
 std::size_t CandidateGrid::memory_bytes() const {
-  return boxes_.size() * sizeof(Box3) + offsets_.size() * 4 + items_.size() * 4 + search_.size() * (sizeof(Box3) + 4);
+  return boxes_.size() * sizeof(Box3) + offsets_.size() * 4 + entries_.size() * sizeof(Entry);
 }
 
 }  // namespace dermis

@@ -13,6 +13,8 @@
 // Tests check the result against the literal bins on real scans.
 #pragma once
 
+#include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include "kernels/types.hpp"
@@ -45,11 +47,11 @@ class CandidateGrid {
   std::size_t for_each_candidate(const float p[3], F&& fn) const {
     const std::size_t cell = cell_of(p);
     if (cell == cell_count()) return 0;
+    const std::uint16_t q0 = quantize(0, p[0]), q1 = quantize(1, p[1]), q2 = quantize(2, p[2]);
     TriangleIndex last = kNoTriangle;
-    for (std::uint32_t i = offsets_[cell], e = offsets_[cell + 1]; i < e; ++i) {
-      const std::uint32_t s = items_[i];
-      if (!search_[s].contains(p)) continue;
-      const TriangleIndex t = owner_[s];
+    for (const Entry *e = entries_.data() + offsets_[cell], *end = entries_.data() + offsets_[cell + 1]; e != end; ++e) {
+      if ((q0 < e->lo[0]) | (q0 > e->hi[0]) | (q1 < e->lo[1]) | (q1 > e->hi[1]) | (q2 < e->lo[2]) | (q2 > e->hi[2])) continue;
+      const TriangleIndex t = e->owner;
       if (t == last || !boxes_[t].contains(p)) continue;
       last = t;  // a triangle's search boxes are adjacent in a cell's list
       fn(t);
@@ -60,7 +62,7 @@ class CandidateGrid {
   const Box3& box(TriangleIndex t) const { return boxes_[t]; }
   std::size_t triangle_count() const { return boxes_.size(); }
   std::size_t cell_count() const { return offsets_.empty() ? 0 : offsets_.size() - 1; }
-  std::size_t entry_count() const { return items_.size(); }
+  std::size_t entry_count() const { return entries_.size(); }
   std::size_t list_length(std::size_t cell) const { return offsets_[cell + 1] - offsets_[cell]; }
   std::size_t memory_bytes() const;
 
@@ -71,9 +73,20 @@ class CandidateGrid {
   double inv_cell_ = 1;
   int dims_[3] = {1, 1, 1};
   std::vector<std::uint32_t> offsets_;
-  std::vector<std::uint32_t> items_;   // search-box ids, ascending (so triangles ascending)
-  std::vector<Box3> search_;
-  std::vector<TriangleIndex> owner_;   // triangle of each search box
+  // A search box as listed in a cell: its corners on the grid's 16-bit lattice (quantize, which
+  // is monotone, so a point inside the box is inside the lattice box: the test keeps every
+  // candidate the float test keeps, and the few more fail heuristic 2 as the others outside do),
+  // inline so that a query reads its cell's list in sequence.
+  struct Entry {
+    std::uint16_t lo[3], hi[3];
+    TriangleIndex owner;
+  };
+  std::uint16_t quantize(int k, float x) const {
+    const double q = (double(x) - origin_[k]) * qscale_[k];
+    return static_cast<std::uint16_t>(!(q > 0) ? 0.0 : q >= 65535.0 ? 65535.0 : std::floor(q));
+  }
+  double qscale_[3] = {0, 0, 0};
+  std::vector<Entry> entries_;  // per cell, ascending search-box ids (so triangles ascending)
 };
 
 // The expanded bounding box (each side moved out by e, in float) of one triangle.

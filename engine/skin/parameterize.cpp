@@ -327,8 +327,13 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   SpillFolder spill(s.output_path);
   RecordStore store(nv, rep.memory_limit / 2, &spill, tile_n);
   HoleCollector holes;
+  // A third of the budget for vertices waiting in their tiles: in a shuffled file every tile
+  // fills at once, and a tile handed on early maps its vertices sparser than a full one (the
+  // same candidate lists for fewer vertices in a row). Measured on the shuffled 100M scan, x2
+  // control: an eighth handed on 3,340 of 4,460 tiles early, 19.5 s of mapping CPU against
+  // 14.0 s for the file in order; a third 926 of 2,046, 15.2 s.
   TileBuilder tiles(bounding_box(control.mesh.xyz), control.size * control.size, nv, tile_n,
-                    rep.memory_limit / 8 / (sizeof(std::uint32_t) + 3 * sizeof(float)));
+                    rep.memory_limit / 3 / (sizeof(std::uint32_t) + 3 * sizeof(float)));
   Box3 scan_box;
   std::uint64_t triangles = 0, kept = 0, vertices_read = 0;
   double map_cpu = 0, write_s = 0;
