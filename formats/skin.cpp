@@ -401,14 +401,27 @@ std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> t
   };
   std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> out;
   std::vector<unsigned char> buf;
-  with_mode(&buf, true);
   if (!keep_corners) {
+    with_mode(&buf, true);
     buf[0] = 2;
     out.push_back({std::move(buf), {}});
     return out;
   }
   std::vector<unsigned char> seq;
   with_mode(&seq, false);
+  seq[0] = 0;
+  // The sequence codec checked (it keeps 31 bits of an index's change).
+  std::vector<VertexIndex> seq_back(n);
+  const bool seq_ok = meshopt_decodeIndexSequence(seq_back.data(), n, 4, seq.data() + 5, seq.size() - 5) == 0 &&
+                      std::equal(seq_back.begin(), seq_back.end(), triangles.begin());
+  // At most a bit per triangle (a file in scan-line order): the buffer codec could save no more
+  // than that and is not tried (on the generated 100M scan it took 0.85 s of a 10.5 s capture,
+  // for 0.002 bytes per vertex either way).
+  if (seq_ok && seq.size() <= 5 + nt / 8) {
+    out.push_back({std::move(seq), {}});
+    return out;
+  }
+  with_mode(&buf, true);
   // The corner each triangle starts at, to give the file's back.
   std::vector<VertexIndex> back(n);
   std::vector<unsigned char> rot(nt);
@@ -421,11 +434,6 @@ std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> t
     ok = r < 3;
     rot[t] = static_cast<unsigned char>(r);
   }
-  seq[0] = 0;
-  // The sequence codec checked too (it keeps 31 bits of an index's change).
-  std::vector<VertexIndex> seq_back(n);
-  const bool seq_ok = meshopt_decodeIndexSequence(seq_back.data(), n, 4, seq.data() + 5, seq.size() - 5) == 0 &&
-                      std::equal(seq_back.begin(), seq_back.end(), triangles.begin());
   if (!seq_ok && !ok) throw WriteError("internal: meshoptimizer's index codecs do not give this triangle chunk back");
   if (seq_ok) out.push_back({std::move(seq), {}});
   if (ok) {

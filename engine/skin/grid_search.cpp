@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <memory>
 #include <utility>
 
 namespace dermis {
@@ -44,11 +46,58 @@ Box3 grown(const Box3& box, double expansion) {
   }
   return reach;
 }
+// How many of a tile's points lie in a box, or at least whether any may: the points counted on a
+// lattice of at most 32 cells a side over their box, as 3D prefix sums; a query sums the cells
+// the box overlaps (eight lookups), so it never says 0 for a box that holds a point.
+class PointCounts {
+ public:
+  PointCounts(const Box3& box, const float* xyz, std::size_t n) {
+    double ext = 0;
+    for (int k = 0; k < 3; ++k) ext = std::max(ext, double(box.hi[k]) - box.lo[k]);
+    const double cell = std::max(ext / kSide, 1e-30);
+    for (int k = 0; k < 3; ++k) {
+      origin_[k] = box.lo[k];
+      dims_[k] = std::clamp(static_cast<int>(std::floor((double(box.hi[k]) - box.lo[k]) / cell)) + 1, 1, kSide);
+    }
+    inv_ = 1.0 / cell;
+    // sum_[(z + 1, y + 1, x + 1)]: the points in cells [0, x] x [0, y] x [0, z].
+    sum_.assign(std::size_t(dims_[0] + 1) * (dims_[1] + 1) * (dims_[2] + 1), 0);
+    for (std::size_t i = 0; i < n; ++i) {
+      const float* p = xyz + 3 * i;
+      ++sum_[at(coord(0, p[0]) + 1, coord(1, p[1]) + 1, coord(2, p[2]) + 1)];
+    }
+    for (int z = 1; z <= dims_[2]; ++z)
+      for (int y = 1; y <= dims_[1]; ++y)
+        for (int x = 1; x <= dims_[0]; ++x)
+          sum_[at(x, y, z)] += sum_[at(x - 1, y, z)] + sum_[at(x, y - 1, z)] + sum_[at(x, y, z - 1)] - sum_[at(x - 1, y - 1, z)] -
+                               sum_[at(x - 1, y, z - 1)] - sum_[at(x, y - 1, z - 1)] + sum_[at(x - 1, y - 1, z - 1)];
+  }
+  bool any(const Box3& b) const {
+    const int x0 = coord(0, b.lo[0]), y0 = coord(1, b.lo[1]), z0 = coord(2, b.lo[2]);
+    const int x1 = coord(0, b.hi[0]) + 1, y1 = coord(1, b.hi[1]) + 1, z1 = coord(2, b.hi[2]) + 1;
+    const std::int64_t c = std::int64_t(sum_[at(x1, y1, z1)]) - sum_[at(x0, y1, z1)] - sum_[at(x1, y0, z1)] - sum_[at(x1, y1, z0)] +
+                           sum_[at(x0, y0, z1)] + sum_[at(x0, y1, z0)] + sum_[at(x1, y0, z0)] - sum_[at(x0, y0, z0)];
+    return c > 0;
+  }
+
+ private:
+  static constexpr int kSide = 32;
+  // The cell of a coordinate (monotone, clamped: a point inside a box has its cell in the box's).
+  int coord(int k, float v) const {
+    const double c = (double(v) - origin_[k]) * inv_;
+    return !(c > 0) ? 0 : c >= dims_[k] - 1 ? dims_[k] - 1 : static_cast<int>(c);
+  }
+  std::size_t at(int x, int y, int z) const { return (std::size_t(z) * (dims_[1] + 1) + y) * (dims_[0] + 1) + x; }
+  double origin_[3] = {0, 0, 0}, inv_ = 1;
+  int dims_[3] = {1, 1, 1};
+  std::vector<std::uint32_t> sum_;
+};
 }  // namespace
 
-Mapper::Local Mapper::local_search(const Box3& box, double expansion) const {
+Mapper::Local Mapper::local_search(const Box3& box, double expansion, const float* points, std::size_t n_points) const {
   Local local;
   if (!box.valid()) return local;
+  const std::unique_ptr<PointCounts> counts = points ? std::make_unique<PointCounts>(box, points, n_points) : nullptr;
   // Triangles whose box expanded by e meets `box` (the exact test follows).
   const float ef = static_cast<float>(expansion);
   std::vector<TriangleIndex> found;
@@ -74,7 +123,7 @@ Mapper::Local Mapper::local_search(const Box3& box, double expansion) const {
         c.lo[k] = std::max(c.lo[k], box.lo[k]);
         c.hi[k] = std::min(c.hi[k], box.hi[k]);
       }
-      if (c.valid()) {
+      if (c.valid() && (!counts || counts->any(c))) {
         search.push_back(c);
         ++kept;
       }
@@ -249,7 +298,7 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
   // The search with e over the whole tile; `left`: the vertices it does not map.
   std::vector<std::uint32_t> left;
   {
-    const Local l = local_search(box, settings_.expansion);
+    const Local l = local_search(box, settings_.expansion, local.data(), n);
     for (std::size_t j = 0; j < n; ++j) {
       const std::uint32_t k = static_cast<std::uint32_t>(j);
       Candidate best;

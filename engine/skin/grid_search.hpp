@@ -34,13 +34,15 @@ class Mapper {
   std::size_t memory_bytes() const;
 
   // The search structures of one tile: the triangles whose box expanded by `expansion` meets
-  // `box`, ascending, their mapping data, and their candidate grid (local indices).
+  // `box`, ascending, their mapping data, and their candidate grid (local indices). With the
+  // tile's points (packed xyz, all inside `box`), search boxes that hold none of them are left
+  // out (the points' counts on a coarse lattice, summed over each box: no point is missed).
   struct Local {
     std::vector<TriangleIndex> ids;
     std::vector<MappingTriangle> triangles;
     CandidateGrid grid;
   };
-  Local local_search(const Box3& box, double expansion) const;
+  Local local_search(const Box3& box, double expansion, const float* points = nullptr, std::size_t n = 0) const;
 
  private:
   // The retries: the literal bins over the triangles near the points left[] (indices into
