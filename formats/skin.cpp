@@ -366,9 +366,85 @@ EncodedChunk encode_vertex_chunk(std::uint64_t first, Span<const MappingRecord> 
 }
 
 namespace {
+// The chunk's vertices numbered by first use (local), and the scan vertex of each local number:
+// a hash table (open addressing, grown at half load) behind a direct-mapped cache of recent
+// vertices (a file's triangles mostly reuse the vertices of the last rows).
+void renumber_by_first_use(Span<const VertexIndex> input, std::vector<VertexIndex>* local, std::vector<std::uint32_t>* table) {
+  constexpr std::uint64_t kEmpty = ~std::uint64_t(0);  // no vertex is 2^32 - 1 (counts are below 2^32)
+  constexpr unsigned kCacheBits = 14;
+  std::vector<std::uint64_t> cache(std::size_t(1) << kCacheBits, kEmpty);
+  unsigned bits = 16;
+  std::vector<std::uint64_t> slots(std::size_t(1) << bits, kEmpty);
+  const auto slot_of = [&](std::uint32_t id) { return static_cast<std::size_t>((std::uint64_t(id) * 0x9E3779B97F4A7C15ull) >> (64 - bits)); };
+  local->resize(input.size());
+  table->clear();
+  for (std::size_t i = 0; i < input.size(); ++i) {
+    const std::uint32_t id = input[i];
+    std::uint64_t& c = cache[id & ((1u << kCacheBits) - 1)];
+    if ((c >> 32) == id && c != kEmpty) {
+      (*local)[i] = static_cast<VertexIndex>(c);
+      continue;
+    }
+    const std::size_t mask = slots.size() - 1;
+    std::size_t h = slot_of(id);
+    while (slots[h] != kEmpty && (slots[h] >> 32) != id) h = (h + 1) & mask;
+    std::uint32_t l;
+    if (slots[h] == kEmpty) {
+      l = static_cast<std::uint32_t>(table->size());
+      table->push_back(id);
+      slots[h] = (std::uint64_t(id) << 32) | l;
+      if (2 * table->size() > slots.size()) {  // grow: every entry placed again
+        std::vector<std::uint64_t> old(std::size_t(2) << bits, kEmpty);
+        old.swap(slots);
+        ++bits;
+        for (std::uint64_t e : old) {
+          if (e == kEmpty) continue;
+          std::size_t k = slot_of(static_cast<std::uint32_t>(e >> 32));
+          while (slots[k] != kEmpty) k = (k + 1) & (slots.size() - 1);
+          slots[k] = e;
+        }
+      }
+    } else {
+      l = static_cast<std::uint32_t>(slots[h]);
+    }
+    c = (std::uint64_t(id) << 32) | l;
+    (*local)[i] = l;
+  }
+}
+
+// Mode 3's vertex table: zigzag(vertex - the previous one - 1) (the first: its vertex) in
+// B bits each, least significant first; B (at most 34) is the widest.
+std::vector<unsigned char> vertex_table(const std::vector<std::uint32_t>& table) {
+  std::vector<std::uint64_t> z(table.size());
+  std::int64_t prev = -1;
+  int bits = 0;
+  for (std::size_t k = 0; k < table.size(); ++k) {
+    z[k] = zigzag(std::int64_t(table[k]) - prev - 1);
+    prev = table[k];
+    while (bits < 64 && (z[k] >> bits) != 0) ++bits;
+  }
+  std::vector<unsigned char> out(5 + (table.size() * std::size_t(bits) + 7) / 8, 0);
+  const auto count = static_cast<std::uint32_t>(table.size());
+  std::memcpy(out.data(), &count, 4);
+  out[4] = static_cast<unsigned char>(bits);
+  std::uint64_t acc = 0;  // bits not yet stored, the lowest first
+  int have = 0;
+  std::size_t at = 5;
+  for (std::uint64_t v : z) {
+    acc |= v << have;  // have < 8, bits <= 34: no bit lost
+    have += bits;
+    for (; have >= 8; have -= 8, acc >>= 8) out[at++] = static_cast<unsigned char>(acc);
+  }
+  if (have > 0) out[at] = static_cast<unsigned char>(acc);
+  return out;
+}
+
 // The triangle codec's candidates for `input`: (indices, rotations) section pairs, the smaller
 // to be kept. meshoptimizer's index-buffer codec (which may start a triangle at another corner:
-// with `keep_corners`, the rotations that give the file's back) and its sequence codec.
+// with `keep_corners`, the rotations that give the file's back) and its sequence codec, on the
+// scan's vertex numbers (modes 0, 1) or the buffer codec on the chunk's vertices numbered by
+// first use, with the table of their scan numbers (mode 3: a file whose vertex order is not its
+// triangles').
 std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> triangle_candidates(Span<const VertexIndex> input,
                                                                                                     bool keep_corners) {
   const std::size_t n = input.size(), nt = n / 3;
@@ -390,56 +466,86 @@ std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> t
   std::vector<VertexIndex> triangles(input.begin(), input.end());
   for (VertexIndex& v : triangles) v -= base;
   const std::size_t vertex_count = std::size_t(1) << 32;  // the bounds for any 32-bit index
-  const auto with_mode = [&](std::vector<unsigned char>* out, bool buffer) {
+  // meshoptimizer's codec over `tris` after a prefix (the mode byte and its fields).
+  const auto with_mode = [&](const std::vector<VertexIndex>& tris, std::vector<unsigned char> prefix, bool buffer) {
     const std::size_t bound = buffer ? meshopt_encodeIndexBufferBound(n, vertex_count) : meshopt_encodeIndexSequenceBound(n, vertex_count);
-    out->assign(5 + bound, 0);
-    std::memcpy(out->data() + 1, &base, 4);
-    const std::size_t k = buffer ? meshopt_encodeIndexBuffer(out->data() + 5, bound, triangles.data(), n)
-                                 : meshopt_encodeIndexSequence(out->data() + 5, bound, triangles.data(), n);
+    const std::size_t at = prefix.size();
+    prefix.resize(at + bound);
+    const std::size_t k = buffer ? meshopt_encodeIndexBuffer(prefix.data() + at, bound, tris.data(), n)
+                                 : meshopt_encodeIndexSequence(prefix.data() + at, bound, tris.data(), n);
     if (k == 0) throw WriteError("internal: meshoptimizer's index codec failed");
-    out->resize(5 + k);
+    return std::vector<unsigned char>(prefix.begin(), prefix.begin() + std::ptrdiff_t(at + k));  // not the bound's capacity
   };
+  // The sequence codec keeps 31 bits of an index's change: checked by decoding unless every
+  // index is below 2^31.
+  const auto sequence_ok = [&](const std::vector<VertexIndex>& tris, const std::vector<unsigned char>& code, std::size_t at) {
+    if (std::all_of(tris.begin(), tris.end(), [](VertexIndex v) { return v < (VertexIndex(1) << 31); })) return true;
+    std::vector<VertexIndex> back(n);
+    return meshopt_decodeIndexSequence(back.data(), n, 4, code.data() + at, code.size() - at) == 0 && back == tris;
+  };
+  // The buffer codec and the corner each triangle starts at, to give `tris` back (false: not).
+  const auto buffer_rotations = [&](const std::vector<VertexIndex>& tris, const std::vector<unsigned char>& code, std::size_t at,
+                                    std::vector<unsigned char>* rot) {
+    std::vector<VertexIndex> back(n);
+    rot->assign(nt, 0);
+    bool ok = meshopt_decodeIndexBuffer(back.data(), n, 4, code.data() + at, code.size() - at) == 0;
+    for (std::size_t t = 0; ok && t < nt; ++t) {
+      const VertexIndex* o = tris.data() + 3 * t;
+      const VertexIndex* b = back.data() + 3 * t;
+      int r = 0;
+      while (r < 3 && !(b[r] == o[0] && b[(r + 1) % 3] == o[1] && b[(r + 2) % 3] == o[2])) ++r;
+      ok = r < 3;
+      (*rot)[t] = static_cast<unsigned char>(r);
+    }
+    return ok;
+  };
+  std::vector<unsigned char> head(5);
+  std::memcpy(head.data() + 1, &base, 4);
   std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> out;
-  std::vector<unsigned char> buf;
   if (!keep_corners) {
-    with_mode(&buf, true);
+    std::vector<unsigned char> buf = with_mode(triangles, head, true);
     buf[0] = 2;
     out.push_back({std::move(buf), {}});
     return out;
   }
-  std::vector<unsigned char> seq;
-  with_mode(&seq, false);
-  seq[0] = 0;
-  // The sequence codec checked (it keeps 31 bits of an index's change).
-  std::vector<VertexIndex> seq_back(n);
-  const bool seq_ok = meshopt_decodeIndexSequence(seq_back.data(), n, 4, seq.data() + 5, seq.size() - 5) == 0 &&
-                      std::equal(seq_back.begin(), seq_back.end(), triangles.begin());
-  // At most a bit per triangle (a file in scan-line order): the buffer codec could save no more
-  // than that and is not tried (on the generated 100M scan it took 0.85 s of a 10.5 s capture,
-  // for 0.002 bytes per vertex either way).
+  // Most indices far (2^16) from the one before (a file whose vertices are shuffled or hashed):
+  // the file's numbering is not coded at all unless the renumbered chunk fails.
+  std::size_t far = 0;
+  for (std::size_t i = 1; i < n; ++i) far += (input[i] > input[i - 1] ? input[i] - input[i - 1] : input[i - 1] - input[i]) > 65536;
+  const bool scattered = 2 * far > n;
+  head[0] = 0;
+  std::vector<unsigned char> seq = scattered ? std::vector<unsigned char>() : with_mode(triangles, head, false);
+  const bool seq_ok = !scattered && sequence_ok(triangles, seq, 5);
+  // At most a bit per triangle (a file in scan-line order): the others could save no more than
+  // that and are not tried (on the generated 100M scan the buffer codec took 0.85 s of a 10.5 s
+  // capture, for 0.002 bytes per vertex either way).
   if (seq_ok && seq.size() <= 5 + nt / 8) {
     out.push_back({std::move(seq), {}});
     return out;
   }
-  with_mode(&buf, true);
-  // The corner each triangle starts at, to give the file's back.
-  std::vector<VertexIndex> back(n);
-  std::vector<unsigned char> rot(nt);
-  bool ok = meshopt_decodeIndexBuffer(back.data(), n, 4, buf.data() + 5, buf.size() - 5) == 0;
-  for (std::size_t t = 0; ok && t < nt; ++t) {
-    const VertexIndex* o = triangles.data() + 3 * t;
-    const VertexIndex* b = back.data() + 3 * t;
-    int r = 0;
-    while (r < 3 && !(b[r] == o[0] && b[(r + 1) % 3] == o[1] && b[(r + 2) % 3] == o[2])) ++r;
-    ok = r < 3;
-    rot[t] = static_cast<unsigned char>(r);
+  // The chunk's vertices by first use (mode 3).
+  std::vector<VertexIndex> local;
+  std::vector<unsigned char> local_head;
+  {
+    std::vector<std::uint32_t> table;
+    renumber_by_first_use(input, &local, &table);
+    local_head = vertex_table(table);
   }
-  if (!seq_ok && !ok) throw WriteError("internal: meshoptimizer's index codecs do not give this triangle chunk back");
+  local_head.insert(local_head.begin(), 3);
+  std::vector<unsigned char> rot;
+  std::vector<unsigned char> lbuf = with_mode(local, local_head, true);
+  const bool lbuf_ok = buffer_rotations(local, lbuf, local_head.size(), &rot);
+  // The buffer codec on the file's numbering only when the renumbered chunk does not already
+  // beat the sequence codec (rotations, mostly 0, compress to almost nothing).
+  if (!lbuf_ok || (!scattered && (!seq_ok || lbuf.size() >= seq.size()))) {
+    std::vector<unsigned char> rot1;
+    head[0] = 1;
+    std::vector<unsigned char> buf = with_mode(triangles, head, true);
+    if (buffer_rotations(triangles, buf, 5, &rot1)) out.push_back({std::move(buf), std::move(rot1)});
+  }
   if (seq_ok) out.push_back({std::move(seq), {}});
-  if (ok) {
-    buf[0] = 1;
-    out.push_back({std::move(buf), std::move(rot)});
-  }
+  if (lbuf_ok) out.push_back({std::move(lbuf), std::move(rot)});
+  if (out.empty()) throw WriteError("internal: meshoptimizer's index codecs do not give this triangle chunk back");
   return out;
 }
 }  // namespace
@@ -894,19 +1000,60 @@ void SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, c
                                           std::uint64_t first, std::uint64_t payload_at, std::vector<VertexIndex>* triangles) const {
   const Impl& m = *impl_;
   const SkinHeader& h = m.h;
-  if (x.empty() || x[0] > 2) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
+  if (x.empty() || x[0] > 3) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
   const int mode = x[0];
+  const bool rotated = mode == 1 || mode == 3, sequence = mode == 0;
   if (mode == 2 && h.order != VertexOrder::kReordered) m.fail(payload_at, "triangle indices without their corners' order in a skin kept in the file's order");
-  if (rot.size() != (mode == 1 ? n : 0)) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes for " + std::to_string(n) + " triangles in mode " + std::to_string(mode));
-  if (x.size() < 5 + (mode == 0 ? 3 * n : n / 2)) m.fail(payload_at, "triangle indices: " + std::to_string(x.size()) + " bytes for " + std::to_string(n) + " triangles");
-  std::uint32_t base;
-  std::memcpy(&base, x.data() + 1, 4);
+  if (rot.size() != (rotated ? n : 0)) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes for " + std::to_string(n) + " triangles in mode " + std::to_string(mode));
+  // Mode 3: the table of the scan vertices the chunk numbers by first use.
+  std::vector<std::uint32_t> table;
+  std::size_t code_at = 5;
+  if (mode == 3) {
+    std::uint32_t count = 0;
+    if (x.size() < 6) m.fail(payload_at, "triangle indices: a vertex table's header cut short");
+    std::memcpy(&count, x.data() + 1, 4);
+    const int bits = x[5];
+    if (count > 3 * n || count > h.scan_vertices)
+      m.fail(payload_at, "triangle indices: a vertex table of " + std::to_string(count) + " vertices for " + std::to_string(n) + " triangles of a scan of " + std::to_string(h.scan_vertices) + " vertices");
+    if (bits > 34) m.fail(payload_at, "triangle indices: vertex table entries of " + std::to_string(bits) + " bits (at most 34)");
+    const std::size_t bytes = (std::size_t(count) * std::size_t(bits) + 7) / 8;
+    if (x.size() < 6 + bytes) m.fail(payload_at, "triangle indices: a vertex table of " + std::to_string(count) + " entries cut short");
+    table.resize(count);
+    std::vector<unsigned char> packed(x.begin() + 6, x.begin() + std::ptrdiff_t(6 + bytes));
+    packed.resize(bytes + 8, 0);  // a word read at any entry stays inside
+    const std::uint64_t field = bits == 0 ? 0 : (~std::uint64_t(0) >> (64 - bits));
+    std::int64_t prev = -1;
+    std::size_t bit = 0;
+    for (std::uint32_t k = 0; k < count; ++k, bit += std::size_t(bits)) {
+      std::uint64_t word;
+      std::memcpy(&word, packed.data() + bit / 8, 8);
+      const std::uint64_t z = (word >> (bit % 8)) & field;  // bit % 8 + bits <= 41
+      const std::int64_t v = prev + 1 + unzigzag(z);
+      if (v < 0 || std::uint64_t(v) >= h.scan_vertices)
+        m.fail(payload_at, "triangle indices: vertex table entry " + std::to_string(k) + " is vertex " + std::to_string(v) + " of " + std::to_string(h.scan_vertices));
+      table[k] = static_cast<std::uint32_t>(v);
+      prev = v;
+    }
+    code_at = 6 + bytes;
+  }
+  if (x.size() < code_at + (sequence ? 3 * n : n / 2)) m.fail(payload_at, "triangle indices: " + std::to_string(x.size()) + " bytes for " + std::to_string(n) + " triangles");
+  std::uint32_t base = 0;
+  if (mode < 3) std::memcpy(&base, x.data() + 1, 4);
   triangles->resize(3 * n);
-  const int e = mode == 0 ? meshopt_decodeIndexSequence(triangles->data(), 3 * n, 4, x.data() + 5, x.size() - 5)
-                          : meshopt_decodeIndexBuffer(triangles->data(), 3 * n, 4, x.data() + 5, x.size() - 5);
+  const int e = sequence ? meshopt_decodeIndexSequence(triangles->data(), 3 * n, 4, x.data() + code_at, x.size() - code_at)
+                         : meshopt_decodeIndexBuffer(triangles->data(), 3 * n, 4, x.data() + code_at, x.size() - code_at);
   if (e != 0) m.fail(payload_at, "triangle indices: meshoptimizer's decoder refused them (error " + std::to_string(e) + ")");
-  for (VertexIndex& v : *triangles) v += base;
-  for (std::size_t t = 0; t < n && mode == 1; ++t) {
+  if (mode == 3) {
+    for (std::size_t i = 0; i < triangles->size(); ++i) {
+      const VertexIndex l = (*triangles)[i];
+      if (l >= table.size())
+        m.fail(payload_at, "triangle " + std::to_string(first + i / 3) + " refers to entry " + std::to_string(l) + " of a vertex table of " + std::to_string(table.size()));
+      (*triangles)[i] = table[l];
+    }
+  } else {
+    for (VertexIndex& v : *triangles) v += base;
+  }
+  for (std::size_t t = 0; t < n && rotated; ++t) {
     if (rot[t] > 2) m.fail(payload_at, "triangle " + std::to_string(first + t) + ": rotation " + std::to_string(rot[t]));
     VertexIndex* tr = triangles->data() + 3 * t;
     const VertexIndex b[3] = {tr[0], tr[1], tr[2]};

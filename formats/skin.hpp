@@ -34,7 +34,12 @@
 //            (mod 2^32): mode 0 its sequence codec; mode 1 its triangle codec, which may start
 //            a triangle at another corner, rotations then holding one byte per triangle (0-2),
 //            the corner the file's triangle starts at; mode 2 the triangle codec without
-//            rotations, only in a reordered skin.
+//            rotations, only in a reordered skin; mode 3 (a file whose vertex numbers jump
+//            about, e.g. shuffled), instead of the base: u32 count L, u8 bits B (at most 34),
+//            the chunk's vertices in order of first use as L entries of B bits (least
+//            significant first; each zigzag(vertex - the previous entry's vertex - 1), the
+//            previous of the first -1), then the triangle codec over their positions in that
+//            list, rotations as mode 1.
 //   1.x      VREC 1: count records as byte planes: triangle id (u32, 0xffffffff = unmapped) as 4
 //            planes, u, v, d as 4 planes each, then one flags byte per record (bit 0: mapped);
 //            TRIS 1: 3 u32 vertex indices per triangle as 4 byte planes; each one zstd frame.

@@ -130,4 +130,13 @@ std::vector<MappingRecord> skin_records(const std::string& path) {
   return out;
 }
 
+std::vector<VertexIndex> skin_triangles(const std::string& path) {
+  std::vector<VertexIndex> out;
+  SkinReader r = SkinReader::open(path);
+  SkinChunk c;
+  while (r.next(&c))
+    if (c.type == SkinChunk::Type::kTriangles) out.insert(out.end(), c.triangles.begin(), c.triangles.end());
+  return out;
+}
+
 }  // namespace dermis::test

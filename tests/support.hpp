@@ -56,5 +56,7 @@ bool same_bits(const MappingRecord& a, const MappingRecord& b);
 std::string skin_error(const std::string& bytes);
 // The records of a skin's vertex chunks, in order (none for a skin of one MESH chunk).
 std::vector<MappingRecord> skin_records(const std::string& path);
+// The scan triangles of a skin of TRIS chunks, in order (3 indices each).
+std::vector<VertexIndex> skin_triangles(const std::string& path);
 
 }  // namespace dermis::test

@@ -3,10 +3,13 @@
 // naming the byte.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <numeric>
+#include <random>
 
 #include <zstd.h>
 
@@ -524,5 +527,121 @@ TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums i
     const RunResult x = run_dermis({"reconstruct", t.path("bad.skin"), "--control", t.path("control.ply"), "-o", t.path("bad.ply")});
     CHECK(x.exit_code == 3);
     CHECK_FALSE(std::filesystem::exists(rs.output_path));
+  }
+}
+
+namespace {
+// The chunk at `chunk` with section k's decompressed bytes replaced (compressed again, the
+// chunk's sizes and both checksums made right).
+std::string with_section(const std::string& bytes, std::size_t chunk, int k, const std::string& raw) {
+  std::uint32_t stored;
+  std::memcpy(&stored, bytes.data() + chunk + 24, 4);
+  std::string payload;
+  std::size_t at = chunk + 36;
+  for (int i = 0; at < chunk + 36 + stored; ++i) {
+    std::uint32_t sizes[2];
+    std::memcpy(sizes, bytes.data() + at, 8);
+    std::string section = bytes.substr(at, 8 + sizes[1]);
+    if (i == k) {
+      std::string frame(ZSTD_compressBound(raw.size()), '\0');
+      frame.resize(ZSTD_compress(&frame[0], frame.size(), raw.data(), raw.size(), 1));
+      const std::uint32_t s2[2] = {static_cast<std::uint32_t>(raw.size()), static_cast<std::uint32_t>(frame.size())};
+      section.assign(reinterpret_cast<const char*>(s2), 8);
+      section += frame;
+    }
+    payload += section;
+    at += 8 + sizes[1];
+  }
+  std::string b = bytes.substr(0, chunk + 36) + payload + bytes.substr(chunk + 36 + stored);
+  std::uint32_t raw_total = 0;
+  for (std::size_t p = chunk + 36; p < chunk + 36 + payload.size();) {
+    std::uint32_t sizes[2];
+    std::memcpy(sizes, b.data() + p, 8);
+    raw_total += 8 + sizes[0];
+    p += 8 + sizes[1];
+  }
+  const auto stored2 = static_cast<std::uint32_t>(payload.size());
+  std::memcpy(&b[chunk + 20], &raw_total, 4);
+  std::memcpy(&b[chunk + 24], &stored2, 4);
+  return reseal(b, chunk);
+}
+}  // namespace
+
+TEST_CASE("v2: a vertex-shuffled scan's triangle chunks carry their vertices' table (mode 3); a damaged table is refused naming the byte", "[skin][v2][bad]") {
+  TempDir t;
+  const TriangleMesh s = small_scan(20000);
+  const std::size_t n = s.vertex_count();
+  std::vector<VertexIndex> perm(n);
+  std::iota(perm.begin(), perm.end(), VertexIndex(0));
+  std::shuffle(perm.begin(), perm.end(), std::mt19937_64(5));
+  TriangleMesh sh;
+  sh.xyz.resize(s.xyz.size());
+  sh.triangles.resize(s.triangles.size());
+  for (std::size_t i = 0; i < n; ++i) std::copy_n(&s.xyz[3 * i], 3, &sh.xyz[3 * std::size_t(perm[i])]);
+  for (std::size_t k = 0; k < s.triangles.size(); ++k) sh.triangles[k] = perm[s.triangles[k]];
+  write_ply(t.path("scan.ply"), sh);
+  SimplifySettings ss;
+  ss.target_triangles = 400;
+  write_ply(t.path("control.ply"), simplify_mesh(s, ss));
+  ParameterizeSettings ps;
+  ps.scan_path = t.path("scan.ply");
+  ps.control_path = t.path("control.ply");
+  ps.output_path = t.path("x.skin");
+  ps.subdivide_levels = 1;
+  ps.codec = ParameterizeSettings::Codec::kRecords;
+  parameterize(ps);
+  const std::string bytes = read_file(ps.output_path);
+  REQUIRE(skin_error(bytes).empty());
+  CHECK(same_triangles(decode(ps.output_path).triangles, sh.triangles));
+  std::size_t tris = 0;
+  for (std::size_t k : chunk_offsets(bytes))
+    if (bytes.compare(k, 4, "TRIS") == 0) tris = k;
+  REQUIRE(tris);
+  // The indices section: mode 3, u32 table count, u8 bits, the table, meshoptimizer's code.
+  const std::string raw = [&] {
+    std::uint32_t sizes[2];
+    std::memcpy(sizes, bytes.data() + tris + 36, 8);
+    std::string r(sizes[0], '\0');
+    REQUIRE(ZSTD_decompress(&r[0], r.size(), bytes.data() + tris + 44, sizes[1]) == sizes[0]);
+    return r;
+  }();
+  REQUIRE(raw.size() > 6);
+  CHECK(int(raw[0]) == 3);
+  std::uint32_t count;
+  std::memcpy(&count, raw.data() + 1, 4);
+  CHECK(count == n);  // one chunk: every vertex once
+  const int bits = static_cast<unsigned char>(raw[5]);
+  CHECK(bits >= 15);  // shuffled: jumps across the whole numbering
+  CHECK(same_triangles(decode(ps.output_path).triangles, sh.triangles));
+  const std::string at = "byte " + std::to_string(tris + 36);
+  {  // the first entry before vertex 0 (all its bits set: the zigzag of -2^(bits-1))
+    std::string b = raw;
+    for (int k = 0; k < (bits + 7) / 8; ++k) b[6 + std::size_t(k)] = static_cast<char>(0xff);
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, b)), Catch::Contains(at) && Catch::Contains("vertex table entry 0"));
+  }
+  {  // entries past the scan's vertices (large positive changes)
+    std::string b = raw;
+    for (int k = 0; k < bits / 8; ++k) b[6 + std::size_t(k)] = static_cast<char>(0xfe);
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, b)), Catch::Contains(at) && Catch::Contains("of " + std::to_string(n)) && Catch::Contains("vertex table entry"));
+  }
+  {  // more entries than three per triangle
+    std::string b = raw;
+    const std::uint32_t big = 3 * 20000 + 7;
+    std::memcpy(&b[1], &big, 4);
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, b)), Catch::Contains(at) && Catch::Contains("vertex table of"));
+  }
+  {  // entries wider than 34 bits
+    std::string b = raw;
+    b[5] = 40;
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, b)), Catch::Contains(at) && Catch::Contains("bits"));
+  }
+  {  // a table one entry short: the triangles refer past it, or the code after it is refused
+    std::string b = raw;
+    const std::uint32_t fewer = count - 1;
+    std::memcpy(&b[1], &fewer, 4);
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, b)), Catch::Contains(at));
+  }
+  {  // cut inside the table
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, raw.substr(0, 6 + std::size_t(count) * std::size_t(bits) / 16))), Catch::Contains(at) && Catch::Contains("cut short"));
   }
 }

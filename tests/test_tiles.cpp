@@ -76,6 +76,18 @@ TEST_CASE("spatial tiles: shuffled and coherent copies of igea and the dragon ma
     std::size_t differ = 0;
     for (std::size_t i = 0; i < n; ++i) differ += !same_bits(ra[i], rb[perm[i]]);
     CHECK(differ == 0);
+    // The triangles come back as each file has them; keeping the shuffled order costs the
+    // shuffled file's triangle chunks the table of their vertices (TRIS mode 3), not the file's
+    // scattered numbers through meshoptimizer's codec: measured 4.1 (igea) and 3.8 (dragon)
+    // bytes per vertex more than the file in order, against 5.4 and 4.7 without the table.
+    const auto same_triangles = [](const std::vector<VertexIndex>& got, const Buffer<VertexIndex>& want) {
+      return got.size() == want.size() && std::equal(got.begin(), got.end(), want.begin());
+    };
+    CHECK(same_triangles(skin_triangles(t.path("coherent.skin")), scan.triangles));
+    CHECK(same_triangles(skin_triangles(t.path("shuffled.skin")), shuffled.triangles));
+    const double extra = (double(read_file(t.path("shuffled.skin")).size()) - double(read_file(t.path("coherent.skin")).size())) / double(n);
+    INFO("the shuffled copy's skin: " << extra << " bytes per vertex more");
+    CHECK(extra < 4.5);
     CHECK(a.tiles >= 2);  // more than one tile, so the tiles' composition differed
     CHECK(nothing_spilled_beside(t.dir()));
   }

@@ -685,7 +685,11 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     std::uint64_t first = 0;
     std::vector<VertexIndex> triangles;
     EncodedChunk encoded;
+    std::uint64_t kept = 0, repeated = 0;
   };
+  // Every vertex mapped (the default): every triangle kept, no lookup (in a shuffled file each is
+  // a cache miss: 3 per triangle).
+  const bool all_mapped = rep.stats.mapped == nv;
   run_in_order<Tris>(
       tokens,
       [&](Tris& c) {
@@ -711,15 +715,17 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       },
       [&](Tris& c) {
         if (!c.triangles.empty()) c.encoded = encode_triangle_chunk(c.first, c.triangles, level, h.order == VertexOrder::kFile);
-      },
-      [&](Tris& c) {
-        const auto t0 = Clock::now();
         const std::vector<VertexIndex>& tr = c.triangles;
         for (std::size_t i = 0; i < tr.size(); i += 3) {
           const VertexIndex x = tr[i], y = tr[i + 1], z = tr[i + 2];
-          kept += is_mapped(x) && is_mapped(y) && is_mapped(z);
-          rep.scan_repeated_index_triangles += x == y || y == z || x == z;
+          c.kept += all_mapped || (is_mapped(x) && is_mapped(y) && is_mapped(z));
+          c.repeated += x == y || y == z || x == z;
         }
+      },
+      [&](Tris& c) {
+        const auto t0 = Clock::now();
+        kept += c.kept;
+        rep.scan_repeated_index_triangles += c.repeated;
         if (!c.encoded.bytes.empty()) writer.write(c.encoded);
         write_s += since(t0);
       });
