@@ -6,6 +6,7 @@
 #include <zstd.h>
 
 #include <algorithm>
+#include <functional>
 #include <cmath>
 #include <cstring>
 
@@ -445,8 +446,10 @@ std::vector<unsigned char> vertex_table(const std::vector<std::uint32_t>& table)
 // scan's vertex numbers (modes 0, 1) or the buffer codec on the chunk's vertices numbered by
 // first use, with the table of their scan numbers (mode 3: a file whose vertex order is not its
 // triangles').
-std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> triangle_candidates(Span<const VertexIndex> input,
-                                                                                                    bool keep_corners) {
+using TriangleCandidate = std::pair<std::vector<unsigned char>, std::vector<unsigned char>>;
+// Each candidate goes to `offer`, which keeps the smallest and returns true when it is small
+// enough to stop (the sequence codec comes first).
+void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const std::function<bool(TriangleCandidate)>& offer) {
   const std::size_t n = input.size(), nt = n / 3;
   if (n % 3) throw WriteError("internal: a triangle chunk of " + std::to_string(n) + " indices");
   // Indices relative to a base (wrapping): the lowest of the chunk's highest vertex numbers
@@ -501,12 +504,11 @@ std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> t
   };
   std::vector<unsigned char> head(5);
   std::memcpy(head.data() + 1, &base, 4);
-  std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> out;
   if (!keep_corners) {
     std::vector<unsigned char> buf = with_mode(triangles, head, true);
     buf[0] = 2;
-    out.push_back({std::move(buf), {}});
-    return out;
+    offer({std::move(buf), {}});
+    return;
   }
   // Most indices far (2^16) from the one before (a file whose vertices are shuffled or hashed):
   // the file's numbering is not coded at all unless the renumbered chunk fails.
@@ -516,12 +518,14 @@ std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> t
   head[0] = 0;
   std::vector<unsigned char> seq = scattered ? std::vector<unsigned char>() : with_mode(triangles, head, false);
   const bool seq_ok = !scattered && sequence_ok(triangles, seq, 5);
-  // At most a bit per triangle (a file in scan-line order): the others could save no more than
-  // that and are not tried (on the generated 100M scan the buffer codec took 0.85 s of a 10.5 s
-  // capture, for 0.002 bytes per vertex either way).
-  if (seq_ok && seq.size() <= 5 + nt / 8) {
-    out.push_back({std::move(seq), {}});
-    return out;
+  const std::size_t seq_size = seq.size();
+  // Small enough once compressed (at most a bit per triangle: a file in scan-line order), the
+  // others could save no more than that and are not tried (on the generated 100M scan they took
+  // 1.7 s of CPU in a 10.5 s capture, for 0.002 bytes per vertex either way).
+  bool offered = false;
+  if (seq_ok) {
+    offered = true;
+    if (offer({std::move(seq), {}})) return;
   }
   // The chunk's vertices by first use (mode 3).
   std::vector<VertexIndex> local;
@@ -537,26 +541,32 @@ std::vector<std::pair<std::vector<unsigned char>, std::vector<unsigned char>>> t
   const bool lbuf_ok = buffer_rotations(local, lbuf, local_head.size(), &rot);
   // The buffer codec on the file's numbering only when the renumbered chunk does not already
   // beat the sequence codec (rotations, mostly 0, compress to almost nothing).
-  if (!lbuf_ok || (!scattered && (!seq_ok || lbuf.size() >= seq.size()))) {
+  if (!lbuf_ok || (!scattered && (!seq_ok || lbuf.size() >= seq_size))) {
     std::vector<unsigned char> rot1;
     head[0] = 1;
     std::vector<unsigned char> buf = with_mode(triangles, head, true);
-    if (buffer_rotations(triangles, buf, 5, &rot1)) out.push_back({std::move(buf), std::move(rot1)});
+    if (buffer_rotations(triangles, buf, 5, &rot1)) {
+      offered = true;
+      offer({std::move(buf), std::move(rot1)});
+    }
   }
-  if (seq_ok) out.push_back({std::move(seq), {}});
-  if (lbuf_ok) out.push_back({std::move(lbuf), std::move(rot)});
-  if (out.empty()) throw WriteError("internal: meshoptimizer's index codecs do not give this triangle chunk back");
-  return out;
+  if (lbuf_ok) {
+    offered = true;
+    offer({std::move(lbuf), std::move(rot)});
+  }
+  if (!offered) throw WriteError("internal: meshoptimizer's index codecs do not give this triangle chunk back");
 }
 }  // namespace
 
 EncodedChunk encode_triangle_chunk(std::uint64_t first, Span<const VertexIndex> input, int level, bool keep_corners) {
   EncodedChunk best;
-  for (auto& c : triangle_candidates(input, keep_corners)) {
-    EncodedChunk e = finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(input.size() / 3),
+  const std::size_t nt = input.size() / 3, small = kChunkHeader + 32 + nt / 8;
+  triangle_candidates(input, keep_corners, [&](TriangleCandidate c) {
+    EncodedChunk e = finish_sections(kTagTriangles, kSkinEncodingMeshopt, first, static_cast<std::uint32_t>(nt),
                                      {{kSectionIndices, std::move(c.first)}, {kSectionRotations, std::move(c.second)}}, level);
     if (best.bytes.empty() || e.bytes.size() < best.bytes.size()) best = std::move(e);
-  }
+    return best.bytes.size() <= small;
+  });
   return best;
 }
 
@@ -636,7 +646,8 @@ EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const Ve
   } else {
     // The smaller of the triangle codec's candidates, as a TRIS chunk keeps it.
     std::size_t best = ~std::size_t(0);
-    for (auto& c : triangle_candidates(triangles, true)) {
+    const std::size_t small = 16 + triangles.size() / 24;
+    triangle_candidates(triangles, true, [&](TriangleCandidate c) {
       std::vector<unsigned char> tmp(ZSTD_compressBound(c.first.size()) + ZSTD_compressBound(c.second.size()) + 16);
       std::size_t size = ZSTD_compress(tmp.data(), tmp.size(), c.first.data(), c.first.size(), level);
       if (!c.second.empty()) size += ZSTD_compress(tmp.data(), tmp.size(), c.second.data(), c.second.size(), level);
@@ -646,7 +657,8 @@ EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const Ve
         sections.push_back({kSectionIndices, std::move(c.first)});
         sections.push_back({kSectionRotations, std::move(c.second)});
       }
-    }
+      return best <= small;
+    });
   }
   sections.push_back({kSectionLinks, links_section(links)});
   PositionStreams p = encode_positions(q, triangles);
