@@ -479,10 +479,10 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
     if (k == 0) throw WriteError("internal: meshoptimizer's index codec failed");
     return std::vector<unsigned char>(prefix.begin(), prefix.begin() + std::ptrdiff_t(at + k));  // not the bound's capacity
   };
-  // The sequence codec keeps 31 bits of an index's change: checked by decoding unless every
-  // index is below 2^31.
+  // The sequence codec keeps an index's change only within [-2^30, 2^30) (its zigzag loses the
+  // top bit): checked by decoding unless every index is below 2^30.
   const auto sequence_ok = [&](const std::vector<VertexIndex>& tris, const std::vector<unsigned char>& code, std::size_t at) {
-    if (std::all_of(tris.begin(), tris.end(), [](VertexIndex v) { return v < (VertexIndex(1) << 31); })) return true;
+    if (std::all_of(tris.begin(), tris.end(), [](VertexIndex v) { return v < (VertexIndex(1) << 30); })) return true;
     std::vector<VertexIndex> back(n);
     return meshopt_decodeIndexSequence(back.data(), n, 4, code.data() + at, code.size() - at) == 0 && back == tris;
   };

@@ -39,7 +39,8 @@
 //            the chunk's vertices in order of first use as L entries of B bits (least
 //            significant first; each zigzag(vertex - the previous entry's vertex - 1), the
 //            previous of the first -1), then the triangle codec over their positions in that
-//            list, rotations as mode 1.
+//            list, rotations as mode 1 (mode 3 came after 2.2 without a version of its own:
+//            builds before it refuse such a chunk by its mode byte, naming the byte).
 //   1.x      VREC 1: count records as byte planes: triangle id (u32, 0xffffffff = unmapped) as 4
 //            planes, u, v, d as 4 planes each, then one flags byte per record (bit 0: mapped);
 //            TRIS 1: 3 u32 vertex indices per triangle as 4 byte planes; each one zstd frame.
