@@ -32,7 +32,7 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
           {"output_triangles", h.kept_triangles}, {"coverage", cov},
-          {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"mapped_by_fallback", r.stats.by_fallback}, {"unmapped_recorded_for_fill", r.hole_vertices}, {"unmapped_without_neighbours", r.holes_without_neighbours}, {"unmapped_not_recorded_table_too_large", r.hole_table_too_large}, {"searched_coverage", searched_coverage(r)}, {"mapped_out_of_range", r.stats.out_of_range}, {"records_polished", r.stats.polished}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited},
+          {"mapped_inside", r.stats.inside}, {"mapped_by_retry", r.stats.retried}, {"mapped_by_fallback", r.stats.by_fallback}, {"unmapped_recorded_for_fill", r.hole_vertices}, {"unmapped_without_neighbours", r.holes_without_neighbours}, {"unmapped_not_recorded_table_too_large", r.hole_table_too_large}, {"searched_coverage", searched_coverage(r)}, {"mapped_out_of_range", r.stats.out_of_range}, {"records_polished", r.stats.polished}, {"candidate_pairs", r.stats.candidates}, {"grid_entries_visited", r.stats.visited}, {"candidates_pruned_by_height", r.stats.pruned},
           {"control_vertices", r.control_base_vertices}, {"control_triangles", r.control_base_triangles},
           {"subdivided_control_vertices", h.control.vertices}, {"subdivided_control_triangles", h.control.triangles},
           {"roundtrip_error", {{"direction", to_string(h.params.direction)}, {"max", r.stats.max_error},

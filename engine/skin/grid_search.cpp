@@ -144,7 +144,15 @@ bool Mapper::map_with(const Local& local, const float* p, Candidate* best, Mappi
   bool have = false;
   s->visited += local.grid.for_each_candidate(p, [&](TriangleIndex i) {
     ++s->candidates;
-    if (!map_point(local.triangles[i], local.ids[i], V, settings_.direction, &cand, &settings_.heuristics)) return;
+    const MappingTriangle& t = local.triangles[i];
+    // Heuristic 5 before the mapping: d = h |M| with M . n = 1 (M interpolates N_i / (N_i . n)),
+    // so |d| >= |h|, the height above the triangle's plane; a candidate that far (with room for
+    // the floats' rounding) loses to the incumbent whatever its u, v.
+    if (have && std::fabs(dot(V - load3(t.a), load3(t.n))) * (1 - 1e-5) > std::fabs(best->d)) {
+      ++s->pruned;
+      return;
+    }
+    if (!map_point(t, local.ids[i], V, settings_.direction, &cand, &settings_.heuristics)) return;
     if (heuristics_accept(settings_.heuristics, have ? best : nullptr, cand)) {
       *best = cand;
       have = true;

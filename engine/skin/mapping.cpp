@@ -16,6 +16,7 @@ void MappingStats::merge(const MappingStats& o) {
   out_of_range += o.out_of_range;
   polished += o.polished;
   visited += o.visited;
+  pruned += o.pruned;
   max_error = std::max(max_error, o.max_error);
   sum_error += o.sum_error;
   max_error_thesis = std::max(max_error_thesis, o.max_error_thesis);

@@ -37,7 +37,8 @@ struct MappingStats {
   std::uint64_t by_fallback = 0;  // vertices mapped only by the nearest fallback
   std::uint64_t out_of_range = 0;  // of those, mapped by its last resort (heuristic 2 waived)
   std::uint64_t polished = 0;      // records moved off the rounded (u, v, d) to rebuild the vertex exactly
-  std::uint64_t visited = 0;     // grid list entries visited     // vertices mapped only by a search with a larger e
+  std::uint64_t visited = 0;     // grid list entries visited
+  std::uint64_t pruned = 0;      // candidates heuristic 5 rejects by their height alone (not mapped)
   double max_error = 0, sum_error = 0;              // with the chosen direction
   double max_error_thesis = 0, max_error_exact = 0;  // both reconstructions of the chosen mapping
   double sum_error_thesis = 0;
