@@ -232,6 +232,10 @@ void Mapper::sweep(const float* points, std::vector<std::uint32_t>* left, double
               ready = true;
             }
             ++s->candidates;
+            if (have[j] && std::fabs(dot(load3(p) - load3(mt.a), load3(mt.n))) * (1 - 1e-5) > std::fabs(best[j].d)) {
+              ++s->pruned;  // heuristic 5 by the height alone, as in map_with
+              continue;
+            }
             if (!map_point(mt, t, load3(p), settings_.direction, &cand, &settings_.heuristics)) continue;
             if (heuristics_accept(settings_.heuristics, have[j] ? &best[j] : nullptr, cand)) {
               best[j] = cand;
