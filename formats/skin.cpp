@@ -455,19 +455,24 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
   // Indices relative to a base (wrapping): the lowest of the chunk's highest vertex numbers
   // whose first uses come in increasing order, where a vertex-fetch order puts the vertices it
   // uses first, so that meshoptimizer's codec (which numbers new vertices from 0 in each call)
-  // finds them in order.
+  // finds them in order. Computed when the file's numbers are coded.
   std::uint32_t base = 0;
-  if (n) {
-    const VertexIndex top = *std::max_element(input.begin(), input.end());
-    const VertexIndex low = top >= n ? static_cast<VertexIndex>(top - n) : 0;
-    std::vector<std::uint32_t> first_use(std::size_t(top - low) + 1, ~0u);
-    for (std::size_t i = 0; i < n; ++i)
-      if (input[i] >= low && first_use[input[i] - low] == ~0u) first_use[input[i] - low] = static_cast<std::uint32_t>(i);
-    base = top;
-    while (base > low && first_use[base - 1 - low] < first_use[base - low]) --base;
-  }
-  std::vector<VertexIndex> triangles(input.begin(), input.end());
-  for (VertexIndex& v : triangles) v -= base;
+  std::vector<VertexIndex> triangles;
+  const auto file_numbers = [&]() -> const std::vector<VertexIndex>& {
+    if (triangles.size() == n) return triangles;
+    if (n) {
+      const VertexIndex top = *std::max_element(input.begin(), input.end());
+      const VertexIndex low = top >= n ? static_cast<VertexIndex>(top - n) : 0;
+      std::vector<std::uint32_t> first_use(std::size_t(top - low) + 1, ~0u);
+      for (std::size_t i = 0; i < n; ++i)
+        if (input[i] >= low && first_use[input[i] - low] == ~0u) first_use[input[i] - low] = static_cast<std::uint32_t>(i);
+      base = top;
+      while (base > low && first_use[base - 1 - low] < first_use[base - low]) --base;
+    }
+    triangles.assign(input.begin(), input.end());
+    for (VertexIndex& v : triangles) v -= base;
+    return triangles;
+  };
   const std::size_t vertex_count = std::size_t(1) << 32;  // the bounds for any 32-bit index
   // meshoptimizer's codec over `tris` after a prefix (the mode byte and its fields).
   const auto with_mode = [&](const std::vector<VertexIndex>& tris, std::vector<unsigned char> prefix, bool buffer) {
@@ -480,9 +485,10 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
     return std::vector<unsigned char>(prefix.begin(), prefix.begin() + std::ptrdiff_t(at + k));  // not the bound's capacity
   };
   // The sequence codec keeps an index's change only within [-2^30, 2^30) (its zigzag loses the
-  // top bit): checked by decoding unless every index is below 2^30.
+  // top bit): checked by decoding unless every index, as a signed 32-bit number, lies in
+  // [-2^29, 2^29) (the base makes a chunk's indices small either side of 0).
   const auto sequence_ok = [&](const std::vector<VertexIndex>& tris, const std::vector<unsigned char>& code, std::size_t at) {
-    if (std::all_of(tris.begin(), tris.end(), [](VertexIndex v) { return v < (VertexIndex(1) << 30); })) return true;
+    if (std::all_of(tris.begin(), tris.end(), [](VertexIndex v) { return v + (VertexIndex(1) << 29) < (VertexIndex(1) << 30); })) return true;
     std::vector<VertexIndex> back(n);
     return meshopt_decodeIndexSequence(back.data(), n, 4, code.data() + at, code.size() - at) == 0 && back == tris;
   };
@@ -503,10 +509,14 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
     return ok;
   };
   std::vector<unsigned char> head(5);
-  std::memcpy(head.data() + 1, &base, 4);
+  const auto file_head = [&](unsigned char mode) {
+    file_numbers();
+    head[0] = mode;
+    std::memcpy(head.data() + 1, &base, 4);
+    return head;
+  };
   if (!keep_corners) {
-    std::vector<unsigned char> buf = with_mode(triangles, head, true);
-    buf[0] = 2;
+    std::vector<unsigned char> buf = with_mode(file_numbers(), file_head(2), true);
     offer({std::move(buf), {}});
     return;
   }
@@ -515,9 +525,8 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
   std::size_t far = 0;
   for (std::size_t i = 1; i < n; ++i) far += (input[i] > input[i - 1] ? input[i] - input[i - 1] : input[i - 1] - input[i]) > 65536;
   const bool scattered = 2 * far > n;
-  head[0] = 0;
-  std::vector<unsigned char> seq = scattered ? std::vector<unsigned char>() : with_mode(triangles, head, false);
-  const bool seq_ok = !scattered && sequence_ok(triangles, seq, 5);
+  std::vector<unsigned char> seq = scattered ? std::vector<unsigned char>() : with_mode(file_numbers(), file_head(0), false);
+  const bool seq_ok = !scattered && sequence_ok(file_numbers(), seq, 5);
   const std::size_t seq_size = seq.size();
   // Small enough once compressed (at most a bit per triangle: a file in scan-line order), the
   // others could save no more than that and are not tried (on the generated 100M scan they took
@@ -543,9 +552,8 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
   // beat the sequence codec (rotations, mostly 0, compress to almost nothing).
   if (!lbuf_ok || (!scattered && (!seq_ok || lbuf.size() >= seq_size))) {
     std::vector<unsigned char> rot1;
-    head[0] = 1;
-    std::vector<unsigned char> buf = with_mode(triangles, head, true);
-    if (buffer_rotations(triangles, buf, 5, &rot1)) {
+    std::vector<unsigned char> buf = with_mode(file_numbers(), file_head(1), true);
+    if (buffer_rotations(file_numbers(), buf, 5, &rot1)) {
       offered = true;
       offer({std::move(buf), std::move(rot1)});
     }
