@@ -138,7 +138,7 @@ Mapper::Local Mapper::local_search(const Box3& box, double expansion, const floa
   return local;
 }
 
-bool Mapper::map_with(const Local& local, const float* p, Candidate* best, MappingStats* s) const {
+bool Mapper::map_with(const Local& local, const float* p, Candidate* best, std::uint32_t* best_local, MappingStats* s) const {
   const Vec3 V = load3(p);
   Candidate cand;
   bool have = false;
@@ -155,6 +155,7 @@ bool Mapper::map_with(const Local& local, const float* p, Candidate* best, Mappi
     if (!map_point(t, local.ids[i], V, settings_.direction, &cand, &settings_.heuristics)) return;
     if (heuristics_accept(settings_.heuristics, have ? best : nullptr, cand)) {
       *best = cand;
+      *best_local = i;
       have = true;
     }
   });
@@ -314,8 +315,8 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
     for (std::size_t j = 0; j < n; ++j) {
       const std::uint32_t k = static_cast<std::uint32_t>(j);
       Candidate best;
-      if (map_with(l, point(k), &best, &s)) {
-        const std::size_t i = static_cast<std::size_t>(std::lower_bound(l.ids.begin(), l.ids.end(), best.triangle) - l.ids.begin());
+      std::uint32_t i = 0;
+      if (map_with(l, point(k), &best, &i, &s)) {
         record_mapping(control_, &best, &l.triangles[i], point(k), dir, false, &s, &records[k]);
       } else {
         left.push_back(k);

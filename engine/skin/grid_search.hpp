@@ -49,7 +49,8 @@ class Mapper {
   // `points`, packed xyz), swept in ascending order; records the mapped ones, keeps the rest.
   void sweep(const float* points, std::vector<std::uint32_t>* left, double expansion, MappingRecord* records,
              MappingStats* s) const;
-  bool map_with(const Local& local, const float* p, Candidate* best, MappingStats* s) const;
+  // The incumbent after every candidate of p, and its index in `local`.
+  bool map_with(const Local& local, const float* p, Candidate* best, std::uint32_t* best_local, MappingStats* s) const;
   const Control& control_;
   MappingSettings settings_;
   TriangleBins bins_;
