@@ -152,12 +152,46 @@ int accepted_region_boxes(const MappingTriangle& t, const Box3& box, double alph
   if (!t.usable || !box.valid() || slices < 1) return 0;
   double hmin, hmax;
   height_range(t, box, &hmin, &hmax);
+  // The region's corners at each slice boundary, computed once (region_slice's values, shared
+  // by the two slices a boundary separates).
+  constexpr int kMax = 64;
+  if (slices > kMax) slices = kMax;
+  const Vec3 a = ld(t.a);
+  const double uv[3][2] = {{alpha, alpha}, {beta - alpha, alpha}, {alpha, beta - alpha}};
+  Vec3 P[3], M[3];
+  for (int c = 0; c < 3; ++c) {
+    P[c] = a + ld(t.e1) * uv[c][0] + ld(t.e2) * uv[c][1];
+    M[c] = ld(t.ma) + ld(t.db) * uv[c][0] + ld(t.dc) * uv[c][1];
+  }
+  Vec3 X[kMax + 1][3];
+  for (int j = 0; j <= slices; ++j) {
+    const double h = j == slices ? hmax : hmin + (hmax - hmin) * j / slices;
+    for (int c = 0; c < 3; ++c) X[j][c] = P[c] + M[c] * h;
+  }
   int n = 0;
   for (int i = 0; i < slices; ++i) {
-    const double h0 = hmin + (hmax - hmin) * i / slices;
-    const double h1 = i + 1 == slices ? hmax : hmin + (hmax - hmin) * (i + 1) / slices;
-    const Box3 b = region_slice(t, box, alpha, beta, h0, h1);
-    if (b.valid()) out[n++] = b;
+    double lo[3] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+                    std::numeric_limits<double>::infinity()};
+    double hi[3] = {-lo[0], -lo[0], -lo[0]};
+    double scale = 0;
+    for (int j = i; j <= i + 1; ++j)
+      for (int c = 0; c < 3; ++c)
+        for (int k = 0; k < 3; ++k) {
+          lo[k] = std::min(lo[k], X[j][c][k]);
+          hi[k] = std::max(hi[k], X[j][c][k]);
+          scale = std::max(scale, std::fabs(X[j][c][k]));
+        }
+    Box3 b;
+    double ext = 0;
+    for (int k = 0; k < 3; ++k) ext = std::max(ext, hi[k] - lo[k]);
+    bool empty = false;
+    for (int k = 0; k < 3; ++k) {
+      const double pad = 1e-3 * ext + 1e-6 * scale;
+      b.lo[k] = std::max(box.lo[k], static_cast<float>(lo[k] - pad));
+      b.hi[k] = std::min(box.hi[k], static_cast<float>(hi[k] + pad));
+      empty = empty || b.lo[k] > b.hi[k];
+    }
+    if (!empty && b.valid()) out[n++] = b;
   }
   return n;
 }
