@@ -520,47 +520,47 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
     offer({std::move(buf), {}});
     return;
   }
-  // Most indices far (2^16) from the one before (a file whose vertices are shuffled or hashed):
-  // the file's numbering is not coded at all unless the renumbered chunk fails.
+  // Most indices far from the one before (a file whose vertices are shuffled or hashed; far: 16
+  // times the square root of the numbers' range, a grid's rows being about its square root
+  // long, and at least 1024): the chunk's vertices by first use with their table (mode 3), and
+  // the file's numbers are not coded at all unless that fails.
+  const VertexIndex top = n ? *std::max_element(input.begin(), input.end()) : 0;
+  const auto reach = static_cast<VertexIndex>(std::max(1024.0, 16.0 * std::sqrt(double(top) + 1)));
   std::size_t far = 0;
-  for (std::size_t i = 1; i < n; ++i) far += (input[i] > input[i - 1] ? input[i] - input[i - 1] : input[i - 1] - input[i]) > 65536;
+  for (std::size_t i = 1; i < n; ++i) far += (input[i] > input[i - 1] ? input[i] - input[i - 1] : input[i - 1] - input[i]) > reach;
   const bool scattered = 2 * far > n;
-  std::vector<unsigned char> seq = scattered ? std::vector<unsigned char>() : with_mode(file_numbers(), file_head(0), false);
-  const bool seq_ok = !scattered && sequence_ok(file_numbers(), seq, 5);
-  const std::size_t seq_size = seq.size();
-  // Small enough once compressed (at most a bit per triangle: a file in scan-line order), the
-  // others could save no more than that and are not tried (on the generated 100M scan they took
-  // 1.7 s of CPU in a 10.5 s capture, for 0.002 bytes per vertex either way).
   bool offered = false;
-  if (seq_ok) {
+  if (scattered) {
+    // The chunk's vertices by first use (mode 3).
+    std::vector<VertexIndex> local;
+    std::vector<unsigned char> local_head;
+    {
+      std::vector<std::uint32_t> table;
+      renumber_by_first_use(input, &local, &table);
+      local_head = vertex_table(table);
+    }
+    local_head.insert(local_head.begin(), 3);
+    std::vector<unsigned char> rot;
+    std::vector<unsigned char> lbuf = with_mode(local, local_head, true);
+    if (buffer_rotations(local, lbuf, local_head.size(), &rot)) {
+      offer({std::move(lbuf), std::move(rot)});
+      return;
+    }
+  }
+  // The file's numbers: the sequence codec, then, unless that is small enough once compressed
+  // (at most a bit per triangle: a file in scan-line order; on the generated 100M scan the
+  // buffer codec took 1.7 s of CPU in a 10.5 s capture, for 0.002 bytes per vertex either way),
+  // the buffer codec with the rotations.
+  std::vector<unsigned char> seq = with_mode(file_numbers(), file_head(0), false);
+  if (sequence_ok(file_numbers(), seq, 5)) {
     offered = true;
     if (offer({std::move(seq), {}})) return;
   }
-  // The chunk's vertices by first use (mode 3).
-  std::vector<VertexIndex> local;
-  std::vector<unsigned char> local_head;
-  {
-    std::vector<std::uint32_t> table;
-    renumber_by_first_use(input, &local, &table);
-    local_head = vertex_table(table);
-  }
-  local_head.insert(local_head.begin(), 3);
-  std::vector<unsigned char> rot;
-  std::vector<unsigned char> lbuf = with_mode(local, local_head, true);
-  const bool lbuf_ok = buffer_rotations(local, lbuf, local_head.size(), &rot);
-  // The buffer codec on the file's numbering only when the renumbered chunk does not already
-  // beat the sequence codec (rotations, mostly 0, compress to almost nothing).
-  if (!lbuf_ok || (!scattered && (!seq_ok || lbuf.size() >= seq_size))) {
-    std::vector<unsigned char> rot1;
-    std::vector<unsigned char> buf = with_mode(file_numbers(), file_head(1), true);
-    if (buffer_rotations(file_numbers(), buf, 5, &rot1)) {
-      offered = true;
-      offer({std::move(buf), std::move(rot1)});
-    }
-  }
-  if (lbuf_ok) {
+  std::vector<unsigned char> rot1;
+  std::vector<unsigned char> buf = with_mode(file_numbers(), file_head(1), true);
+  if (buffer_rotations(file_numbers(), buf, 5, &rot1)) {
     offered = true;
-    offer({std::move(lbuf), std::move(rot)});
+    offer({std::move(buf), std::move(rot1)});
   }
   if (!offered) throw WriteError("internal: meshoptimizer's index codecs do not give this triangle chunk back");
 }
