@@ -750,6 +750,7 @@ struct SkinReader::Impl {
   std::uint64_t holes_at = 0;
   std::uint64_t section[kSectionCount] = {};
   std::uint64_t escapes = 0;
+  std::uint64_t triangle_modes[4] = {};
   void read_holes(std::uint64_t at, std::uint64_t payload_at, const unsigned char* p, std::uint32_t stored,
                   std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count, std::uint64_t first_);
   explicit Impl(ByteSource s) : src(std::move(s)) {}
@@ -911,6 +912,7 @@ void SkinReader::Impl::read_holes(std::uint64_t at, std::uint64_t payload_at, co
 const HoleTable* SkinReader::holes() const { return impl_->holes.get(); }
 const std::uint64_t* SkinReader::section_bytes() const { return impl_->section; }
 std::uint64_t SkinReader::escapes() const { return impl_->escapes; }
+const std::uint64_t* SkinReader::triangle_modes() const { return impl_->triangle_modes; }
 
 SkinReader::SkinReader(SkinReader&&) noexcept = default;
 SkinReader::~SkinReader() = default;
@@ -1016,7 +1018,7 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   return true;
 }
 
-void SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, const std::vector<unsigned char>& rot, std::size_t n,
+int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, const std::vector<unsigned char>& rot, std::size_t n,
                                           std::uint64_t first, std::uint64_t payload_at, std::vector<VertexIndex>* triangles) const {
   const Impl& m = *impl_;
   const SkinHeader& h = m.h;
@@ -1083,6 +1085,7 @@ void SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, c
     if ((*triangles)[i] >= h.scan_vertices)
       m.fail(payload_at, "triangle " + std::to_string(first + i / 3) + " refers to vertex " + std::to_string((*triangles)[i]) + " of " +
                              std::to_string(h.scan_vertices));
+  return mode;
 }
 
 void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
@@ -1131,7 +1134,7 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
   if (mesh) return decode_mesh(c, raw, chunk);
   if (!vertices) {
     chunk->type = SkinChunk::Type::kTriangles;
-    decode_triangle_sections(raw[0], raw[1], n, first, payload_at, &chunk->triangles);
+    chunk->triangle_mode = decode_triangle_sections(raw[0], raw[1], n, first, payload_at, &chunk->triangles);
     return;
   }
   chunk->type = SkinChunk::Type::kVertices;
@@ -1276,7 +1279,7 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
   if (p != lb.size()) m.fail(at, "mesh links: " + std::to_string(lb.size() - p) + " bytes after the last entry");
   chunk->mesh_xyz.resize(3 * n);
   if (positions && h.order == VertexOrder::kFile) {
-    decode_triangle_sections(raw[1], raw[2], nt, 0, at, &chunk->triangles);
+    chunk->triangle_mode = decode_triangle_sections(raw[1], raw[2], nt, 0, at, &chunk->triangles);
   } else {
     if (positions && !raw[2].empty()) m.fail(at, "triangle rotations in a skin whose triangles go through Draco");
     // The Draco mesh, its counts bounded before Draco allocates for them.
@@ -1445,6 +1448,7 @@ void SkinReader::account(const SkinChunk& chunk) {
   Impl& m = *impl_;
   for (int k = 0; k < kSectionCount; ++k) m.section[k] += chunk.section_bytes[k];
   m.escapes += chunk.escapes;
+  if (chunk.triangle_mode >= 0 && chunk.triangle_mode < 4) ++m.triangle_modes[chunk.triangle_mode];
   if (chunk.type == SkinChunk::Type::kMesh) {
     m.vertex_mapped.assign(chunk.mesh_xyz.size() / 3, 1);
     for (const MeshEscape& e : chunk.mesh_escapes)

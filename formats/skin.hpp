@@ -269,6 +269,7 @@ struct SkinChunk {
   std::uint64_t at = 0;  // the chunk's byte in the file (for errors found after decoding)
   std::uint64_t section_bytes[kSectionCount] = {};  // stored bytes of this chunk by section
   std::uint64_t escapes = 0;                         // VREC 3: mapped records off the grid
+  int triangle_mode = -1;               // TRIS 2 and MESH 5 in the file's order: the indices' mode (0-3)
   std::vector<MappingRecord> records;   // kVertices
   std::vector<VertexIndex> triangles;   // kTriangles, kMesh: 3 per triangle
   std::vector<float> mesh_xyz;              // kMesh: each vertex's position on the tolerance's grid
@@ -305,6 +306,9 @@ class SkinReader {
   const std::uint64_t* section_bytes() const;
   // Mapped records off the grid, in a VREC 3 skin, accounted so far.
   std::uint64_t escapes() const;
+  // Triangle sections accounted so far by their indices' mode (0 sequence codec, 1 triangle
+  // codec and rotations, 2 triangle codec reordered, 3 the chunk's vertices by first use).
+  const std::uint64_t* triangle_modes() const;
 
   // The same in three steps, for decoding in parallel: next_stored() frames the next chunk in
   // file order (its header checksum, order, counts and sizes; false at END!, whose counts
@@ -319,7 +323,7 @@ class SkinReader {
  private:
   void decode_v2(const StoredChunk& stored, SkinChunk* chunk) const;
   void decode_mesh(const StoredChunk& stored, const std::vector<unsigned char>* sections, SkinChunk* chunk) const;
-  void decode_triangle_sections(const std::vector<unsigned char>& indices, const std::vector<unsigned char>& rotations, std::size_t n,
+  int decode_triangle_sections(const std::vector<unsigned char>& indices, const std::vector<unsigned char>& rotations, std::size_t n,
                                 std::uint64_t first, std::uint64_t payload_at, std::vector<VertexIndex>* triangles) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;

@@ -613,6 +613,11 @@ TEST_CASE("v2: a vertex-shuffled scan's triangle chunks carry their vertices' ta
   const int bits = static_cast<unsigned char>(raw[5]);
   CHECK(bits >= 15);  // shuffled: jumps across the whole numbering
   CHECK(same_triangles(decode(ps.output_path).triangles, sh.triangles));
+  {  // dermis info says how the triangle sections are coded
+    const RunResult r = run_dermis({"info", ps.output_path});
+    CHECK(r.exit_code == 0);
+    CHECK_THAT(r.out, Catch::Contains("triangle sections: 1 by first use with a vertex table"));
+  }
   const std::string at = "byte " + std::to_string(tris + 36);
   {  // the first entry before vertex 0 (all its bits set: the zigzag of -2^(bits-1))
     std::string b = raw;

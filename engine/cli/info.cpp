@@ -47,6 +47,18 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   cost_lines += total;
   if (h.record_encoding == kSkinEncodingGrid)
     cost_lines += "  (" + std::to_string(reader.escapes()) + " mapped records off the grid, stored as binary32)\n";
+  // The triangles' codec, chunk by chunk (in a shuffled file, mode 3's vertex tables are part of
+  // the triangle indices above).
+  const std::uint64_t* tm = reader.triangle_modes();
+  static const char* const kModeNames[4] = {"sequence codec", "triangle codec", "triangle codec, reordered", "by first use with a vertex table"};
+  json modes = json::object();
+  std::string mode_line;
+  for (int k = 0; k < 4; ++k) {
+    if (!tm[k]) continue;
+    modes[k == 0 ? "sequence" : k == 1 ? "triangle" : k == 2 ? "triangle_reordered" : "first_use"] = tm[k];
+    mode_line += (mode_line.empty() ? "" : ", ") + std::to_string(tm[k]) + " " + kModeNames[k];
+  }
+  if (!mode_line.empty()) cost_lines += "  (triangle sections: " + mode_line + ")\n";
   if (mesh_encoding(h.record_encoding))
     cost_lines += "  (" + std::to_string(reader.escapes()) + " vertices whose record is not the decoder's walk's: their triangle or record stored)\n";
   char mapped_line[256];
@@ -64,7 +76,7 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   return {{"schema", "dermis.info/1"}, {"file", path}, {"kind", "skin"}, {"bytes", reader.file_size()},
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
-          {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks}, {"mesh_chunks", mchunks}, {"holes", holes},
+          {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks}, {"mesh_chunks", mchunks}, {"triangle_modes", modes}, {"holes", holes},
           {"sections", sections}, {"bytes_per_vertex", double(reader.file_size()) / nv},
           {"escapes", h.record_encoding == kSkinEncodingGrid || mesh_encoding(h.record_encoding) ? json(reader.escapes()) : json(nullptr)},
           {"verified", true}, {"header", header_json(h)}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};
