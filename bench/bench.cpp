@@ -893,7 +893,8 @@ json codec_rows(const std::string& data, const Options& o) {
                              Variant{"lossless --codec positions", 0, false, Codec::kPositions},
                              Variant{"lossless --codec positions --reorder", 0, true, Codec::kPositions},
                              Variant{"--tolerance 1e-5 --codec records", 1e-5, false, Codec::kRecords},
-                             Variant{"--tolerance 1e-5", 1e-5, false, Codec::kAuto}, Variant{"--tolerance 1e-5 --reorder", 1e-5, true, Codec::kAuto}}) {
+                             Variant{"--tolerance 1e-5", 1e-5, false, Codec::kAuto}, Variant{"--tolerance 1e-5 --reorder", 1e-5, true, Codec::kAuto},
+                             Variant{"--tolerance 1e-5 --reorder --codec draco", 1e-5, true, Codec::kDraco}}) {
       const std::string skin = o.cache + "/codec.skin", out = o.cache + "/codec_rebuilt.ply";
       std::vector<double> enc, dec, ed;
       ParameterizeReport pr;

@@ -644,7 +644,7 @@ EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control
 
 EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const VertexIndex> triangles, const std::vector<unsigned char>* draco,
                                     const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links, Span<const std::int64_t> q,
-                                    const float* grid_origin, const std::vector<MeshEscape>& escapes, int level) {
+                                    const float* grid_origin, const std::vector<MeshEscape>& escapes, int level, bool* matches) {
   const std::uint64_t n = q.size() / 3;
   std::vector<Section> sections;
   sections.push_back({kSectionCaptureControl, control_section(control_xyz)});
@@ -669,7 +669,21 @@ EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const Ve
     });
   }
   sections.push_back({kSectionLinks, links_section(links)});
-  PositionStreams p = encode_positions(q, triangles);
+  PositionStreams p = encode_positions(q, triangles, true);
+  *matches = p.matched > 0;
+  if (*matches) {
+    // Match classes pay off on lattice scans; on others the few chance matches widen the
+    // classes' alphabet by more than they save: the smaller coding is kept.
+    PositionStreams plain = encode_positions(q, triangles, false);
+    const auto cost = [&](const PositionStreams& s) {
+      std::vector<unsigned char> tmp(ZSTD_compressBound(s.classes.size()));
+      return ZSTD_compress(tmp.data(), tmp.size(), s.classes.data(), s.classes.size(), level) + s.bits.size();
+    };
+    if (cost(plain) <= cost(p)) {
+      p = std::move(plain);
+      *matches = false;
+    }
+  }
   if (grid_origin) p.classes.insert(p.classes.begin(), reinterpret_cast<const unsigned char*>(grid_origin),
                                     reinterpret_cast<const unsigned char*>(grid_origin) + 12);
   sections.push_back({kSectionPositionLengths, std::move(p.classes)});
@@ -1342,7 +1356,7 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
       lengths.assign(raw[4].begin() + 12, raw[4].end());
     }
     if (!decode_positions(on_grid ? lengths : raw[4], raw[5], chunk->triangles, n, on_grid ? 0 : -(std::int64_t(1) << 31),
-                          on_grid ? kMaxPositionGrid : (std::int64_t(1) << 31) - 1, &q, &why))
+                          on_grid ? kMaxPositionGrid : (std::int64_t(1) << 31) - 1, &q, &why, h.since(2, 3)))
       m.fail(at, "positions: " + why);
     for (std::size_t i = 0; i < q.size(); ++i) {
       chunk->mesh_xyz[i] = on_grid ? grid_position(origin[i % 3], h.grid.d_step, q[i]) : from_ordered_bits(q[i]);

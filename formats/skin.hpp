@@ -77,7 +77,11 @@
 //            tolerance first the grid's origin (3 binary32; its step is the header's d step),
 //            then one byte per coordinate in 3 planes (x, y, z): the bit length of the residual's
 //            zigzag; position bits: the bits below each residual's leading one, least significant
-//            first, vertex by vertex (formats/skin_positions.hpp). The values: each coordinate's
+//            first, vertex by vertex (formats/skin_positions.hpp); in a 2.3 skin a bit length
+//            may instead be a match class 64 + j (j < 16, no bits): the coordinate is the j-th of
+//            the distinct values the near vertices hold on that axis (the vertices before it in
+//            its triangles and before it in theirs), ranked by distance to the prediction, then
+//            by value (a lattice scan's shared coordinates). The values: each coordinate's
 //            binary32 bits in the order of the values (lossless) or its grid step count (0 to
 //            2^30). The records are resolved as engine/skin/mesh_records.hpp says: in blocks of
 //            2^15 vertices, walks from a neighbour before the vertex in its block (else from the
@@ -110,6 +114,8 @@ constexpr std::uint16_t kSkinMajor = 2;
 // 2.1: record encoding 4, the MESH chunk (formats/skin_mesh.hpp); 2.1 is written only for it.
 // 2.2: record encoding 5, a MESH chunk of the scan's exact positions (formats/skin_positions.hpp);
 // 2.2 is written only for it.
+// 2.3: the same, its positions with match classes (written when they make the chunk smaller,
+// else 2.2).
 constexpr std::uint16_t kSkinMinor = 0;
 constexpr std::uint32_t kSkinEncodingFloat32 = 1;  // 1.x records and triangles; HOLE chunks
 constexpr std::uint32_t kSkinEncodingLossless = 2;  // 2.0 records: delta ids, binary32 planes

@@ -42,8 +42,10 @@ EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control
 // (ordered_bits, 3 per vertex, in the skin's order) coded through `triangles` (in the skin's
 // numbering, formats/skin_positions.hpp): exact (ordered_bits), or with `grid_origin` (3 floats,
 // then the first 12 bytes of the bit lengths' section) steps of the header's grid; the escapes.
+// The positions are coded with and without match classes (skin 2.3, formats/skin_positions.hpp)
+// and the smaller kept: *matches says whether it codes with them (the header's minor then 3).
 EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const VertexIndex> triangles, const std::vector<unsigned char>* draco,
                                     const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links, Span<const std::int64_t> q,
-                                    const float* grid_origin, const std::vector<MeshEscape>& escapes, int zstd_level);
+                                    const float* grid_origin, const std::vector<MeshEscape>& escapes, int zstd_level, bool* matches);
 
 }  // namespace dermis

@@ -5,6 +5,14 @@
 // The residuals go out as a bit length per coordinate (one byte, three planes: they compress)
 // and the bits below each residual's leading one (which do not). Any vertex order codes; a
 // coherent one codes smaller. Used by skin 2.2 (formats/skin.hpp, record encoding 5).
+//
+// With `matches` (skin 2.3): a coordinate may instead equal one of the values the vertices near
+// it hold on the same axis, coded by its rank. A scan made by marching cubes (VRIP, Poisson)
+// puts each vertex on an edge of a voxel lattice, so two of its three coordinates are lattice
+// values its neighbours share bit for bit; its residuals cannot know that. The near vertices:
+// those before it in its triangles and those before it in their triangles (two rings, earlier
+// vertices only); their distinct values on the axis ranked by distance to the prediction, then
+// by value. Class kMatchClass + j is the j-th (j < kMatchCandidates), no residual bits.
 #pragma once
 
 #include <cstdint>
@@ -22,13 +30,18 @@ float from_ordered_bits(std::int64_t q);  // q in [-2^31, 2^31)
 struct PositionStreams {
   std::vector<unsigned char> classes;  // 3 planes of `vertices` bytes: x, y, z
   std::vector<unsigned char> bits;     // the residuals' low bits, least significant first
+  std::size_t matched = 0;             // coordinates coded as a near vertex's value
 };
+constexpr unsigned kMatchClass = 64, kMatchCandidates = 16;
 
-// `q`: 3 integers per vertex; `triangles`: indices below q.size() / 3.
-PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIndex> triangles);
+// `q`: 3 integers per vertex; `triangles`: indices below q.size() / 3. With `matches`, a
+// coordinate whose residual has more than 2 bits and whose value a near vertex holds is coded
+// as that value's rank.
+PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIndex> triangles, bool matches = false);
 // The inverse. `lo`, `hi`: the range every decoded integer must lie in. False with *why (the
 // first vertex that fails and how) on streams that do not decode to `vertices` positions in range.
 bool decode_positions(const std::vector<unsigned char>& classes, const std::vector<unsigned char>& bits, Span<const VertexIndex> triangles,
-                      std::size_t vertices, std::int64_t lo, std::int64_t hi, std::vector<std::int64_t>* q, std::string* why);
+                      std::size_t vertices, std::int64_t lo, std::int64_t hi, std::vector<std::int64_t>* q, std::string* why,
+                      bool matches = false);
 
 }  // namespace dermis

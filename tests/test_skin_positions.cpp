@@ -144,6 +144,54 @@ TEST_CASE("position coder: any vertex order round-trips bit for bit; damaged str
   CHECK(ordered_bits(1e-42f) < ordered_bits(1.5f));
 }
 
+TEST_CASE("position coder, match classes (2.3): a lattice scan's shared coordinates cost a rank, any order round-trips, damage is refused", "[skin][v2][positions]") {
+  // stanford_dragon_vrip comes from VRIP's marching cubes: each vertex lies on an edge of the
+  // voxel lattice, two of its coordinates lattice values its neighbours hold bit for bit.
+  const TriangleMesh scan = read_mesh(shared_scan("stanford_dragon_vrip"));
+  const std::size_t n = scan.vertex_count();
+  std::vector<std::uint32_t> perm(n);
+  for (std::size_t i = 0; i < n; ++i) perm[i] = static_cast<std::uint32_t>(i);
+  std::mt19937 rng(11);
+  std::shuffle(perm.begin(), perm.end(), rng);
+  for (bool shuffled : {false, true}) {
+    INFO("shuffled " << shuffled);
+    std::vector<std::int64_t> q(3 * n);
+    std::vector<VertexIndex> tris(scan.triangles.begin(), scan.triangles.end());
+    for (std::size_t i = 0; i < n; ++i)
+      for (int k = 0; k < 3; ++k) q[3 * (shuffled ? perm[i] : i) + k] = ordered_bits(scan.xyz[3 * i + k]);
+    if (shuffled)
+      for (VertexIndex& v : tris) v = perm[v];
+    const PositionStreams plain = encode_positions(q, tris, false);
+    const PositionStreams s = encode_positions(q, tris, true);
+    CHECK(plain.matched == 0);
+    // Measured: in the file's order 1.22 coordinates a vertex matched, the residual bits 5.29 ->
+    // 2.92 bytes a vertex; shuffled (fewer earlier neighbours) 0.92, 5.89 -> 4.12.
+    INFO("matched " << double(s.matched) / double(n) << " a vertex; bits " << double(plain.bits.size()) / double(n) << " -> "
+                    << double(s.bits.size()) / double(n) << " bytes a vertex");
+    CHECK(s.matched > (shuffled ? n / 2 : n));
+    CHECK(double(s.bits.size()) < (shuffled ? 0.8 : 0.6) * double(plain.bits.size()));
+    std::vector<std::int64_t> back;
+    std::string why;
+    REQUIRE(decode_positions(s.classes, s.bits, tris, n, INT32_MIN, INT32_MAX, &back, &why, true));
+    CHECK(back == q);
+    // Without the flag (a 2.2 skin) the match classes are refused, not misread.
+    CHECK_FALSE(decode_positions(s.classes, s.bits, tris, n, INT32_MIN, INT32_MAX, &back, &why, false));
+    CHECK_THAT(why, Catch::Contains("a residual of"));
+    // A rank past the near values, and a class no coder writes, name the vertex.
+    const auto first_match = static_cast<std::size_t>(
+        std::find_if(s.classes.begin(), s.classes.end(), [](unsigned char c) { return c >= kMatchClass; }) - s.classes.begin());
+    REQUIRE(first_match < s.classes.size());
+    std::vector<unsigned char> bad = s.classes;
+    bad[first_match] = static_cast<unsigned char>(kMatchClass + kMatchCandidates - 1);
+    const bool decoded = decode_positions(bad, s.bits, tris, n, INT32_MIN, INT32_MAX, &back, &why, true);
+    if (!decoded) CHECK_THAT(why, Catch::Contains("vertex " + std::to_string(first_match % n)));
+    else CHECK(back != q);  // another near value: a valid stream of other positions
+    bad[first_match] = static_cast<unsigned char>(kMatchClass + kMatchCandidates);
+    CHECK_FALSE(decode_positions(bad, s.bits, tris, n, INT32_MIN, INT32_MAX, &back, &why, true));
+    CHECK_THAT(why, Catch::Contains("unknown class"));
+  }
+}
+
 TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the scan exactly, in the file's order or Draco's, at about half the bytes", "[skin][v2][positions][slow]") {
   TempDir t;
   for (const char* name : {"igea", "stanford_dragon_vrip", "ict_face_identity000"}) {
@@ -162,13 +210,18 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
     REQUIRE(pp.positions_coded);
     CHECK(pp.header.record_encoding == kSkinEncodingPositions);
     CHECK(pp.header.major == 2);
-    CHECK(pp.header.minor == 2);
+    // The dragon (marching cubes: two coordinates of each vertex on the voxel lattice) codes
+    // with match classes (2.3); a scan without a lattice may or may not, whichever is smaller.
+    if (std::string(name) == "stanford_dragon_vrip") CHECK(pp.header.minor == 3);
+    else CHECK((pp.header.minor == 2 || pp.header.minor == 3));
     CHECK(pp.header.order == VertexOrder::kFile);
     CHECK(pp.header.mapped_vertices == pl.header.mapped_vertices);
     CHECK(pp.header.kept_triangles == pl.header.kept_triangles);
-    // Smaller than the records (measured: dragon 12.97 against 17.68 bytes a vertex, igea about half).
+    // Smaller than the records (measured: dragon 10.75 against 17.68 bytes a vertex, 12.95 before
+    // the match classes; igea about half).
     INFO("bytes a vertex: records " << double(pl.skin_bytes) / double(scan.vertex_count()) << ", positions " << double(pp.skin_bytes) / double(scan.vertex_count()));
     CHECK(double(pp.skin_bytes) < 0.8 * double(pl.skin_bytes));
+    if (std::string(name) == "stanford_dragon_vrip") CHECK(double(pp.skin_bytes) < 11.25 * double(scan.vertex_count()));
     // Few escapes: the decoder's walk and heuristics find the capture's triangle (measured: dragon
     // 0.7 %; the small face 7 %, its control of 190 triangles before Loop folding more).
     INFO("escapes " << pp.mesh_escapes_triangle + pp.mesh_escapes_exact);
@@ -213,7 +266,7 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
       CHECK(pg.header.record_encoding == kSkinEncodingPositions);
       CHECK(pg.header.tolerance == Approx(tol * diag).epsilon(1e-9));
       CHECK(pg.grid_max_error <= tol * diag);
-      CHECK(pg.skin_bytes < pp.skin_bytes / 2 + pp.skin_bytes / 4);  // dragon 9.39 against 12.97 (its triangles 6.19 in both)
+      CHECK(double(pg.skin_bytes) < 0.85 * double(pp.skin_bytes));  // dragon 8.75 against 10.75 (its triangles 6.19 in both)
       const TriangleMesh gb = rebuild(t.path("grid.skin"), ctl, t.path("gb.ply"), &rr);
       CHECK(rr.positions_as_stored);
       CHECK(gb.triangles == scan.triangles);

@@ -118,8 +118,9 @@ ParameterizeReport capture(const Capture& c, const std::string& out, double tole
   ps.subdivide_levels = 2;
   ps.tolerance = tolerance;
   ps.reorder = reorder;
-  // The 2.0 records, or with --tolerance --reorder 2.1 (test_skin_positions.cpp has 2.2).
-  ps.codec = reorder && tolerance > 0 ? ParameterizeSettings::Codec::kAuto : ParameterizeSettings::Codec::kRecords;
+  // The 2.0 records, or with --tolerance --reorder 2.1 (`--codec draco`; test_skin_positions.cpp
+  // has 2.2 and 2.3, which --tolerance takes by default in either order).
+  ps.codec = reorder && tolerance > 0 ? ParameterizeSettings::Codec::kDraco : ParameterizeSettings::Codec::kRecords;
   return parameterize(ps);
 }
 
@@ -426,6 +427,7 @@ TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums i
   ps.subdivide_levels = 1;
   ps.tolerance = 1e-4;
   ps.reorder = true;
+  ps.codec = ParameterizeSettings::Codec::kDraco;
   const ParameterizeReport pr = parameterize(ps);
   INFO("not through Draco: " << pr.mesh_fallback);
   REQUIRE(pr.mesh_coded);

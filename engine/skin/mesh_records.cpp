@@ -405,7 +405,7 @@ bool encode_position_skin(const Control& capture, Span<const float> control_xyz,
     new_of_old->assign(nv, 0);
     for (std::uint32_t k = 0; k < nv; ++k) (*new_of_old)[old_of_new[k]] = k;
   }
-  out->chunk = encode_positions_chunk(control_xyz, faces, reorder ? &rt.bytes : nullptr, links, q, step > 0 ? origin : nullptr, escapes, zstd_level);
+  out->chunk = encode_positions_chunk(control_xyz, faces, reorder ? &rt.bytes : nullptr, links, q, step > 0 ? origin : nullptr, escapes, zstd_level, &out->matches);
   return true;
 }
 

@@ -99,6 +99,7 @@ struct PositionSkinEncoding {
   EncodedChunk chunk;
   std::uint64_t escapes_triangle = 0, escapes_exact = 0, unmapped = 0, links = 0;
   double step = 0;       // the grid (0: exact positions)
+  bool matches = false;  // the positions code with match classes (skin 2.3)
   double max_error = 0;  // the largest distance of a vertex rebuilt on the capture control to the scan's
   std::string fallback;
 };

@@ -255,10 +255,12 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   t = Clock::now();
   // --codec positions: the capture on the control a decoder builds from the positions the skin
   // carries (first-use order), so that the records it finds again are these bit for bit.
-  // --tolerance --reorder with --codec auto: the scan through Draco (2.1), below.
-  const bool draco_asked = s.codec == ParameterizeSettings::Codec::kAuto && s.tolerance > 0 && s.reorder;
+  // --codec draco (--tolerance --reorder): the scan through Draco (2.1), below.
+  const bool draco_asked = s.codec == ParameterizeSettings::Codec::kDraco && s.tolerance > 0 && s.reorder;
   const bool positions_asked = s.codec == ParameterizeSettings::Codec::kPositions ||
-                               (s.codec == ParameterizeSettings::Codec::kAuto && s.tolerance > 0 && !draco_asked);
+                               (s.codec == ParameterizeSettings::Codec::kAuto && s.tolerance > 0);
+  if (s.codec == ParameterizeSettings::Codec::kDraco && !draco_asked)
+    rep.mesh_fallback = "--codec draco needs --tolerance and --reorder (Draco codes the grid's positions in its own order)";
   const bool want_positions = positions_asked && s.direction == Direction::kExact && !s.control_query;
   if (positions_asked && !want_positions)
     rep.positions_fallback = s.direction != Direction::kExact ? "--direction thesis (the decoder maps along the exact direction)"
@@ -546,7 +548,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
         encode_position_skin(control, capture_xyz, ms.heuristics, scan_xyz, file_triangles, file_records, s.reorder, h.tolerance, origin, level,
                              &enc, &order)) {
       h.record_encoding = kSkinEncodingPositions;
-      h.minor = 2;
+      h.minor = enc.matches ? 3 : 2;  // 2.3: match classes in the positions
       h.grid = RecordGrid{0, enc.step};  // the positions' cube grid (0: exact)
       rep.positions_coded = true;
       return write_mesh_chunk(enc.chunk, enc.escapes_triangle, enc.escapes_exact, enc.links, enc.max_error, &order);

@@ -55,11 +55,12 @@ struct ParameterizeSettings {
   // kPositions: the scan's positions (exact, or on a cube grid within the tolerance) and the
   // capture control in one MESH chunk, the records found again by the decoder and checked here
   // (skin 2.2, lossless: bit for bit; a rebuild on another control maps every vertex first, on
-  // the capture control it gives the positions). With --tolerance --reorder the scan goes through
-  // Draco (2.1) instead. Taken when the direction is exact, the scan has at most 2^21 vertices
+  // the capture control it gives the positions). Taken when the direction is exact, the scan has at most 2^21 vertices
   // and triangles, every vertex lies in a triangle and no HOLE table is needed; else kRecords
-  // (the report says why). kAuto: kRecords lossless, kPositions with a tolerance.
-  enum class Codec { kAuto, kRecords, kPositions } codec = Codec::kAuto;
+  // (the report says why). kAuto: kRecords lossless, kPositions with a tolerance (either order).
+  // kDraco (with --tolerance --reorder only): the scan through Draco on the tolerance's grid and
+  // the capture control (skin 2.1), which the positions' own coder beats since 2.3.
+  enum class Codec { kAuto, kRecords, kPositions, kDraco } codec = Codec::kAuto;
   // Bytes the capture may hold for scan vertices waiting in their tiles and for the records
   // before they are encoded in vertex order (the control and its search structures are apart);
   // past it, tiles are mapped before they fill and the records spill to a folder beside the
