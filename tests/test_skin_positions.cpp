@@ -307,6 +307,20 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
       for (std::size_t i = 0; i < scan.vertex_count(); ++i)
         worst = std::max(worst, norm(load3(gr.xyz.data(), pgr.skin_vertex_of_scan[i]) - load3(scan.xyz.data(), i)));
       CHECK(worst <= tol * diag);
+      // The default with --reorder tries the positions' coder and Draco (2.1) and keeps the
+      // smaller (measured: the dragon 2.91 against 3.07 bytes a vertex through Draco, igea
+      // 2.91 against 2.67).
+      pt.codec = ParameterizeSettings::Codec::kDraco;
+      pt.output_path = t.path("grid_draco.skin");
+      const ParameterizeReport pd = parameterize(pt);
+      CHECK(pd.mesh_coded);
+      pt.codec = ParameterizeSettings::Codec::kAuto;
+      pt.output_path = t.path("grid_auto.skin");
+      const ParameterizeReport pa = parameterize(pt);
+      INFO("positions " << pgr.skin_bytes << ", Draco " << pd.skin_bytes << ", auto " << pa.skin_bytes);
+      CHECK(pa.positions_coded != pa.mesh_coded);
+      CHECK(double(pa.skin_bytes) <= 1.005 * double(std::min(pgr.skin_bytes, pd.skin_bytes)));
+      if (std::string(name) == "stanford_dragon_vrip") CHECK(pa.positions_coded);
       pt.codec = ParameterizeSettings::Codec::kRecords;
       pt.output_path = t.path("grid_records.skin");
       CHECK(parameterize(pt).header.record_encoding == kSkinEncodingGrid);

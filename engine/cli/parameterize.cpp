@@ -52,7 +52,8 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
                             ? json{{"relative", h.tolerance_relative}, {"absolute", h.tolerance},
                                    {"encoding", h.record_encoding == kSkinEncodingMesh ? "draco-mesh" : "positions"},
                                    {"escapes_triangle", r.mesh_escapes_triangle}, {"escapes_exact", r.mesh_escapes_exact}, {"links", r.mesh_links},
-                                   {"max_error_bound", r.grid_max_error}, {"max_error_bound_rel", r.grid_max_error / diag}}
+                                   {"max_error_bound", r.grid_max_error}, {"max_error_bound_rel", r.grid_max_error / diag},
+                                   {"not_through_draco", r.mesh_fallback.empty() ? json(nullptr) : json(r.mesh_fallback)}}
                             : json(nullptr)},
           {"codec", {{"encoding", h.record_encoding == kSkinEncodingPositions ? "positions" : h.record_encoding == kSkinEncodingMesh ? "draco-mesh" : "records"},
                      {"positions_fallback", r.positions_fallback.empty() ? json(nullptr) : json(r.positions_fallback)},
@@ -123,13 +124,15 @@ static std::string tolerance_line(const ParameterizeReport& r) {
     return (h.tolerance > 0 ? "; --tolerance " + format_number("%.3g", h.tolerance_relative) + ": every vertex rebuilt within " +
                                   format_number("%.3g", r.grid_max_error / diag) + " of the diagonal, the scan's positions on a grid ("
                             : std::string("; the scan's exact positions (")) +
-           std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle or record stored)";
-  if (!r.positions_fallback.empty()) return "; records (not positions: " + r.positions_fallback + ")";
+           std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle or record stored" +
+           (r.mesh_fallback.empty() ? std::string() : "; not through Draco: " + r.mesh_fallback) + ")";
+  if (!r.positions_fallback.empty() && h.record_encoding != kSkinEncodingMesh) return "; records (not positions: " + r.positions_fallback + ")";
   if (h.record_encoding != kSkinEncodingGrid && h.record_encoding != kSkinEncodingMesh) return "";
   std::string s = "; --tolerance " + format_number("%.3g", h.tolerance_relative) + ": every vertex rebuilt within " +
                   format_number("%.3g", r.grid_max_error / diag) + " of the diagonal, ";
   if (h.record_encoding == kSkinEncodingMesh)
-    return s + "the scan through Draco (" + std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle stored)";
+    return s + "the scan through Draco (" + std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle stored" +
+           (r.positions_fallback.empty() ? std::string(")") : "; not positions: " + r.positions_fallback + ")");
   return s + "records on a grid (" + std::to_string(r.grid_escapes) + " off it" +
          (r.mesh_fallback.empty() ? std::string(")") : "; not through Draco: " + r.mesh_fallback + ")");
 }

@@ -255,8 +255,9 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   t = Clock::now();
   // --codec positions: the capture on the control a decoder builds from the positions the skin
   // carries (first-use order), so that the records it finds again are these bit for bit.
-  // --codec draco (--tolerance --reorder): the scan through Draco (2.1), below.
-  const bool draco_asked = s.codec == ParameterizeSettings::Codec::kDraco && s.tolerance > 0 && s.reorder;
+  // --codec draco (--tolerance --reorder): the scan through Draco (2.1), below; --codec auto
+  // tries it beside the positions and keeps the smaller.
+  const bool draco_asked = (s.codec == ParameterizeSettings::Codec::kDraco || s.codec == ParameterizeSettings::Codec::kAuto) && s.tolerance > 0 && s.reorder;
   const bool positions_asked = s.codec == ParameterizeSettings::Codec::kPositions ||
                                (s.codec == ParameterizeSettings::Codec::kAuto && s.tolerance > 0);
   if (s.codec == ParameterizeSettings::Codec::kDraco && !draco_asked)
@@ -533,6 +534,19 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     write_s += since(t_write);
     return finish_skin();
   };
+  // --tolerance --reorder with --codec auto: the positions' own coder and Draco both tried, the
+  // smaller skin written (Draco's predictor wins on some smooth scans, the match classes and the
+  // parallelograms on lattice and grid-like ones; measured in the README).
+  PositionSkinEncoding pos;
+  std::vector<std::uint32_t> pos_order;
+  bool pos_ok = false;
+  const auto write_positions = [&] {
+    h.record_encoding = kSkinEncodingPositions;
+    h.minor = pos.matches ? 3 : 2;  // 2.3: match classes in the positions
+    h.grid = RecordGrid{0, pos.step};  // the positions' cube grid (0: exact)
+    rep.positions_coded = true;
+    return write_mesh_chunk(pos.chunk, pos.escapes_triangle, pos.escapes_exact, pos.links, pos.max_error, &pos_order);
+  };
   if (try_positions) {
     std::vector<char> used(static_cast<std::size_t>(nv), 0);
     for (VertexIndex v : file_triangles) used[v] = 1;
@@ -541,21 +555,15 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     else if (file_triangles.empty()) rep.positions_fallback = "the scan has no triangles";
     else if (file_triangles.size() > 3 * (std::size_t(1) << 21)) rep.positions_fallback = "more than 2^21 triangles (one MESH chunk holds at most 2^21)";
     else if (lone) rep.positions_fallback = std::to_string(lone) + " vertices in no triangle";
-    PositionSkinEncoding enc;
-    std::vector<std::uint32_t> order;
     const float origin[3] = {scan_box.lo[0], scan_box.lo[1], scan_box.lo[2]};
-    if (rep.positions_fallback.empty() &&
-        encode_position_skin(control, capture_xyz, ms.heuristics, scan_xyz, file_triangles, file_records, s.reorder, h.tolerance, origin, level,
-                             &enc, &order)) {
-      h.record_encoding = kSkinEncodingPositions;
-      h.minor = enc.matches ? 3 : 2;  // 2.3: match classes in the positions
-      h.grid = RecordGrid{0, enc.step};  // the positions' cube grid (0: exact)
-      rep.positions_coded = true;
-      return write_mesh_chunk(enc.chunk, enc.escapes_triangle, enc.escapes_exact, enc.links, enc.max_error, &order);
+    pos_ok = rep.positions_fallback.empty() && encode_position_skin(control, capture_xyz, ms.heuristics, scan_xyz, file_triangles, file_records,
+                                                                     s.reorder, h.tolerance, origin, level, &pos, &pos_order);
+    if (pos_ok && !mesh_possible) return write_positions();
+    if (!pos_ok) {
+      if (rep.positions_fallback.empty()) rep.positions_fallback = pos.fallback;
+      if (s.reorder) codec_order();
+      else reordered_triangles.swap(file_triangles);  // the TRIS chunks below read them from memory
     }
-    if (rep.positions_fallback.empty()) rep.positions_fallback = enc.fallback;
-    if (s.reorder) codec_order();
-    else reordered_triangles.swap(file_triangles);  // the TRIS chunks below read them from memory
   }
   if (mesh_possible) {
     // Every vertex must lie in a triangle for Draco to give it back.
@@ -570,6 +578,14 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     if (rep.mesh_fallback.empty() &&
         encode_mesh_skin(base, s.subdivide_levels, s.normals, s.alpha, scan_xyz, file_triangles, file_records, h.tolerance, origin, level,
                          &enc, &order)) {
+      if (pos_ok && pos.chunk.bytes.size() <= enc.chunk.bytes.size()) {
+        rep.mesh_fallback = "the positions' own coder is smaller (" + std::to_string(pos.chunk.bytes.size()) + " against " +
+                            std::to_string(enc.chunk.bytes.size()) + " bytes through Draco)";
+        return write_positions();
+      }
+      if (pos_ok)
+        rep.positions_fallback = "the scan through Draco is smaller (" + std::to_string(enc.chunk.bytes.size()) + " against " +
+                                 std::to_string(pos.chunk.bytes.size()) + " bytes)";
       h.record_encoding = kSkinEncodingMesh;
       h.minor = 1;
       h.order = VertexOrder::kReordered;
@@ -577,6 +593,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
       return write_mesh_chunk(enc.chunk, enc.escapes_triangle, enc.escapes_exact, enc.links, enc.max_error, &order);
     }
     if (rep.mesh_fallback.empty()) rep.mesh_fallback = enc.fallback;
+    if (pos_ok) return write_positions();
   }
   std::vector<float>().swap(scan_xyz);
   if (mesh_possible) codec_order();

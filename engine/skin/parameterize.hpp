@@ -57,9 +57,10 @@ struct ParameterizeSettings {
   // (skin 2.2, lossless: bit for bit; a rebuild on another control maps every vertex first, on
   // the capture control it gives the positions). Taken when the direction is exact, the scan has at most 2^21 vertices
   // and triangles, every vertex lies in a triangle and no HOLE table is needed; else kRecords
-  // (the report says why). kAuto: kRecords lossless, kPositions with a tolerance (either order).
-  // kDraco (with --tolerance --reorder only): the scan through Draco on the tolerance's grid and
-  // the capture control (skin 2.1), which the positions' own coder beats since 2.3.
+  // (the report says why). kAuto: kRecords lossless, kPositions with a tolerance; with
+  // --tolerance --reorder both kPositions and kDraco, the smaller skin written. kDraco (with
+  // --tolerance --reorder only): the scan through Draco on the tolerance's grid and the capture
+  // control (skin 2.1).
   enum class Codec { kAuto, kRecords, kPositions, kDraco } codec = Codec::kAuto;
   // Bytes the capture may hold for scan vertices waiting in their tiles and for the records
   // before they are encoded in vertex order (the control and its search structures are apart);
