@@ -669,7 +669,8 @@ EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const Ve
     });
   }
   sections.push_back({kSectionLinks, links_section(links)});
-  PositionStreams p = encode_positions(q, triangles, true);
+  // Match classes tried where coordinates repeat among neighbours (a lattice scan).
+  PositionStreams p = encode_positions(q, triangles, shared_coordinate_share(q, triangles) >= kMatchEdgeShare);
   *matches = p.matched > 0;
   if (*matches) {
     // Match classes pay off on lattice scans; on others the few chance matches widen the

@@ -76,52 +76,134 @@ void predict(std::size_t i, const Incidence& inc, Span<const VertexIndex> t, con
 
 int bit_length(std::uint64_t z) { return z ? 64 - __builtin_clzll(z) : 0; }
 
-// The vertices before i in its triangles and before i in theirs (each once), for match classes.
+// The vertices near vertex i, for match classes: those before it in its triangles (the first
+// ring), then, when asked, those before it in their triangles (the second), each once.
 class NearVertices {
  public:
   explicit NearVertices(std::size_t n) : stamp_(n, 0) {}
-  const std::vector<VertexIndex>& of(std::size_t i, const Incidence& inc, Span<const VertexIndex> t) {
+  void first(std::size_t i, const Incidence& inc, Span<const VertexIndex> t) {
     near_.clear();
-    const std::uint32_t mark = static_cast<std::uint32_t>(i) + 1;
-    const VertexIndex vi = static_cast<VertexIndex>(i);
-    const auto add_corners = [&](VertexIndex v) {
-      for (std::uint32_t j = inc.offset[v]; j < inc.offset[v + 1]; ++j) {
-        const VertexIndex* c = t.data() + 3 * std::size_t(inc.tri[j]);
-        for (int k = 0; k < 3; ++k)
-          if (c[k] < vi && stamp_[c[k]] != mark) {
-            stamp_[c[k]] = mark;
-            near_.push_back(c[k]);
-          }
-      }
-    };
-    add_corners(vi);
-    const std::size_t first_ring = near_.size();
-    for (std::size_t k = 0; k < first_ring; ++k) add_corners(near_[k]);
-    return near_;
+    i_ = static_cast<VertexIndex>(i);
+    second_ = false;
+    add_corners(i_, inc, t);
+    first_ = near_.size();
   }
+  void second(const Incidence& inc, Span<const VertexIndex> t) {
+    if (second_) return;
+    second_ = true;
+    for (std::size_t k = 0; k < first_; ++k) add_corners(near_[k], inc, t);
+  }
+  const VertexIndex* ring1_begin() const { return near_.data(); }
+  const VertexIndex* ring1_end() const { return near_.data() + first_; }
+  const VertexIndex* ring2_end() const { return near_.data() + near_.size(); }
 
  private:
+  void add_corners(VertexIndex v, const Incidence& inc, Span<const VertexIndex> t) {
+    const std::uint32_t mark = i_ + 1;
+    for (std::uint32_t j = inc.offset[v]; j < inc.offset[v + 1]; ++j) {
+      const VertexIndex* c = t.data() + 3 * std::size_t(inc.tri[j]);
+      for (int k = 0; k < 3; ++k)
+        if (c[k] < i_ && stamp_[c[k]] != mark) {
+          stamp_[c[k]] = mark;
+          near_.push_back(c[k]);
+        }
+    }
+  }
   std::vector<std::uint32_t> stamp_;
   std::vector<VertexIndex> near_;
+  std::size_t first_ = 0;
+  VertexIndex i_ = 0;
+  bool second_ = false;
 };
 
-// The near vertices' distinct values on axis x, ranked by distance to the prediction p, then by
-// value (the ranking is a total order on values, so equal values are adjacent after the sort).
-void ranked_values(const std::vector<VertexIndex>& near, const std::int64_t* q, int x, std::int64_t p, std::vector<std::int64_t>* out) {
+// The ranking of near values on an axis: by distance to the prediction p, then by value (a total
+// order on values).
+struct Rank {
+  std::int64_t p;
+  std::pair<std::uint64_t, std::int64_t> key(std::int64_t v) const {
+    return {v >= p ? std::uint64_t(v) - std::uint64_t(p) : std::uint64_t(p) - std::uint64_t(v), v};
+  }
+};
+
+// The distinct values on axis x of the vertices [b, e), sorted (a first ring: a handful).
+void distinct_values(const VertexIndex* b, const VertexIndex* e, const std::int64_t* q, int x, std::vector<std::int64_t>* out) {
   out->clear();
-  for (VertexIndex u : near) out->push_back(q[3 * std::size_t(u) + x]);
-  const auto key = [p](std::int64_t v) { return std::make_pair(v >= p ? std::uint64_t(v - p) : std::uint64_t(p - v), v); };
-  std::sort(out->begin(), out->end(), [&](std::int64_t a, std::int64_t b) { return key(a) < key(b); });
+  for (const VertexIndex* u = b; u != e; ++u) out->push_back(q[3 * std::size_t(*u) + x]);
+  std::sort(out->begin(), out->end());
   out->erase(std::unique(out->begin(), out->end()), out->end());
 }
 
+// The rank of `value` among the distinct values on axis x of the vertices [b, e) that are not in
+// `skip` (sorted); kMatchCandidates when none of them holds it.
+std::size_t rank_of(const VertexIndex* b, const VertexIndex* e, const std::int64_t* q, int x, std::int64_t p, std::int64_t value,
+                    const std::vector<std::int64_t>& skip, std::vector<std::int64_t>* closer) {
+  const Rank r{p};
+  const auto kv = r.key(value);
+  closer->clear();
+  bool held = false;
+  for (const VertexIndex* u = b; u != e; ++u) {
+    const std::int64_t v = q[3 * std::size_t(*u) + x];
+    held |= v == value;
+    if (r.key(v) < kv && !std::binary_search(skip.begin(), skip.end(), v)) closer->push_back(v);
+  }
+  if (!held) return kMatchCandidates;
+  std::sort(closer->begin(), closer->end());
+  return static_cast<std::size_t>(std::unique(closer->begin(), closer->end()) - closer->begin());
+}
+
+// The j-th by rank of the distinct values on axis x of the vertices [b, e) that are not in `skip`;
+// false (with *distinct, how many there are) when fewer.
+bool ranked_value(const VertexIndex* b, const VertexIndex* e, const std::int64_t* q, int x, std::int64_t p, std::size_t j,
+                  const std::vector<std::int64_t>& skip, std::int64_t* out, std::size_t* distinct) {
+  const Rank r{p};
+  bool have = false;
+  std::pair<std::uint64_t, std::int64_t> last{};
+  for (std::size_t k = 0; k <= j; ++k) {
+    bool found = false;
+    std::pair<std::uint64_t, std::int64_t> best{};
+    for (const VertexIndex* u = b; u != e; ++u) {
+      const std::int64_t v = q[3 * std::size_t(*u) + x];
+      const auto kv = r.key(v);
+      if ((!have || last < kv) && (!found || kv < best) && !std::binary_search(skip.begin(), skip.end(), v)) {
+        best = kv;
+        found = true;
+      }
+    }
+    if (!found) {
+      *distinct = k;
+      return false;
+    }
+    last = best;
+    have = true;
+  }
+  *out = last.second;
+  return true;
+}
+
 }  // namespace
+
+double shared_coordinate_share(Span<const std::int64_t> q, Span<const VertexIndex> triangles) {
+  // Over the first 2^17 triangles: the share of their edges whose ends agree on a coordinate.
+  const std::size_t nt = std::min<std::size_t>(triangles.size() / 3, std::size_t(1) << 17);
+  const std::size_t n = q.size() / 3;
+  std::size_t shared = 0, edges = 0;
+  for (std::size_t t = 0; t < nt; ++t)
+    for (int k = 0; k < 3; ++k) {
+      const VertexIndex a = triangles[3 * t + k], b = triangles[3 * t + (k + 1) % 3];
+      if (a >= n || b >= n || a == b) continue;
+      ++edges;
+      shared += q[3 * std::size_t(a)] == q[3 * std::size_t(b)] || q[3 * std::size_t(a) + 1] == q[3 * std::size_t(b) + 1] ||
+                q[3 * std::size_t(a) + 2] == q[3 * std::size_t(b) + 2];
+    }
+  return edges ? double(shared) / double(edges) : 0;
+}
 
 PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIndex> triangles, bool matches) {
   const std::size_t n = q.size() / 3;
   const Incidence inc(n, triangles);
   NearVertices near(matches ? n : 0);
-  std::vector<std::int64_t> ranked;
+  std::vector<std::int64_t> ring1, closer;
+  const std::vector<std::int64_t> none;
   PositionStreams out;
   out.classes.resize(3 * n);
   out.bits.reserve(4 * n);
@@ -130,23 +212,26 @@ PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIn
   for (std::size_t i = 0; i < n; ++i) {
     std::int64_t p[3];
     predict(i, inc, triangles, q.data(), p);
-    const std::vector<VertexIndex>* nv = nullptr;
+    bool listed = false;
     for (int x = 0; x < 3; ++x) {
       const std::int64_t r = q[3 * i + x] - p[x];
       const std::uint64_t z = (std::uint64_t(r) << 1) ^ std::uint64_t(r >> 63);
       const int k = bit_length(z);
       if (matches && k > 2) {
-        if (!nv) nv = &near.of(i, inc, triangles);
-        bool held = false;
-        for (VertexIndex u : *nv) held |= q[3 * std::size_t(u) + x] == q[3 * i + x];
-        if (held) {
-          ranked_values(*nv, q.data(), x, p[x], &ranked);
-          const std::size_t j = static_cast<std::size_t>(std::find(ranked.begin(), ranked.end(), q[3 * i + x]) - ranked.begin());
-          if (j < kMatchCandidates) {
-            out.classes[x * n + i] = static_cast<unsigned char>(kMatchClass + j);
-            ++out.matched;
-            continue;
-          }
+        // Ranked: the first ring's distinct values, then the second ring's others.
+        if (!listed) near.first(i, inc, triangles);
+        listed = true;
+        std::size_t j = rank_of(near.ring1_begin(), near.ring1_end(), q.data(), x, p[x], q[3 * i + x], none, &closer);
+        if (j == kMatchCandidates) {
+          near.second(inc, triangles);
+          distinct_values(near.ring1_begin(), near.ring1_end(), q.data(), x, &ring1);
+          const std::size_t k2 = rank_of(near.ring1_end(), near.ring2_end(), q.data(), x, p[x], q[3 * i + x], ring1, &closer);
+          j = k2 == kMatchCandidates ? kMatchCandidates : ring1.size() + k2;
+        }
+        if (j < kMatchCandidates) {
+          out.classes[x * n + i] = static_cast<unsigned char>(kMatchClass + j);
+          ++out.matched;
+          continue;
         }
       }
       out.classes[x * n + i] = static_cast<unsigned char>(k);
@@ -176,26 +261,32 @@ bool decode_positions(const std::vector<unsigned char>& classes, const std::vect
     }
   const Incidence inc(n, triangles);
   NearVertices near(matches ? n : 0);
-  std::vector<std::int64_t> ranked;
+  std::vector<std::int64_t> ring1;
+  const std::vector<std::int64_t> none;
   q->assign(3 * n, 0);
   std::size_t at = 0;  // bit position
   const std::size_t total = 8 * bits.size();
   for (std::size_t i = 0; i < n; ++i) {
     std::int64_t p[3];
     predict(i, inc, triangles, q->data(), p);
-    const std::vector<VertexIndex>* nv = nullptr;
+    bool listed = false;
     for (int x = 0; x < 3; ++x) {
       const int k = classes[x * n + i];
       if (matches && k >= int(kMatchClass) && k < int(kMatchClass + kMatchCandidates)) {
-        if (!nv) nv = &near.of(i, inc, triangles);
-        ranked_values(*nv, q->data(), x, p[x], &ranked);
+        if (!listed) near.first(i, inc, triangles);
+        listed = true;
         const std::size_t j = std::size_t(k) - kMatchClass;
-        if (j >= ranked.size()) {
-          *why = "vertex " + std::to_string(i) + ": coordinate " + std::to_string(x) + " takes near value " + std::to_string(j) + " of " +
-                 std::to_string(ranked.size());
-          return false;
+        std::size_t d1 = 0, d2 = 0;
+        // An earlier vertex's value: in range.
+        if (!ranked_value(near.ring1_begin(), near.ring1_end(), q->data(), x, p[x], j, none, &(*q)[3 * i + x], &d1)) {
+          near.second(inc, triangles);
+          distinct_values(near.ring1_begin(), near.ring1_end(), q->data(), x, &ring1);
+          if (!ranked_value(near.ring1_end(), near.ring2_end(), q->data(), x, p[x], j - d1, ring1, &(*q)[3 * i + x], &d2)) {
+            *why = "vertex " + std::to_string(i) + ": coordinate " + std::to_string(x) + " takes near value " + std::to_string(j) + " of " +
+                   std::to_string(d1 + d2);
+            return false;
+          }
         }
-        (*q)[3 * i + x] = ranked[j];  // an earlier vertex's value: in range
         continue;
       }
       if (k > 62) {

@@ -33,11 +33,16 @@ struct PositionStreams {
   std::size_t matched = 0;             // coordinates coded as a near vertex's value
 };
 constexpr unsigned kMatchClass = 64, kMatchCandidates = 16;
+constexpr double kMatchEdgeShare = 0.05;  // match classes tried from this shared_coordinate_share on
 
 // `q`: 3 integers per vertex; `triangles`: indices below q.size() / 3. With `matches`, a
 // coordinate whose residual has more than 2 bits and whose value a near vertex holds is coded
 // as that value's rank.
 PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIndex> triangles, bool matches = false);
+// The share of the scan's edges (over its first 2^17 triangles) whose ends agree bit for bit on
+// a coordinate: high on a lattice scan (marching cubes, a height field on a grid), where match
+// classes pay, near 0 on others.
+double shared_coordinate_share(Span<const std::int64_t> q, Span<const VertexIndex> triangles);
 // The inverse. `lo`, `hi`: the range every decoded integer must lie in. False with *why (the
 // first vertex that fails and how) on streams that do not decode to `vertices` positions in range.
 bool decode_positions(const std::vector<unsigned char>& classes, const std::vector<unsigned char>& bits, Span<const VertexIndex> triangles,

@@ -161,6 +161,9 @@ TEST_CASE("position coder, match classes (2.3): a lattice scan's shared coordina
       for (int k = 0; k < 3; ++k) q[3 * (shuffled ? perm[i] : i) + k] = ordered_bits(scan.xyz[3 * i + k]);
     if (shuffled)
       for (VertexIndex& v : tris) v = perm[v];
+    // Half the edges' ends agree on a coordinate (measured 0.50 in either order; a face scan
+    // without a lattice, ict_face_identity000, 0.0002): the encoder tries match classes from 0.05.
+    CHECK(shared_coordinate_share(q, tris) > 0.4);
     const PositionStreams plain = encode_positions(q, tris, false);
     const PositionStreams s = encode_positions(q, tris, true);
     CHECK(plain.matched == 0);
