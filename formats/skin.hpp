@@ -78,10 +78,11 @@
 //            then one byte per coordinate in 3 planes (x, y, z): the bit length of the residual's
 //            zigzag; position bits: the bits below each residual's leading one, least significant
 //            first, vertex by vertex (formats/skin_positions.hpp); in a 2.3 skin a bit length
-//            may instead be a match class 64 + j (j < 16, no bits): the coordinate is the j-th of
-//            the distinct values the near vertices hold on that axis (the vertices before it in
-//            its triangles and before it in theirs), ranked by distance to the prediction, then
-//            by value (a lattice scan's shared coordinates). The values: each coordinate's
+//            may instead be a match class 64 + j (j < 16, no bits): the coordinate is the j-th
+//            near value on that axis (a lattice scan's shared coordinates): first the distinct
+//            values of the vertices before it in its triangles, then the other distinct values
+//            of the vertices before it in theirs, each group ranked by distance to the
+//            prediction, then by value. The values: each coordinate's
 //            binary32 bits in the order of the values (lossless) or its grid step count (0 to
 //            2^30). The records are resolved as engine/skin/mesh_records.hpp says: in blocks of
 //            2^15 vertices, walks from a neighbour before the vertex in its block (else from the

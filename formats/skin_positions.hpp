@@ -9,10 +9,11 @@
 // With `matches` (skin 2.3): a coordinate may instead equal one of the values the vertices near
 // it hold on the same axis, coded by its rank. A scan made by marching cubes (VRIP, Poisson)
 // puts each vertex on an edge of a voxel lattice, so two of its three coordinates are lattice
-// values its neighbours share bit for bit; its residuals cannot know that. The near vertices:
-// those before it in its triangles and those before it in their triangles (two rings, earlier
-// vertices only); their distinct values on the axis ranked by distance to the prediction, then
-// by value. Class kMatchClass + j is the j-th (j < kMatchCandidates), no residual bits.
+// values its neighbours share bit for bit; its residuals cannot know that. The near values on
+// an axis: the distinct values of the vertices before it in its triangles, then the other
+// distinct values of the vertices before it in theirs, each group ranked by distance to the
+// prediction, then by value. Class kMatchClass + j is the j-th (j < kMatchCandidates), no
+// residual bits.
 #pragma once
 
 #include <cstdint>
