@@ -676,9 +676,14 @@ EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const Ve
     // Match classes pay off on lattice scans; on others the few chance matches widen the
     // classes' alphabet by more than they save: the smaller coding is kept.
     PositionStreams plain = encode_positions(q, triangles, false);
-    const auto cost = [&](const PositionStreams& s) {
-      std::vector<unsigned char> tmp(ZSTD_compressBound(s.classes.size()));
-      return ZSTD_compress(tmp.data(), tmp.size(), s.classes.data(), s.classes.size(), level) + s.bits.size();
+    const auto cost = [&](const PositionStreams& s) {  // the two sections as finish_sections stores them
+      std::size_t total = 0;
+      for (const std::vector<unsigned char>* v : {&s.classes, &s.bits}) {
+        std::vector<unsigned char> tmp(ZSTD_compressBound(v->size()));
+        const std::size_t z = ZSTD_compress(tmp.data(), tmp.size(), v->data(), v->size(), level);
+        total += ZSTD_isError(z) ? v->size() : z;
+      }
+      return total;
     };
     if (cost(plain) <= cost(p)) {
       p = std::move(plain);
@@ -795,6 +800,7 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   SkinHeader& h = m.h;
   h.major = major;
   h.minor = minor;
+  if (major == 2 && minor > 3) m.fail(8, "unknown minor version 2." + std::to_string(minor) + " (this build reads 1.x and 2.0-2.3)");
   h.record_encoding = in.get<std::uint32_t>();
   if (major == 1 && h.record_encoding != kSkinEncodingFloat32)
     m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) + " in a 1.x skin (1 = float32 planes)");

@@ -82,7 +82,9 @@
 //            near value on that axis (a lattice scan's shared coordinates): first the distinct
 //            values of the vertices before it in its triangles, then the other distinct values
 //            of the vertices before it in theirs, each group ranked by distance to the
-//            prediction, then by value. The values: each coordinate's
+//            prediction, then by value (at most 64 near vertices, as met: the vertex's triangles
+//            in triangle order, corners in order, then each first-ring vertex's likewise). The
+//            values: each coordinate's
 //            binary32 bits in the order of the values (lossless) or its grid step count (0 to
 //            2^30). The records are resolved as engine/skin/mesh_records.hpp says: in blocks of
 //            2^15 vertices, walks from a neighbour before the vertex in its block (else from the

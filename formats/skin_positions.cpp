@@ -91,8 +91,11 @@ class NearVertices {
   void second(const Incidence& inc, Span<const VertexIndex> t) {
     if (second_) return;
     second_ = true;
-    for (std::size_t k = 0; k < first_; ++k) add_corners(near_[k], inc, t);
+    for (std::size_t k = 0; k < first_ && near_.size() < kMaxNear; ++k) add_corners(near_[k], inc, t);
   }
+  // At most this many near vertices (a crafted hub would make the ranking quadratic): the lists
+  // stop there on both sides, in the same place.
+  static constexpr std::size_t kMaxNear = 64;
   const VertexIndex* ring1_begin() const { return near_.data(); }
   const VertexIndex* ring1_end() const { return near_.data() + first_; }
   const VertexIndex* ring2_end() const { return near_.data() + near_.size(); }
@@ -100,10 +103,10 @@ class NearVertices {
  private:
   void add_corners(VertexIndex v, const Incidence& inc, Span<const VertexIndex> t) {
     const std::uint32_t mark = i_ + 1;
-    for (std::uint32_t j = inc.offset[v]; j < inc.offset[v + 1]; ++j) {
+    for (std::uint32_t j = inc.offset[v]; j < inc.offset[v + 1] && near_.size() < kMaxNear; ++j) {
       const VertexIndex* c = t.data() + 3 * std::size_t(inc.tri[j]);
       for (int k = 0; k < 3; ++k)
-        if (c[k] < i_ && stamp_[c[k]] != mark) {
+        if (c[k] < i_ && stamp_[c[k]] != mark && near_.size() < kMaxNear) {
           stamp_[c[k]] = mark;
           near_.push_back(c[k]);
         }
@@ -134,7 +137,8 @@ void distinct_values(const VertexIndex* b, const VertexIndex* e, const std::int6
 }
 
 // The rank of `value` among the distinct values on axis x of the vertices [b, e) that are not in
-// `skip` (sorted); kMatchCandidates when none of them holds it.
+// `skip` (sorted); kNotHeld when none of them holds it.
+constexpr std::size_t kNotHeld = ~std::size_t(0);
 std::size_t rank_of(const VertexIndex* b, const VertexIndex* e, const std::int64_t* q, int x, std::int64_t p, std::int64_t value,
                     const std::vector<std::int64_t>& skip, std::vector<std::int64_t>* closer) {
   const Rank r{p};
@@ -146,7 +150,7 @@ std::size_t rank_of(const VertexIndex* b, const VertexIndex* e, const std::int64
     held |= v == value;
     if (r.key(v) < kv && !std::binary_search(skip.begin(), skip.end(), v)) closer->push_back(v);
   }
-  if (!held) return kMatchCandidates;
+  if (!held) return kNotHeld;
   std::sort(closer->begin(), closer->end());
   return static_cast<std::size_t>(std::unique(closer->begin(), closer->end()) - closer->begin());
 }
@@ -222,11 +226,11 @@ PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIn
         if (!listed) near.first(i, inc, triangles);
         listed = true;
         std::size_t j = rank_of(near.ring1_begin(), near.ring1_end(), q.data(), x, p[x], q[3 * i + x], none, &closer);
-        if (j == kMatchCandidates) {
+        if (j == kNotHeld) {
           near.second(inc, triangles);
           distinct_values(near.ring1_begin(), near.ring1_end(), q.data(), x, &ring1);
           const std::size_t k2 = rank_of(near.ring1_end(), near.ring2_end(), q.data(), x, p[x], q[3 * i + x], ring1, &closer);
-          j = k2 == kMatchCandidates ? kMatchCandidates : ring1.size() + k2;
+          j = k2 == kNotHeld ? kNotHeld : ring1.size() + k2;
         }
         if (j < kMatchCandidates) {
           out.classes[x * n + i] = static_cast<unsigned char>(kMatchClass + j);

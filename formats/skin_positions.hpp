@@ -12,8 +12,9 @@
 // values its neighbours share bit for bit; its residuals cannot know that. The near values on
 // an axis: the distinct values of the vertices before it in its triangles, then the other
 // distinct values of the vertices before it in theirs, each group ranked by distance to the
-// prediction, then by value. Class kMatchClass + j is the j-th (j < kMatchCandidates), no
-// residual bits.
+// prediction, then by value; at most 64 near vertices, as met (the vertex's triangles in
+// triangle order, corners in order, then each first-ring vertex's likewise). Class
+// kMatchClass + j is the j-th (j < kMatchCandidates), no residual bits.
 #pragma once
 
 #include <cstdint>

@@ -144,6 +144,53 @@ TEST_CASE("position coder: any vertex order round-trips bit for bit; damaged str
   CHECK(ordered_bits(1e-42f) < ordered_bits(1.5f));
 }
 
+TEST_CASE("position coder, match classes (2.3): the first ring's values rank before the second ring's others, a rank past them is refused", "[skin][v2][positions]") {
+  // Vertex 3 lies in triangle (2, 1, 3) only: its first ring is {1, 2}, its second ring adds 0
+  // (in triangle (0, 1, 2)). Its x is predicted by the parallelogram across edge (2, 1), opposite
+  // 0: x2 + x1 - x0. y and z are 0 everywhere (exact predictions).
+  const std::vector<VertexIndex> tris = {0, 1, 2, 2, 1, 3};
+  const auto coded = [&](std::int64_t x0, std::int64_t x3) {
+    const std::vector<std::int64_t> q = {x0, 0, 0, 100, 0, 0, 0, 0, 0, x3, 0, 0};
+    return std::make_pair(q, encode_positions(q, tris, true));
+  };
+  std::vector<std::int64_t> back;
+  std::string why;
+  {
+    // x3 = 0: predicted 100 - 0 = 100, residual -100; the first ring holds 100 (rank 0) and 0
+    // (rank 1).
+    const auto [q, s] = coded(0, 0);
+    CHECK(s.classes[3] == kMatchClass + 1);
+    REQUIRE(decode_positions(s.classes, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, true));
+    CHECK(back == q);
+    // Rank 2: past the first ring's two values, and the second ring adds no other (vertex 0's x
+    // is 0, a first-ring value).
+    std::vector<unsigned char> bad = s.classes;
+    bad[3] = static_cast<unsigned char>(kMatchClass + 2);
+    CHECK_FALSE(decode_positions(bad, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, true));
+    CHECK_THAT(why, Catch::Contains("vertex 3: coordinate 0 takes near value 2 of 2"));
+  }
+  {
+    // x0 = 7, x3 = 7: predicted 93; the first ring holds 100 and 0, not 7: the second ring's
+    // first other value, rank 2.
+    const auto [q, s] = coded(7, 7);
+    CHECK(s.classes[3] == kMatchClass + 2);
+    REQUIRE(decode_positions(s.classes, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, true));
+    CHECK(back == q);
+    std::vector<unsigned char> bad = s.classes;
+    bad[3] = static_cast<unsigned char>(kMatchClass + 3);
+    CHECK_FALSE(decode_positions(bad, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, true));
+    CHECK_THAT(why, Catch::Contains("vertex 3: coordinate 0 takes near value 3 of 3"));
+    // Without match classes the same value costs its residual's bits.
+    CHECK(encode_positions(q, tris, false).classes[3] == 8);  // zigzag(7 - 93) = 171: 8 bits
+  }
+  {
+    // A value no near vertex holds: a residual.
+    const auto [q, s] = coded(7, 55);
+    CHECK(s.classes[3] < kMatchClass);
+    CHECK(s.matched == 0);
+  }
+}
+
 TEST_CASE("position coder, match classes (2.3): a lattice scan's shared coordinates cost a rank, any order round-trips, damage is refused", "[skin][v2][positions]") {
   // stanford_dragon_vrip comes from VRIP's marching cubes: each vertex lies on an edge of the
   // voxel lattice, two of its coordinates lattice values its neighbours hold bit for bit.
@@ -180,15 +227,11 @@ TEST_CASE("position coder, match classes (2.3): a lattice scan's shared coordina
     // Without the flag (a 2.2 skin) the match classes are refused, not misread.
     CHECK_FALSE(decode_positions(s.classes, s.bits, tris, n, INT32_MIN, INT32_MAX, &back, &why, false));
     CHECK_THAT(why, Catch::Contains("a residual of"));
-    // A rank past the near values, and a class no coder writes, name the vertex.
+    // A class no coder writes names the vertex.
     const auto first_match = static_cast<std::size_t>(
         std::find_if(s.classes.begin(), s.classes.end(), [](unsigned char c) { return c >= kMatchClass; }) - s.classes.begin());
     REQUIRE(first_match < s.classes.size());
     std::vector<unsigned char> bad = s.classes;
-    bad[first_match] = static_cast<unsigned char>(kMatchClass + kMatchCandidates - 1);
-    const bool decoded = decode_positions(bad, s.bits, tris, n, INT32_MIN, INT32_MAX, &back, &why, true);
-    if (!decoded) CHECK_THAT(why, Catch::Contains("vertex " + std::to_string(first_match % n)));
-    else CHECK(back != q);  // another near value: a valid stream of other positions
     bad[first_match] = static_cast<unsigned char>(kMatchClass + kMatchCandidates);
     CHECK_FALSE(decode_positions(bad, s.bits, tris, n, INT32_MIN, INT32_MAX, &back, &why, true));
     CHECK_THAT(why, Catch::Contains("unknown class"));
@@ -216,7 +259,7 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
     // The dragon (marching cubes: two coordinates of each vertex on the voxel lattice) codes
     // with match classes (2.3); a scan without a lattice may or may not, whichever is smaller.
     if (std::string(name) == "stanford_dragon_vrip") CHECK(pp.header.minor == 3);
-    else CHECK((pp.header.minor == 2 || pp.header.minor == 3));
+    if (std::string(name) == "ict_face_identity000") CHECK(pp.header.minor == 2);  // edges sharing a coordinate: 0.02 %
     CHECK(pp.header.order == VertexOrder::kFile);
     CHECK(pp.header.mapped_vertices == pl.header.mapped_vertices);
     CHECK(pp.header.kept_triangles == pl.header.kept_triangles);
@@ -295,7 +338,7 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
       for (std::size_t i = 0; i < er.vertex_count(); ++i) apart = std::max(apart, norm(load3(ge.xyz.data(), i) - load3(er.xyz.data(), i)));
       INFO("edited control: " << apart / diag << " of the diagonal from the lossless rebuild");
       CHECK(apart <= 2 * tol * diag);
-      // An explicit codec with --reorder: positions on the grid in Draco's order (2.2), or the
+      // An explicit codec with --reorder: positions on the grid in Draco's order (2.2 or 2.3), or the
       // records (2.0); each vertex within T at the number the capture reports.
       pt.reorder = true;
       pt.codec = ParameterizeSettings::Codec::kPositions;
@@ -324,6 +367,10 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
       CHECK(pa.positions_coded != pa.mesh_coded);
       CHECK(double(pa.skin_bytes) <= 1.005 * double(std::min(pgr.skin_bytes, pd.skin_bytes)));
       if (std::string(name) == "stanford_dragon_vrip") CHECK(pa.positions_coded);
+      // The positions' skin written is the explicit one, byte for byte; a Draco one is 2.1.
+      if (pa.positions_coded) CHECK(read_file(pt.output_path) == read_file(t.path("grid_reordered.skin")));
+      else CHECK((pa.header.record_encoding == kSkinEncodingMesh && pa.header.minor == 1 && pa.header.order == VertexOrder::kReordered));
+      CHECK(rebuild(pt.output_path, ctl, t.path("ga.ply")).triangle_count() == scan.triangle_count());
       pt.codec = ParameterizeSettings::Codec::kRecords;
       pt.output_path = t.path("grid_records.skin");
       CHECK(parameterize(pt).header.record_encoding == kSkinEncodingGrid);

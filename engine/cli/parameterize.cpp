@@ -126,7 +126,8 @@ static std::string tolerance_line(const ParameterizeReport& r) {
                             : std::string("; the scan's exact positions (")) +
            std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle or record stored" +
            (r.mesh_fallback.empty() ? std::string() : "; not through Draco: " + r.mesh_fallback) + ")";
-  if (!r.positions_fallback.empty() && h.record_encoding != kSkinEncodingMesh) return "; records (not positions: " + r.positions_fallback + ")";
+  if (!r.positions_fallback.empty() && h.record_encoding != kSkinEncodingMesh && h.record_encoding != kSkinEncodingGrid)
+    return "; records (not positions: " + r.positions_fallback + ")";
   if (h.record_encoding != kSkinEncodingGrid && h.record_encoding != kSkinEncodingMesh) return "";
   std::string s = "; --tolerance " + format_number("%.3g", h.tolerance_relative) + ": every vertex rebuilt within " +
                   format_number("%.3g", r.grid_max_error / diag) + " of the diagonal, ";
@@ -134,6 +135,7 @@ static std::string tolerance_line(const ParameterizeReport& r) {
     return s + "the scan through Draco (" + std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle stored" +
            (r.positions_fallback.empty() ? std::string(")") : "; not positions: " + r.positions_fallback + ")");
   return s + "records on a grid (" + std::to_string(r.grid_escapes) + " off it" +
+         (r.positions_fallback.empty() ? std::string() : "; not positions: " + r.positions_fallback) +
          (r.mesh_fallback.empty() ? std::string(")") : "; not through Draco: " + r.mesh_fallback + ")");
 }
 

@@ -561,7 +561,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     if (pos_ok && !mesh_possible) return write_positions();
     if (!pos_ok) {
       if (rep.positions_fallback.empty()) rep.positions_fallback = pos.fallback;
-      if (s.reorder) codec_order();
+      if (s.reorder && !mesh_possible) codec_order();  // (else after Draco, if it fails too)
       else reordered_triangles.swap(file_triangles);  // the TRIS chunks below read them from memory
     }
   }
@@ -595,6 +595,9 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     if (rep.mesh_fallback.empty()) rep.mesh_fallback = enc.fallback;
     if (pos_ok) return write_positions();
   }
+  // Records from here on. In --codec auto, a Draco candidate was captured on the control in
+  // first-use order, as the positions need (the same records to the last bits or so: 2.1's walks
+  // bind loosely), so it may differ by a few escapes from a --codec draco skin.
   std::vector<float>().swap(scan_xyz);
   if (mesh_possible) codec_order();
   if (s.reorder) {
