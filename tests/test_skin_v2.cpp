@@ -444,6 +444,18 @@ TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums i
     const ParameterizeReport p2 = parameterize(pl);
     CHECK_FALSE(p2.mesh_coded);
     CHECK(p2.header.record_encoding == kSkinEncodingGrid);
+    {
+      // The default codec tries the positions first, which a lone vertex rules out too: the
+      // grid's chunks, both reasons given (the stranger's trial found this refused as a point set).
+      ParameterizeSettings pa = pl;
+      pa.codec = ParameterizeSettings::Codec::kAuto;
+      pa.output_path = t.path("lone_auto.skin");
+      const ParameterizeReport p3 = parameterize(pa);
+      CHECK(p3.header.record_encoding == kSkinEncodingGrid);
+      CHECK(p3.header.kept_triangles == s.triangle_count());
+      CHECK_THAT(p3.positions_fallback, Catch::Contains("1 vertex in no triangle"));
+      CHECK_THAT(p3.mesh_fallback, Catch::Contains("1 vertex in no triangle"));
+    }
     ReconstructSettings rs;
     rs.skin_path = pl.output_path;
     rs.control_path = ps.control_path;

@@ -451,7 +451,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     if (record_holes) holes.renumber(new_of_old);  // the codec's order then (below)
   };
   const bool mesh_possible = try_mesh && !record_holes && file_triangles.size() <= 3 * (std::size_t(1) << 21);
-  if (s.reorder && s.tolerance > 0 && !mesh_possible)
+  if (draco_asked && !mesh_possible)
     rep.mesh_fallback = s.direction != Direction::kExact ? "--direction thesis (the walks map along the exact direction)"
                         : record_holes                   ? "unmapped vertices recorded for --unmapped rbf (a HOLE table)"
                                                          : "more than 2^21 vertices or triangles (one MESH chunk holds at most 2^21)";
@@ -554,15 +554,17 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     if (record_holes) rep.positions_fallback = "unmapped vertices recorded for --unmapped rbf (a HOLE table)";
     else if (file_triangles.empty()) rep.positions_fallback = "the scan has no triangles";
     else if (file_triangles.size() > 3 * (std::size_t(1) << 21)) rep.positions_fallback = "more than 2^21 triangles (one MESH chunk holds at most 2^21)";
-    else if (lone) rep.positions_fallback = std::to_string(lone) + " vertices in no triangle";
+    else if (lone) rep.positions_fallback = std::to_string(lone) + (lone == 1 ? " vertex" : " vertices") + " in no triangle";
     const float origin[3] = {scan_box.lo[0], scan_box.lo[1], scan_box.lo[2]};
     pos_ok = rep.positions_fallback.empty() && encode_position_skin(control, capture_xyz, ms.heuristics, scan_xyz, file_triangles, file_records,
                                                                      s.reorder, h.tolerance, origin, level, &pos, &pos_order);
     if (pos_ok && !mesh_possible) return write_positions();
     if (!pos_ok) {
       if (rep.positions_fallback.empty()) rep.positions_fallback = pos.fallback;
-      if (s.reorder && !mesh_possible) codec_order();  // (else after Draco, if it fails too)
-      else reordered_triangles.swap(file_triangles);  // the TRIS chunks below read them from memory
+      if (!mesh_possible) {  // (else Draco reads the file's triangles, and the codec's order follows if it fails too)
+        if (s.reorder) codec_order();
+        else reordered_triangles.swap(file_triangles);  // the TRIS chunks below read them from memory
+      }
     }
   }
   if (mesh_possible) {
@@ -574,7 +576,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     const float origin[3] = {scan_box.lo[0], scan_box.lo[1], scan_box.lo[2]};
     const std::size_t lone = static_cast<std::size_t>(std::count(used.begin(), used.end(), 0));
     if (file_triangles.empty()) rep.mesh_fallback = "the scan has no triangles";
-    else if (lone) rep.mesh_fallback = std::to_string(lone) + " vertices in no triangle (Draco keeps only the vertices of faces)";
+    else if (lone) rep.mesh_fallback = std::to_string(lone) + (lone == 1 ? " vertex" : " vertices") + " in no triangle (Draco keeps only the vertices of faces)";
     if (rep.mesh_fallback.empty() &&
         encode_mesh_skin(base, s.subdivide_levels, s.normals, s.alpha, scan_xyz, file_triangles, file_records, h.tolerance, origin, level,
                          &enc, &order)) {
