@@ -153,33 +153,31 @@ TEST_CASE("position coder, match classes (2.3): the first ring's values rank bef
     const std::vector<std::int64_t> q = {x0, 0, 0, 100, 0, 0, 0, 0, 0, x3, 0, 0};
     return std::make_pair(q, encode_positions(q, tris, true));
   };
-  std::vector<std::int64_t> back;
-  std::string why;
-  {
-    // x3 = 0: predicted 100 - 0 = 100, residual -100; the first ring holds 100 (rank 0) and 0
-    // (rank 1).
-    const auto [q, s] = coded(0, 0);
-    CHECK(s.classes[3] == kMatchClass + 1);
+  // Vertex 3's x codes as match class `want` and decodes exactly; class `past`, one rank beyond
+  // the near values, is refused with `message`.
+  const auto check = [&](const std::vector<std::int64_t>& q, const PositionStreams& s, unsigned want, unsigned past, const std::string& message) {
+    std::vector<std::int64_t> back;
+    std::string why;
+    CHECK(s.classes[3] == kMatchClass + want);
     REQUIRE(decode_positions(s.classes, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, true));
     CHECK(back == q);
-    // Rank 2: past the first ring's two values, and the second ring adds no other (vertex 0's x
-    // is 0, a first-ring value).
     std::vector<unsigned char> bad = s.classes;
-    bad[3] = static_cast<unsigned char>(kMatchClass + 2);
+    bad[3] = static_cast<unsigned char>(kMatchClass + past);
     CHECK_FALSE(decode_positions(bad, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, true));
-    CHECK_THAT(why, Catch::Contains("vertex 3: coordinate 0 takes near value 2 of 2"));
+    CHECK_THAT(why, Catch::Contains(message));
+  };
+  {
+    // x3 = 0: predicted 100 - 0 = 100, residual -100; the first ring holds 100 (rank 0) and 0
+    // (rank 1). Rank 2 is past the first ring's two values, and the second ring adds no other
+    // (vertex 0's x is 0, a first-ring value).
+    const auto [q, s] = coded(0, 0);
+    check(q, s, 1, 2, "vertex 3: coordinate 0 takes near value 2 of 2");
   }
   {
     // x0 = 7, x3 = 7: predicted 93; the first ring holds 100 and 0, not 7: the second ring's
     // first other value, rank 2.
     const auto [q, s] = coded(7, 7);
-    CHECK(s.classes[3] == kMatchClass + 2);
-    REQUIRE(decode_positions(s.classes, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, true));
-    CHECK(back == q);
-    std::vector<unsigned char> bad = s.classes;
-    bad[3] = static_cast<unsigned char>(kMatchClass + 3);
-    CHECK_FALSE(decode_positions(bad, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, true));
-    CHECK_THAT(why, Catch::Contains("vertex 3: coordinate 0 takes near value 3 of 3"));
+    check(q, s, 2, 3, "vertex 3: coordinate 0 takes near value 3 of 3");
     // Without match classes the same value costs its residual's bits.
     CHECK(encode_positions(q, tris, false).classes[3] == 8);  // zigzag(7 - 93) = 171: 8 bits
   }
