@@ -48,6 +48,7 @@ add_library(dermis_kernels
   kernels/normals.cpp
   kernels/mapping.cpp
   kernels/loop_subdivision.cpp
+  kernels/sparse_subdivision.cpp
   kernels/metrics.cpp
   kernels/mesh_stats.cpp
   kernels/border.cpp

@@ -208,6 +208,28 @@ bool subdivided_edge_table(const TriangleMesh& mesh, const EdgeTable& edges, Edg
   return true;
 }
 
+VertexEdges vertex_edges(const EdgeTable& edges, std::size_t nv) {
+  // A vertex's edges where it is the larger end all precede those where it is the smaller one
+  // (keys are sorted by smaller end): first its edges by larger end (a bucket list, ascending),
+  // then its run of edges by smaller end.
+  const std::size_t ne = edges.keys.size();
+  VertexEdges ve;
+  ve.hi_start.assign(nv + 1, 0u);
+  ve.lo_start.assign(nv + 1, 0u);
+  ve.hi_edges.resize(ne);
+  for (std::size_t e = 0; e < ne; ++e) {
+    ++ve.hi_start[edges.high(e) + 1];
+    ++ve.lo_start[edges.low(e) + 1];
+  }
+  for (std::size_t v = 0; v < nv; ++v) {
+    ve.hi_start[v + 1] += ve.hi_start[v];
+    ve.lo_start[v + 1] += ve.lo_start[v];
+  }
+  Buffer<std::uint32_t> fill(ve.hi_start.begin(), ve.hi_start.end() - 1);
+  for (std::size_t e = 0; e < ne; ++e) ve.hi_edges[fill[edges.high(e)]++] = static_cast<std::uint32_t>(e);
+  return ve;
+}
+
 TriangleMesh loop_subdivide(const TriangleMesh& mesh, const ParallelFor& pf) {
   return loop_subdivide(mesh, build_edge_table(mesh.triangles, pf), pf);
 }
@@ -221,74 +243,15 @@ TriangleMesh loop_subdivide(const TriangleMesh& mesh, const EdgeTable& edges, co
   TriangleMesh out;
   out.xyz.resize(3 * (nv + ne));
 
-  // Edge points. An interior edge's opposite vertices are summed in corner order (its two
-  // corners, ascending).
+  // Edge points.
   pf(ne, 16384, [&](std::size_t b, std::size_t end) {
-    for (std::size_t e = b; e < end; ++e) {
-      const Vec3 pa = load3(X, edges.low(e));
-      const Vec3 pb = load3(X, edges.high(e));
-      if (edges.faces[e] != 2) {
-        store3(out.xyz.data() + 3 * (nv + e), (pa + pb) * 0.5);
-        continue;
-      }
-      Vec3 opposite;
-      for (int k = 0; k < 2; ++k) {
-        const std::uint32_t c = edges.corners[2 * e + k];
-        const std::size_t t = c / 3;
-        opposite += load3(X, T[3 * t + (c - 3 * t + 2) % 3]);
-      }
-      store3(out.xyz.data() + 3 * (nv + e), (pa + pb) * 0.375 + opposite * 0.125);
-    }
+    for (std::size_t e = b; e < end; ++e) store3(out.xyz.data() + 3 * (nv + e), loop_edge_point(X, T, edges, e));
   });
-  // Vertex rules: neighbour sums over all edges, boundary-neighbour sums over crease edges, in
-  // edge order. A vertex's edges where it is the larger end all precede those where it is the
-  // smaller one (keys are sorted by smaller end), so each vertex gathers its sums in edge order:
-  // first its edges by larger end (a bucket list, ascending), then its run of edges by smaller
-  // end. Per vertex, in parallel, without per-vertex accumulators.
-  Buffer<std::uint32_t> hi_start(nv + 1), lo_start(nv + 1), hi_edges(ne);
-  std::fill(hi_start.begin(), hi_start.end(), 0u);
-  std::fill(lo_start.begin(), lo_start.end(), 0u);
-  for (std::size_t e = 0; e < ne; ++e) {
-    ++hi_start[edges.high(e) + 1];
-    ++lo_start[edges.low(e) + 1];
-  }
-  for (std::size_t v = 0; v < nv; ++v) {
-    hi_start[v + 1] += hi_start[v];
-    lo_start[v + 1] += lo_start[v];
-  }
-  {
-    Buffer<std::uint32_t> fill(hi_start.begin(), hi_start.end() - 1);
-    for (std::size_t e = 0; e < ne; ++e) hi_edges[fill[edges.high(e)]++] = static_cast<std::uint32_t>(e);
-  }
+  // Vertex rules, per vertex in parallel, without per-vertex accumulators: each vertex gathers
+  // its sums in edge order from its edge lists.
+  const VertexEdges ve = vertex_edges(edges, nv);
   pf(nv, 16384, [&](std::size_t b, std::size_t end) {
-    for (std::size_t i = b; i < end; ++i) {
-      Vec3 ring, crease_ring;
-      std::uint32_t valence = 0, crease_count = 0;
-      const auto add = [&](std::uint32_t e, VertexIndex other) {
-        const Vec3 q = load3(X, other);
-        ring += q;
-        ++valence;
-        if (edges.faces[e] != 2) {
-          crease_ring += q;
-          ++crease_count;
-        }
-      };
-      for (std::uint32_t k = hi_start[i]; k < hi_start[i + 1]; ++k)
-        add(hi_edges[k], edges.low(hi_edges[k]));
-      for (std::uint32_t e = lo_start[i]; e < lo_start[i + 1]; ++e)
-        add(e, edges.high(e));
-      const Vec3 p = load3(X, i);
-      Vec3 q = p;
-      if (crease_count == 0 && valence > 0) {
-        const double n = valence;
-        const double c = 0.375 + 0.25 * std::cos(2.0 * M_PI / n);
-        const double beta = (0.625 - c * c) / n;
-        q = p * (1.0 - n * beta) + ring * beta;
-      } else if (crease_count == 2) {
-        q = p * 0.75 + crease_ring * 0.125;
-      }
-      store3(out.xyz.data() + 3 * i, q);
-    }
+    for (std::size_t i = b; i < end; ++i) store3(out.xyz.data() + 3 * i, loop_vertex_point(X, edges, ve, i));
   });
   out.triangles.resize(12 * nt);
   pf(nt, 16384, [&](std::size_t b, std::size_t end) {

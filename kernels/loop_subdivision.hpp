@@ -14,6 +14,7 @@
 // on the input face list, so two controls with identical face lists subdivide to identical ones.
 #pragma once
 
+#include <cmath>
 #include <vector>
 
 #include "kernels/parallel.hpp"
@@ -50,6 +51,57 @@ EdgeTable build_edge_table(Span<const VertexIndex> triangles, const ParallelFor&
 // empty) otherwise, and the caller builds the table from the subdivided triangles.
 bool subdivided_edge_table(const TriangleMesh& mesh, const EdgeTable& edges, EdgeTable* fine,
                            const ParallelFor& pf = serial_for);
+
+// Each vertex's edges in the order loop_subdivide sums them (edge order): the edges where it is
+// the larger end (hi_edges[hi_start[v] .. hi_start[v + 1]), ascending), then those where it is
+// the smaller one (lo_start[v] .. lo_start[v + 1], a run of the table).
+struct VertexEdges {
+  Buffer<std::uint32_t> hi_start, lo_start, hi_edges;
+};
+VertexEdges vertex_edges(const EdgeTable& edges, std::size_t vertex_count);
+
+// The point of edge e and the new position of vertex v, as loop_subdivide computes them (the same
+// bits): `X` the positions, `T` the triangles of the mesh the tables were built from.
+inline Vec3 loop_edge_point(const float* X, const VertexIndex* T, const EdgeTable& edges, std::size_t e) {
+  const Vec3 pa = load3(X, edges.low(e));
+  const Vec3 pb = load3(X, edges.high(e));
+  if (edges.faces[e] != 2) return (pa + pb) * 0.5;
+  // An interior edge's opposite vertices, summed in corner order (its two corners, ascending).
+  Vec3 opposite;
+  for (int k = 0; k < 2; ++k) {
+    const std::uint32_t c = edges.corners[2 * e + k];
+    const std::size_t t = c / 3;
+    opposite += load3(X, T[3 * t + (c - 3 * t + 2) % 3]);
+  }
+  return (pa + pb) * 0.375 + opposite * 0.125;
+}
+// Neighbour sums over all edges, boundary-neighbour sums over crease edges, in edge order.
+inline Vec3 loop_vertex_point(const float* X, const EdgeTable& edges, const VertexEdges& ve, std::size_t i) {
+  Vec3 ring, crease_ring;
+  std::uint32_t valence = 0, crease_count = 0;
+  const auto add = [&](std::uint32_t e, VertexIndex other) {
+    const Vec3 q = load3(X, other);
+    ring += q;
+    ++valence;
+    if (edges.faces[e] != 2) {
+      crease_ring += q;
+      ++crease_count;
+    }
+  };
+  for (std::uint32_t k = ve.hi_start[i]; k < ve.hi_start[i + 1]; ++k) add(ve.hi_edges[k], edges.low(ve.hi_edges[k]));
+  for (std::uint32_t e = ve.lo_start[i]; e < ve.lo_start[i + 1]; ++e) add(e, edges.high(e));
+  const Vec3 p = load3(X, i);
+  Vec3 q = p;
+  if (crease_count == 0 && valence > 0) {
+    const double n = valence;
+    const double c = 0.375 + 0.25 * std::cos(2.0 * M_PI / n);
+    const double beta = (0.625 - c * c) / n;
+    q = p * (1.0 - n * beta) + ring * beta;
+  } else if (crease_count == 2) {
+    q = p * 0.75 + crease_ring * 0.125;
+  }
+  return q;
+}
 
 // One level of Loop subdivision. Indices must be < the vertex count (the caller validates).
 // `pf` may run the per-edge, per-vertex and per-triangle rules in parallel: each writes its own

@@ -14,12 +14,10 @@ Vec3 face_normal(const Vec3& a, const Vec3& b, const Vec3& c) {
   return normalized(cross(b - a, c - a));
 }
 
-namespace {
 double corner_angle(const Vec3& p, const Vec3& q, const Vec3& r) {
   const Vec3 u = q - p, v = r - p;
   return std::atan2(norm(cross(u, v)), dot(u, v));
 }
-}  // namespace
 
 void vertex_normals(Span<const float> xyz, Span<const VertexIndex> triangles, NormalWeighting weighting,
                     Span<float> normals, const ParallelFor& pf) {

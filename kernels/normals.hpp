@@ -18,6 +18,8 @@ const char* to_string(NormalWeighting w);
 
 // Unit normal of triangle (a, b, c), counter-clockwise front; zero for a degenerate triangle.
 Vec3 face_normal(const Vec3& a, const Vec3& b, const Vec3& c);
+// The angle at p of triangle (p, q, r), in radians (the angle weighting's weight).
+double corner_angle(const Vec3& p, const Vec3& q, const Vec3& r);
 
 // Writes one unit normal per vertex into `normals` (3 * vertex_count floats).
 // `xyz`: 3 * vertex_count floats; `triangles`: 3 * triangle_count indices, each < vertex_count

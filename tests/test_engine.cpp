@@ -30,6 +30,7 @@
 #include "formats/ply.hpp"
 #include "kernels/metrics.hpp"
 #include "kernels/normals.hpp"
+#include "kernels/sparse_subdivision.hpp"
 #include "support.hpp"
 
 extern char** environ;
@@ -189,6 +190,125 @@ TEST_CASE("Loop subdivision and vertex normals give the serial bits when run in 
       CHECK(unit >= a.size() / 3 * 99 / 100);
     }
   }
+}
+
+TEST_CASE("a sparse last level: the asked triangles' corners have the whole subdivision's positions and normals, bit for bit", "[engine][loop][sparse]") {
+  // An open face (boundary and corner rules), a closed bunny, one with holes and unreferenced
+  // vertices, and rvcg_humface (two faces on the same three vertices; refused at its second level);
+  // one and two levels; both weightings; serial and parallel. About 3 % of the fine
+  // triangles are asked, and every one with a corner on an original vertex of the first 200.
+  for (const char* name : {"ict_face_identity003", "npm_bunny", "stanford_bunny_common3d", "rvcg_humface"}) {
+    INFO(name);
+    const TriangleMesh scan = read_mesh(shared_scan(name));
+    for (int levels : {1, 2}) {
+      INFO("levels " << levels);
+      const TriangleMesh whole = loop_subdivide(scan, levels, tbb_for);
+      TriangleMesh coarse;
+      EdgeTable edges;
+      subdivide_keeping_edges(scan, levels, &coarse, &edges, tbb_for);
+      REQUIRE(coarse.xyz == loop_subdivide(scan, levels - 1).xyz);
+      std::mt19937 rng(7);
+      std::vector<std::uint32_t> wanted;
+      for (std::uint32_t f = 0; f < whole.triangle_count(); ++f) {
+        const VertexIndex* c = &whole.triangles[3 * std::size_t(f)];
+        if (rng() % 32 == 0 || c[0] < 200 || c[1] < 200 || c[2] < 200) wanted.push_back(f);
+      }
+      REQUIRE(wanted.size() > whole.triangle_count() / 40);
+      for (NormalWeighting w : {NormalWeighting::kEqual, NormalWeighting::kAngle}) {
+        std::vector<float> normals(whole.xyz.size());
+        vertex_normals(whole.xyz, whole.triangles, w, normals, tbb_for);
+        for (bool parallel : {false, true}) {
+          SparseLevel sparse;
+          if (std::string(name) == "rvcg_humface" && levels == 2) {
+            // Its fins' first level shares inner edges among four faces: refused, subdivided whole.
+            CHECK_FALSE(subdivide_sparse(coarse, edges, wanted, w, &sparse));
+            continue;
+          }
+          REQUIRE(subdivide_sparse(coarse, edges, wanted, w, &sparse, parallel ? tbb_for : serial_for));
+          REQUIRE(sparse.triangles.size() == 3 * wanted.size());
+          REQUIRE(sparse.xyz.size() < whole.xyz.size() / 2);
+          std::size_t position_differ = 0, normal_differ = 0, unit = 0;
+          for (std::size_t j = 0; j < wanted.size(); ++j)
+            for (int k = 0; k < 3; ++k) {
+              const std::size_t a = sparse.triangles[3 * j + k], b = whole.triangles[3 * std::size_t(wanted[j]) + k];
+              position_differ += std::memcmp(&sparse.xyz[3 * a], &whole.xyz[3 * b], 12) != 0;
+              normal_differ += std::memcmp(&sparse.normals[3 * a], &normals[3 * b], 12) != 0;
+              const float* n = &sparse.normals[3 * a];
+              unit += std::fabs(std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]) - 1.0) < 1e-5;
+            }
+          CHECK(position_differ == 0);
+          CHECK(normal_differ == 0);
+          CHECK(unit > 3 * wanted.size() * 99 / 100);
+        }
+      }
+    }
+  }
+  // An edge of three faces, a triangle repeating a vertex: no sparse level; prepare_control then
+  // subdivides the whole mesh.
+  TriangleMesh base;
+  base.xyz = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0, 0, 0, 1};
+  for (const Buffer<VertexIndex>& faces : {Buffer<VertexIndex>{0, 1, 2, 1, 0, 3, 0, 1, 4}, Buffer<VertexIndex>{0, 1, 2, 1, 3, 2, 2, 2, 4}}) {
+    base.triangles = faces;
+    TriangleMesh coarse;
+    EdgeTable edges;
+    subdivide_keeping_edges(base, 1, &coarse, &edges);
+    SparseLevel sparse;
+    const std::vector<std::uint32_t> some = {0, 5, 7};
+    CHECK_FALSE(subdivide_sparse(coarse, edges, some, NormalWeighting::kEqual, &sparse));
+    const Control whole = prepare_control(base, 1, NormalWeighting::kEqual, false, some);
+    CHECK_FALSE(whole.sparse());
+    CHECK(whole.mesh.triangle_count() == 12);
+  }
+}
+
+TEST_CASE("a rebuild on a control far denser than its scan evaluates only the triangles its records name, with the same bits", "[engine][sparse]") {
+  // ict_face_identity003 captured on itself subdivided twice: 295K control triangles, 31 per
+  // scan vertex. The rebuild on a displaced copy of that control (the same structure) must give
+  // the whole control's rebuild bit for bit, from a sparse control.
+  TempDir tmp;
+  const std::string scan_path = shared_scan("ict_face_identity003");
+  const TriangleMesh scan = read_mesh(scan_path);
+  ParameterizeSettings ps;
+  ps.scan_path = scan_path;
+  ps.control_path = scan_path;
+  ps.output_path = tmp.path("s.skin");
+  ps.subdivide_levels = 2;
+  parameterize(ps);
+  TriangleMesh moved = scan;
+  for (std::size_t i = 0; i < moved.vertex_count(); ++i) {
+    const float x = moved.xyz[3 * i], y = moved.xyz[3 * i + 1];
+    moved.xyz[3 * i + 2] += 0.4f * std::sin(0.3f * x) * std::cos(0.2f * y);
+  }
+  write_ply(tmp.path("moved.ply"), moved);
+  ReconstructSettings rs;
+  rs.skin_path = ps.output_path;
+  rs.control_path = tmp.path("moved.ply");
+  rs.output_path = tmp.path("r.ply");
+  const ReconstructReport rep = reconstruct(rs);
+  CHECK(rep.control_triangles == 16 * scan.triangle_count());
+  CHECK(rep.control_triangles_evaluated > 0);
+  CHECK(rep.control_triangles_evaluated <= scan.vertex_count());
+  const std::vector<MappingRecord> records = skin_records(ps.output_path);
+  REQUIRE(rep.output_vertices == records.size());  // every vertex mapped
+  const Control dense = prepare_control(moved, 2, NormalWeighting::kEqual, false);
+  REQUIRE_FALSE(dense.sparse());
+  std::vector<float> expect(3 * records.size());
+  reconstruct_all(dense, records, rep.direction, expect);
+  const TriangleMesh out = read_mesh(rs.output_path);
+  REQUIRE(out.xyz.size() == expect.size());
+  CHECK(std::memcmp(out.xyz.data(), expect.data(), expect.size() * sizeof(float)) == 0);
+  CHECK(out.triangles == scan.triangles);
+  // A record naming a triangle the sparse control lacks is refused, not read out of bounds.
+  std::vector<std::uint32_t> named = {records[0].triangle};
+  const Control sparse = prepare_control(moved, 2, NormalWeighting::kEqual, false, named);
+  REQUIRE(sparse.sparse());
+  std::vector<float> one(3);
+  CHECK_NOTHROW(reconstruct_records(sparse, Span<const MappingRecord>(&records[0], 1), rep.direction, one, 1.0, "s.skin"));
+  CHECK(std::memcmp(one.data(), expect.data(), 12) == 0);
+  MappingRecord other = records[0];
+  other.triangle = records[0].triangle + 1;
+  CHECK_THROWS_WITH(reconstruct_records(sparse, Span<const MappingRecord>(&other, 1), rep.direction, one, 1.0, "s.skin"),
+                    Catch::Contains("names triangle"));
 }
 
 TEST_CASE("round trips on real scans: every vertex mapped and rebuilt within 1e-9 of the diagonal by default, the thesis's procedure within its bound", "[engine][roundtrip][slow]") {

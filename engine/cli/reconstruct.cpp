@@ -61,6 +61,7 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
               {"direction", to_string(r.direction)}, {"subdivide_levels", r.subdivide_levels},
               {"offset_scale", o->offsets}, {"offset_factor", r.offset_factor}, {"unmapped", unmapped_json(r, rs.unmapped)},
               {"positions_as_stored", r.positions_as_stored},
+              {"control_triangles", r.control_triangles}, {"control_triangles_evaluated", r.control_triangles_evaluated},
               {"seconds", {{"read_control", r.seconds_read_control}, {"subdivide", r.seconds_subdivide},
                            {"compute", r.compute_seconds}, {"stream", r.seconds_stream}, {"total", r.seconds_total}}},
               {"threads", thread_count()}};

@@ -23,7 +23,9 @@ Run attach_transfer(CLI::App* app, Common& common) {
               {"output", o->ts.output_path}, {"output_vertices", r.rebuild.output_vertices}, {"output_triangles", r.rebuild.output_triangles},
               {"subject_vertices", r.rebuild.header.scan_vertices}, {"subject_triangles", r.rebuild.header.scan_triangles},
               {"unmapped", unmapped_json(r.rebuild, o->ts.unmapped)},
-              {"seconds", {{"compute", r.rebuild.compute_seconds}, {"total", r.rebuild.seconds_total}}}, {"threads", thread_count()}};
+              {"control_triangles", r.rebuild.control_triangles}, {"control_triangles_evaluated", r.rebuild.control_triangles_evaluated},
+              {"seconds", {{"subdivide", r.rebuild.seconds_subdivide}, {"compute", r.rebuild.compute_seconds}, {"total", r.rebuild.seconds_total}}},
+              {"threads", thread_count()}};
     emit(common, j, unmapped_text(r.rebuild, o->ts.unmapped) + "transferred " + o->ts.skin_path + " onto " + r.control_path + ": " + std::to_string(r.rebuild.output_vertices) +
                         " vertices, " + std::to_string(r.rebuild.output_triangles) + " triangles -> " + o->ts.output_path + " (" +
                         format_number("%.3f", r.rebuild.seconds_total) + " s)\n");

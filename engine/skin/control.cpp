@@ -15,6 +15,7 @@
 #include "formats/checksum.hpp"
 #include "formats/error.hpp"
 #include "kernels/mesh_stats.hpp"
+#include "kernels/sparse_subdivision.hpp"
 
 namespace dermis {
 
@@ -53,8 +54,62 @@ bool same_structure(const ControlFingerprint& recorded, std::uint16_t skin_minor
   return legacy == recorded;
 }
 
-Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting, bool statistics) {
+namespace {
+
+// The sparse control, or false when the mesh has no sparse evaluation (kernels/sparse_subdivision.hpp).
+bool prepare_sparse(const TriangleMesh& base, int levels, NormalWeighting weighting, Span<const std::uint32_t> named, Control* c) {
+  TriangleMesh coarse;
+  EdgeTable edges;
+  subdivide_keeping_edges(base, levels, &coarse, &edges, tbb_for);
+  SparseLevel fine;
+  if (!subdivide_sparse(coarse, edges, named, weighting, &fine, tbb_for)) return false;
+  const std::size_t fine_triangles = 4 * coarse.triangle_count();
+  c->fingerprint = fingerprint_of(base);
+  c->fingerprint.vertices = coarse.vertex_count() + edges.keys.size();
+  c->fingerprint.triangles = fine_triangles;
+  const std::uint32_t l = static_cast<std::uint32_t>(levels);
+  c->fingerprint.face_hash = fnv1a64(&l, sizeof l, c->fingerprint.face_hash);
+  c->base_mean_edge = mean_edge_length(base.xyz, base.triangles);
+  c->base = base;
+  c->levels = levels;
+  c->weighting = weighting;
+  c->mesh.xyz = std::move(fine.xyz);
+  c->mesh.triangles = std::move(fine.triangles);
+  c->normals = std::move(fine.normals);
+  c->named_bits.assign((fine_triangles + 63) / 64, 0);
+  for (std::uint32_t t : named) c->named_bits[t >> 6] |= std::uint64_t(1) << (t & 63);
+  c->named_before.resize(c->named_bits.size() + 1);
+  c->named_before[0] = 0;
+  for (std::size_t w = 0; w < c->named_bits.size(); ++w)
+    c->named_before[w + 1] = c->named_before[w] + static_cast<std::uint32_t>(__builtin_popcountll(c->named_bits[w]));
+  return true;
+}
+
+}  // namespace
+
+void reconstruct_records(const Control& c, Span<const MappingRecord> records, Direction direction, Span<float> out, double d_scale,
+                         const std::string& source) {
+  if (!c.sparse()) {
+    reconstruct_points(c.mesh.xyz, c.normals, c.mesh.triangles, records, direction, out, d_scale);
+    return;
+  }
+  std::vector<MappingRecord> local(records.begin(), records.end());
+  for (MappingRecord& r : local) {
+    if (r.triangle == kNoTriangle) continue;
+    const std::size_t w = r.triangle >> 6;
+    const std::uint64_t bit = std::uint64_t(1) << (r.triangle & 63);
+    if (w >= c.named_bits.size() || !(c.named_bits[w] & bit))
+      throw InputError(source, "", "a record names triangle " + std::to_string(r.triangle) + ", which the first pass over the skin did not see");
+    r.triangle = c.named_before[w] + static_cast<TriangleIndex>(__builtin_popcountll(c.named_bits[w] & (bit - 1)));
+  }
+  reconstruct_points(c.mesh.xyz, c.normals, c.mesh.triangles, local, direction, out, d_scale);
+}
+
+Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting, bool statistics,
+                        Span<const std::uint32_t> named) {
   Control c;
+  if (named.size() > 0 && levels > 0 && !statistics && prepare_sparse(base, levels, weighting, named, &c)) return c;
+  c = Control{};
   c.base_mean_edge = mean_edge_length(base.xyz, base.triangles);
   c.base = base;
   c.mesh = loop_subdivide(base, levels, tbb_for);

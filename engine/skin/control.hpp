@@ -29,6 +29,11 @@ struct Control {
   // A closest-point query over a mesh equal to `base` that the caller already has (it must
   // outlive the control's mappers); null: the nearest fallback builds its own.
   const SurfaceQuery* base_query = nullptr;
+  // A sparse control: `mesh` holds the named subdivided triangles only (mesh triangle j is
+  // subdivided triangle named[j]) and their corners, `normals` theirs; diagonal is 0.
+  std::vector<std::uint64_t> named_bits;     // one bit per subdivided triangle
+  std::vector<std::uint32_t> named_before;   // named triangles in the words before each
+  bool sparse() const { return !named_bits.empty(); }
 };
 
 // The structure of a mesh: its counts and the FNV-1a 64 hash of its face list with the vertices
@@ -47,7 +52,16 @@ bool same_structure(const ControlFingerprint& recorded, std::uint16_t skin_minor
 // counts, and fingerprint_of(base)'s hash with the level count hashed after it (levels > 0), the
 // subdivided structure being a function of those two. Without `statistics`, mean_edge and size
 // (a pass over every subdivided triangle, which a rebuild needs only to scale offsets) stay 0.
-Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting, bool statistics = true);
+// With `named` (subdivided triangles, ascending, distinct) and levels > 0, the control may come
+// out sparse: the last level evaluated at those triangles only (kernels/sparse_subdivision.hpp),
+// for a rebuild whose records name few of a dense control's triangles. Not with `statistics`.
+Control prepare_control(const TriangleMesh& base, int levels, NormalWeighting weighting, bool statistics = true,
+                        Span<const std::uint32_t> named = {});
+
+// The records rebuilt on the control (reconstruct_points; through the named triangles of a
+// sparse control, where a record naming another triangle is an InputError naming `source`).
+void reconstruct_records(const Control& control, Span<const MappingRecord> records, Direction direction, Span<float> out,
+                         double d_scale, const std::string& source);
 
 // The mapping data (kernels/mapping.hpp) of triangle t of the subdivided control, and of all of
 // them in triangle order (in parallel).

@@ -26,10 +26,10 @@
 namespace dermis {
 
 void reconstruct_all(const Control& control, Span<const MappingRecord> records, Direction direction, Span<float> out,
-                     double offset_factor) {
+                     double offset_factor, const std::string& source) {
   parallel_for(records.size(), 8192, [&](const IndexRange& r) {
-    reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, records.subspan(r.begin(), r.size()),
-                       direction, out.subspan(3 * r.begin(), 3 * r.size()), offset_factor);
+    reconstruct_records(control, records.subspan(r.begin(), r.size()), direction, out.subspan(3 * r.begin(), 3 * r.size()),
+                        offset_factor, source);
   });
 }
 
@@ -169,8 +169,7 @@ bool reconstruct_in_one_pass(const ReconstructSettings& s, const Control& contro
             src = &mapped;
           }
           it.xyz.resize(3 * src->size());
-          reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, *src, rep->direction, it.xyz,
-                             rep->offset_factor);
+          reconstruct_records(control, *src, rep->direction, it.xyz, rep->offset_factor, s.skin_path);
           it.compute_seconds = since(t0);
         } else if (all_mapped) {
           const std::vector<VertexIndex>& t = it.chunk.triangles;
@@ -308,6 +307,31 @@ void write_mesh_skin_output(const ReconstructSettings& s, const SkinChunk& c, co
   rep->scan_vertices_in_no_triangle = 0;  // a MESH chunk holds only vertices of triangles
 }
 
+// The subdivided control's triangles that a records skin names, ascending, when that control has
+// far more triangles than the scan has vertices (a hierarchy's high level subdivided twice has 33
+// per scan vertex on the bench face): the control is then evaluated at those triangles only
+// (prepare_control). Empty when that does not pay. A first pass over the skin's vertex chunks.
+std::vector<std::uint32_t> named_triangles(const std::string& skin_path, const SkinHeader& h, std::uint64_t fine_triangles) {
+  if (mesh_encoding(h.record_encoding) || !h.since(1, 1) || fine_triangles <= 8 * std::max<std::uint64_t>(h.scan_vertices, 1) ||
+      fine_triangles >= 0xffffffffu)
+    return {};
+  std::vector<std::uint64_t> bits(static_cast<std::size_t>((fine_triangles + 63) / 64), 0);
+  SkinReader skin = SkinReader::open(skin_path);
+  StoredChunk stored;
+  SkinChunk c;
+  while (skin.next_stored(&stored)) {
+    throw_if_interrupted();
+    if (!stored.vertices) continue;
+    skin.decode(stored, &c);
+    for (const MappingRecord& r : c.records)
+      if (r.triangle < fine_triangles) bits[r.triangle >> 6] |= std::uint64_t(1) << (r.triangle & 63);
+  }
+  std::vector<std::uint32_t> named;
+  for (std::size_t w = 0; w < bits.size(); ++w)
+    for (std::uint64_t b = bits[w]; b; b &= b - 1) named.push_back(static_cast<std::uint32_t>(64 * w + static_cast<std::size_t>(__builtin_ctzll(b))));
+  return named;
+}
+
 }  // namespace
 
 ReconstructReport reconstruct(const ReconstructSettings& s) {
@@ -326,9 +350,14 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   rep.seconds_read_control = since(t);
   t = Clock::now();
   // The control's size only scales offsets (--offset-scale control-size).
+  const std::uint64_t fine_triangles =
+      rep.subdivide_levels >= 0 && rep.subdivide_levels < 16 ? std::uint64_t(base.triangle_count()) << (2 * rep.subdivide_levels) : 0;
+  const std::vector<std::uint32_t> named = named_triangles(s.skin_path, h, fine_triangles);
   const Control control = prepare_control(base, rep.subdivide_levels, h.params.normals,
-                                          s.offset_scale == ReconstructSettings::OffsetScale::kControlSize);
+                                          s.offset_scale == ReconstructSettings::OffsetScale::kControlSize, named);
   rep.seconds_subdivide = since(t);
+  rep.control_triangles = control.fingerprint.triangles;
+  rep.control_triangles_evaluated = control.sparse() ? named.size() : control.fingerprint.triangles;
   if (!same_structure(h.control, h.since(1, 1) ? 1 : 0, control.mesh, control.fingerprint))
     throw InputError(s.control_path, "",
                      "control does not match the skin: after " + std::to_string(rep.subdivide_levels) + " subdivision level(s) it has " +
@@ -378,8 +407,8 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
       std::vector<MappingRecord> rec;
       for (auto it = lo; it != hi; ++it) rec.push_back(sc.records[*it - sc.first]);
       const std::size_t at = static_cast<std::size_t>(lo - holes.support.begin());
-      reconstruct_points(control.mesh.xyz, control.normals, control.mesh.triangles, rec, rep.direction,
-                         Span<float>(support.data() + 3 * at, 3 * rec.size()), rep.offset_factor);
+      reconstruct_records(control, rec, rep.direction, Span<float>(support.data() + 3 * at, 3 * rec.size()), rep.offset_factor,
+                          s.skin_path);
     }
     filled = fill_holes(holes, support);
     rep.holes_filled = filled.vertices.size();
@@ -402,7 +431,7 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
     if (c.type == SkinChunk::Type::kVertices) {
       xyz.resize(3 * c.records.size());
       const auto t0 = Clock::now();
-      reconstruct_all(control, c.records, rep.direction, xyz, rep.offset_factor);
+      reconstruct_all(control, c.records, rep.direction, xyz, rep.offset_factor, s.skin_path);
       rep.compute_seconds += since(t0);
       compact.clear();
       for (std::size_t i = 0; i < c.records.size(); ++i) {

@@ -38,6 +38,9 @@ struct ReconstructReport {
   std::uint64_t scan_vertices_in_no_triangle = 0;  // of those, in no triangle of the scan at all (the scan's own unreferenced vertices)
   double seconds_read_control = 0, seconds_subdivide = 0, seconds_stream = 0, seconds_total = 0;
   double compute_seconds = 0;  // reconstruction arithmetic only
+  // The subdivided control's triangles, and how many were evaluated: all, or on a control far
+  // denser than the scan only those the records name (a sparse control, prepare_control).
+  std::uint64_t control_triangles = 0, control_triangles_evaluated = 0;
   // A 2.2 skin (positions) on the control it was captured on, exact direction: its positions as
   // stored, no mapping (the records would rebuild them within float precision).
   bool positions_as_stored = false;
@@ -53,6 +56,6 @@ ReconstructReport reconstruct(const ReconstructSettings& s);
 
 // In-memory reconstruction of every record (unmapped left at the origin), in parallel.
 void reconstruct_all(const Control& control, Span<const MappingRecord> records, Direction direction, Span<float> out,
-                     double offset_factor = 1.0);
+                     double offset_factor = 1.0, const std::string& source = "the skin");
 
 }  // namespace dermis
