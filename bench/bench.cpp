@@ -516,12 +516,14 @@ json child_applications(const std::string& a, const std::string& b, const std::s
   ts.onto_dir = b;
   ts.output_path = out + "/AB.ply";
   const TransferReport tr = transfer_skin(ts);
-  j["seconds"]["transfer"] = since(t);
-  j["seconds"]["transfer_read_control"] = tr.rebuild.seconds_read_control;
-  j["seconds"]["transfer_subdivide"] = tr.rebuild.seconds_subdivide;
-  j["seconds"]["transfer_compute"] = tr.rebuild.compute_seconds;
-  j["seconds"]["transfer_stream"] = tr.rebuild.seconds_stream;
+  j["seconds"]["transfer_high"] = since(t);
+  j["seconds"]["transfer_high_read_control"] = tr.rebuild.seconds_read_control;
+  j["seconds"]["transfer_high_subdivide"] = tr.rebuild.seconds_subdivide;
+  j["seconds"]["transfer_high_compute"] = tr.rebuild.compute_seconds;
+  j["seconds"]["transfer_high_stream"] = tr.rebuild.seconds_stream;
   j["vertices"] = tr.rebuild.output_vertices;
+  j["transfer_high_control_triangles"] = tr.rebuild.control_triangles;
+  j["transfer_high_control_triangles_evaluated"] = tr.rebuild.control_triangles_evaluated;
   // The thesis's own transfer (5.1, eqs. 5.1-5.2) is on the low level, its D_O-L on the low model
   // subdivided twice; and the medium level's.
   for (const char* level : {"L", "M"}) {
@@ -586,13 +588,20 @@ json applications_rows(const std::string& self, const std::string& data, const O
     for (auto it = last["seconds"].begin(); it != last["seconds"].end(); ++it) m[it.key()].push_back(it.value());
     m["rss_mb"].push_back(last["rss_mb"]);
   }
-  json row = {{"dataset", "ict000_loop3_detail onto ict001_loop3_detail; ten ICT identities"}, {"threads", 2}, {"vertices", last["vertices"]}};
+  json row = {{"dataset", "ict000_loop3_detail onto ict001_loop3_detail; ten ICT identities"},
+              {"threads", 2},
+              {"vertices", last["vertices"]},
+              {"transfer_high_control_triangles", last["transfer_high_control_triangles"]},
+              {"transfer_high_control_triangles_evaluated", last["transfer_high_control_triangles_evaluated"]}};
   std::printf("\napplications (chapter 5) on the derived 1.18M-triangle ICT faces, 2 threads, median of %d:\n", o.repeat);
   for (auto& [k, v] : m) {
     if (k == "rss_mb") row["peak_rss_mb"] = median(v);
     else row["seconds"][k] = median(v);
     std::printf("  %-28s %9.3f\n", k.c_str(), median(v));
   }
+  std::printf("  transfer_high's control: %llu triangles (the high level x2), %llu of them evaluated\n",
+              static_cast<unsigned long long>(last.value("transfer_high_control_triangles", 0ull)),
+              static_cast<unsigned long long>(last.value("transfer_high_control_triangles_evaluated", 0ull)));
   return json::array({row});
 }
 
