@@ -20,6 +20,12 @@ namespace {
 
 double mean_distance(const TriangleMesh& a, const TriangleMesh& b) { return compare_meshes(a, b).a_to_b.mean(); }
 
+// The JSON object a verb prints last with --json.
+nlohmann::json json_line(const RunResult& r) {
+  const std::size_t start = r.out.rfind('\n', r.out.size() >= 2 ? r.out.size() - 2 : 0);
+  return nlohmann::json::parse(r.out.substr(start == std::string::npos ? 0 : start + 1));
+}
+
 }  // namespace
 
 TEST_CASE("applications on hierarchy with 3D skins: transfer between ICT identities, center face, shape and detail exaggeration", "[applications][skins]") {
@@ -133,6 +139,24 @@ TEST_CASE("applications on hierarchy with 3D skins: transfer between ICT identit
       }
     }
     CHECK(worst_d < 1e-4);
+
+    // `dermis report` shows each output folder: before | after | the change, from its manifest.
+    const struct {
+      const char* folder;
+      const char* kind;
+      int images;
+    } pages[] = {{"X6", "exaggerate", 2}, {"D9", "exaggerate-detail", 1}, {"C", "center", 3}};
+    for (const auto& pg : pages) {
+      INFO(pg.folder);
+      const RunResult rr = run_dermis({"report", t.path(pg.folder), "-o", t.path(std::string(pg.folder) + ".html"), "--json"});
+      REQUIRE(rr.exit_code == 0);
+      const nlohmann::json rj = json_line(rr);
+      CHECK(rj["kind"] == pg.kind);
+      CHECK(rj["images"] == pg.images);  // X6: the level and the rebuilt scan; C: its levels and each of the two members
+      const std::string html = read_file(t.path(std::string(pg.folder) + ".html"));
+      CHECK(html.find("data:image/png;base64,") != std::string::npos);
+      CHECK(html.find(pg.kind == std::string("center") ? "apart from the center" : "factor") != std::string::npos);
+    }
   }
 
   SECTION("bad input: another structure names both fingerprints; a missing level; a factor that is not a finite number") {
@@ -157,6 +181,34 @@ TEST_CASE("applications on hierarchy with 3D skins: transfer between ICT identit
     CHECK(run_dermis({"exaggerate", a, "--center", b, "--factor", "0.5", "--level", "top", "-o", t.path("bad")}).exit_code == 2);
     CHECK(run_dermis({"exaggerate-detail", a, "--center", b, "--factor", "inf", "-o", t.path("bad")}).exit_code == 2);
     CHECK(run_dermis({"average", "-o", t.path("bad")}).exit_code == 2);
+    // A center of one face, or of a face twice, is refused.
+    CHECK(run_dermis({"average", a, "-o", t.path("bad")}).exit_code == 2);
+    const RunResult twice = run_dermis({"average", a, a + "/", b, "-o", t.path("bad")});
+    CHECK(twice.exit_code == 2);
+    CHECK_THAT(twice.err, Catch::Contains("given twice"));
+    // Transfer's mismatch names the levels' face hashes, as the manifests list them.
+    const nlohmann::json ma = nlohmann::json::parse(read_file(a + "/manifest.json")), mr = nlohmann::json::parse(read_file(t.path("R2/manifest.json")));
+    CHECK_THAT(tr.err, Catch::Contains(ma["levels"]["low"]["face_hash"].get<std::string>()) &&
+                           Catch::Contains(mr["levels"]["low"]["face_hash"].get<std::string>()));
+    // No output is written over an input: a level model of either hierarchy, or a folder that is or holds one.
+    const std::string low_before = read_file(b + "/low.ply"), high_before = read_file(a + "/high.ply");
+    CHECK(run_dermis({"transfer", "--skin", a + "/D_O-L.skin", "--onto", b, "-o", b + "/low.ply"}).exit_code == 4);
+    CHECK(run_dermis({"transfer", "--skin", a + "/D_O-L.skin", "--onto", b, "-o", a + "/high.ply"}).exit_code == 4);
+    CHECK(read_file(b + "/low.ply") == low_before);
+    CHECK(read_file(a + "/high.ply") == high_before);
+    const RunResult over = run_dermis({"average", a, b, "-o", a});
+    CHECK(over.exit_code == 4);
+    CHECK_THAT(over.err, Catch::Contains("refusing to replace the folder"));
+    CHECK(run_dermis({"exaggerate", a, "--center", b, "--factor", "0.5", "-o", b}).exit_code == 4);
+    CHECK(run_dermis({"exaggerate-detail", a, "--center", b, "--factor", "0.5", "-o", t.dir()}).exit_code == 4);  // holds both
+    CHECK(read_file(a + "/high.ply") == high_before);
+    CHECK(exists(a + "/D_O-H.skin"));
+    CHECK(exists(b + "/manifest.json"));
+    // A folder output in a folder that does not exist: exit 4, as for a file.
+    const RunResult nowhere = run_dermis({"average", a, b, "-o", t.path("no/such/C")});
+    CHECK(nowhere.exit_code == 4);
+    CHECK_THAT(nowhere.err, Catch::Contains("does not exist"));
+    CHECK_FALSE(exists(t.path("no")));
   }
 }
 

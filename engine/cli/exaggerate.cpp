@@ -4,7 +4,23 @@
 #include "engine/face/applications.hpp"
 #include "formats/text.hpp"
 
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
 namespace dermis::cli {
+
+namespace {
+// Any folder of the same structure is a center mathematically (eq. 5.5); a person's hierarchy
+// given as the center is said on stderr, since the thesis's center is an average.
+void note_if_not_center(const std::string& center_dir, const Common& common) {
+  std::ifstream in(std::filesystem::path(center_dir) / "manifest.json", std::ios::binary);
+  const json m = json::parse(in, nullptr, false);
+  if (!m.is_discarded() && m.is_object() && m.contains("schema") && m["schema"] == "dermis.hierarchy/1" && !common.quiet)
+    std::cerr << "dermis: note: " << center_dir << " is a person's hierarchy, not a center face (dermis average writes one); "
+              << "exaggerating against it\n";
+}
+}  // namespace
 
 Run attach_exaggerate(CLI::App* app, Common& common) {
   auto o = std::make_shared<ExaggerateSettings>();
@@ -17,7 +33,8 @@ Run attach_exaggerate(CLI::App* app, Common& common) {
   add_common(app, common);
   return [o, &common] {
     o->level = parse_level(o->level);
-    check_folder_output(o->out_dir, {}, "-o", "meshes and a manifest.json");
+    check_folder_output(o->out_dir, {o->person_dir, o->center_dir}, "-o", "meshes and a manifest.json");
+    note_if_not_center(o->center_dir, common);
     const ExaggerateReport r = exaggerate_and_rebuild(*o);
     json j = {{"schema", "dermis.exaggerate/1"}, {"person", o->person_dir}, {"center", o->center_dir}, {"level", r.level}, {"factor", o->factor},
               {"output", o->out_dir}, {"rebuilt", r.rebuilt}, {"output_vertices", r.scan_vertices}, {"output_triangles", r.scan_triangles},
@@ -40,10 +57,11 @@ Run attach_exaggerate_detail(CLI::App* app, Common& common) {
   app->add_option("-o,--output", o->out_dir, "Output folder: <level>_exaggerated.ply, manifest.json")->required();
   add_common(app, common);
   return [o, &common] {
-    check_folder_output(o->out_dir, {}, "-o", "meshes and a manifest.json");
+    check_folder_output(o->out_dir, {o->person_dir, o->center_dir}, "-o", "meshes and a manifest.json");
     const DetailExaggerateReport r = exaggerate_detail_and_recompose(*o);
     json j = {{"schema", "dermis.exaggerate-detail/1"}, {"person", o->person_dir}, {"center", o->center_dir}, {"detail", "D_" + r.detail},
               {"factor", o->factor}, {"output", o->out_dir}, {"base", r.base_level}, {"subdivisions", r.subdivisions}, {"output_vertices", r.vertices},
+              {"output_triangles", r.triangles},
               {"seconds", {{"total", r.seconds}}}, {"threads", thread_count()}};
     emit(common, j, "exaggerated D_" + r.detail + " by " + format_number("%g", o->factor) + ", recomposed on " + r.base_level + " x" +
                         std::to_string(r.subdivisions) + ": " + r.output_level + "_exaggerated.ply, " + std::to_string(r.vertices) + " vertices -> " +

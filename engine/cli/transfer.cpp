@@ -3,6 +3,8 @@
 #include "engine/face/applications.hpp"
 #include "formats/text.hpp"
 
+#include <filesystem>
+
 namespace dermis::cli {
 
 Run attach_transfer(CLI::App* app, Common& common) {
@@ -17,7 +19,12 @@ Run attach_transfer(CLI::App* app, Common& common) {
   add_unmapped(app, &o->ts.unmapped);
   add_common(app, common);
   return [o, &common] {
-    check_mesh_verb_output(o->ts.output_path, {o->ts.skin_path});
+    // Neither the skin nor a level model of the donor's or the recipient's hierarchy is written over.
+    std::vector<std::string> inputs = {o->ts.skin_path};
+    const std::vector<std::string> dirs = {o->ts.onto_dir, std::filesystem::path(o->ts.skin_path).parent_path().string()};
+    for (const std::string& dir : dirs)
+      for (const char* level : kLevels) inputs.push_back((std::filesystem::path(dir.empty() ? "." : dir) / (std::string(level) + ".ply")).string());
+    check_mesh_verb_output(o->ts.output_path, inputs);
     const TransferReport r = transfer_skin(o->ts);
     json j = {{"schema", "dermis.transfer/1"}, {"skin", o->ts.skin_path}, {"onto", r.control_path}, {"level", r.level},
               {"output", o->ts.output_path}, {"output_vertices", r.rebuild.output_vertices}, {"output_triangles", r.rebuild.output_triangles},

@@ -137,7 +137,7 @@ void remove_stale_parts(const std::string& out) {
 
 }  // namespace
 
-void check_output(const std::string& out, std::initializer_list<std::string> inputs) {
+void check_output(const std::string& out, const std::vector<std::string>& inputs) {
   namespace fs = std::filesystem;
   remove_stale_parts(out);
   std::error_code ec;
@@ -155,7 +155,7 @@ void refuse_folder(const std::string& path) {
 }
 }  // namespace
 
-void check_folder_output(const std::string& out, std::initializer_list<std::string> inputs, const char* flag, const char* contents) {
+void check_folder_output(const std::string& out, const std::vector<std::string>& inputs, const char* flag, const char* contents) {
   namespace fs = std::filesystem;
   std::string name = out;
   while (name.size() > 1 && name.back() == '/') name.pop_back();  // x.ply/ names the same folder
@@ -170,10 +170,21 @@ void check_folder_output(const std::string& out, std::initializer_list<std::stri
   std::error_code ec;
   if (fs::exists(out, ec) && !fs::is_directory(out, ec))
     throw WriteError("cannot write " + out + ": a file has that name (the output is a folder)");
+  // The folder is replaced whole when the output commits: it must not be, nor hold, an input.
+  const fs::path o = fs::weakly_canonical(fs::absolute(name, ec), ec);
+  for (const std::string& in : inputs) {
+    if (in.empty() || o.empty()) continue;
+    const fs::path i = fs::weakly_canonical(fs::absolute(in, ec), ec);
+    if (std::mismatch(o.begin(), o.end(), i.begin(), i.end()).first == o.end())
+      throw WriteError("refusing to replace the folder " + out + " with the output: it " + (i == o ? "is" : "holds") + " the input " + in);
+  }
+  const fs::path parent = fs::absolute(name, ec).lexically_normal().parent_path();
+  if (!parent.empty() && !fs::is_directory(parent, ec))
+    throw WriteError("cannot write " + out + ": the folder " + parent.string() + " does not exist");
   check_output(out, inputs);
 }
 
-void check_mesh_verb_output(const std::string& out, std::initializer_list<std::string> inputs) {
+void check_mesh_verb_output(const std::string& out, const std::vector<std::string>& inputs) {
   check_mesh_output(out);  // a wrong name is a settings error (exit 2) before anything else
   refuse_folder(out);
   check_output(out, inputs);

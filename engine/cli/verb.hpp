@@ -7,6 +7,7 @@
 
 #include <functional>
 #include <initializer_list>
+#include <vector>
 #include <string>
 
 #include "engine/skin/reconstruct.hpp"
@@ -58,17 +59,19 @@ void emit(const Common& c, const json& j, const std::string& human);
 int thread_count();
 // Refuses (WriteError) to write `out` over one of the inputs. Removes, with a note on stderr,
 // the OUT.part-PID left beside it by a process that no longer runs (a SIGKILL, a power cut).
-void check_output(const std::string& out, std::initializer_list<std::string> inputs);
+void check_output(const std::string& out, const std::vector<std::string>& inputs);
 
 // check_output, then the checks of a verb that writes a folder: a name ending like a file
 // (x.ply, x.skin, x.json...) is refused (SettingsError, exit 2: the user meant a file), and so is
-// a regular file of that name (WriteError, exit 4).
+// a regular file of that name (WriteError, exit 4), a folder that is or holds one of the inputs
+// (it is replaced whole when the output commits; WriteError), and a folder whose parent does not
+// exist (WriteError, as for a file: the output is created, its folder is not).
 // `flag` and `contents` ("meshes, skins and a manifest.json") name the option and what it holds.
-void check_folder_output(const std::string& out, std::initializer_list<std::string> inputs, const char* flag = "-o",
+void check_folder_output(const std::string& out, const std::vector<std::string>& inputs, const char* flag = "-o",
                          const char* contents = "meshes, skins and a manifest.json");
 
 // check_output, then check_mesh_output: the checks of a verb that writes a mesh.
-void check_mesh_verb_output(const std::string& out, std::initializer_list<std::string> inputs);
+void check_mesh_verb_output(const std::string& out, const std::vector<std::string>& inputs);
 
 // Refuses (SettingsError, exit 2) an output name that does not end in `extension` (".png").
 void require_extension(const std::string& path, const char* extension, const char* what);

@@ -73,19 +73,40 @@ TransferReport transfer_skin(const TransferSettings& s) {
   }
   r.control_path = (fs::path(s.onto_dir) / (r.level + ".ply")).string();
   std::error_code ec;
+  if (!fs::is_directory(s.onto_dir, ec)) throw InputError(s.onto_dir, "", "not a hierarchy folder (dermis hierarchy writes one)");
   if (!fs::exists(r.control_path, ec)) throw InputError(r.control_path, "", "missing: " + s.onto_dir + " has no " + r.level + " level");
+
   ReconstructSettings rs;
   rs.skin_path = s.skin_path;
   rs.control_path = r.control_path;
   rs.output_path = s.output_path;
   rs.unmapped = s.unmapped;
-  r.rebuild = reconstruct(rs);
+  try {
+    r.rebuild = reconstruct(rs);
+  } catch (const InputError& e) {
+    // Structures that differ: named by the donor's level beside its skin, when there, in the
+    // manifests' terms (each level's face hash) rather than the subdivided controls'.
+    const std::string donor_level = (fs::path(s.skin_path).parent_path() / (r.level + ".ply")).string();
+    if (std::string(e.what()).find("control does not match the skin") != std::string::npos && fs::exists(donor_level, ec) &&
+        !fs::equivalent(donor_level, r.control_path, ec))
+      same_structure_or_throw(read_valid_mesh(donor_level), donor_level, read_valid_mesh(r.control_path), r.control_path);
+    throw;
+  }
   return r;
 }
 
 CenterReport center_faces(const std::vector<std::string>& dirs, const std::string& out_dir) {
   const auto t0 = Clock::now();
-  if (dirs.empty()) throw SettingsError("average", "give at least one hierarchy folder");
+  if (dirs.size() < 2)
+    throw SettingsError("average", dirs.empty() ? "give the hierarchy folders to average (two or more)"
+                                                : "a center face needs two or more hierarchy folders; " + dirs[0] + " alone is its own");
+  for (std::size_t i = 0; i < dirs.size(); ++i)
+    for (std::size_t k = 0; k < i; ++k) {
+      std::error_code ec;
+      if (fs::equivalent(dirs[i], dirs[k], ec))
+        throw SettingsError("average", dirs[i] + " is given twice" + (dirs[i] == dirs[k] ? std::string() : " (as " + dirs[k] + ")") +
+                                           ": each face counts once in a center");
+    }
   CenterReport rep;
   rep.faces = dirs.size();
   StagingFolder folder(out_dir);
@@ -95,6 +116,15 @@ CenterReport center_faces(const std::vector<std::string>& dirs, const std::strin
     // The F models read in parallel (each file's parse is serial), then summed in double.
     std::vector<TriangleMesh> models(dirs.size());
     parallel_each(dirs.size(), [&](std::size_t f) { models[f] = read_level(dirs[f], level); });
+    if (std::string(level) == "high") {
+      double lo = 0, hi = 0;
+      for (const TriangleMesh& mm : models) {
+        const double d = bounding_box(mm.xyz).diagonal();
+        lo = lo > 0 ? std::min(lo, d) : d;
+        hi = std::max(hi, d);
+      }
+      rep.diagonal_spread = lo > 0 ? hi / lo : 1;
+    }
     TriangleMesh& sum_mesh = models[0];
     std::vector<double> sum(sum_mesh.xyz.begin(), sum_mesh.xyz.end());
     const std::string first = (fs::path(dirs[0]) / (std::string(level) + ".ply")).string();
@@ -109,6 +139,8 @@ CenterReport center_faces(const std::vector<std::string>& dirs, const std::strin
     const ControlFingerprint fp = fingerprint_of(sum_mesh);
     levels[level] = {{"file", std::string(level) + ".ply"}, {"vertices", fp.vertices}, {"triangles", fp.triangles}, {"face_hash", hex(fp.face_hash)}};
     rep.levels.push_back(level);
+    rep.vertices[level] = fp.vertices;
+    rep.triangles[level] = fp.triangles;
     rep.level_seconds[level] = since(tl);
   }
   for (const char* d : {"M-L", "H-M", "H-L"}) {
@@ -235,6 +267,7 @@ DetailExaggerateReport exaggerate_detail_and_recompose(const DetailExaggerateSet
   const TriangleMesh pre = loop_subdivide(base, rep.subdivisions, tbb_for);
   const TriangleMesh out = recompose(pre, fingerprint_of(pre), ex, person_path);
   rep.vertices = out.vertex_count();
+  rep.triangles = out.triangle_count();
   StagingFolder folder(s.out_dir);
   const std::string file = rep.output_level + "_exaggerated.ply";
   write_ply(folder.path(file), out, false, "dermis exaggerate-detail: D_" + s.detail + " by " + format_number("%g", s.factor) + " (eq. 5.13, 5.14)");

@@ -47,6 +47,10 @@ struct CenterReport {
   std::size_t faces = 0;
   std::vector<std::string> levels, details;
   std::map<std::string, double> level_seconds;  // per level and per center detail: read, averaged, written
+  std::map<std::string, std::uint64_t> vertices, triangles;  // per level of the center face
+  // The largest high level's bounding-box diagonal over the smallest: far from 1, the faces are
+  // not in one frame and scale (the thesis's faces are), and their center mixes sizes.
+  double diagonal_spread = 1;
   double seconds = 0;
 };
 CenterReport center_faces(const std::vector<std::string>& dirs, const std::string& out_dir);
@@ -89,7 +93,7 @@ struct DetailExaggerateSettings {
 struct DetailExaggerateReport {
   std::string detail, base_level, output_level;
   int subdivisions = 0;
-  std::uint64_t vertices = 0;
+  std::uint64_t vertices = 0, triangles = 0;
   double seconds = 0;
 };
 DetailExaggerateReport exaggerate_detail_and_recompose(const DetailExaggerateSettings& s);

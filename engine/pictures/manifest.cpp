@@ -79,6 +79,51 @@ void check_hierarchy_manifest(const json& m, const std::string& name) {
   c.object(m, "settings", "");
 }
 
+void check_application_manifest(const json& m, const std::string& name) {
+  const Checker c{name};
+  if (!m.is_object()) c.fail("(top)", "not a JSON object");
+  const std::string schema = m.contains("schema") && m["schema"].is_string() ? m["schema"].get<std::string>() : std::string("?");
+  if (schema == "dermis.center/1") {
+    if (!m.contains("members") || !m["members"].is_array() || m["members"].empty()) c.fail("members", "missing, not a list, or empty");
+    for (std::size_t i = 0; i < m["members"].size(); ++i)
+      if (!m["members"][i].is_string()) c.fail("members[" + std::to_string(i) + "]", "not a string");
+    const json& levels = c.object(m, "levels", "");
+    for (const char* n : {"feature_based", "low", "medium", "high"}) c.string(c.object(levels, n, "levels."), "file", std::string("levels.") + n + ".");
+    return;
+  }
+  if (schema == "dermis.exaggerate/1" || schema == "dermis.exaggerate-detail/1") {
+    const bool shape = schema == "dermis.exaggerate/1";
+    for (const char* k : {"person", "center"}) c.string(m, k, "");
+    c.number(m, "factor", "");
+    const json& files = c.object(m, "files", "");
+    if (shape) {
+      c.string(m, "level", "");
+      const std::string level = m["level"].get<std::string>();
+      if (level != "low" && level != "medium" && level != "high") c.fail("level", "'" + level + "' is not low, medium or high");
+      c.string(files, "level", "files.");
+      if (files.contains("scan")) c.string(files, "scan", "files.");
+      c.number(m, "max_move", "");
+    } else {
+      c.string(m, "detail", "");
+      const std::string d = m["detail"].get<std::string>();
+      if (d != "D_H-L" && d != "D_H-M" && d != "D_M-L") c.fail("detail", "'" + d + "' is not D_H-L, D_H-M or D_M-L");
+      c.string(files, "model", "files.");
+    }
+    return;
+  }
+  throw InputError(name, "", "schema '" + schema +
+                                 "' is not one this report knows (dermis.hierarchy/1, dermis.center/1, dermis.exaggerate/1, "
+                                 "dermis.exaggerate-detail/1)");
+}
+
+json parse_report_manifest(std::string_view bytes, const std::string& name) {
+  json m = json::parse(bytes.begin(), bytes.end(), nullptr, false);
+  if (m.is_discarded()) throw InputError(name, "", "not valid JSON");
+  if (m.is_object() && m.contains("schema") && m["schema"] == "dermis.hierarchy/1") check_hierarchy_manifest(m, name);
+  else check_application_manifest(m, name);
+  return m;
+}
+
 json parse_hierarchy_manifest(std::string_view bytes, const std::string& name) {
   json m = json::parse(bytes.begin(), bytes.end(), nullptr, false);
   if (m.is_discarded()) throw InputError(name, "", "not valid JSON");

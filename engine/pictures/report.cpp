@@ -139,6 +139,14 @@ std::string locate(const std::string& folder, const std::string& p, const std::s
   throw InputError(manifest, "", "names '" + p + "', which is neither there nor in " + folder);
 }
 
+// A path from another folder's manifest: as written, or relative to that folder; empty if neither.
+std::string locate_or_empty(const std::string& folder, const std::string& p) {
+  std::error_code ec;
+  if (fs::exists(p, ec)) return p;
+  const fs::path alt = fs::path(folder) / fs::path(p).filename();
+  return fs::exists(alt, ec) ? alt.string() : std::string();
+}
+
 void hierarchy_report(const std::string& folder, const json& m, const std::string& manifest_path, Page* page) {
   const std::string scan_path = locate(folder, m["scan"]["file"].get<std::string>(), manifest_path);
   const TriangleMesh scan = load(scan_path);
@@ -236,6 +244,164 @@ void hierarchy_report(const std::string& folder, const json& m, const std::strin
   page->table({"setting", "value"}, st);
 }
 
+// The change from `before` to `after`, per vertex of `after`: the displacement when both have one
+// structure (a level exaggerated, a scan rebuilt with every vertex), else the distance to the
+// surface of `before`.
+std::vector<float> change(const TriangleMesh& before, const TriangleMesh& after, bool* per_vertex) {
+  std::vector<float> v(after.vertex_count());
+  *per_vertex = before.vertex_count() == after.vertex_count() && before.triangles == after.triangles;
+  if (*per_vertex) {
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      const double dx = double(after.xyz[3 * i]) - before.xyz[3 * i], dy = double(after.xyz[3 * i + 1]) - before.xyz[3 * i + 1],
+                   dz = double(after.xyz[3 * i + 2]) - before.xyz[3 * i + 2];
+      v[i] = static_cast<float>(std::sqrt(dx * dx + dy * dy + dz * dz));
+    }
+  } else {
+    const SurfaceQuery q(before);
+    std::vector<double> d(v.size());
+    q.distances(after.xyz.data(), d.size(), d.data());
+    std::copy(d.begin(), d.end(), v.begin());
+  }
+  return v;
+}
+
+// before | after | the change as a heat map, front and three-quarter, with the change's mean,
+// RMS and max in % of `diag` under it.
+void change_picture(Page* page, const TriangleMesh& before, const std::string& before_label, const TriangleMesh& after,
+                    const std::string& after_label, double diag, const std::string& caption, const std::string& moved = "move of each vertex") {
+  bool per_vertex = false;
+  const std::vector<float> values = change(before, after, &per_vertex);
+  double sum = 0, sum2 = 0, mx = 0;
+  for (float x : values) sum += x, sum2 += double(x) * x, mx = std::max(mx, double(x));
+  const double n = std::max<double>(1, double(values.size()));
+  Picture pic;
+  pic.width = 1600;
+  pic.height = 1000;
+  pic.views = {parse_view("front"), parse_view("iso")};
+  pic.relative_to = diag;
+  const double range = std::max(auto_range(values), 1e-9 * diag);
+  const std::string what = per_vertex ? moved : "distance to the first";
+  pic.layers = {{&before, nullptr, 1, before_label}, {&after, nullptr, 1, after_label}, {&after, &values, range, what}};
+  pic.footer = {what + ": mean " + num(100 * sum / n / diag) + " %, RMS " + num(100 * std::sqrt(sum2 / n) / diag) + " %, max " +
+                num(100 * mx / diag) + " % of the diagonal (" + num(diag) + ")"};
+  page->image(render_picture(pic), caption);
+}
+
+// A folder a chapter-5 manifest names (absolute when written), or an InputError naming the entry.
+std::string named_folder(const json& m, const char* key, const std::string& manifest) {
+  const std::string d = m[key].get<std::string>();
+  std::error_code ec;
+  if (!fs::is_directory(d, ec)) throw InputError(manifest, "entry " + std::string(key), "names the folder " + d + ", which is not there");
+  return d;
+}
+
+std::string level_path(const std::string& dir, const std::string& level) { return (fs::path(dir) / (level + ".ply")).string(); }
+
+// The scan's diagonal from a hierarchy folder's manifest, or 0 when it has none.
+double hierarchy_diagonal(const std::string& dir, std::string* scan_file) {
+  std::ifstream in(fs::path(dir) / "manifest.json", std::ios::binary);
+  const json h = json::parse(in, nullptr, false);
+  if (h.is_discarded() || !h.is_object() || !h.contains("scan") || !h["scan"].is_object()) return 0;
+  const json& sc = h["scan"];
+  if (scan_file && sc.contains("file") && sc["file"].is_string()) *scan_file = sc["file"].get<std::string>();
+  return sc.contains("bbox_diagonal") && sc["bbox_diagonal"].is_number() ? sc["bbox_diagonal"].get<double>() : 0;
+}
+
+void settings_table(Page* page, const json& m, std::initializer_list<const char*> keys) {
+  std::vector<std::vector<std::string>> rows;
+  for (const char* k : keys)
+    if (m.contains(k)) rows.push_back({esc(k), cell(m[k])});
+  page->table({"entry", "value"}, rows);
+}
+
+// dermis exaggerate (5.2): the person's level | exaggerated | its moves; the scan | rebuilt on it | the change.
+void exaggerate_report(const std::string& folder, const json& m, const std::string& manifest, Page* page) {
+  const std::string person = named_folder(m, "person", manifest), level = m["level"].get<std::string>();
+  std::string scan_file;
+  const TriangleMesh before = load(level_path(person, level));
+  const TriangleMesh after = load(locate(folder, m["files"]["level"].get<std::string>(), manifest));
+  double diag = hierarchy_diagonal(person, &scan_file);
+  if (!(diag > 0)) diag = bounding_box(before.xyz).diagonal();
+  const std::string factor = num(m["factor"].get<double>());
+  page->p("Shape exaggeration (5.2): v_center + (1 + ef)(v_person - v_center) with ef = " + factor + " at the " + level + " level of " + person +
+          " against the center " + m["center"].get<std::string>() + ". Folder " + folder + ".");
+  page->h2("The " + level + " level");
+  change_picture(page, before, level + " (person)", after, level + " exaggerated " + factor, diag,
+                 level + " level: the person's, exaggerated by " + factor + ", and the move of each vertex");
+  if (m["files"].contains("scan")) {
+    page->h2("The scan rebuilt from the person's 3D skin on the exaggerated level (5.9, 5.10)");
+    const TriangleMesh rebuilt = load(locate(folder, m["files"]["scan"].get<std::string>(), manifest));
+    if (!scan_file.empty() && fs::exists(locate_or_empty(person, scan_file)))
+      change_picture(page, load(locate_or_empty(person, scan_file)), "scan", rebuilt, "scan rebuilt", diag,
+                     "the scan, rebuilt on the exaggerated level, and the change");
+    else
+      change_picture(page, before, level + " (person)", rebuilt, "scan rebuilt", diag,
+                     "the person's level (the scan is not where its manifest says), the scan rebuilt, its distance to that level");
+  }
+  page->h2("Manifest");
+  settings_table(page, m, {"person", "center", "level", "factor", "equation", "max_move", "scan_vertices", "scan_triangles", "seconds"});
+}
+
+// dermis exaggerate-detail (5.3): the person's model | recomposed with the exaggerated detail | the change.
+void detail_report(const std::string& folder, const json& m, const std::string& manifest, Page* page) {
+  const std::string person = named_folder(m, "person", manifest), detail = m["detail"].get<std::string>();
+  const std::string level = detail == "D_M-L" ? "medium" : "high";
+  const TriangleMesh before = load(level_path(person, level));
+  const TriangleMesh after = load(locate(folder, m["files"]["model"].get<std::string>(), manifest));
+  double diag = hierarchy_diagonal(person, nullptr);
+  if (!(diag > 0)) diag = bounding_box(before.xyz).diagonal();
+  const std::string factor = num(m["factor"].get<double>());
+  page->p("Detail exaggeration (5.3): D + ef (|D| - D_center) D / |D| with ef = " + factor + " on " + detail + " of " + person +
+          ", recomposed on the lower level subdivided. Folder " + folder + ".");
+  page->h2("The " + level + " model");
+  change_picture(page, before, level + " (person)", after, level + " with " + detail + " exaggerated " + factor, diag,
+                 level + " model: the person's, with " + detail + " exaggerated by " + factor + ", and the move of each vertex");
+  page->h2("Manifest");
+  settings_table(page, m, {"person", "center", "detail", "factor", "equation", "vertices", "seconds"});
+}
+
+// dermis average (5.2.1, 5.3.1): the center's levels; each member's high level | the center's | the difference.
+void center_report(const std::string& folder, const json& m, const std::string& manifest, Page* page) {
+  std::vector<TriangleMesh> levels;
+  const char* names[] = {"feature_based", "low", "medium", "high"};
+  for (const char* n : names) levels.push_back(load(locate(folder, m["levels"][n]["file"].get<std::string>(), manifest)));
+  const double diag = bounding_box(levels[3].xyz).diagonal();
+  const json& members = m["members"];
+  page->p("Center face (eq. 5.3) of " + std::to_string(members.size()) + " hierarchies, level by level; center details: the per-vertex "
+          "mean magnitude (eq. 5.12). Folder " + folder + ".");
+  page->h2("The center's levels");
+  {
+    Picture pic;
+    pic.width = 1600;
+    pic.height = 900;
+    pic.views = {parse_view("front"), parse_view("iso")};
+    for (int k = 0; k < 4; ++k) pic.layers.push_back({&levels[std::size_t(k)], nullptr, 1, names[k]});
+    page->image(render_picture(pic), "the center's feature-based, low, medium and high models");
+  }
+  page->h2("Each member against the center (high level)");
+  std::vector<std::vector<std::string>> rows;
+  for (std::size_t i = 0; i < members.size(); ++i) {
+    const std::string dir = members[i].get<std::string>();
+    std::error_code ec;
+    if (!fs::exists(level_path(dir, "high"), ec)) {
+      rows.push_back({esc(dir), "not there", "-", "-"});
+      continue;
+    }
+    const TriangleMesh high = load(level_path(dir, "high"));
+    bool per_vertex = false;
+    const std::vector<float> d = change(levels[3], high, &per_vertex);
+    double sum2 = 0, mx = 0;
+    for (float x : d) sum2 += double(x) * x, mx = std::max(mx, double(x));
+    rows.push_back({esc(dir), std::to_string(high.vertex_count()), num(100 * std::sqrt(sum2 / std::max<double>(1, double(d.size()))) / diag) + " %",
+                    num(100 * mx / diag) + " %"});
+    if (i < 6) change_picture(page, levels[3], "center", high, fs::path(dir).filename().string(), diag,
+                              fs::path(dir).filename().string() + ": the center's high level, the member's, and how far each vertex lies apart",
+                              "each vertex from the center's");
+  }
+  page->table({"member", "vertices", "apart from the center: RMS", "max"}, rows);
+  if (members.size() > 6) page->p("Pictures of the first 6 members; the table has all " + std::to_string(members.size()) + ".");
+}
+
 bool is_mesh(const fs::path& p) {
   std::string e = p.extension().string();
   std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
@@ -326,14 +492,31 @@ ReportSummary write_report(const std::string& folder, const std::string& output_
   if (fs::exists(manifest)) {
     std::ifstream in(manifest, std::ios::binary);
     const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    const json m = parse_hierarchy_manifest(bytes, manifest.string());
+    const json m = parse_report_manifest(bytes, manifest.string());
+    const std::string schema = m["schema"].get<std::string>();
     try {
-      hierarchy_report(folder, m, manifest.string(), &page);
+      if (schema == "dermis.hierarchy/1") {
+        hierarchy_report(folder, m, manifest.string(), &page);
+        s.kind = "hierarchy";
+        title = "dermis hierarchy: " + fs::path(m["scan"]["file"].get<std::string>()).filename().string();
+      } else if (schema == "dermis.center/1") {
+        center_report(folder, m, manifest.string(), &page);
+        s.kind = "center";
+        title = "dermis average: center of " + std::to_string(m["members"].size()) + " faces";
+      } else if (schema == "dermis.exaggerate/1") {
+        exaggerate_report(folder, m, manifest.string(), &page);
+        s.kind = "exaggerate";
+        title = "dermis exaggerate: " + fs::path(m["person"].get<std::string>()).filename().string() + ", " + m["level"].get<std::string>() +
+                " by " + num(m["factor"].get<double>());
+      } else {
+        detail_report(folder, m, manifest.string(), &page);
+        s.kind = "exaggerate-detail";
+        title = "dermis exaggerate-detail: " + fs::path(m["person"].get<std::string>()).filename().string() + ", " +
+                m["detail"].get<std::string>() + " by " + num(m["factor"].get<double>());
+      }
     } catch (const json::exception& e) {
       throw InputError(manifest.string(), "", std::string("malformed entry: ") + e.what());
     }
-    s.kind = "hierarchy";
-    title = "dermis hierarchy: " + fs::path(m["scan"]["file"].get<std::string>()).filename().string();
   } else {
     folder_report(folder, &page, &s);
     title = "dermis: " + folder;

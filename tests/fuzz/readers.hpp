@@ -62,7 +62,7 @@ inline void read_as(const std::string& target, std::string_view bytes) {
       default: (void)read_features(ByteSource::from_bytes("fuzz.features.csv", rest), 1000); break;
     }
   } else if (target == "manifest") {
-    (void)parse_hierarchy_manifest(bytes, "fuzz/manifest.json");
+    (void)parse_report_manifest(bytes, "fuzz/manifest.json");
   } else if (target == "ledger") {
     const std::vector<batch::json> records = batch::parse_ledger(bytes, "fuzz/ledger.jsonl");
     std::vector<batch::Item> items;
