@@ -37,4 +37,8 @@ mkdir -p "$p"
 "$d" preview "$out/ict000_exaggerated/scan_exaggerated.ply" --against "$data/scans/ict_face_identity000.ply" --compare --view front -o "$p/exaggerated_ict000.png" --size 1800x700
 "$d" preview "$out/ict000_detail_exaggerated/high_exaggerated.ply" --against "$out/ict000/high.ply" --compare --view front -o "$p/detail_exaggerated_ict000.png" --size 1800x700
 "$d" report "$out" -o "$out/report.html" --images "$p/report"   # every mesh of the folder: the three transfers
-echo "outputs in $out (pictures in $p, report.html)"
+# The folders of 5.2 and 5.3 from their manifests: before | after | the change as a heat map.
+for f in ict_center ict000_exaggerated ict000_detail_exaggerated; do
+  "$d" report "$out/$f" -o "$out/report_$f.html" --images "$p/report_$f" -q
+done
+echo "outputs in $out (pictures in $p; report.html, report_ict_center.html, report_ict000_exaggerated.html, report_ict000_detail_exaggerated.html)"
