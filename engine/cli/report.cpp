@@ -36,7 +36,7 @@ Run attach_report(CLI::App* app, Common& common) {
     std::string dir, out, images;
   };
   auto o = std::make_shared<Options>();
-  app->add_option("folder", o->dir, "Folder with a manifest.json (dermis hierarchy) or meshes")->required();
+  app->add_option("folder", o->dir, "Folder with a manifest.json (dermis hierarchy, average, exaggerate or exaggerate-detail) or meshes")->required();
   app->add_option("-o,--output", o->out, "Output .html (default FOLDER/report.html)");
   app->add_option("--images", o->images, "Also write each picture of the page as a PNG into this folder (created): NN_caption.png");
   add_common(app, common);
