@@ -155,7 +155,8 @@ TEST_CASE("applications on hierarchy with 3D skins: transfer between ICT identit
       CHECK(rj["images"] == pg.images);  // X6: the level and the rebuilt scan; C: its levels and each of the two members
       const std::string html = read_file(t.path(std::string(pg.folder) + ".html"));
       CHECK(html.find("data:image/png;base64,") != std::string::npos);
-      CHECK(html.find(pg.kind == std::string("center") ? "apart from the center" : "factor") != std::string::npos);
+      // The page's own figures: the change under each picture's caption, the members' table.
+      CHECK(html.find(pg.kind == std::string("center") ? "apart from the center" : "and the move of each vertex") != std::string::npos);
     }
   }
 
@@ -192,15 +193,22 @@ TEST_CASE("applications on hierarchy with 3D skins: transfer between ICT identit
                            Catch::Contains(mr["levels"]["low"]["face_hash"].get<std::string>()));
     // No output is written over an input: a level model of either hierarchy, or a folder that is or holds one.
     const std::string low_before = read_file(b + "/low.ply"), high_before = read_file(a + "/high.ply");
-    CHECK(run_dermis({"transfer", "--skin", a + "/D_O-L.skin", "--onto", b, "-o", b + "/low.ply"}).exit_code == 4);
-    CHECK(run_dermis({"transfer", "--skin", a + "/D_O-L.skin", "--onto", b, "-o", a + "/high.ply"}).exit_code == 4);
+    for (const std::string& level : {b + "/low.ply", a + "/high.ply"}) {
+      const RunResult over_level = run_dermis({"transfer", "--skin", a + "/D_O-L.skin", "--onto", b, "-o", level});
+      CHECK(over_level.exit_code == 4);
+      CHECK_THAT(over_level.err, Catch::Contains("refusing to overwrite the input " + level));
+    }
     CHECK(read_file(b + "/low.ply") == low_before);
     CHECK(read_file(a + "/high.ply") == high_before);
     const RunResult over = run_dermis({"average", a, b, "-o", a});
     CHECK(over.exit_code == 4);
     CHECK_THAT(over.err, Catch::Contains("refusing to replace the folder"));
-    CHECK(run_dermis({"exaggerate", a, "--center", b, "--factor", "0.5", "-o", b}).exit_code == 4);
-    CHECK(run_dermis({"exaggerate-detail", a, "--center", b, "--factor", "0.5", "-o", t.dir()}).exit_code == 4);  // holds both
+    const RunResult over_center = run_dermis({"exaggerate", a, "--center", b, "--factor", "0.5", "-o", b + "/"});
+    CHECK(over_center.exit_code == 4);
+    CHECK_THAT(over_center.err, Catch::Contains("it is the input " + b));
+    const RunResult over_both = run_dermis({"exaggerate-detail", a, "--center", b, "--factor", "0.5", "-o", t.dir()});
+    CHECK(over_both.exit_code == 4);
+    CHECK_THAT(over_both.err, Catch::Contains("it holds the input " + a));
     CHECK(read_file(a + "/high.ply") == high_before);
     CHECK(exists(a + "/D_O-H.skin"));
     CHECK(exists(b + "/manifest.json"));

@@ -152,6 +152,43 @@ TEST_CASE("report: a folder with nothing to report, or a manifest of another kin
   const std::string html = read_file(t.path("meshes/report.html"));
   CHECK(html.find("a.ply") != std::string::npos);
   CHECK(html.find("b.ply") != std::string::npos);
+  // Chapter 5's manifests with a bad entry: exit 3 naming the entry, never an abort.
+  const std::string huge(300, 'x');
+  const struct {
+    const char* json;
+    const char* names;
+  } bad[] = {
+      {R"({"schema": "dermis.center/1", "members": "a", "levels": {}})", "members"},
+      {R"({"schema": "dermis.center/1", "members": [3], "levels": {}})", "members[0]"},
+      {R"({"schema": "dermis.center/1", "members": ["a"], "levels": {"feature_based": {"file": 1}}})", "levels.feature_based.file"},
+      {R"({"schema": "dermis.exaggerate/1", "person": "p", "center": "c", "factor": "x", "files": {}})", "factor"},
+      {R"({"schema": "dermis.exaggerate/1", "person": "p", "center": "c", "factor": 1, "files": {"level": "l.ply"}, "level": "top", "max_move": 1})",
+       "level"},
+      {R"({"schema": "dermis.exaggerate-detail/1", "person": "p", "center": "c", "factor": 1, "files": {"model": "m.ply"}, "detail": "D_X"})",
+       "detail"},
+      {R"({"schema": "dermis.exaggerate/1", "person": ")" "/nonexistent" R"(", "center": "c", "factor": 1, "files": {"level": "l.ply"}, "level": "low", "max_move": 1})",
+       "person"},
+  };
+  for (const auto& b : bad) {
+    INFO(b.json);
+    write_file(t.path("other/manifest.json"), b.json);
+    r = run_dermis({"report", t.path("other")});
+    CHECK(r.exit_code == 3);
+    CHECK(r.err.find(b.names) != std::string::npos);
+  }
+  // A file name past the system's limit, in a center's levels (was a filesystem exception, exit 1).
+  std::string levels;
+  for (const char* l : {"feature_based", "low", "medium", "high"})
+    levels += std::string(levels.empty() ? "" : ", ") + "\"" + l + "\": {\"file\": \"" + huge + ".ply\"}";
+  write_file(t.path("other/manifest.json"), R"({"schema": "dermis.center/1", "members": ["a"], "levels": {)" + levels + "}}");
+  r = run_dermis({"report", t.path("other")});
+  CHECK(r.exit_code == 3);
+  CHECK(r.err.find("manifest.json") != std::string::npos);
+  CHECK(!exists(t.path("other/report.html")));
+  // --images creates its folder with its parents (it is written into, not replaced).
+  r = run_dermis({"report", t.path("meshes"), "-o", t.path("m.html"), "--images", t.path("pictures/of/meshes")});
+  CHECK(r.exit_code == 0);
+  CHECK(exists(t.path("pictures/of/meshes")));
 }
 
 TEST_CASE("report: a hierarchy folder becomes one HTML page that headless Chromium loads with every image", "[render][report]") {

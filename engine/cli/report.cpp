@@ -45,7 +45,7 @@ Run attach_report(CLI::App* app, Common& common) {
     if (o->out.empty()) o->out = (std::filesystem::path(o->dir) / "report.html").string();
     require_extension(o->out, ".html", "a report");
     check_output(o->out, {});
-    if (!o->images.empty()) check_folder_output(o->images, {}, "--images", "PNG pictures");
+    if (!o->images.empty()) check_folder_output(o->images, {}, "--images", "PNG pictures", false);
     require_writable_place(o->out, false);
     if (!o->images.empty()) require_writable_place(o->images, true);
     const ReportSummary r = write_report(o->dir, o->out, o->images);

@@ -155,7 +155,8 @@ void refuse_folder(const std::string& path) {
 }
 }  // namespace
 
-void check_folder_output(const std::string& out, const std::vector<std::string>& inputs, const char* flag, const char* contents) {
+void check_folder_output(const std::string& out, const std::vector<std::string>& inputs, const char* flag, const char* contents,
+                         bool replaced_whole) {
   namespace fs = std::filesystem;
   std::string name = out;
   while (name.size() > 1 && name.back() == '/') name.pop_back();  // x.ply/ names the same folder
@@ -170,17 +171,33 @@ void check_folder_output(const std::string& out, const std::vector<std::string>&
   std::error_code ec;
   if (fs::exists(out, ec) && !fs::is_directory(out, ec))
     throw WriteError("cannot write " + out + ": a file has that name (the output is a folder)");
-  // The folder is replaced whole when the output commits: it must not be, nor hold, an input.
-  const fs::path o = fs::weakly_canonical(fs::absolute(name, ec), ec);
-  for (const std::string& in : inputs) {
-    if (in.empty() || o.empty()) continue;
-    const fs::path i = fs::weakly_canonical(fs::absolute(in, ec), ec);
-    if (std::mismatch(o.begin(), o.end(), i.begin(), i.end()).first == o.end())
-      throw WriteError("refusing to replace the folder " + out + " with the output: it " + (i == o ? "is" : "holds") + " the input " + in);
+  if (replaced_whole) {
+    // The folder is replaced whole when the output commits: it must not be, nor hold, an input,
+    // whether the names are compared as written (a link inside it is removed with it) or resolved.
+    const auto plain = [](const std::string& p) {
+      std::error_code err;
+      fs::path a = fs::absolute(p, err).lexically_normal();
+      if (a.filename().empty()) a = a.parent_path();  // "x/" names x
+      return a;
+    };
+    const auto resolved = [&plain](const std::string& p) {
+      std::error_code err;
+      const fs::path r = fs::weakly_canonical(plain(p), err);
+      return err || r.empty() ? plain(p) : r;
+    };
+    for (const std::string& in : inputs) {
+      if (in.empty()) continue;
+      const std::pair<fs::path, fs::path> pairs[] = {{plain(name), plain(in)}, {resolved(name), resolved(in)}};
+      for (const auto& [o, i] : pairs)
+        if (!o.empty() && std::mismatch(o.begin(), o.end(), i.begin(), i.end()).first == o.end())
+          throw WriteError("refusing to replace the folder " + out + " with the output: it " + (i == o ? "is" : "holds") + " the input " + in);
+    }
+    fs::path self = fs::absolute(name, ec).lexically_normal();
+    if (self.filename().empty()) self = self.parent_path();
+    const fs::path parent = self.parent_path();
+    if (!parent.empty() && !fs::exists(parent, ec))
+      throw WriteError("cannot write " + out + ": the folder " + parent.string() + " does not exist");
   }
-  const fs::path parent = fs::absolute(name, ec).lexically_normal().parent_path();
-  if (!parent.empty() && !fs::is_directory(parent, ec))
-    throw WriteError("cannot write " + out + ": the folder " + parent.string() + " does not exist");
   check_output(out, inputs);
 }
 

@@ -65,10 +65,12 @@ void check_output(const std::string& out, const std::vector<std::string>& inputs
 // (x.ply, x.skin, x.json...) is refused (SettingsError, exit 2: the user meant a file), and so is
 // a regular file of that name (WriteError, exit 4), a folder that is or holds one of the inputs
 // (it is replaced whole when the output commits; WriteError), and a folder whose parent does not
-// exist (WriteError, as for a file: the output is created, its folder is not).
+// exist (WriteError, as for a file: the output is created, its folder is not). The last two only
+// for a folder `replaced_whole` (staged, then renamed over); a folder written into (report's
+// --images) is created with its parents.
 // `flag` and `contents` ("meshes, skins and a manifest.json") name the option and what it holds.
 void check_folder_output(const std::string& out, const std::vector<std::string>& inputs, const char* flag = "-o",
-                         const char* contents = "meshes, skins and a manifest.json");
+                         const char* contents = "meshes, skins and a manifest.json", bool replaced_whole = true);
 
 // check_output, then check_mesh_output: the checks of a verb that writes a mesh.
 void check_mesh_verb_output(const std::string& out, const std::vector<std::string>& inputs);

@@ -44,6 +44,13 @@ std::string dump(const json& j) { return j.dump(2, ' ', false, nlohmann::detail:
 
 std::string detail_file(const std::string& d) { return "D_" + d + ".detail"; }
 
+// A folder as a manifest records it: absolute, normal, without a trailing '/'.
+std::string folder_entry(const std::string& dir) {
+  fs::path p = fs::absolute(dir).lexically_normal();
+  if (p.filename().empty()) p = p.parent_path();
+  return p.string();
+}
+
 }  // namespace
 
 std::string parse_level(const std::string& s) {
@@ -89,7 +96,11 @@ TransferReport transfer_skin(const TransferSettings& s) {
     const std::string donor_level = (fs::path(s.skin_path).parent_path() / (r.level + ".ply")).string();
     if (std::string(e.what()).find("control does not match the skin") != std::string::npos && fs::exists(donor_level, ec) &&
         !fs::equivalent(donor_level, r.control_path, ec))
-      same_structure_or_throw(read_valid_mesh(donor_level), donor_level, read_valid_mesh(r.control_path), r.control_path);
+      try {
+        same_structure_or_throw(read_valid_mesh(donor_level), donor_level, read_valid_mesh(r.control_path), r.control_path);
+      } catch (const InputError& named) {
+        if (std::string(named.what()).find("not the structure of") != std::string::npos) throw;
+      }  // a donor level that cannot be read: the rebuild's own message
     throw;
   }
   return r;
@@ -170,7 +181,7 @@ CenterReport center_faces(const std::vector<std::string>& dirs, const std::strin
     rep.level_seconds[std::string("D_") + d] = since(td);
   }
   json members = json::array();
-  for (const std::string& d : dirs) members.push_back(fs::absolute(d).lexically_normal().string());
+  for (const std::string& d : dirs) members.push_back(folder_entry(d));
   write_file_atomic(folder.path("manifest.json"), dump({{"schema", "dermis.center/1"}, {"faces", dirs.size()}, {"members", members},
                                                         {"levels", levels}, {"details", details}}));
   folder.commit();
@@ -223,8 +234,8 @@ ExaggerateReport exaggerate_and_rebuild(const ExaggerateSettings& s) {
   }
   rep.seconds = since(t0);
   write_file_atomic(folder.path("manifest.json"),
-                    dump({{"schema", "dermis.exaggerate/1"}, {"person", fs::absolute(s.person_dir).lexically_normal().string()},
-                          {"center", fs::absolute(s.center_dir).lexically_normal().string()}, {"level", rep.level}, {"factor", s.factor},
+                    dump({{"schema", "dermis.exaggerate/1"}, {"person", folder_entry(s.person_dir)},
+                          {"center", folder_entry(s.center_dir)}, {"level", rep.level}, {"factor", s.factor},
                           {"equation", "v_center + (1 + ef)(v_person - v_center) (5.5), then the scan rebuilt from " + std::string(skin) + " (5.9, 5.10)"},
                           {"files", files}, {"max_move", rep.max_move}, {"scan_vertices", rep.scan_vertices}, {"scan_triangles", rep.scan_triangles},
                           {"seconds", rep.seconds}}));
@@ -273,8 +284,8 @@ DetailExaggerateReport exaggerate_detail_and_recompose(const DetailExaggerateSet
   write_ply(folder.path(file), out, false, "dermis exaggerate-detail: D_" + s.detail + " by " + format_number("%g", s.factor) + " (eq. 5.13, 5.14)");
   rep.seconds = since(t0);
   write_file_atomic(folder.path("manifest.json"),
-                    dump({{"schema", "dermis.exaggerate-detail/1"}, {"person", fs::absolute(s.person_dir).lexically_normal().string()},
-                          {"center", fs::absolute(s.center_dir).lexically_normal().string()}, {"detail", "D_" + s.detail}, {"factor", s.factor},
+                    dump({{"schema", "dermis.exaggerate-detail/1"}, {"person", folder_entry(s.person_dir)},
+                          {"center", folder_entry(s.center_dir)}, {"detail", "D_" + s.detail}, {"factor", s.factor},
                           {"equation", "D + ef (|D| - D_center) D / |D| (5.13), recomposed on " + rep.base_level + " subdivided " +
                                            std::to_string(rep.subdivisions) + " times (5.14)"},
                           {"files", {{"model", file}}}, {"vertices", rep.vertices}, {"seconds", rep.seconds}}));

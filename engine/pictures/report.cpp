@@ -133,9 +133,10 @@ TriangleMesh load(const std::string& path) {
 
 // A path from a manifest: as written, or relative to the folder.
 std::string locate(const std::string& folder, const std::string& p, const std::string& manifest) {
-  if (fs::exists(p)) return p;
+  std::error_code ec;
+  if (fs::exists(p, ec)) return p;
   const fs::path alt = fs::path(folder) / fs::path(p).filename();
-  if (fs::exists(alt)) return alt.string();
+  if (fs::exists(alt, ec)) return alt.string();
   throw InputError(manifest, "", "names '" + p + "', which is neither there nor in " + folder);
 }
 
@@ -297,6 +298,13 @@ std::string named_folder(const json& m, const char* key, const std::string& mani
 
 std::string level_path(const std::string& dir, const std::string& level) { return (fs::path(dir) / (level + ".ply")).string(); }
 
+// A folder's own name, "x" for "a/x/" too.
+std::string folder_name(const std::string& dir) {
+  fs::path p = fs::path(dir).lexically_normal();
+  if (p.filename().empty()) p = p.parent_path();
+  return p.filename().string();
+}
+
 // The scan's diagonal from a hierarchy folder's manifest, or 0 when it has none.
 double hierarchy_diagonal(const std::string& dir, std::string* scan_file) {
   std::ifstream in(fs::path(dir) / "manifest.json", std::ios::binary);
@@ -322,6 +330,7 @@ void exaggerate_report(const std::string& folder, const json& m, const std::stri
   const TriangleMesh after = load(locate(folder, m["files"]["level"].get<std::string>(), manifest));
   double diag = hierarchy_diagonal(person, &scan_file);
   if (!(diag > 0)) diag = bounding_box(before.xyz).diagonal();
+  if (!(diag > 0)) throw InputError(level_path(person, level), "", "has no extent (all its vertices at one point)");
   const std::string factor = num(m["factor"].get<double>());
   page->p("Shape exaggeration (5.2): v_center + (1 + ef)(v_person - v_center) with ef = " + factor + " at the " + level + " level of " + person +
           " against the center " + m["center"].get<std::string>() + ". Folder " + folder + ".");
@@ -350,6 +359,7 @@ void detail_report(const std::string& folder, const json& m, const std::string& 
   const TriangleMesh after = load(locate(folder, m["files"]["model"].get<std::string>(), manifest));
   double diag = hierarchy_diagonal(person, nullptr);
   if (!(diag > 0)) diag = bounding_box(before.xyz).diagonal();
+  if (!(diag > 0)) throw InputError(level_path(person, level), "", "has no extent (all its vertices at one point)");
   const std::string factor = num(m["factor"].get<double>());
   page->p("Detail exaggeration (5.3): D + ef (|D| - D_center) D / |D| with ef = " + factor + " on " + detail + " of " + person +
           ", recomposed on the lower level subdivided. Folder " + folder + ".");
@@ -366,6 +376,7 @@ void center_report(const std::string& folder, const json& m, const std::string& 
   const char* names[] = {"feature_based", "low", "medium", "high"};
   for (const char* n : names) levels.push_back(load(locate(folder, m["levels"][n]["file"].get<std::string>(), manifest)));
   const double diag = bounding_box(levels[3].xyz).diagonal();
+  if (!(diag > 0)) throw InputError(manifest, "entry levels.high", "the center's high level has no extent (all its vertices at one point)");
   const json& members = m["members"];
   page->p("Center face (eq. 5.3) of " + std::to_string(members.size()) + " hierarchies, level by level; center details: the per-vertex "
           "mean magnitude (eq. 5.12). Folder " + folder + ".");
@@ -394,8 +405,8 @@ void center_report(const std::string& folder, const json& m, const std::string& 
     for (float x : d) sum2 += double(x) * x, mx = std::max(mx, double(x));
     rows.push_back({esc(dir), std::to_string(high.vertex_count()), num(100 * std::sqrt(sum2 / std::max<double>(1, double(d.size()))) / diag) + " %",
                     num(100 * mx / diag) + " %"});
-    if (i < 6) change_picture(page, levels[3], "center", high, fs::path(dir).filename().string(), diag,
-                              fs::path(dir).filename().string() + ": the center's high level, the member's, and how far each vertex lies apart",
+    if (i < 6) change_picture(page, levels[3], "center", high, folder_name(dir), diag,
+                              folder_name(dir) + ": the center's high level, the member's, and how far each vertex lies apart",
                               "each vertex from the center's");
   }
   page->table({"member", "vertices", "apart from the center: RMS", "max"}, rows);
@@ -506,16 +517,18 @@ ReportSummary write_report(const std::string& folder, const std::string& output_
       } else if (schema == "dermis.exaggerate/1") {
         exaggerate_report(folder, m, manifest.string(), &page);
         s.kind = "exaggerate";
-        title = "dermis exaggerate: " + fs::path(m["person"].get<std::string>()).filename().string() + ", " + m["level"].get<std::string>() +
+        title = "dermis exaggerate: " + folder_name(m["person"].get<std::string>()) + ", " + m["level"].get<std::string>() +
                 " by " + num(m["factor"].get<double>());
       } else {
         detail_report(folder, m, manifest.string(), &page);
         s.kind = "exaggerate-detail";
-        title = "dermis exaggerate-detail: " + fs::path(m["person"].get<std::string>()).filename().string() + ", " +
+        title = "dermis exaggerate-detail: " + folder_name(m["person"].get<std::string>()) + ", " +
                 m["detail"].get<std::string>() + " by " + num(m["factor"].get<double>());
       }
     } catch (const json::exception& e) {
       throw InputError(manifest.string(), "", std::string("malformed entry: ") + e.what());
+    } catch (const fs::filesystem_error& e) {
+      throw InputError(manifest.string(), "", std::string("names a path that cannot be used: ") + e.what());
     }
   } else {
     folder_report(folder, &page, &s);

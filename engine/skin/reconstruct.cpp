@@ -352,9 +352,11 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   // The control's size only scales offsets (--offset-scale control-size).
   const std::uint64_t fine_triangles =
       rep.subdivide_levels >= 0 && rep.subdivide_levels < 16 ? std::uint64_t(base.triangle_count()) << (2 * rep.subdivide_levels) : 0;
-  const std::vector<std::uint32_t> named = named_triangles(s.skin_path, h, fine_triangles);
-  const Control control = prepare_control(base, rep.subdivide_levels, h.params.normals,
-                                          s.offset_scale == ReconstructSettings::OffsetScale::kControlSize, named);
+  // The control's statistics (its size) need the whole subdivision; so does a control not subdivided.
+  const bool statistics = s.offset_scale == ReconstructSettings::OffsetScale::kControlSize;
+  const std::vector<std::uint32_t> named =
+      statistics || rep.subdivide_levels <= 0 ? std::vector<std::uint32_t>() : named_triangles(s.skin_path, h, fine_triangles);
+  const Control control = prepare_control(base, rep.subdivide_levels, h.params.normals, statistics, named);
   rep.seconds_subdivide = since(t);
   rep.control_triangles = control.fingerprint.triangles;
   rep.control_triangles_evaluated = control.sparse() ? named.size() : control.fingerprint.triangles;
