@@ -30,6 +30,9 @@ pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)    # Debian's libxx
 
 add_library(dermis_warnings INTERFACE)
 target_compile_options(dermis_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+# No fused multiply-adds, whatever -march a packager adds: kernels that must agree bit for bit
+# (the sparse last level and the whole subdivision, a rebuild and its capture) round the same way.
+target_compile_options(dermis_warnings INTERFACE -ffp-contract=off)
 if(DERMIS_SANITIZE)
   target_compile_options(dermis_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   target_link_options(dermis_warnings INTERFACE -fsanitize=address,undefined)
