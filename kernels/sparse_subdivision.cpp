@@ -2,6 +2,8 @@
 // the positions of those corners' neighbours that the normals need.
 #include "kernels/sparse_subdivision.hpp"
 
+#include "kernels/ranked_bits.hpp"
+
 #include <algorithm>
 #include <vector>
 
@@ -21,39 +23,6 @@ void subdivide_keeping_edges(const TriangleMesh& base, int levels, TriangleMesh*
 }
 
 namespace {
-
-// Bits set in x (the build targets plain x86-64, where __builtin_popcountll is a library call).
-inline std::uint32_t popcount64(std::uint64_t x) {
-  x = x - ((x >> 1) & 0x5555555555555555ull);
-  x = (x & 0x3333333333333333ull) + ((x >> 2) & 0x3333333333333333ull);
-  x = (x + (x >> 4)) & 0x0f0f0f0f0f0f0f0full;
-  return static_cast<std::uint32_t>((x * 0x0101010101010101ull) >> 56);
-}
-
-// A set of fine vertices, one bit each, with the rank of each member (its index in a compact
-// array of the members, ascending).
-struct BitSet {
-  std::vector<std::uint64_t> words;
-  std::vector<std::uint32_t> before;  // members in the words before each
-  explicit BitSet(std::size_t n) : words((n + 63) / 64, 0) {}
-  bool has(std::size_t i) const { return (words[i >> 6] >> (i & 63)) & 1; }
-  void add(std::size_t i) { words[i >> 6] |= std::uint64_t(1) << (i & 63); }
-  std::size_t rank_all() {
-    before.resize(words.size() + 1);
-    before[0] = 0;
-    for (std::size_t w = 0; w < words.size(); ++w) before[w + 1] = before[w] + popcount64(words[w]);
-    return before.back();
-  }
-  std::uint32_t rank(std::size_t i) const {
-    return before[i >> 6] + popcount64(words[i >> 6] & ((std::uint64_t(1) << (i & 63)) - 1));
-  }
-  // f(i) for each member of words [w0, w1), ascending.
-  template <class F>
-  void for_each(std::size_t w0, std::size_t w1, F&& f) const {
-    for (std::size_t w = w0; w < w1; ++w)
-      for (std::uint64_t bits = words[w]; bits; bits &= bits - 1) f(64 * w + static_cast<std::size_t>(__builtin_ctzll(bits)));
-  }
-};
 
 struct Fine {
   const TriangleMesh& coarse;
@@ -120,7 +89,7 @@ bool subdivide_sparse(const TriangleMesh& coarse, const EdgeTable& edges, Span<c
 
   // The wanted triangles' corners (their normals are asked), and every corner of the fine
   // triangles around them (their positions make those normals).
-  BitSet asked(nf), placed(nf);
+  RankedBits asked(nf), placed(nf);
   for (std::uint32_t f : wanted) {
     VertexIndex c[3];
     fine.corners(f, c);
@@ -128,7 +97,7 @@ bool subdivide_sparse(const TriangleMesh& coarse, const EdgeTable& edges, Span<c
   }
   // In parts, each into its own set (no atomics), then merged.
   constexpr std::size_t kParts = 8;
-  std::vector<BitSet> part(kParts, BitSet(nf));
+  std::vector<RankedBits> part(kParts, RankedBits(nf));
   const std::size_t words = asked.words.size();
   pf(kParts, 1, [&](std::size_t p0, std::size_t p1) {
     std::vector<std::uint32_t> scratch;
@@ -144,11 +113,11 @@ bool subdivide_sparse(const TriangleMesh& coarse, const EdgeTable& edges, Span<c
   pf(words, 4096, [&](std::size_t w0, std::size_t w1) {
     for (std::size_t w = w0; w < w1; ++w) {
       std::uint64_t bits = asked.words[w];
-      for (const BitSet& b : part) bits |= b.words[w];
+      for (const RankedBits& b : part) bits |= b.words[w];
       placed.words[w] = bits;
     }
   });
-  std::vector<BitSet>().swap(part);
+  std::vector<RankedBits>().swap(part);
   const std::size_t n_asked = asked.rank_all(), n_placed = placed.rank_all();
 
   // Their positions, by the rules loop_subdivide applies.

@@ -76,12 +76,9 @@ bool prepare_sparse(const TriangleMesh& base, int levels, NormalWeighting weight
   c->mesh.xyz = std::move(fine.xyz);
   c->mesh.triangles = std::move(fine.triangles);
   c->normals = std::move(fine.normals);
-  c->named_bits.assign((fine_triangles + 63) / 64, 0);
-  for (std::uint32_t t : named) c->named_bits[t >> 6] |= std::uint64_t(1) << (t & 63);
-  c->named_before.resize(c->named_bits.size() + 1);
-  c->named_before[0] = 0;
-  for (std::size_t w = 0; w < c->named_bits.size(); ++w)
-    c->named_before[w + 1] = c->named_before[w] + static_cast<std::uint32_t>(__builtin_popcountll(c->named_bits[w]));
+  c->named = RankedBits(fine_triangles);
+  for (std::uint32_t t : named) c->named.add(t);
+  c->named.rank_all();
   return true;
 }
 
@@ -96,11 +93,9 @@ void reconstruct_records(const Control& c, Span<const MappingRecord> records, Di
   std::vector<MappingRecord> local(records.begin(), records.end());
   for (MappingRecord& r : local) {
     if (r.triangle == kNoTriangle) continue;
-    const std::size_t w = r.triangle >> 6;
-    const std::uint64_t bit = std::uint64_t(1) << (r.triangle & 63);
-    if (w >= c.named_bits.size() || !(c.named_bits[w] & bit))
+    if (!c.named.has(r.triangle))
       throw InputError(source, "", "a record names triangle " + std::to_string(r.triangle) + ", which the first pass over the skin did not see");
-    r.triangle = c.named_before[w] + static_cast<TriangleIndex>(__builtin_popcountll(c.named_bits[w] & (bit - 1)));
+    r.triangle = static_cast<TriangleIndex>(c.named.rank(r.triangle));
   }
   reconstruct_points(c.mesh.xyz, c.normals, c.mesh.triangles, local, direction, out, d_scale);
 }

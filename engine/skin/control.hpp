@@ -10,6 +10,7 @@
 #include "kernels/loop_subdivision.hpp"
 #include "kernels/mapping.hpp"
 #include "kernels/normals.hpp"
+#include "kernels/ranked_bits.hpp"
 
 namespace dermis {
 
@@ -31,9 +32,8 @@ struct Control {
   const SurfaceQuery* base_query = nullptr;
   // A sparse control: `mesh` holds the named subdivided triangles only (mesh triangle j is
   // subdivided triangle named[j]) and their corners, `normals` theirs; diagonal is 0.
-  std::vector<std::uint64_t> named_bits;     // one bit per subdivided triangle
-  std::vector<std::uint32_t> named_before;   // named triangles in the words before each
-  bool sparse() const { return !named_bits.empty(); }
+  RankedBits named;  // one bit per subdivided triangle; mesh triangle named.rank(t) is triangle t
+  bool sparse() const { return !named.words.empty(); }
 };
 
 // The structure of a mesh: its counts and the FNV-1a 64 hash of its face list with the vertices

@@ -315,7 +315,7 @@ std::vector<std::uint32_t> named_triangles(const std::string& skin_path, const S
   if (mesh_encoding(h.record_encoding) || !h.since(1, 1) || fine_triangles <= 8 * std::max<std::uint64_t>(h.scan_vertices, 1) ||
       fine_triangles >= 0xffffffffu)
     return {};
-  std::vector<std::uint64_t> bits(static_cast<std::size_t>((fine_triangles + 63) / 64), 0);
+  RankedBits bits(static_cast<std::size_t>(fine_triangles));
   SkinReader skin = SkinReader::open(skin_path);
   StoredChunk stored;
   SkinChunk c;
@@ -324,11 +324,10 @@ std::vector<std::uint32_t> named_triangles(const std::string& skin_path, const S
     if (!stored.vertices) continue;
     skin.decode(stored, &c);
     for (const MappingRecord& r : c.records)
-      if (r.triangle < fine_triangles) bits[r.triangle >> 6] |= std::uint64_t(1) << (r.triangle & 63);
+      if (r.triangle < fine_triangles) bits.add(r.triangle);
   }
   std::vector<std::uint32_t> named;
-  for (std::size_t w = 0; w < bits.size(); ++w)
-    for (std::uint64_t b = bits[w]; b; b &= b - 1) named.push_back(static_cast<std::uint32_t>(64 * w + static_cast<std::size_t>(__builtin_ctzll(b))));
+  bits.for_each(0, bits.words.size(), [&](std::size_t t) { named.push_back(static_cast<std::uint32_t>(t)); });
   return named;
 }
 
