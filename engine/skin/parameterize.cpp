@@ -195,6 +195,31 @@ MappingSettings mapping_settings(const ParameterizeSettings& s, const Control& c
   return m;
 }
 
+// --search auto. The grid builds, per tile, search data for every control triangle that reaches
+// it (its heuristic-2 slices and their grid cells); the sweep tests each triangle's expanded box
+// against the tile's points instead and builds nothing. The sweep pays where few points share
+// a box: the points one expanded box holds, about (scan vertices / control triangles) x
+// ((L + 2e) / L)^2 for a mean control edge L. Measured (`--search grid|sweep`, least user
+// seconds of 3, 2 threads; x2: Loop x2 by --subdivide-control, e = L; "as a file": the same
+// control given subdivided, e = L / 4):
+//   points per box   2.8 (the 2.2M blob, its 55K control x2 as a file)  grid 1.17  sweep 0.87
+//                    3.6 (the dragon, 2 % x2 as a file)                       0.58        0.49
+//                    5.6 (the blob, 30K x2 as a file)                         0.86        0.77
+//                    7.1 (the dragon, 4 % x2)                                 0.90        0.79
+//                    8.8 (the blob, 70K x2)                                   1.36        1.44
+//                   11.4 (the dragon, 2.5 % x2)                               0.70        0.69
+//                   14.2 (the dragon, 2 % x2)                                 0.62        0.66
+//                   45   (the blob on its 55K control)                        0.56        1.38
+// so the sweep below 8 points per box, and whenever the control has more triangles than the
+// scan has vertices (as before: a high level subdivided twice).
+static SearchMode auto_search(const Control& c, double expansion, std::uint64_t scan_vertices) {
+  const double nt = double(c.mesh.triangle_count()), L = c.mean_edge;
+  if (nt > double(scan_vertices)) return SearchMode::kSweep;
+  if (!(L > 0) || nt == 0) return SearchMode::kGrid;
+  const double reach = (L + 2 * expansion) / L;
+  return double(scan_vertices) / nt * reach * reach < 8 ? SearchMode::kSweep : SearchMode::kGrid;
+}
+
 // The grid's steps as shares of the error budget: u, v step longest_edge / (kUvShare * budget),
 // d step kDStepShare * budget. The worst case (an error of half a step in each, on the longest
 // edge) passes the budget, but few records come near it: each is checked and one that would
@@ -279,19 +304,13 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   rep.streamed = scan.streamed();
   rep.seconds_open_scan = since(t);
   const std::uint64_t nv = scan.vertex_count();
-  rep.search = s.search != SearchMode::kAuto ? s.search
-               : control.mesh.triangle_count() > nv ? SearchMode::kSweep : SearchMode::kGrid;
+  const MappingSettings ms = mapping_settings(s, control);
+  rep.search = s.search != SearchMode::kAuto ? s.search : auto_search(control, ms.expansion, nv);
   std::size_t tile_n = s.tile_vertices;
-  if (tile_n == 0 && rep.search == SearchMode::kGrid) tile_n = std::size_t(1) << 16;
-  if (tile_n == 0) {
-    constexpr std::uint64_t kMaxSweepTile = std::uint64_t(1) << 21;
-    const std::uint64_t tiles = std::max<std::uint64_t>(1, (nv + kMaxSweepTile - 1) / kMaxSweepTile);
-    tile_n = static_cast<std::size_t>(std::max<std::uint64_t>(4096, ((nv + tiles - 1) / tiles + 4095) / 4096 * 4096));
-  }
+  if (tile_n == 0) tile_n = rep.search == SearchMode::kGrid ? std::size_t(1) << 16 : std::size_t(1) << 17;
   rep.tile_vertices = tile_n;
 
   t = Clock::now();
-  const MappingSettings ms = mapping_settings(s, control);
   std::unique_ptr<Mapper> grid_mapper;
   std::unique_ptr<SweepMapper> sweep_mapper;
   if (rep.search == SearchMode::kGrid) {
