@@ -74,6 +74,7 @@ add_library(dermis_formats
   formats/drc.cpp
   formats/mesh_io.cpp
   formats/skin.cpp
+  formats/skin_connectivity.cpp
   formats/skin_mesh.cpp
   formats/skin_positions.cpp
   formats/checksum.cpp

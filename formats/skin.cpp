@@ -1,5 +1,6 @@
 // The.skin format: chunked, checksummed reader and writer.
 #include "formats/skin.hpp"
+#include "formats/skin_connectivity.hpp"
 #include "formats/skin_positions.hpp"
 
 #include <meshoptimizer.h>
@@ -552,10 +553,34 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
   // buffer codec took 1.7 s of CPU in a 10.5 s capture, for 0.002 bytes per vertex either way),
   // the buffer codec with the rotations.
   std::vector<unsigned char> seq = with_mode(file_numbers(), file_head(0), false);
+  std::size_t sequence_bytes = 0;
   if (sequence_ok(file_numbers(), seq, 5)) {
     offered = true;
+    sequence_bytes = seq.size();
     if (offer({std::move(seq), {}})) return;
   }
+  // The order-keeping codec (mode 4; formats/skin_connectivity.hpp), on the numbers above the
+  // chunk's lowest (a marching-cubes file's triangle order, which the vertex-cache codecs pay 3
+  // bytes a triangle for). When it codes the chunk in under three quarters of the sequence
+  // codec's bytes (before compression) the buffer codec is not tried: on the real scans here it
+  // never came within that of mode 4 there, and it costs an encode and a decode.
+  {
+    const VertexIndex low = n ? *std::min_element(input.begin(), input.end()) : 0;
+    std::vector<VertexIndex> rel(input.begin(), input.end());
+    for (VertexIndex& v : rel) v -= low;
+    std::vector<unsigned char> ordered;
+    // (A chunk holds at least a byte per 16 triangles, as a reader checks before decoding.)
+    if (encode_ordered_triangles(rel, &ordered) && ordered.size() >= nt / 16) {
+      std::vector<unsigned char> code(5);
+      code[0] = 4;
+      std::memcpy(code.data() + 1, &low, 4);
+      code.insert(code.end(), ordered.begin(), ordered.end());
+      offered = true;
+      const bool clearly = sequence_bytes > 0 && 4 * code.size() < 3 * sequence_bytes;
+      if (offer({std::move(code), {}}) || clearly) return;
+    }
+  }
+  // The buffer codec with the rotations.
   std::vector<unsigned char> rot1;
   std::vector<unsigned char> buf = with_mode(file_numbers(), file_head(1), true);
   if (buffer_rotations(file_numbers(), buf, 5, &rot1)) {
@@ -770,7 +795,7 @@ struct SkinReader::Impl {
   std::uint64_t holes_at = 0;
   std::uint64_t section[kSectionCount] = {};
   std::uint64_t escapes = 0;
-  std::uint64_t triangle_modes[4] = {};
+  std::uint64_t triangle_modes[5] = {};
   void read_holes(std::uint64_t at, std::uint64_t payload_at, const unsigned char* p, std::uint32_t stored,
                   std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count, std::uint64_t first_);
   explicit Impl(ByteSource s) : src(std::move(s)) {}
@@ -1010,7 +1035,7 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
     if (m.next_vertex != h.scan_vertices) m.fail(at, "triangle chunk before all vertex chunks");
     if (first != m.next_triangle) m.fail(at, "triangle chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_triangle));
     if (count == 0 || std::uint64_t(count) > h.scan_triangles - first) m.fail(at, "triangle chunk count " + std::to_string(count) + " out of range");
-    if (v2 ? raw_size > std::uint64_t(count) * 64 + 64 || raw_size < 21 + std::uint64_t(count) / 2 || count > kMaxChunkCount
+    if (v2 ? raw_size > std::uint64_t(count) * 64 + 64 || raw_size < 21 + std::uint64_t(count) / 16 || count > kMaxChunkCount
            : raw_size != std::uint64_t(count) * 12)
       m.fail(at, "triangle chunk raw size " + std::to_string(raw_size) + " disagrees with its count " + std::to_string(count));
     m.next_triangle += count;
@@ -1043,9 +1068,28 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
                                           std::uint64_t first, std::uint64_t payload_at, std::vector<VertexIndex>* triangles) const {
   const Impl& m = *impl_;
   const SkinHeader& h = m.h;
-  if (x.empty() || x[0] > 3) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
+  if (x.empty() || x[0] > 4) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
   const int mode = x[0];
   const bool rotated = mode == 1 || mode == 3, sequence = mode == 0;
+  if (mode == 4) {
+    // The order-keeping codec: the file's corners come out of it (no rotations section).
+    if (h.order == VertexOrder::kReordered) m.fail(payload_at, "triangle indices in the file's order (mode 4) in a reordered skin");
+    if (!rot.empty()) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes beside triangles that keep their corners (mode 4)");
+    if (x.size() < 5) m.fail(payload_at, "triangle indices: mode 4's base cut short");
+    std::uint32_t low = 0;
+    std::memcpy(&low, x.data() + 1, 4);
+    std::string why;
+    std::size_t at = 0;
+    if (!decode_ordered_triangles(x.data() + 5, x.size() - 5, n, triangles, &why, &at))
+      m.fail(payload_at, why + " (about byte " + std::to_string(5 + at) + " of the indices section, decompressed)");
+    for (std::size_t i = 0; i < triangles->size(); ++i) {
+      const std::uint64_t v = std::uint64_t((*triangles)[i]) + low;
+      if (v >= h.scan_vertices)
+        m.fail(payload_at, "triangle " + std::to_string(first + i / 3) + " refers to vertex " + std::to_string(v) + " of " + std::to_string(h.scan_vertices));
+      (*triangles)[i] = static_cast<VertexIndex>(v);
+    }
+    return mode;
+  }
   if (mode == 2 && h.order != VertexOrder::kReordered) m.fail(payload_at, "triangle indices without their corners' order in a skin kept in the file's order");
   if (rot.size() != (rotated ? n : 0)) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes for " + std::to_string(n) + " triangles in mode " + std::to_string(mode));
   // Mode 3: the table of the scan vertices the chunk numbers by first use.
@@ -1469,7 +1513,7 @@ void SkinReader::account(const SkinChunk& chunk) {
   Impl& m = *impl_;
   for (int k = 0; k < kSectionCount; ++k) m.section[k] += chunk.section_bytes[k];
   m.escapes += chunk.escapes;
-  if (chunk.triangle_mode >= 0 && chunk.triangle_mode < 4) ++m.triangle_modes[chunk.triangle_mode];
+  if (chunk.triangle_mode >= 0 && chunk.triangle_mode < 5) ++m.triangle_modes[chunk.triangle_mode];
   if (chunk.type == SkinChunk::Type::kMesh) {
     m.vertex_mapped.assign(chunk.mesh_xyz.size() / 3, 1);
     for (const MeshEscape& e : chunk.mesh_escapes)

@@ -40,7 +40,11 @@
 //            significant first; each zigzag(vertex - the previous entry's vertex - 1), the
 //            previous of the first -1), then the triangle codec over their positions in that
 //            list, rotations as mode 1 (mode 3 came after 2.2 without a version of its own:
-//            builds before it refuse such a chunk by its mode byte, naming the byte).
+//            builds before it refuse such a chunk by its mode byte, naming the byte); mode 4
+//            (the file's order only; likewise without a version of its own): the base, then
+//            instead of meshoptimizer's code the order-keeping codec's stream over the indices
+//            minus the base (formats/skin_connectivity.hpp: u32 range, range-coded bytes), the
+//            rotations section empty (the corners come out in the file's order).
 //   1.x      VREC 1: count records as byte planes: triangle id (u32, 0xffffffff = unmapped) as 4
 //            planes, u, v, d as 4 planes each, then one flags byte per record (bit 0: mapped);
 //            TRIS 1: 3 u32 vertex indices per triangle as 4 byte planes; each one zstd frame.
@@ -316,7 +320,8 @@ class SkinReader {
   // Mapped records off the grid, in a VREC 3 skin, accounted so far.
   std::uint64_t escapes() const;
   // Triangle sections accounted so far by their indices' mode (0 sequence codec, 1 triangle
-  // codec and rotations, 2 triangle codec reordered, 3 the chunk's vertices by first use).
+  // codec and rotations, 2 triangle codec reordered, 3 the chunk's vertices by first use, 4 the
+  // order-keeping codec).
   const std::uint64_t* triangle_modes() const;
 
   // The same in three steps, for decoding in parallel: next_stored() frames the next chunk in

@@ -10,6 +10,7 @@ add_executable(dermis_tests
   test_skin.cpp
   test_skin_v2.cpp
   test_skin_positions.cpp
+  test_connectivity.cpp
   test_tiles.cpp
   test_streams.cpp
   test_engine.cpp

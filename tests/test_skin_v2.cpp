@@ -664,3 +664,78 @@ TEST_CASE("v2: a vertex-shuffled scan's triangle chunks carry their vertices' ta
     CHECK_THAT(skin_error(with_section(bytes, tris, 0, raw.substr(0, 6 + std::size_t(count) * std::size_t(bits) / 16))), Catch::Contains(at) && Catch::Contains("cut short"));
   }
 }
+
+TEST_CASE("v2: a marching-cubes scan's triangles keep their order and corners through the order-keeping codec (mode 4); damaged mode-4 sections are refused naming the byte",
+          "[skin][v2][bad][connectivity]") {
+  TempDir t;
+  const Capture c = capture_of("stanford_dragon_vrip", t);
+  ParameterizeSettings ps;
+  ps.scan_path = c.scan_path;
+  ps.control_path = c.control_path;
+  ps.output_path = t.path("x.skin");
+  ps.subdivide_levels = 1;
+  ps.codec = ParameterizeSettings::Codec::kRecords;
+  parameterize(ps);
+  const std::string bytes = read_file(ps.output_path);
+  REQUIRE(skin_error(bytes).empty());
+  const Decoded d = decode(ps.output_path);
+  CHECK(same_triangles(d.triangles, c.scan.triangles));  // every triangle, its corners in the file's order
+  // Against meshoptimizer's 6.18 bytes per vertex for the dragon's triangles (chunks of 65536).
+  CHECK(double(d.sections[kSectionIndices]) / double(c.scan.vertex_count()) < 4.6);
+  {
+    const RunResult r = run_dermis({"info", ps.output_path, "--json"});
+    CHECK(r.exit_code == 0);
+    CHECK_THAT(r.out, Catch::Contains("order-keeping codec") && Catch::Contains("\"order_kept\""));
+  }
+  std::size_t tris = 0;
+  for (std::size_t k : chunk_offsets(bytes))
+    if (bytes.compare(k, 4, "TRIS") == 0) {
+      tris = k;
+      break;
+    }
+  REQUIRE(tris);
+  const std::string raw = [&] {
+    std::uint32_t sizes[2];
+    std::memcpy(sizes, bytes.data() + tris + 36, 8);
+    std::string r(sizes[0], '\0');
+    REQUIRE(ZSTD_decompress(&r[0], r.size(), bytes.data() + tris + 44, sizes[1]) == sizes[0]);
+    return r;
+  }();
+  REQUIRE(raw.size() > 20);
+  REQUIRE(int(raw[0]) == 4);
+  const std::string at = "byte " + std::to_string(tris + 36);
+  {  // cut short
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, raw.substr(0, raw.size() / 2))), Catch::Contains(at) && Catch::Contains("order-kept triangles"));
+    // (three bytes: the chunk is too small for its count before its sections are read)
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, raw.substr(0, 3))), Catch::Contains("byte " + std::to_string(tris)) && Catch::Contains("disagrees with its count"));
+  }
+  {  // a range past what the triangles allow
+    std::string b = raw;
+    const std::uint32_t big = 0xfffffff0u;
+    std::memcpy(&b[5], &big, 4);
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, b)), Catch::Contains(at) && Catch::Contains("a range of"));
+  }
+  {  // a base that puts the indices past the scan's vertices (an index out of range inside a valid checksum)
+    std::string b = raw;
+    const auto base = static_cast<std::uint32_t>(c.scan.vertex_count() - 10);
+    std::memcpy(&b[1], &base, 4);
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, b)), Catch::Contains(at) && Catch::Contains("refers to vertex"));
+  }
+  {  // a rotations section beside it
+    CHECK_THAT(skin_error(with_section(bytes, tris, 1, std::string(5, '\0'))), Catch::Contains(at) && Catch::Contains("rotations"));
+  }
+  {  // flipped bits: refused naming the byte, or triangles inside the scan; never a crash
+    int refused = 0;
+    for (std::size_t k = 0; k < 40; ++k) {
+      std::string b = raw;
+      const std::size_t pos = 9 + (k * 7919) % (raw.size() - 9);
+      b[pos] = static_cast<char>(b[pos] ^ (1 << (k % 8)));
+      const std::string e = skin_error(with_section(bytes, tris, 0, b));
+      if (!e.empty()) {
+        ++refused;
+        CHECK_THAT(e, Catch::Contains(at));
+      }
+    }
+    CHECK(refused >= 30);
+  }
+}

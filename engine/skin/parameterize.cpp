@@ -371,6 +371,9 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   PlyReader::Batch batch;
   bool vertices_done = false, have_held = false;
   const std::size_t read_n = std::max<std::size_t>(tile_n, std::size_t(1) << 16);
+  // Triangles per TRIS chunk: 4 reads' worth (at most 2^20), so that the order-keeping codec
+  // restarts rarely (each chunk codes its first uses afresh; formats/skin_connectivity.hpp).
+  const std::size_t chunk_triangles = std::min<std::size_t>(4 * read_n, std::size_t(1) << 20);
   run_in_order<Tile>(
       tokens,
       [&](Tile& tile) {
@@ -628,7 +631,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     if (!record_holes) {
       const auto skin_bytes = [&](const std::vector<MappingRecord>& recs, const std::vector<VertexIndex>& tris, bool keep_corners) {
         std::atomic<std::uint64_t> bytes{0};
-        const std::size_t tri_n = 3 * read_n;
+        const std::size_t tri_n = 3 * chunk_triangles;
         const std::size_t vchunks = static_cast<std::size_t>((nv + tile_n - 1) / tile_n), tchunks = (tris.size() + tri_n - 1) / tri_n;
         tbb::parallel_for(std::size_t(0), vchunks + tchunks, [&](std::size_t k) {
           if (k < vchunks) {
@@ -733,18 +736,20 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   // Every vertex mapped (the default): every triangle kept, no lookup (in a shuffled file each is
   // a cache miss: 3 per triangle).
   const bool all_mapped = rep.stats.mapped == nv;
+  bool triangles_read = false;
   run_in_order<Tris>(
       tokens,
       [&](Tris& c) {
         if (triangles_in_memory) {
           const std::size_t at = static_cast<std::size_t>(3 * triangles);
           if (at >= reordered_triangles.size()) return false;
-          const std::size_t k = std::min<std::size_t>(3 * read_n, reordered_triangles.size() - at);
+          const std::size_t k = std::min<std::size_t>(3 * chunk_triangles, reordered_triangles.size() - at);
           c.first = triangles;
           c.triangles.assign(reordered_triangles.begin() + std::ptrdiff_t(at), reordered_triangles.begin() + std::ptrdiff_t(at + k));
           triangles += k / 3;
           return true;
         }
+        if (triangles_read) return false;
         if (!have_held) {
           if (!scan.next(&batch, read_n)) return false;
           if (batch.kind != PlyReader::Batch::Kind::kTriangles) throw InputError(s.scan_path, "", "vertices after the faces");
@@ -752,6 +757,14 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
         have_held = false;
         c.first = triangles;
         c.triangles.swap(batch.triangles);
+        while (c.triangles.size() < 3 * chunk_triangles) {
+          if (!scan.next(&batch, std::min(read_n, chunk_triangles - c.triangles.size() / 3))) {
+            triangles_read = true;
+            break;
+          }
+          if (batch.kind != PlyReader::Batch::Kind::kTriangles) throw InputError(s.scan_path, "", "vertices after the faces");
+          c.triangles.insert(c.triangles.end(), batch.triangles.begin(), batch.triangles.end());
+        }
         triangles += c.triangles.size() / 3;
         if (s.progress) s.progress(scan.fraction());
         return true;
