@@ -544,7 +544,16 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
     std::vector<unsigned char> rot;
     std::vector<unsigned char> lbuf = with_mode(local, local_head, true);
     if (buffer_rotations(local, lbuf, local_head.size(), &rot)) {
+      // meshoptimizer's code over the first uses past a byte a triangle (a marching-cubes
+      // order, shuffled): the order-keeping codec over them too (mode 5), the smaller kept.
+      const bool poor = lbuf.size() - local_head.size() > nt;
       offer({std::move(lbuf), std::move(rot)});
+      std::vector<unsigned char> ordered;
+      if (poor && encode_ordered_triangles(local, &ordered) && ordered.size() >= nt / 16) {
+        local_head[0] = 5;
+        local_head.insert(local_head.end(), ordered.begin(), ordered.end());
+        offer({std::move(local_head), {}});
+      }
       return;
     }
   }
@@ -795,7 +804,7 @@ struct SkinReader::Impl {
   std::uint64_t holes_at = 0;
   std::uint64_t section[kSectionCount] = {};
   std::uint64_t escapes = 0;
-  std::uint64_t triangle_modes[5] = {};
+  std::uint64_t triangle_modes[6] = {};
   void read_holes(std::uint64_t at, std::uint64_t payload_at, const unsigned char* p, std::uint32_t stored,
                   std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count, std::uint64_t first_);
   explicit Impl(ByteSource s) : src(std::move(s)) {}
@@ -1068,7 +1077,7 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
                                           std::uint64_t first, std::uint64_t payload_at, std::vector<VertexIndex>* triangles) const {
   const Impl& m = *impl_;
   const SkinHeader& h = m.h;
-  if (x.empty() || x[0] > 4) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
+  if (x.empty() || x[0] > 5) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
   const int mode = x[0];
   const bool rotated = mode == 1 || mode == 3, sequence = mode == 0;
   if (mode == 4) {
@@ -1093,9 +1102,13 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
   if (mode == 2 && h.order != VertexOrder::kReordered) m.fail(payload_at, "triangle indices without their corners' order in a skin kept in the file's order");
   if (rot.size() != (rotated ? n : 0)) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes for " + std::to_string(n) + " triangles in mode " + std::to_string(mode));
   // Mode 3: the table of the scan vertices the chunk numbers by first use.
+  if (mode == 5) {
+    if (h.order == VertexOrder::kReordered) m.fail(payload_at, "triangle indices in the file's order (mode 5) in a reordered skin");
+    if (!rot.empty()) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes beside triangles that keep their corners (mode 5)");
+  }
   std::vector<std::uint32_t> table;
   std::size_t code_at = 5;
-  if (mode == 3) {
+  if (mode == 3 || mode == 5) {
     std::uint32_t count = 0;
     if (x.size() < 6) m.fail(payload_at, "triangle indices: a vertex table's header cut short");
     std::memcpy(&count, x.data() + 1, 4);
@@ -1122,6 +1135,20 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
       prev = v;
     }
     code_at = 6 + bytes;
+  }
+  if (mode == 5) {
+    // The order-keeping codec over the table's entries.
+    std::string why;
+    std::size_t at = 0;
+    if (!decode_ordered_triangles(x.data() + code_at, x.size() - code_at, n, triangles, &why, &at))
+      m.fail(payload_at, why + " (about byte " + std::to_string(code_at + at) + " of the indices section, decompressed)");
+    for (std::size_t i = 0; i < triangles->size(); ++i) {
+      const VertexIndex l = (*triangles)[i];
+      if (l >= table.size())
+        m.fail(payload_at, "triangle " + std::to_string(first + i / 3) + " refers to entry " + std::to_string(l) + " of a vertex table of " + std::to_string(table.size()));
+      (*triangles)[i] = table[l];
+    }
+    return mode;
   }
   if (x.size() < code_at + (sequence ? 3 * n : n / 2)) m.fail(payload_at, "triangle indices: " + std::to_string(x.size()) + " bytes for " + std::to_string(n) + " triangles");
   std::uint32_t base = 0;
@@ -1513,7 +1540,7 @@ void SkinReader::account(const SkinChunk& chunk) {
   Impl& m = *impl_;
   for (int k = 0; k < kSectionCount; ++k) m.section[k] += chunk.section_bytes[k];
   m.escapes += chunk.escapes;
-  if (chunk.triangle_mode >= 0 && chunk.triangle_mode < 5) ++m.triangle_modes[chunk.triangle_mode];
+  if (chunk.triangle_mode >= 0 && chunk.triangle_mode < 6) ++m.triangle_modes[chunk.triangle_mode];
   if (chunk.type == SkinChunk::Type::kMesh) {
     m.vertex_mapped.assign(chunk.mesh_xyz.size() / 3, 1);
     for (const MeshEscape& e : chunk.mesh_escapes)

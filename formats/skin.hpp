@@ -44,7 +44,9 @@
 //            (the file's order only; likewise without a version of its own): the base, then
 //            instead of meshoptimizer's code the order-keeping codec's stream over the indices
 //            minus the base (formats/skin_connectivity.hpp: u32 range, range-coded bytes), the
-//            rotations section empty (the corners come out in the file's order).
+//            rotations section empty (the corners come out in the file's order); mode 5 (the
+//            same) mode 3's vertex table, then the order-keeping codec's stream over the
+//            positions in it, the rotations section empty.
 //   1.x      VREC 1: count records as byte planes: triangle id (u32, 0xffffffff = unmapped) as 4
 //            planes, u, v, d as 4 planes each, then one flags byte per record (bit 0: mapped);
 //            TRIS 1: 3 u32 vertex indices per triangle as 4 byte planes; each one zstd frame.
@@ -321,7 +323,7 @@ class SkinReader {
   std::uint64_t escapes() const;
   // Triangle sections accounted so far by their indices' mode (0 sequence codec, 1 triangle
   // codec and rotations, 2 triangle codec reordered, 3 the chunk's vertices by first use, 4 the
-  // order-keeping codec).
+  // order-keeping codec, 5 the order-keeping codec over the chunk's vertices by first use).
   const std::uint64_t* triangle_modes() const;
 
   // The same in three steps, for decoding in parallel: next_stored() frames the next chunk in

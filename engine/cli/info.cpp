@@ -50,12 +50,12 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   // The triangles' codec, chunk by chunk (in a shuffled file, mode 3's vertex tables are part of
   // the triangle indices above).
   const std::uint64_t* tm = reader.triangle_modes();
-  static const char* const kModeNames[5] = {"sequence codec", "triangle codec", "triangle codec, reordered", "by first use with a vertex table", "order-keeping codec"};
+  static const char* const kModeNames[6] = {"sequence codec", "triangle codec", "triangle codec, reordered", "by first use with a vertex table", "order-keeping codec", "order-keeping codec by first use with a vertex table"};
   json modes = json::object();
   std::string mode_line;
-  for (int k = 0; k < 5; ++k) {
+  for (int k = 0; k < 6; ++k) {
     if (!tm[k]) continue;
-    modes[k == 0 ? "sequence" : k == 1 ? "triangle" : k == 2 ? "triangle_reordered" : k == 3 ? "first_use" : "order_kept"] = tm[k];
+    modes[k == 0 ? "sequence" : k == 1 ? "triangle" : k == 2 ? "triangle_reordered" : k == 3 ? "first_use" : k == 4 ? "order_kept" : "order_kept_first_use"] = tm[k];
     mode_line += (mode_line.empty() ? "" : ", ") + std::to_string(tm[k]) + " " + kModeNames[k];
   }
   if (!mode_line.empty()) cost_lines += "  (triangle sections: " + mode_line + ")\n";
