@@ -1239,3 +1239,22 @@ TEST_CASE("new user: parameterize says how the vertices were mapped when the sea
   CHECK(contains(r.out, std::to_string(fallback) + " by the nearest fallback"));
   CHECK(contains(r.out, std::to_string(retried - fallback) + " by the retries with larger e"));
 }
+
+TEST_CASE("new user: simplify of a mesh of many small pieces whose border extension passes the target says so, exit 2, and writes nothing", "[newuser][simplify]") {
+  TempDir t;
+  TriangleMesh m;  // 300 separate triangles in a row: 900 boundary edges, 1800 border triangles
+  for (std::uint32_t k = 0; k < 300; ++k) {
+    const float x = float(k) * 2.0f;
+    m.xyz.insert(m.xyz.end(), {x, 0, 0, x + 1, 0, 0, x, 1, 0});
+    m.triangles.insert(m.triangles.end(), {3 * k, 3 * k + 1, 3 * k + 2});
+  }
+  write_ply(t.path("pieces.ply"), m);
+  RunResult r = run_dermis({"simplify", t.path("pieces.ply"), "--triangles", "100", "-o", t.path("c.ply")});
+  CHECK(r.exit_code == 2);
+  CHECK(contains(r.err, "border extension"));
+  CHECK(contains(r.err, "--border-extension 0"));
+  CHECK_FALSE(exists(t.path("c.ply")));
+  r = run_dermis({"simplify", t.path("pieces.ply"), "--triangles", "100", "--border-extension", "0", "-o", t.path("c.ply")});
+  CHECK(r.exit_code == 0);
+  CHECK(load(t.path("c.ply")).triangle_count() > 0);
+}

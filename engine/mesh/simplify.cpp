@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 
+#include "formats/error.hpp"
 #include "kernels/border.hpp"
 #include "kernels/mesh_stats.hpp"
 
@@ -108,7 +109,13 @@ TriangleMesh simplify_mesh(const TriangleMesh& mesh, const SimplifySettings& set
   TriangleMesh extended = settings.border_width > 0 ? extend_border(r, settings.border_width, 1, &ext) : r;
   for (int pass = 0; pass < 2 && !copied && extended.triangle_count() > settings.target_triangles; ++pass) {
     const std::size_t border = extended.triangle_count() - r.triangle_count();
-    const std::size_t core_target = settings.target_triangles > border + 1 ? settings.target_triangles - border : 1;
+    // A mesh of many small pieces has so much border that its extension alone fills the target:
+    // the core would collapse to a triangle or none. Said, not written as such a control.
+    if (settings.target_triangles <= border + 1)
+      throw SettingsError("simplify", "a target of " + std::to_string(settings.target_triangles) + " triangles cannot hold this mesh's border extension (" +
+                                          std::to_string(border) + " triangles, two per boundary edge: the mesh has many small pieces, or the target is tiny), and " +
+                                          "nothing of the mesh would be left; ask for more triangles, or --border-extension 0");
+    const std::size_t core_target = settings.target_triangles - border;
     err = 0;
     sloppy = false;
     core = collapse(indices, xyz, core_target, &err, &sloppy, &copied);
