@@ -1080,17 +1080,25 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
   if (x.empty() || x[0] > 5) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
   const int mode = x[0];
   const bool rotated = mode == 1 || mode == 3, sequence = mode == 0;
+  // Modes 4 and 5: the order-keeping codec, whose triangles keep the file's corners (no
+  // rotations section), over the numbers above a base (4) or over a vertex table's entries (5).
+  const bool ordered = mode == 4 || mode == 5;
+  const auto decode_ordered = [&](std::size_t at) {
+    std::string why;
+    std::size_t where = 0;
+    if (!decode_ordered_triangles(x.data() + at, x.size() - at, n, triangles, &why, &where))
+      m.fail(payload_at, why + " (about byte " + std::to_string(at + where) + " of the indices section, decompressed)");
+  };
+  if (ordered) {
+    if (h.order == VertexOrder::kReordered) m.fail(payload_at, "triangle indices in the file's order (mode " + std::to_string(mode) + ") in a reordered skin");
+    if (!rot.empty())
+      m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes beside triangles that keep their corners (mode " + std::to_string(mode) + ")");
+  }
   if (mode == 4) {
-    // The order-keeping codec: the file's corners come out of it (no rotations section).
-    if (h.order == VertexOrder::kReordered) m.fail(payload_at, "triangle indices in the file's order (mode 4) in a reordered skin");
-    if (!rot.empty()) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes beside triangles that keep their corners (mode 4)");
     if (x.size() < 5) m.fail(payload_at, "triangle indices: mode 4's base cut short");
     std::uint32_t low = 0;
     std::memcpy(&low, x.data() + 1, 4);
-    std::string why;
-    std::size_t at = 0;
-    if (!decode_ordered_triangles(x.data() + 5, x.size() - 5, n, triangles, &why, &at))
-      m.fail(payload_at, why + " (about byte " + std::to_string(5 + at) + " of the indices section, decompressed)");
+    decode_ordered(5);
     for (std::size_t i = 0; i < triangles->size(); ++i) {
       const std::uint64_t v = std::uint64_t((*triangles)[i]) + low;
       if (v >= h.scan_vertices)
@@ -1101,11 +1109,7 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
   }
   if (mode == 2 && h.order != VertexOrder::kReordered) m.fail(payload_at, "triangle indices without their corners' order in a skin kept in the file's order");
   if (rot.size() != (rotated ? n : 0)) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes for " + std::to_string(n) + " triangles in mode " + std::to_string(mode));
-  // Mode 3: the table of the scan vertices the chunk numbers by first use.
-  if (mode == 5) {
-    if (h.order == VertexOrder::kReordered) m.fail(payload_at, "triangle indices in the file's order (mode 5) in a reordered skin");
-    if (!rot.empty()) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes beside triangles that keep their corners (mode 5)");
-  }
+  // Modes 3 and 5: the table of the scan vertices the chunk numbers by first use.
   std::vector<std::uint32_t> table;
   std::size_t code_at = 5;
   if (mode == 3 || mode == 5) {
@@ -1137,11 +1141,7 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
     code_at = 6 + bytes;
   }
   if (mode == 5) {
-    // The order-keeping codec over the table's entries.
-    std::string why;
-    std::size_t at = 0;
-    if (!decode_ordered_triangles(x.data() + code_at, x.size() - code_at, n, triangles, &why, &at))
-      m.fail(payload_at, why + " (about byte " + std::to_string(code_at + at) + " of the indices section, decompressed)");
+    decode_ordered(code_at);
     for (std::size_t i = 0; i < triangles->size(); ++i) {
       const VertexIndex l = (*triangles)[i];
       if (l >= table.size())
