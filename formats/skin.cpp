@@ -571,8 +571,10 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
   // The order-keeping codec (mode 4; formats/skin_connectivity.hpp), on the numbers above the
   // chunk's lowest (a marching-cubes file's triangle order, which the vertex-cache codecs pay 3
   // bytes a triangle for). When it codes the chunk in under three quarters of the sequence
-  // codec's bytes (before compression) the buffer codec is not tried: on the real scans here it
-  // never came within that of mode 4 there, and it costs an encode and a decode.
+  // codec's bytes (before compression) the buffer codec is not tried, as it costs an encode and
+  // a decode: on every real scan in ../shared/data, in chunks of 2^18 triangles, that held in
+  // every chunk, and the buffer codec with its rotations, compressed, was larger than mode 4 in
+  // each (the ICT faces 4.75 against 3.44 bytes per vertex, the dragon 6.68 against 4.17).
   {
     const VertexIndex low = n ? *std::min_element(input.begin(), input.end()) : 0;
     std::vector<VertexIndex> rel(input.begin(), input.end());
