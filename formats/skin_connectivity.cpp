@@ -256,7 +256,7 @@ bool decode_ordered_triangles(const unsigned char* data, std::size_t size, std::
   std::uint32_t range = 0;
   std::memcpy(&range, data, 4);
   if (std::uint64_t(range) > 8 * std::uint64_t(n) + (std::uint64_t(1) << 20) || (n > 0 && range == 0)) {
-    *error = "order-kept triangles: a range of " + std::to_string(range) + " vertices for " + std::to_string(n) + " triangles (at most 8 n + 2^20)";
+    *error = "order-kept triangles: a range of " + std::to_string(range) + " vertices for " + std::to_string(n) + " triangles (at most 8 a triangle + 2^20)";
     return false;
   }
   State s(range);
@@ -315,6 +315,12 @@ bool decode_ordered_triangles(const unsigned char* data, std::size_t size, std::
       s.saw(v, static_cast<std::uint32_t>(t), j);
     }
     s.close(coded[0], coded[1], coded[2]);
+  }
+  // The encoder's flush writes exactly the bytes the decoder's last renormalisation reads.
+  if (4 + rc.consumed(data + 4) != size) {
+    *error = "order-kept triangles: bytes after the chunk's triangles (" + std::to_string(size - 4 - rc.consumed(data + 4)) + ")";
+    *error_at = 4 + rc.consumed(data + 4);
+    return false;
   }
   return true;
 }

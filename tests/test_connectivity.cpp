@@ -104,6 +104,15 @@ TEST_CASE("order-keeping triangle codec: cut, damaged and random streams are ref
     CHECK_FALSE(decode_ordered_triangles(code.data(), len, 20000, &back, &error, &at));
     CHECK(at <= len + 8);
   }
+  // Bytes after the stream's triangles (a reader that accepted them would take any padding).
+  {
+    std::vector<unsigned char> b = code;
+    b.push_back(0);
+    CHECK_FALSE(decode_ordered_triangles(b.data(), b.size(), 20000, &back, &error, &at));
+    CHECK_THAT(error, Catch::Contains("bytes after the chunk's triangles (1)"));
+    CHECK(decode_ordered_triangles(code.data(), code.size(), 20000, &back, &error, &at));
+    CHECK(back == tris);
+  }
   // A range past the limit, and 0 for triangles that need vertices.
   {
     std::vector<unsigned char> b = code;

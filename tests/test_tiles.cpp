@@ -81,7 +81,7 @@ TEST_CASE("spatial tiles: shuffled and coherent copies of igea and the dragon ma
     // scattered numbers through meshoptimizer's codec: measured 4.1 (igea) and 3.8 (dragon)
     // bytes per vertex more than the file in order, against 5.4 and 4.7 without the table.
     // Since the file in order codes its triangles through the order-keeping codec (mode 4:
-    // igea 1.72 -> 1.09, the dragon 6.18 -> 4.16 bytes per vertex), and the shuffled copy
+    // igea 1.72 -> 1.15, the dragon 6.18 -> 4.16 bytes per vertex), and the shuffled copy
     // through it over the table's first uses where that is smaller (mode 5): 4.15 and 3.23.
     const auto same_triangles = [](const std::vector<VertexIndex>& got, const Buffer<VertexIndex>& want) {
       return got.size() == want.size() && std::equal(got.begin(), got.end(), want.begin());

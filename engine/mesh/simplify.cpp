@@ -112,9 +112,10 @@ TriangleMesh simplify_mesh(const TriangleMesh& mesh, const SimplifySettings& set
     // A mesh of many small pieces has so much border that its extension alone fills the target:
     // the core would collapse to a triangle or none. Said, not written as such a control.
     if (settings.target_triangles <= border + 1)
-      throw SettingsError("simplify", "a target of " + std::to_string(settings.target_triangles) + " triangles cannot hold this mesh's border extension (" +
-                                          std::to_string(border) + " triangles, two per boundary edge: the mesh has many small pieces, or the target is tiny), and " +
-                                          "nothing of the mesh would be left; ask for more triangles, or --border-extension 0");
+      throw SettingsError("simplify", "the border extension of the mesh simplified to " + std::to_string(settings.target_triangles) + " triangles takes " +
+                                          std::to_string(border) + " triangles alone (two per boundary edge: the mesh has many small pieces, or the target is tiny), " +
+                                          "so nothing of the mesh would be left; use --border-extension 0, or a target of at least the input's " +
+                                          std::to_string(mesh.triangle_count()) + " triangles, which copies it with its border");
     const std::size_t core_target = settings.target_triangles - border;
     err = 0;
     sloppy = false;
