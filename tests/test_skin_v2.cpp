@@ -547,6 +547,15 @@ TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums i
 namespace {
 // The chunk at `chunk` with section k's decompressed bytes replaced (compressed again, the
 // chunk's sizes and both checksums made right).
+// The first section of the chunk at `chunk`, decompressed.
+std::string first_section(const std::string& bytes, std::size_t chunk) {
+  std::uint32_t sizes[2];
+  std::memcpy(sizes, bytes.data() + chunk + 36, 8);
+  std::string r(sizes[0], '\0');
+  REQUIRE(ZSTD_decompress(&r[0], r.size(), bytes.data() + chunk + 44, sizes[1]) == sizes[0]);
+  return r;
+}
+
 std::string with_section(const std::string& bytes, std::size_t chunk, int k, const std::string& raw) {
   std::uint32_t stored;
   std::memcpy(&stored, bytes.data() + chunk + 24, 4);
@@ -612,13 +621,7 @@ TEST_CASE("v2: a vertex-shuffled scan's triangle chunks carry their vertices' ta
     if (bytes.compare(k, 4, "TRIS") == 0) tris = k;
   REQUIRE(tris);
   // The indices section: mode 3, u32 table count, u8 bits, the table, meshoptimizer's code.
-  const std::string raw = [&] {
-    std::uint32_t sizes[2];
-    std::memcpy(sizes, bytes.data() + tris + 36, 8);
-    std::string r(sizes[0], '\0');
-    REQUIRE(ZSTD_decompress(&r[0], r.size(), bytes.data() + tris + 44, sizes[1]) == sizes[0]);
-    return r;
-  }();
+  const std::string raw = first_section(bytes, tris);
   REQUIRE(raw.size() > 6);
   CHECK(int(raw[0]) == 3);
   std::uint32_t count;
@@ -694,13 +697,7 @@ TEST_CASE("v2: a marching-cubes scan's triangles keep their order and corners th
       break;
     }
   REQUIRE(tris);
-  const std::string raw = [&] {
-    std::uint32_t sizes[2];
-    std::memcpy(sizes, bytes.data() + tris + 36, 8);
-    std::string r(sizes[0], '\0');
-    REQUIRE(ZSTD_decompress(&r[0], r.size(), bytes.data() + tris + 44, sizes[1]) == sizes[0]);
-    return r;
-  }();
+  const std::string raw = first_section(bytes, tris);
   REQUIRE(raw.size() > 20);
   REQUIRE(int(raw[0]) == 4);
   const std::string at = "byte " + std::to_string(tris + 36);
