@@ -13,6 +13,7 @@
 // Tests check the result against the literal bins on real scans.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -49,12 +50,24 @@ class CandidateGrid {
     if (cell == cell_count()) return 0;
     const std::uint16_t q0 = quantize(0, p[0]), q1 = quantize(1, p[1]), q2 = quantize(2, p[2]);
     TriangleIndex last = kNoTriangle;
-    for (const Entry *e = entries_.data() + offsets_[cell], *end = entries_.data() + offsets_[cell + 1]; e != end; ++e) {
-      if ((q0 < e->lo[0]) | (q0 > e->hi[0]) | (q1 < e->lo[1]) | (q1 > e->hi[1]) | (q2 < e->lo[2]) | (q2 > e->hi[2])) continue;
-      const TriangleIndex t = e->owner;
-      if (t == last || !boxes_[t].contains(p)) continue;
-      last = t;  // a triangle's search boxes are adjacent in a cell's list
-      fn(t);
+    // The lattice test without a branch (about one entry in four passes, unpredictably): the
+    // owners of the entries that pass, a block at a time, then the exact tests on those.
+    constexpr std::ptrdiff_t kBlock = 64;
+    TriangleIndex hit[kBlock];
+    for (const Entry *e = entries_.data() + offsets_[cell], *end = entries_.data() + offsets_[cell + 1]; e != end;) {
+      const Entry* stop = e + std::min(kBlock, end - e);
+      int n = 0;
+      for (; e != stop; ++e) {
+        hit[n] = e->owner;
+        n += int(q0 >= e->lo[0]) & int(q0 <= e->hi[0]) & int(q1 >= e->lo[1]) & int(q1 <= e->hi[1]) & int(q2 >= e->lo[2]) &
+             int(q2 <= e->hi[2]);
+      }
+      for (int i = 0; i < n; ++i) {
+        const TriangleIndex t = hit[i];
+        if (t == last || !boxes_[t].contains(p)) continue;
+        last = t;  // a triangle's search boxes are adjacent in a cell's list
+        fn(t);
+      }
     }
     return offsets_[cell + 1] - offsets_[cell];
   }
