@@ -1051,7 +1051,10 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   // Sizes and counts are checked before anything is allocated for the chunk.
   if (chunk_tag == kTagVertices) {
     if (first != m.next_vertex) m.fail(at, "vertex chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_vertex));
-    if (count == 0 || std::uint64_t(count) > h.scan_vertices - first) m.fail(at, "vertex chunk count " + std::to_string(count) + " out of range");
+    if (first == h.scan_vertices) m.fail(at, "a vertex chunk after the header's " + std::to_string(h.scan_vertices) + " vertices");
+    if (count == 0 || std::uint64_t(count) > h.scan_vertices - first)
+      m.fail(at, "vertex chunk count " + std::to_string(count) + " out of range (1 to " + std::to_string(h.scan_vertices - first) +
+                     ": the header's vertices from " + std::to_string(first) + ")");
     // 2.0: each record takes at least a byte of ids (so a count is never trusted past the bytes
     // claimed), and a chunk holds at most kMaxChunkCount of them.
     if (v2 ? raw_size > std::uint64_t(count) * 40 + 64 || raw_size < 33 + std::uint64_t(count) || count > kMaxChunkCount
@@ -1061,7 +1064,10 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   } else if (chunk_tag == kTagTriangles) {
     if (m.next_vertex != h.scan_vertices) m.fail(at, "triangle chunk before all vertex chunks");
     if (first != m.next_triangle) m.fail(at, "triangle chunk starts at " + std::to_string(first) + ", expected " + std::to_string(m.next_triangle));
-    if (count == 0 || std::uint64_t(count) > h.scan_triangles - first) m.fail(at, "triangle chunk count " + std::to_string(count) + " out of range");
+    if (first == h.scan_triangles) m.fail(at, "a triangle chunk after the header's " + std::to_string(h.scan_triangles) + " triangles");
+    if (count == 0 || std::uint64_t(count) > h.scan_triangles - first)
+      m.fail(at, "triangle chunk count " + std::to_string(count) + " out of range (1 to " + std::to_string(h.scan_triangles - first) +
+                     ": the header's triangles from " + std::to_string(first) + ")");
     if (v2 ? raw_size > std::uint64_t(count) * 64 + 64 || raw_size < 21 + std::uint64_t(count) / 16 || count > kMaxChunkCount
            : raw_size != std::uint64_t(count) * 12)
       m.fail(at, "triangle chunk raw size " + std::to_string(raw_size) + " disagrees with its count " + std::to_string(count));

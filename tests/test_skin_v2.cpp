@@ -318,6 +318,27 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       CHECK_THAT(e, Catch::Contains("byte"));
       CHECK_FALSE(e.empty());
     }
+    // A count past the header's vertices (checksums right): the range it must lie in is named.
+    {
+      std::string b = bytes;
+      std::uint32_t count;
+      std::memcpy(&count, b.data() + v0 + 16, 4);
+      count += 1000000;
+      std::memcpy(&b[v0 + 16], &count, 4);
+      b = reseal(b, v0);
+      CHECK_THAT(skin_error(b), Catch::Contains("byte " + std::to_string(v0)) && Catch::Contains("out of range (1 to " + std::to_string(s.vertex_count())));
+    }
+    // The last triangle chunk again (before the trailer), numbered after the header's triangles.
+    {
+      const std::size_t last = chunks[chunks.size() - 2], end = chunks.back();
+      REQUIRE(bytes.compare(last, 4, "TRIS") == 0);
+      std::string extra = bytes.substr(last, end - last);
+      const std::uint64_t after = s.triangle_count();
+      std::memcpy(&extra[8], &after, 8);
+      std::string b = bytes.substr(0, end) + reseal(extra, 0) + bytes.substr(end);
+      CHECK_THAT(skin_error(b), Catch::Contains("byte " + std::to_string(end)) &&
+                                    Catch::Contains("a triangle chunk after the header's " + std::to_string(s.triangle_count()) + " triangles"));
+    }
     // A count a million past the chunk's bytes (the header's counts raised to match, its
     // checksum made right): refused before anything is sized from it.
     for (std::size_t chunk : {v0, chunks[chunks.size() - 2]}) {
