@@ -385,6 +385,8 @@ void renumber_by_first_use(Span<const VertexIndex> input, std::vector<VertexInde
   local->resize(input.size());
   table->clear();
   for (std::size_t i = 0; i < input.size(); ++i) {
+    // The slot of the vertex 32 indices on, fetched ahead (a first use's slot is a miss).
+    if (i + 32 < input.size()) __builtin_prefetch(&slots[slot_of(input[i + 32])], 1);
     const std::uint32_t id = input[i];
     std::uint64_t& c = cache[id & ((1u << kCacheBits) - 1)];
     if ((c >> 32) == id && c != kEmpty) {
