@@ -318,6 +318,32 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       CHECK_THAT(e, Catch::Contains("byte"));
       CHECK_FALSE(e.empty());
     }
+    // One vertex fewer than its ids hold: the chunk's own error, at its byte, and the next
+    // chunk's header (which now starts a vertex early) not reported first by the rebuild, whose
+    // framing runs ahead of its decoding.
+    {
+      std::string b = bytes;
+      std::uint32_t count;
+      std::memcpy(&count, b.data() + v0 + 16, 4);
+      --count;
+      std::memcpy(&b[v0 + 16], &count, 4);
+      b = reseal(b, v0);
+      const std::string e = skin_error(b);
+      CHECK_THAT(e, Catch::Contains("byte " + std::to_string(v0 + 36)));  // its payload
+      write_file(t.path("fewer.skin"), b);
+      ReconstructSettings rs;
+      rs.skin_path = t.path("fewer.skin");
+      rs.control_path = t.path("control.ply");
+      rs.output_path = t.path("fewer.ply");
+      std::string rebuilt;
+      try {
+        reconstruct(rs);
+      } catch (const InputError& x) {
+        rebuilt = x.what();
+      }
+      CHECK(rebuilt.substr(rebuilt.find(": byte")) == e.substr(e.find(": byte")));
+      CHECK_FALSE(std::filesystem::exists(t.path("fewer.ply")));
+    }
     // A count past the header's vertices (checksums right): the range it must lie in is named.
     {
       std::string b = bytes;

@@ -3,6 +3,7 @@
 
 
 #include <chrono>
+#include <exception>
 #include <cstring>
 #include <filesystem>
 #include <memory>
@@ -147,10 +148,19 @@ bool reconstruct_in_one_pass(const ReconstructSettings& s, const Control& contro
   VertexIndex next_out = 0;
   std::uint64_t done_vertices = 0;
   const std::size_t tokens = 2 * static_cast<std::size_t>(tbb::this_task_arena::max_concurrency()) + 2;
+  // A chunk header that fails is reported after the chunks before it have decoded: one of them
+  // may hold an earlier error, and the first in the file is the one to report (as `info` does).
+  std::exception_ptr framing_error;
   run_in_order<Item>(
       tokens,
       [&](Item& it) {
-        if (!skin.next_stored(&it.stored)) return false;
+        if (framing_error) return false;
+        try {
+          if (!skin.next_stored(&it.stored)) return false;
+        } catch (const InputError&) {
+          framing_error = std::current_exception();
+          return false;
+        }
         if (!it.stored.vertices) allocate_used();
         return true;
       },
@@ -207,6 +217,7 @@ bool reconstruct_in_one_pass(const ReconstructSettings& s, const Control& contro
         }
         if (s.progress) s.progress(double(done_vertices) / double(std::max<std::uint64_t>(1, nv)));
       });
+  if (framing_error) std::rethrow_exception(framing_error);
   throw_if_interrupted();
   skin.finish();
   allocate_used();
