@@ -64,6 +64,9 @@ void AtomicFile::commit() {
     throw WriteError("cannot write " + path_ + ": " + std::strerror(errno));
   }
   file_ = nullptr;
+  // Again after the fsync, which may take a second: an interrupt during it leaves no output.
+  // (One after the rename finds the output complete: the program says so.)
+  throw_if_interrupted();
   if (std::rename(temp_.c_str(), path_.c_str()) != 0)
     throw WriteError("cannot rename " + temp_ + " to " + path_ + ": " + std::strerror(errno));
   committed_ = true;

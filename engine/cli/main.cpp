@@ -119,7 +119,12 @@ int main(int argc, char** argv) {
       if (sub->parsed()) {
         const int code = run();
         if (code == 130 || code == 128 + SIGTERM) return code;  // a verb that reported its own interruption (batch)
-        throw_if_interrupted();  // a verb with no output file (compare, info) ends here
+        if (interrupt_requested()) {
+          // The signal came after the verb had finished: whatever it wrote is complete and stays
+          // (the exit code still says the run was interrupted, so that a loop of runs stops).
+          std::cerr << "dermis: interrupted after the verb had finished; its output, if any, is complete\n";
+          return interrupt_signal() == SIGTERM ? 128 + SIGTERM : kExitInterrupted;
+        }
         return code;
       }
   } catch (const CLI::ParseError& e) {

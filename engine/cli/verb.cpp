@@ -72,7 +72,9 @@ void add_min_coverage(CLI::App* app, double* minimum) {
 }
 
 void emit(const Common& c, const json& j, const std::string& human) {
-  throw_if_interrupted();  // an interrupted run reports nothing
+  // An interrupted run reports nothing (if it came after the outputs were complete, the program
+  // says so: engine/cli/main.cpp).
+  if (interrupt_requested()) return;
   if (!c.quiet && !human.empty()) std::cout << human;
   if (c.json) std::cout << j.dump(-1, ' ', false, nlohmann::detail::error_handler_t::replace) << std::endl;
 }
