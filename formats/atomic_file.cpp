@@ -84,6 +84,15 @@ StagingFolder::StagingFolder(const std::string& out) : out_(std::filesystem::pat
   work_ = out_;
   work_ += ".part-" + std::to_string(::getpid());
   std::error_code ec;
+  // OUT is replaced whole: only an empty folder or one a dermis verb wrote (its manifest.json or
+  // summary.json), never a folder of the user's own files (`-o ~/Documents`).
+  if (fs::exists(out_, ec)) {
+    if (!fs::is_directory(out_, ec)) throw WriteError("cannot write the folder " + out_.string() + ": it is a file");
+    const bool ours = fs::exists(out_ / "manifest.json", ec) || fs::exists(out_ / "summary.json", ec);
+    if (!ours && !fs::is_empty(out_, ec))
+      throw WriteError("will not replace " + out_.string() + ": it holds files no dermis verb wrote (no manifest.json or summary.json), "
+                       "and an output folder is replaced whole; give a new or empty folder");
+  }
   fs::remove_all(work_, ec);
   if (!out_.parent_path().empty()) fs::create_directories(out_.parent_path(), ec);
   if (!fs::create_directory(work_, ec) || ec) throw WriteError("cannot create " + work_.string() + ": " + (ec ? ec.message() : "it exists"));

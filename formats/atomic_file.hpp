@@ -36,7 +36,8 @@ class AtomicFile {
 // A folder of outputs that appears under its name only when complete: files are written in
 // OUT.part-PID beside OUT, removed unless committed; commit() puts it in OUT's place (an OUT from
 // an earlier run is replaced whole), so OUT is either the previous complete folder or the new
-// one, never a mix or a half. Throws WriteError.
+// one, never a mix or a half. An existing OUT must be empty or hold a dermis verb's manifest.json
+// or summary.json (refused at construction otherwise). Throws WriteError.
 class StagingFolder {
  public:
   explicit StagingFolder(const std::string& out);

@@ -1212,6 +1212,29 @@ TEST_CASE("new user: a folder output named like a file (hierarchy -o x.ply) exit
   CHECK(fs::file_size(t.path("taken")) == 1);
 }
 
+TEST_CASE("new user: a folder output never replaces a folder of the user's own files; an empty one or an earlier output is replaced",
+          "[newuser][formats]") {
+  TempDir t;
+  fs::create_directories(t.path("mine"));
+  {
+    std::ofstream f(t.path("mine/thesis.tex"));
+    f << "chapter 1";
+  }
+  RunResult r = run_dermis({"capture", kSmallScan, "-o", t.path("mine")});
+  CHECK(r.exit_code == 4);
+  CHECK(contains(r.err, "will not replace"));
+  CHECK(contains(r.err, "no manifest.json or summary.json"));
+  CHECK(fs::file_size(t.path("mine/thesis.tex")) == 9);
+  CHECK(!fs::exists(t.path("mine/scan.skin")));
+  // An empty folder, then the capture written there: replaced both times.
+  fs::create_directories(t.path("empty"));
+  REQUIRE(run_dermis({"capture", kSmallScan, "--fraction", "0.3", "-o", t.path("empty"), "-q"}).exit_code == 0);
+  CHECK(fs::exists(t.path("empty/summary.json")));
+  REQUIRE(run_dermis({"capture", kSmallScan, "--fraction", "0.3", "-o", t.path("empty"), "-q"}).exit_code == 0);
+  CHECK(fs::exists(t.path("empty/scan.skin")));
+  for (const auto& e : fs::directory_iterator(t.dir())) CHECK(e.path().filename().string().find(".part-") == std::string::npos);
+}
+
 TEST_CASE("new user: preview --range auto of an exact rebuild scales to at least 1e-9 of the diagonal", "[newuser][preview]") {
   TempDir t;
   REQUIRE(run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("s.skin"), "-q"}).exit_code == 0);
