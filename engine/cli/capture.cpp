@@ -21,7 +21,7 @@ Run attach_capture(CLI::App* app, Common& common) {
   app->add_option("scan", o->scan, "Scan (.ply .obj .stl .drc; '-': stdin, named by --input-name)")->required();
   app->add_option("-o,--output", o->cs.out_dir, "Output folder: control.ply, scan.skin, summary.json (replaced whole)")->required();
   CLI::Option* triangles = app->add_option("--triangles", o->cs.triangles, "The control's triangle count (simplify --triangles)")->check(CLI::Range(std::size_t(1), std::size_t(1) << 40));
-  app->add_option("--fraction", o->cs.fraction, "The control's triangles as a fraction of the scan's (simplify --fraction)")->check(CLI::Range(1e-9, 1.0))->excludes(triangles)->capture_default_str();
+  app->add_option("--fraction", o->cs.fraction, "The control's triangles as a fraction of the scan's (simplify --fraction)")->check(finite_in(1e-9, 1.0))->excludes(triangles)->capture_default_str();
   app->add_option("--border-extension", o->cs.simplify.border_width, "Extend the control's open borders by this many boundary-edge lengths (simplify)")->check(CLI::Range(0.0, 10.0))->capture_default_str();
   add_parameterize_options(app, &o->po);
   app->get_option("--subdivide-control")->default_str("2");

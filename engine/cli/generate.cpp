@@ -14,7 +14,7 @@ Run attach_generate(CLI::App* app, Common& common) {
     std::uint32_t seed = 1;
   };
   auto o = std::make_shared<Options>();
-  app->add_option("--triangles", o->triangles, "Approximate triangle count")->capture_default_str();
+  app->add_option("--triangles", o->triangles, "Approximate triangle count (at least 2)")->capture_default_str()->check(CLI::Range(std::size_t(2), std::size_t(1) << 40));
   app->add_option("--seed", o->seed, "Noise seed")->capture_default_str();
   app->add_option("-o,--output", o->out, "Output mesh")->required();
   add_common(app, common);

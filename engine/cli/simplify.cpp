@@ -19,7 +19,7 @@ Run attach_simplify(CLI::App* app, Common& common) {
   auto o = std::make_shared<Options>();
   app->add_option("input", o->in, "Scan (.ply .obj .stl .drc)")->required();
   CLI::Option* triangles = app->add_option("--triangles", o->triangles, "Target triangle count, border extension included (at or above the input's: the input is copied)")->check(CLI::Range(std::size_t(1), std::size_t(1) << 40));
-  app->add_option("--fraction", o->fraction, "Target as a fraction of the input's triangles (e.g. 0.02)")->check(CLI::Range(1e-9, 1.0))->excludes(triangles);
+  app->add_option("--fraction", o->fraction, "Target as a fraction of the input's triangles (e.g. 0.02)")->check(finite_in(1e-9, 1.0))->excludes(triangles);
   app->add_option("--border-extension", o->border, "Extend the control's open borders by this many boundary-edge lengths (0: off; thesis 4.3.1)")->check(CLI::Range(0.0, 10.0))->capture_default_str();
   app->add_option("-o,--output", o->out, "Output mesh (.ply .obj .stl .drc, by its extension)")->required();
   add_common(app, common);
