@@ -91,6 +91,16 @@ std::string reseal(std::string bytes, std::size_t chunk) {
   return bytes;
 }
 
+// The chunk at `chunk` with its count moved by `delta`, both checksums made right.
+std::string with_count(const std::string& bytes, std::size_t chunk, std::int64_t delta) {
+  std::string b = bytes;
+  std::uint32_t count;
+  std::memcpy(&count, b.data() + chunk + 16, 4);
+  count = static_cast<std::uint32_t>(std::int64_t(count) + delta);
+  std::memcpy(&b[chunk + 16], &count, 4);
+  return reseal(b, chunk);
+}
+
 struct Capture {
   std::string name, scan_path, control_path;
   TriangleMesh scan;
@@ -308,13 +318,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
     }
     // A chunk claiming more vertices than its ids hold (count + 1, checksums right).
     {
-      std::string b = bytes;
-      std::uint32_t count;
-      std::memcpy(&count, b.data() + v0 + 16, 4);
-      ++count;
-      std::memcpy(&b[v0 + 16], &count, 4);
-      b = reseal(b, v0);
-      const std::string e = skin_error(b);
+      const std::string e = skin_error(with_count(bytes, v0, +1));
       CHECK_THAT(e, Catch::Contains("byte"));
       CHECK_FALSE(e.empty());
     }
@@ -322,12 +326,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
     // chunk's header (which now starts a vertex early) not reported first by the rebuild, whose
     // framing runs ahead of its decoding.
     {
-      std::string b = bytes;
-      std::uint32_t count;
-      std::memcpy(&count, b.data() + v0 + 16, 4);
-      --count;
-      std::memcpy(&b[v0 + 16], &count, 4);
-      b = reseal(b, v0);
+      const std::string b = with_count(bytes, v0, -1);
       const std::string e = skin_error(b);
       CHECK_THAT(e, Catch::Contains("byte " + std::to_string(v0 + 36)));  // its payload
       write_file(t.path("fewer.skin"), b);
@@ -346,13 +345,8 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
     }
     // A count past the header's vertices (checksums right): the range it must lie in is named.
     {
-      std::string b = bytes;
-      std::uint32_t count;
-      std::memcpy(&count, b.data() + v0 + 16, 4);
-      count += 1000000;
-      std::memcpy(&b[v0 + 16], &count, 4);
-      b = reseal(b, v0);
-      CHECK_THAT(skin_error(b), Catch::Contains("byte " + std::to_string(v0)) && Catch::Contains("out of range (1 to " + std::to_string(s.vertex_count())));
+      CHECK_THAT(skin_error(with_count(bytes, v0, 1000000)),
+                 Catch::Contains("byte " + std::to_string(v0)) && Catch::Contains("out of range (1 to " + std::to_string(s.vertex_count())));
     }
     // The last triangle chunk again (before the trailer), numbered after the header's triangles.
     {
@@ -380,11 +374,7 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       std::memcpy(&header_size, b.data() + 12, 4);
       const std::uint32_t hcrc = crc32(reinterpret_cast<const unsigned char*>(b.data()), header_size - 4);
       std::memcpy(&b[header_size - 4], &hcrc, 4);
-      std::uint32_t count;
-      std::memcpy(&count, b.data() + chunk + 16, 4);
-      count += 1000000;
-      std::memcpy(&b[chunk + 16], &count, 4);
-      b = reseal(b, chunk);
+      b = with_count(b, chunk, 1000000);
       CHECK_THAT(skin_error(b), Catch::Contains("byte " + std::to_string(chunk)) && Catch::Contains("disagrees with its count"));
     }
     // Damage inside the payload with the checksums made right: a section size, the ids' frame.
@@ -592,8 +582,6 @@ TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums i
 }
 
 namespace {
-// The chunk at `chunk` with section k's decompressed bytes replaced (compressed again, the
-// chunk's sizes and both checksums made right).
 // The first section of the chunk at `chunk`, decompressed.
 std::string first_section(const std::string& bytes, std::size_t chunk) {
   std::uint32_t sizes[2];
@@ -603,6 +591,8 @@ std::string first_section(const std::string& bytes, std::size_t chunk) {
   return r;
 }
 
+// The chunk at `chunk` with section k's decompressed bytes replaced (compressed again, the
+// chunk's sizes and both checksums made right).
 std::string with_section(const std::string& bytes, std::size_t chunk, int k, const std::string& raw) {
   std::uint32_t stored;
   std::memcpy(&stored, bytes.data() + chunk + 24, 4);
