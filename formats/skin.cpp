@@ -636,9 +636,17 @@ namespace {
 // A MESH chunk's capture control: its count, then each coordinate's binary32 bits as the zigzag
 // change from the previous vertex's (nearby in first-use order: the high bytes mostly 0), in
 // byte planes.
-std::vector<unsigned char> control_section(Span<const float> control_xyz) {
-  std::vector<unsigned char> control(4 + 4 * control_xyz.size());
+// By reference (2.4): the count and capture_control_hash, 12 bytes.
+std::vector<unsigned char> control_section(Span<const float> control_xyz, bool reference) {
   const auto nc = static_cast<std::uint32_t>(control_xyz.size() / 3);
+  if (reference) {
+    std::vector<unsigned char> r(12);
+    const std::uint64_t hash = capture_control_hash(control_xyz);
+    std::memcpy(r.data(), &nc, 4);
+    std::memcpy(r.data() + 4, &hash, 8);
+    return r;
+  }
+  std::vector<unsigned char> control(4 + 4 * control_xyz.size());
   std::memcpy(control.data(), &nc, 4);
   std::vector<std::uint32_t> z(control_xyz.size());
   std::uint32_t last[3] = {0, 0, 0};
@@ -689,19 +697,20 @@ std::vector<unsigned char> escapes_section(const std::vector<MeshEscape>& escape
 
 EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control_xyz, const std::vector<unsigned char>& draco,
                                const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links,
-                               const std::vector<MeshEscape>& escapes, int level) {
+                               const std::vector<MeshEscape>& escapes, int level, bool control_reference) {
   return finish_sections(kTagMesh, kSkinEncodingMesh, 0, static_cast<std::uint32_t>(vertices),
-                         {{kSectionCaptureControl, control_section(control_xyz)}, {kSectionDraco, draco}, {kSectionLinks, links_section(links)},
+                         {{kSectionCaptureControl, control_section(control_xyz, control_reference)}, {kSectionDraco, draco}, {kSectionLinks, links_section(links)},
                           {kSectionMeshEscapes, escapes_section(escapes)}},
                          level);
 }
 
 EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const VertexIndex> triangles, const std::vector<unsigned char>* draco,
                                     const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links, Span<const std::int64_t> q,
-                                    const float* grid_origin, const std::vector<MeshEscape>& escapes, int level, bool* matches) {
+                                    const float* grid_origin, const std::vector<MeshEscape>& escapes, int level, PositionCoding* coded,
+                                    bool control_reference) {
   const std::uint64_t n = q.size() / 3;
   std::vector<Section> sections;
-  sections.push_back({kSectionCaptureControl, control_section(control_xyz)});
+  sections.push_back({kSectionCaptureControl, control_section(control_xyz, control_reference)});
   if (draco) {
     sections.push_back({kSectionDraco, *draco});
     sections.push_back({kSectionRotations, {}});
@@ -723,33 +732,59 @@ EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const Ve
     });
   }
   sections.push_back({kSectionLinks, links_section(links)});
-  // Match classes tried where coordinates repeat among neighbours (a lattice scan).
-  PositionStreams p = encode_positions(q, triangles, shared_coordinate_share(q, triangles) >= kMatchEdgeShare);
-  *matches = p.matched > 0;
-  if (*matches) {
-    // Match classes pay off on lattice scans; on others the few chance matches widen the
-    // classes' alphabet by more than they save: the smaller coding is kept.
-    PositionStreams plain = encode_positions(q, triangles, false);
-    const auto cost = [&](const PositionStreams& s) {  // the two sections as finish_sections stores them
-      std::size_t total = 0;
-      for (const std::vector<unsigned char>* v : {&s.classes, &s.bits}) {
-        std::vector<unsigned char> tmp(ZSTD_compressBound(v->size()));
-        const std::size_t z = ZSTD_compress(tmp.data(), tmp.size(), v->data(), v->size(), level);
-        total += ZSTD_isError(z) ? v->size() : z;
-      }
-      return total;
-    };
-    if (cost(plain) <= cost(p)) {
-      p = std::move(plain);
-      *matches = false;
+  // The lattice values (2.4) and the match classes pay off on lattice scans (marching cubes, a
+  // height field on a grid); on others the few chance hits widen the classes' alphabet by more
+  // than they save. Each is tried where it can hit, and the smallest coding kept.
+  const LatticeTables found = lattice_tables(q), none;
+  const auto table_bytes = [&](const LatticeTables& t) {
+    std::vector<unsigned char> b;
+    for (const std::vector<std::int64_t>& axis : t.axis) {
+      put_varint(b, axis.size());
+      for (std::size_t k = 0; k < axis.size(); ++k) put_varint(b, k ? std::uint64_t(axis[k] - axis[k - 1] - 1) : zigzag(axis[k]));
+    }
+    return b;
+  };
+  const auto cost = [&](const PositionStreams& s, const LatticeTables& t) {  // the two sections as finish_sections stores them
+    std::size_t total = table_bytes(t).size();
+    for (const std::vector<unsigned char>* v : {&s.classes, &s.bits}) {
+      std::vector<unsigned char> tmp(ZSTD_compressBound(v->size()));
+      const std::size_t z = ZSTD_compress(tmp.data(), tmp.size(), v->data(), v->size(), level);
+      total += ZSTD_isError(z) ? v->size() : z;
+    }
+    return total;
+  };
+  const bool try_matches = shared_coordinate_share(q, triangles) >= kMatchEdgeShare;
+  const LatticeTables* lattice = found.empty() ? nullptr : &found;
+  PositionStreams p = encode_positions(q, triangles, try_matches, lattice);
+  if (p.on_lattice == 0) lattice = nullptr;
+  std::size_t best = cost(p, lattice ? found : none);
+  if (lattice) {
+    PositionStreams without = encode_positions(q, triangles, try_matches);
+    if (const std::size_t c = cost(without, none); c <= best) {
+      p = std::move(without), best = c;
+      lattice = nullptr;
     }
   }
-  if (grid_origin) p.classes.insert(p.classes.begin(), reinterpret_cast<const unsigned char*>(grid_origin),
-                                    reinterpret_cast<const unsigned char*>(grid_origin) + 12);
-  sections.push_back({kSectionPositionLengths, std::move(p.classes)});
+  if (p.matched > 0) {
+    PositionStreams plain = encode_positions(q, triangles, false, lattice);
+    if (const std::size_t c = cost(plain, lattice ? found : none); c <= best) p = std::move(plain), best = c;
+  }
+  coded->matched = p.matched;
+  coded->on_lattice = lattice ? p.on_lattice : 0;
+  coded->lattice_values = lattice ? found.axis[0].size() + found.axis[1].size() + found.axis[2].size() : 0;
+  std::vector<unsigned char> lengths;
+  if (grid_origin) lengths.assign(reinterpret_cast<const unsigned char*>(grid_origin), reinterpret_cast<const unsigned char*>(grid_origin) + 12);
+  const std::vector<unsigned char> tables = table_bytes(lattice ? found : none);
+  lengths.insert(lengths.end(), tables.begin(), tables.end());
+  lengths.insert(lengths.end(), p.classes.begin(), p.classes.end());
+  sections.push_back({kSectionPositionLengths, std::move(lengths)});
   sections.push_back({kSectionPositionBits, std::move(p.bits)});
   sections.push_back({kSectionMeshEscapes, escapes_section(escapes)});
   return finish_sections(kTagMesh, kSkinEncodingPositions, 0, static_cast<std::uint32_t>(n), sections, level);
+}
+
+std::uint64_t capture_control_hash(Span<const float> control_xyz) {
+  return fnv1a64(control_xyz.data(), control_xyz.size() * sizeof(float));  // the bytes as stored: the format is little-endian, as the hosts it builds on
 }
 
 std::uint64_t hole_chunk_raw_size(const HoleTable& t) {
@@ -854,7 +889,7 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   SkinHeader& h = m.h;
   h.major = major;
   h.minor = minor;
-  if (major == 2 && minor > 3) m.fail(8, "unknown minor version 2." + std::to_string(minor) + " (this build reads 1.x and 2.0-2.3)");
+  if (major == 2 && minor > 4) m.fail(8, "unknown minor version 2." + std::to_string(minor) + " (this build reads 1.x and 2.0-2.4)");
   h.record_encoding = in.get<std::uint32_t>();
   if (major == 1 && h.record_encoding != kSkinEncodingFloat32)
     m.fail(16, "unknown record encoding " + std::to_string(h.record_encoding) + " in a 1.x skin (1 = float32 planes)");
@@ -1361,13 +1396,18 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
   chunk->type = SkinChunk::Type::kMesh;
   chunk->records.clear();
   chunk->escapes = 0;
-  // The capture control.
+  // The capture control: its positions, or (2.4) a reference to them.
   std::uint32_t nc = 0;
   if (cc.size() >= 4) std::memcpy(&nc, cc.data(), 4);
-  if (cc.size() < 4 || nc < 3 || cc.size() != 4 + 12 * std::uint64_t(nc))
+  const bool referenced = h.since(2, 4) && cc.size() == 12;  // (a control carried takes 4 + 36 bytes at least)
+  chunk->capture_control_referenced = referenced;
+  chunk->capture_control_vertices = nc;
+  if (referenced && nc < 3) m.fail(at, "capture control reference: " + std::to_string(nc) + " vertices");
+  if (!referenced && (cc.size() < 4 || nc < 3 || cc.size() != 4 + 12 * std::uint64_t(nc)))
     m.fail(at, "capture control: " + std::to_string(cc.size()) + " bytes for " + std::to_string(nc) + " vertices");
-  chunk->capture_control_xyz.resize(3 * std::size_t(nc));
-  {
+  chunk->capture_control_xyz.resize(referenced ? 0 : 3 * std::size_t(nc));
+  if (referenced) std::memcpy(&chunk->capture_control_hash, cc.data() + 4, 8);
+  if (!referenced) {
     std::vector<std::uint32_t> z(3 * std::size_t(nc));
     from_planes(cc.data() + 4, z.size(), reinterpret_cast<unsigned char*>(z.data()));
     std::uint32_t last[3] = {0, 0, 0};
@@ -1452,15 +1492,32 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
     std::string why;
     const bool on_grid = h.tolerance > 0;
     float origin[3] = {0, 0, 0};
-    std::vector<unsigned char> lengths;
+    const std::int64_t lo = on_grid ? 0 : -(std::int64_t(1) << 31), hi = on_grid ? kMaxPositionGrid : (std::int64_t(1) << 31) - 1;
+    std::size_t skip = 0;  // the grid's origin, then (2.4) the lattice tables
     if (on_grid) {
       if (raw[4].size() < 12) m.fail(at, "position bit lengths: no grid origin");
       std::memcpy(origin, raw[4].data(), 12);
       if (!std::isfinite(origin[0]) || !std::isfinite(origin[1]) || !std::isfinite(origin[2])) m.fail(at, "positions: a non-finite grid origin");
-      lengths.assign(raw[4].begin() + 12, raw[4].end());
+      skip = 12;
     }
-    if (!decode_positions(on_grid ? lengths : raw[4], raw[5], chunk->triangles, n, on_grid ? 0 : -(std::int64_t(1) << 31),
-                          on_grid ? kMaxPositionGrid : (std::int64_t(1) << 31) - 1, &q, &why, h.since(2, 3)))
+    LatticeTables lattice;
+    if (h.since(2, 4)) {
+      for (int x = 0; x < 3; ++x) {
+        std::uint64_t count = 0, z = 0;
+        if (!get_varint(raw[4], &skip, &count) || count > n)
+          m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice table is truncated or counts more values than the " + std::to_string(n) + " vertices");
+        std::vector<std::int64_t>& axis = lattice.axis[x];
+        axis.reserve(static_cast<std::size_t>(count));
+        for (std::uint64_t k = 0; k < count; ++k) {
+          if (!get_varint(raw[4], &skip, &z)) m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice table ends at value " + std::to_string(k) + " of " + std::to_string(count));
+          const std::int64_t v = k ? axis.back() + std::int64_t(z) + 1 : unzigzag(z);
+          if (v < lo || v > hi) m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice value " + std::to_string(k) + " is out of range");
+          axis.push_back(v);
+        }
+      }
+    }
+    const std::vector<unsigned char> lengths(raw[4].begin() + std::ptrdiff_t(skip), raw[4].end());
+    if (!decode_positions(lengths, raw[5], chunk->triangles, n, lo, hi, &q, &why, h.since(2, 3), lattice.empty() ? nullptr : &lattice))
       m.fail(at, "positions: " + why);
     for (std::size_t i = 0; i < q.size(); ++i) {
       chunk->mesh_xyz[i] = on_grid ? grid_position(origin[i % 3], h.grid.d_step, q[i]) : from_ordered_bits(q[i]);

@@ -62,6 +62,7 @@
 //            capture control: u32 count C, then the control's 3 x C binary32 coordinates before
 //            subdivision, its vertices in order of first use in its face list, each value's bits
 //            as zigzag(bits - the previous vertex's same coordinate's bits) in 4 byte planes.
+//            In a 2.4 skin instead: u32 count C, u64 capture_control_hash (by reference, 12 bytes).
 //            Draco mesh: a Draco buffer (Edgebreaker) of the scan, its positions on a cube grid.
 //            links: varint L, then L pairs (point, gap): the decoded point (its change from the
 //            previous link's point minus one, after the first) and how far back (minus one) the
@@ -125,6 +126,9 @@ constexpr std::uint16_t kSkinMajor = 2;
 // 2.2 is written only for it.
 // 2.3: the same, its positions with match classes (written when they make the chunk smaller,
 // else 2.2).
+// 2.4: a MESH chunk (record encoding 4 or 5, match classes allowed as in 2.3) whose capture
+// control is stored by reference (`parameterize --capture-control reference`): the decoder
+// takes its positions from the control it is given, or from `--capture-control FILE`.
 constexpr std::uint16_t kSkinMinor = 0;
 constexpr std::uint32_t kSkinEncodingFloat32 = 1;  // 1.x records and triangles; HOLE chunks
 constexpr std::uint32_t kSkinEncodingLossless = 2;  // 2.0 records: delta ids, binary32 planes
@@ -134,6 +138,9 @@ constexpr std::uint32_t kSkinEncodingMesh = 4;      // 2.1 (`--tolerance --reord
 constexpr std::uint32_t kSkinEncodingPositions = 5;  // 2.2 (`--codec positions`): one MESH chunk, the scan's exact positions
 // Record encodings whose one MESH chunk holds the scan's positions, the records resolved on the capture control.
 inline bool mesh_encoding(std::uint32_t e) { return e == kSkinEncodingMesh || e == kSkinEncodingPositions; }
+// A capture control's identity in a 2.4 skin that stores it by reference: FNV-1a 64 over its
+// positions before subdivision in order of first use (3 binary32 a vertex, little-endian).
+std::uint64_t capture_control_hash(Span<const float> control_xyz);
 
 // The grid a `--tolerance` skin's records lie on (uv_steps 0: none, lossless).
 struct RecordGrid {
@@ -289,7 +296,12 @@ struct SkinChunk {
   std::vector<VertexIndex> triangles;   // kTriangles, kMesh: 3 per triangle
   std::vector<float> mesh_xyz;              // kMesh: each vertex's position on the tolerance's grid
   std::vector<MeshEscape> mesh_escapes;     // kMesh
-  std::vector<float> capture_control_xyz;   // kMesh: the capture control before subdivision
+  std::vector<float> capture_control_xyz;   // kMesh: the capture control before subdivision (empty when referenced)
+  // kMesh in a 2.4 skin: the capture control by reference, its vertex count and
+  // capture_control_hash; the positions come from the control the decoder is given.
+  bool capture_control_referenced = false;
+  std::uint32_t capture_control_vertices = 0;
+  std::uint64_t capture_control_hash = 0;
 };
 
 // Reads and validates a skin: every chunk's checksums, sizes, order and values (triangle ids

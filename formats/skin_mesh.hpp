@@ -34,18 +34,28 @@ bool draco_round_trip(Span<const float> xyz, Span<const VertexIndex> triangles, 
 // order.
 EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control_xyz, const std::vector<unsigned char>& draco,
                                const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links,
-                               const std::vector<MeshEscape>& escapes, int zstd_level);
+                               const std::vector<MeshEscape>& escapes, int zstd_level, bool control_reference = false);
 
+// How a MESH chunk's positions were coded: coordinates as near values (match classes) and as
+// lattice values (2.4), and the lattice tables' values (0: none written).
+struct PositionCoding {
+  std::size_t matched = 0, on_lattice = 0, lattice_values = 0;
+};
 // The MESH chunk of skin 2.2 (record encoding 5): the capture control; the triangles through
 // meshoptimizer's codec in their order (`draco` null: the file's order kept) or the Draco buffer
 // of their connectivity (positions 0) with its `links`; `q`, the vertices' exact positions
 // (ordered_bits, 3 per vertex, in the skin's order) coded through `triangles` (in the skin's
 // numbering, formats/skin_positions.hpp): exact (ordered_bits), or with `grid_origin` (3 floats,
 // then the first 12 bytes of the bit lengths' section) steps of the header's grid; the escapes.
-// The positions are coded with and without match classes (skin 2.3, formats/skin_positions.hpp)
-// and the smaller kept: *matches says whether it codes with them (the header's minor then 3).
+// The positions are coded with and without lattice values and match classes (skin 2.4 and 2.3,
+// formats/skin_positions.hpp), where they can hit, and the smallest kept: *coded says how many
+// coordinates each took.
+// `control_reference` (either chunk; skin 2.4): the capture control section holds only its
+// vertex count and capture_control_hash(control_xyz); a decoder takes the positions from the
+// control it is given (formats/skin.hpp, "2.4").
 EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const VertexIndex> triangles, const std::vector<unsigned char>* draco,
                                     const std::vector<std::pair<std::uint32_t, std::uint32_t>>& links, Span<const std::int64_t> q,
-                                    const float* grid_origin, const std::vector<MeshEscape>& escapes, int zstd_level, bool* matches);
+                                    const float* grid_origin, const std::vector<MeshEscape>& escapes, int zstd_level, PositionCoding* coded,
+                                    bool control_reference = false);
 
 }  // namespace dermis

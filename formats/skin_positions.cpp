@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <unordered_map>
 
 namespace dermis {
 
@@ -184,7 +185,39 @@ bool ranked_value(const VertexIndex* b, const VertexIndex* e, const std::int64_t
   return true;
 }
 
+// The rank of `value` among the ascending `table`'s values by distance to p (then by value), or
+// kNotHeld past kLatticeCandidates or when the table lacks it; and the inverse, the value of rank j.
+std::size_t lattice_rank(const std::vector<std::int64_t>& table, std::int64_t p, std::int64_t value, std::int64_t* of_rank = nullptr,
+                         std::size_t want = kNotHeld) {
+  const Rank r{p};
+  std::size_t hi = static_cast<std::size_t>(std::lower_bound(table.begin(), table.end(), p) - table.begin()), lo = hi;  // [lo, hi) taken
+  for (std::size_t k = 0; k < kLatticeCandidates && (lo > 0 || hi < table.size()); ++k) {
+    const bool up = lo == 0 || (hi < table.size() && r.key(table[hi]) < r.key(table[lo - 1]));
+    const std::int64_t v = up ? table[hi++] : table[--lo];
+    if (of_rank ? k == want : v == value) {
+      if (of_rank) *of_rank = v;
+      return k;
+    }
+  }
+  return kNotHeld;
+}
+
 }  // namespace
+
+LatticeTables lattice_tables(Span<const std::int64_t> q) {
+  LatticeTables t;
+  const std::size_t n = q.size() / 3;
+  if (n < kLatticeMinCount) return t;
+  for (int x = 0; x < 3; ++x) {
+    std::unordered_map<std::int64_t, std::uint32_t> count;
+    count.reserve(n / 4);
+    for (std::size_t i = 0; i < n; ++i) ++count[q[3 * i + x]];
+    for (const auto& [v, c] : count)
+      if (c >= kLatticeMinCount) t.axis[x].push_back(v);
+    std::sort(t.axis[x].begin(), t.axis[x].end());
+  }
+  return t;
+}
 
 double shared_coordinate_share(Span<const std::int64_t> q, Span<const VertexIndex> triangles) {
   // Over the first 2^17 triangles: the share of their edges whose ends agree on a coordinate.
@@ -202,7 +235,7 @@ double shared_coordinate_share(Span<const std::int64_t> q, Span<const VertexInde
   return edges ? double(shared) / double(edges) : 0;
 }
 
-PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIndex> triangles, bool matches) {
+PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIndex> triangles, bool matches, const LatticeTables* lattice) {
   const std::size_t n = q.size() / 3;
   const Incidence inc(n, triangles);
   NearVertices near(matches ? n : 0);
@@ -221,6 +254,14 @@ PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIn
       const std::int64_t r = q[3 * i + x] - p[x];
       const std::uint64_t z = (std::uint64_t(r) << 1) ^ std::uint64_t(r >> 63);
       const int k = bit_length(z);
+      if (lattice && k > 2) {
+        const std::size_t j = lattice_rank(lattice->axis[x], p[x], q[3 * i + x]);
+        if (j != kNotHeld) {
+          out.classes[x * n + i] = static_cast<unsigned char>(kLatticeClass + j);
+          ++out.on_lattice;
+          continue;
+        }
+      }
       if (matches && k > 2) {
         // Ranked: the first ring's distinct values, then the second ring's others.
         if (!listed) near.first(i, inc, triangles);
@@ -253,7 +294,8 @@ PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIn
 }
 
 bool decode_positions(const std::vector<unsigned char>& classes, const std::vector<unsigned char>& bits, Span<const VertexIndex> triangles,
-                      std::size_t n, std::int64_t lo, std::int64_t hi, std::vector<std::int64_t>* q, std::string* why, bool matches) {
+                      std::size_t n, std::int64_t lo, std::int64_t hi, std::vector<std::int64_t>* q, std::string* why, bool matches,
+                      const LatticeTables* lattice) {
   if (classes.size() != 3 * n) {
     *why = std::to_string(classes.size()) + " bit lengths for " + std::to_string(n) + " vertices (3 each)";
     return false;
@@ -276,6 +318,15 @@ bool decode_positions(const std::vector<unsigned char>& classes, const std::vect
     bool listed = false;
     for (int x = 0; x < 3; ++x) {
       const int k = classes[x * n + i];
+      if (lattice && k >= int(kLatticeClass) && k < int(kLatticeClass + kLatticeCandidates)) {
+        const std::size_t j = std::size_t(k) - kLatticeClass;
+        if (lattice_rank(lattice->axis[x], p[x], 0, &(*q)[3 * i + x], j) != j) {
+          *why = "vertex " + std::to_string(i) + ": coordinate " + std::to_string(x) + " takes lattice value " + std::to_string(j) + " of " +
+                 std::to_string(lattice->axis[x].size());
+          return false;
+        }
+        continue;
+      }
       if (matches && k >= int(kMatchClass) && k < int(kMatchClass + kMatchCandidates)) {
         if (!listed) near.first(i, inc, triangles);
         listed = true;
@@ -294,7 +345,7 @@ bool decode_positions(const std::vector<unsigned char>& classes, const std::vect
         continue;
       }
       if (k > 62) {
-        *why = "vertex " + std::to_string(i) + ": " + (matches ? "an unknown class " + std::to_string(k) : "a residual of " + std::to_string(k) + " bits");
+        *why = "vertex " + std::to_string(i) + ": " + (matches || lattice ? "an unknown class " + std::to_string(k) : "a residual of " + std::to_string(k) + " bits");
         return false;
       }
       std::uint64_t z = 0;

@@ -15,6 +15,13 @@
 // prediction, then by value; at most 64 near vertices, as met (the vertex's triangles in
 // triangle order, corners in order, then each first-ring vertex's likewise). Class
 // kMatchClass + j is the j-th (j < kMatchCandidates), no residual bits.
+//
+// With `lattice` (skin 2.4): before the near values, a coordinate may be one of its axis's
+// lattice values, coded by its rank among them by distance to the prediction (class
+// kLatticeClass + j, j < kLatticeCandidates, no bits). A lattice value is one that at least
+// kLatticeMinCount vertices hold on that axis: a marching-cubes scan's voxel planes (the
+// dragon: about 600 values an axis, held by 1.4 of its 3 coordinates a vertex), which the near
+// values miss wherever a vertex's lattice coordinate is new to its neighbours (one voxel on).
 #pragma once
 
 #include <cstdint>
@@ -33,14 +40,28 @@ struct PositionStreams {
   std::vector<unsigned char> classes;  // 3 planes of `vertices` bytes: x, y, z
   std::vector<unsigned char> bits;     // the residuals' low bits, least significant first
   std::size_t matched = 0;             // coordinates coded as a near vertex's value
+  std::size_t on_lattice = 0;          // coordinates coded as a lattice value
 };
 constexpr unsigned kMatchClass = 64, kMatchCandidates = 16;
+constexpr unsigned kLatticeClass = 96, kLatticeCandidates = 8;
+constexpr std::size_t kLatticeMinCount = 50;
+
+// Each axis's lattice values, ascending.
+struct LatticeTables {
+  std::vector<std::int64_t> axis[3];
+  bool empty() const { return axis[0].empty() && axis[1].empty() && axis[2].empty(); }
+};
+// The values at least kLatticeMinCount of the vertices hold, on each axis.
+LatticeTables lattice_tables(Span<const std::int64_t> q);
 constexpr double kMatchEdgeShare = 0.05;  // match classes tried from this shared_coordinate_share on
 
 // `q`: 3 integers per vertex; `triangles`: indices below q.size() / 3. With `matches`, a
 // coordinate whose residual has more than 2 bits and whose value a near vertex holds is coded
 // as that value's rank.
-PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIndex> triangles, bool matches = false);
+// With `lattice` (non-null), a coordinate (whose residual has more than 2 bits) that is among the
+// kLatticeCandidates lattice values nearest its prediction on its axis is coded as such first.
+PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIndex> triangles, bool matches = false,
+                                 const LatticeTables* lattice = nullptr);
 // The share of the scan's edges (over its first 2^17 triangles) whose ends agree bit for bit on
 // a coordinate: high on a lattice scan (marching cubes, a height field on a grid), where match
 // classes pay, near 0 on others.
@@ -49,6 +70,6 @@ double shared_coordinate_share(Span<const std::int64_t> q, Span<const VertexInde
 // first vertex that fails and how) on streams that do not decode to `vertices` positions in range.
 bool decode_positions(const std::vector<unsigned char>& classes, const std::vector<unsigned char>& bits, Span<const VertexIndex> triangles,
                       std::size_t vertices, std::int64_t lo, std::int64_t hi, std::vector<std::int64_t>* q, std::string* why,
-                      bool matches = false);
+                      bool matches = false, const LatticeTables* lattice = nullptr);
 
 }  // namespace dermis

@@ -189,6 +189,55 @@ TEST_CASE("position coder, match classes (2.3): the first ring's values rank bef
   }
 }
 
+TEST_CASE("position coder, lattice values (2.4): a coordinate its axis's lattice holds costs its rank by distance to the prediction, a rank past the table is refused", "[skin][v2][positions]") {
+  // Vertex 3 as in the case above (x predicted 100 - x0); the x lattice holds 0, 60, 130, 300.
+  const std::vector<VertexIndex> tris = {0, 1, 2, 2, 1, 3};
+  LatticeTables lattice;
+  lattice.axis[0] = {0, 60, 130, 300};
+  const auto check = [&](std::int64_t x3, unsigned want) {
+    INFO("x3 " << x3);
+    const std::vector<std::int64_t> q = {0, 0, 0, 100, 0, 0, 0, 0, 0, x3, 0, 0};
+    const PositionStreams s = encode_positions(q, tris, false, &lattice);
+    CHECK(s.classes[3] == kLatticeClass + want);
+    CHECK(s.on_lattice == 2);  // and vertex 2's x, 0, predicted 50 by its earlier neighbours: rank 1
+    std::vector<std::int64_t> back;
+    std::string why;
+    REQUIRE(decode_positions(s.classes, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, false, &lattice));
+    CHECK(back == q);
+    // Without the table the class is refused, not misread.
+    CHECK_FALSE(decode_positions(s.classes, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, false));
+    // The last rank (3 of the 4 values) decodes; a table of 3 values has no rank 3.
+    std::vector<unsigned char> far = s.classes;
+    far[3] = static_cast<unsigned char>(kLatticeClass + 3);
+    REQUIRE(decode_positions(far, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, false, &lattice));
+    CHECK(back[9] == 300);  // the farthest from 100: 130 (30), 60 (40), 0 (100), 300 (200)
+    LatticeTables short_table;
+    short_table.axis[0] = {0, 60, 130};
+    CHECK_FALSE(decode_positions(far, s.bits, tris, 4, INT32_MIN, INT32_MAX, &back, &why, false, &short_table));
+    CHECK_THAT(why, Catch::Contains("vertex 3: coordinate 0 takes lattice value 3 of 3"));
+  };
+  check(130, 0);
+  check(60, 1);
+  check(0, 2);
+  // Equal distances rank the lower value first: from 95, 60 and 130 are both 35 away.
+  {
+    const std::vector<std::int64_t> q = {5, 0, 0, 100, 0, 0, 0, 0, 0, 130, 0, 0};
+    CHECK(encode_positions(q, tris, false, &lattice).classes[3] == kLatticeClass + 1);
+  }
+  // A value the table lacks: a residual.
+  {
+    const std::vector<std::int64_t> q = {0, 0, 0, 100, 0, 0, 0, 0, 0, 131, 0, 0};
+    CHECK(encode_positions(q, tris, false, &lattice).classes[3] < kMatchClass);
+  }
+  // The tables: the values at least kLatticeMinCount vertices hold, on each axis.
+  std::vector<std::int64_t> many;
+  for (std::size_t i = 0; i < 3 * kLatticeMinCount; ++i) many.insert(many.end(), {std::int64_t(i % 3), std::int64_t(i), 7});
+  const LatticeTables t = lattice_tables(many);
+  CHECK(t.axis[0] == std::vector<std::int64_t>{0, 1, 2});
+  CHECK(t.axis[1].empty());
+  CHECK(t.axis[2] == std::vector<std::int64_t>{7});
+}
+
 TEST_CASE("position coder, match classes (2.3): a lattice scan's shared coordinates cost a rank, any order round-trips, damage is refused", "[skin][v2][positions]") {
   // stanford_dragon_vrip comes from VRIP's marching cubes: each vertex lies on an edge of the
   // voxel lattice, two of its coordinates lattice values its neighbours hold bit for bit.
@@ -254,18 +303,26 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
     REQUIRE(pp.positions_coded);
     CHECK(pp.header.record_encoding == kSkinEncodingPositions);
     CHECK(pp.header.major == 2);
-    // The dragon (marching cubes: two coordinates of each vertex on the voxel lattice) codes
-    // with match classes (2.3); a scan without a lattice may or may not, whichever is smaller.
-    if (std::string(name) == "stanford_dragon_vrip") CHECK(pp.header.minor == 3);
-    if (std::string(name) == "ict_face_identity000") CHECK(pp.header.minor == 2);  // edges sharing a coordinate: 0.02 %
+    // Skin 2.4. The dragon (marching cubes: two coordinates of each vertex on the voxel lattice)
+    // codes with lattice values (which leave the match classes few coordinates: 5,103); a scan
+    // without a lattice with neither.
+    CHECK(pp.header.minor == 4);
+    if (std::string(name) == "stanford_dragon_vrip") {
+      CHECK(pp.position_coding.on_lattice > scan.vertex_count());  // measured 1.46 a vertex
+      CHECK(pp.position_coding.lattice_values < 3000);  // its voxel planes: about 600 an axis
+    }
+    if (std::string(name) == "ict_face_identity000") {  // edges sharing a coordinate: 0.02 %
+      CHECK(pp.position_coding.matched == 0);
+      CHECK(pp.position_coding.lattice_values == 0);
+    }
     CHECK(pp.header.order == VertexOrder::kFile);
     CHECK(pp.header.mapped_vertices == pl.header.mapped_vertices);
     CHECK(pp.header.kept_triangles == pl.header.kept_triangles);
-    // Smaller than the records (measured: dragon 10.75 against 17.68 bytes a vertex, 12.95 before
-    // the match classes; igea about half).
+    // Smaller than the records (measured: dragon 8.10 against 15.67 bytes a vertex, 8.69 before
+    // the lattice values, 12.95 before the match classes; igea about half).
     INFO("bytes a vertex: records " << double(pl.skin_bytes) / double(scan.vertex_count()) << ", positions " << double(pp.skin_bytes) / double(scan.vertex_count()));
     CHECK(double(pp.skin_bytes) < 0.8 * double(pl.skin_bytes));
-    if (std::string(name) == "stanford_dragon_vrip") CHECK(double(pp.skin_bytes) < 11.25 * double(scan.vertex_count()));
+    if (std::string(name) == "stanford_dragon_vrip") CHECK(double(pp.skin_bytes) < 8.4 * double(scan.vertex_count()));
     // Few escapes: the decoder's walk and heuristics find the capture's triangle (measured: dragon
     // 0.7 %; the small face 7 %, its control of 190 triangles before Loop folding more).
     INFO("escapes " << pp.mesh_escapes_triangle + pp.mesh_escapes_exact);

@@ -5,6 +5,7 @@
 #include "engine/timing.hpp"
 #include "formats/byte_source.hpp"
 #include "formats/mesh_io.hpp"
+#include "formats/text.hpp"
 #include "kernels/mesh_stats.hpp"
 
 namespace dermis::cli {
@@ -16,7 +17,19 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   const SkinHeader h = reader.header();
   SkinChunk c;
   std::uint64_t vchunks = 0, tchunks = 0, mchunks = 0;
-  while (reader.next(&c)) (c.type == SkinChunk::Type::kVertices ? vchunks : c.type == SkinChunk::Type::kMesh ? mchunks : tchunks)++;
+  json capture = nullptr;  // a MESH chunk's capture control: carried, or by reference (2.4)
+  std::string capture_line;
+  while (reader.next(&c)) {
+    (c.type == SkinChunk::Type::kVertices ? vchunks : c.type == SkinChunk::Type::kMesh ? mchunks : tchunks)++;
+    if (c.type != SkinChunk::Type::kMesh) continue;
+    const std::uint64_t n = c.capture_control_referenced ? c.capture_control_vertices : c.capture_control_xyz.size() / 3;
+    const std::string hash = hex64(c.capture_control_referenced ? c.capture_control_hash : capture_control_hash(c.capture_control_xyz));
+    capture = {{"stored", c.capture_control_referenced ? "reference" : "embedded"}, {"vertices", n}, {"positions_hash", hash}};
+    capture_line = c.capture_control_referenced
+                       ? "on the capture control it names by reference (" + std::to_string(n) + " vertices, positions hash " + hash +
+                             "): a rebuild needs that control, as --control or beside an edit as --capture-control"
+                       : "on the capture control it carries (" + std::to_string(n) + " vertices, positions hash " + hash + ")";
+  }
   json holes = nullptr;
   std::string hole_line;
   if (const HoleTable* t = reader.holes()) {
@@ -70,13 +83,13 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   *human = "dermis skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + ", " + std::to_string(reader.file_size()) +
            " bytes, " + (vchunks + tchunks + mchunks + (holes.is_null() ? 0 : 1) == 1 ? std::string("its one chunk verified")
                                                                                           : "all " + std::to_string(vchunks + tchunks + mchunks + (holes.is_null() ? 0 : 1)) + " chunks verified") +
-           (mchunks ? " (one MESH chunk: the scan's positions and triangles; its records are found again on the capture control it carries)" : "") +
+           (mchunks ? " (one MESH chunk: the scan's positions and triangles; its records are found again " + capture_line + ")" : "") +
            "\n" + mapped_line + hole_line +
            cost_lines + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
   return {{"schema", "dermis.info/1"}, {"file", path}, {"kind", "skin"}, {"bytes", reader.file_size()},
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
-          {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks}, {"mesh_chunks", mchunks}, {"triangle_modes", modes}, {"holes", holes},
+          {"output_triangles", h.kept_triangles}, {"vertex_chunks", vchunks}, {"triangle_chunks", tchunks}, {"mesh_chunks", mchunks}, {"capture_control", capture}, {"triangle_modes", modes}, {"holes", holes},
           {"sections", sections}, {"bytes_per_vertex", double(reader.file_size()) / nv},
           {"escapes", h.record_encoding == kSkinEncodingGrid || mesh_encoding(h.record_encoding) ? json(reader.escapes()) : json(nullptr)},
           {"verified", true}, {"header", header_json(h)}, {"seconds", {{"total", since(t0)}}}, {"threads", thread_count()}};

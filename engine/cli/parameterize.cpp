@@ -58,7 +58,10 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
           {"codec", {{"encoding", h.record_encoding == kSkinEncodingPositions ? "positions" : h.record_encoding == kSkinEncodingMesh ? "draco-mesh" : "records"},
                      {"positions_fallback", r.positions_fallback.empty() ? json(nullptr) : json(r.positions_fallback)},
                      {"escapes_triangle", r.positions_coded || r.mesh_coded ? json(r.mesh_escapes_triangle) : json(nullptr)},
-                     {"escapes_exact", r.positions_coded || r.mesh_coded ? json(r.mesh_escapes_exact) : json(nullptr)}}},
+                     {"escapes_exact", r.positions_coded || r.mesh_coded ? json(r.mesh_escapes_exact) : json(nullptr)},
+                     {"coordinates_matched", r.positions_coded ? json(r.position_coding.matched) : json(nullptr)},
+                     {"coordinates_on_lattice", r.positions_coded ? json(r.position_coding.on_lattice) : json(nullptr)},
+                     {"lattice_values", r.positions_coded ? json(r.position_coding.lattice_values) : json(nullptr)}}},
           {"order", h.order == VertexOrder::kReordered ? "reordered" : "file"},
           {"reorder_compared_bytes", ps.reorder && r.reorder_file_bytes ? json{{"file", r.reorder_file_bytes}, {"codec", r.reorder_codec_bytes}} : json(nullptr)}, {"streamed", r.streamed},
           {"search", to_string(r.search)}, {"tile_vertices", r.tile_vertices},
@@ -95,6 +98,7 @@ void add_parameterize_options(CLI::App* app, ParameterizeOptions* o) {
   app->add_option("--tolerance", cfg.tolerance, "Store the skin on a grid instead of bit for bit (the scan's positions on a cube grid, skin 2.2/2.3, or with --codec records u, v, d on a grid, 2.0), so that every vertex rebuilt on the unmodified control stays within T (relative to the scan's bbox diagonal) of its position in the scan (each checked; one that would not is stored exactly). Default: lossless")->check(finite_in(1e-8, 1e-2));
   app->add_flag("--reorder", cfg.reorder, "Let the codec choose the vertex and triangle order for the smallest skin: for the records, meshoptimizer's vertex cache and fetch orders, or the file's if that encodes smaller (both are tried; the header says which); for the positions and Draco (--codec positions, --tolerance), Draco's Edgebreaker order. The rebuild comes out in that order. Holds the triangles and records in memory (about 60 bytes per vertex)");
   app->add_option("--codec", o->codec, "How the skin stores the records: records (each triangle id, u, v, d, in tiles; a rebuild reads them), positions (the scan's positions, exact or with --tolerance on a grid, and the capture control: the records found again by the decoder and checked at capture, bit for bit when lossless; skin 2.2, or 2.3 with match classes when smaller: measured on 7 real scans 0.61-0.87 of the lossless records skin's size in the file's order, 0.28-0.52 with --reorder; a rebuild on an edited control maps every vertex first (about ten times the records' time), on the capture control gives the positions; up to 2^21 vertices, each in a triangle, --direction exact, else records), draco (with --tolerance --reorder: the scan through Draco, skin 2.1), auto (records lossless, positions with --tolerance; with --tolerance --reorder positions and draco both tried, the smaller written)")->check(CLI::IsMember({"auto", "records", "positions", "draco"}))->capture_default_str();
+  app->add_option("--capture-control", o->capture_control, "Where a skin of the scan's positions (--codec positions, --tolerance) keeps the control it was captured on, whose triangles its records are found again on: embed (its positions in the skin, 0.09-0.18 B/vertex on the 2 % controls measured; a rebuild on an edited control needs nothing else) or reference (a 12-byte count and hash, skin 2.4: a rebuild needs the capture control as --control, or beside an edited control as reconstruct --capture-control FILE). No effect on a skin of records")->check(CLI::IsMember({"embed", "reference"}))->capture_default_str();
   app->add_option("--zstd-level", cfg.zstd_level, "zstd level of the skin chunks")->check(CLI::Range(-7, 19))->capture_default_str();
   app->add_option("--memory-limit", o->memory_limit, "Bytes (K, M, G suffixes) for scan vertices waiting in their spatial tiles and records waiting to be encoded in vertex order; past it tiles are mapped before they fill and the records spill to OUT.spill-PID beside the output, removed at the end (default: a thirty-second of RAM)");
   add_min_coverage(app, &o->min_coverage);
@@ -113,6 +117,7 @@ void resolve_parameterize_options(ParameterizeOptions* o) {
                                        : ParameterizeSettings::Codec::kAuto;
   if (ps.codec == ParameterizeSettings::Codec::kDraco && !(ps.tolerance > 0 && ps.reorder))
     throw SettingsError("--codec", "--codec draco needs --tolerance and --reorder (Draco codes the grid's positions in its own order)");
+  ps.capture_control_reference = o->capture_control == "reference";
   ps.search = o->search == "grid" ? SearchMode::kGrid : o->search == "sweep" ? SearchMode::kSweep : SearchMode::kAuto;
 }
 

@@ -35,7 +35,7 @@ Run attach_exaggerate_detail(CLI::App* app, Common& common);
 // The options parameterize shares with capture (and batch capture forwards): all but the paths.
 struct ParameterizeOptions {
   ParameterizeSettings ps;
-  std::string normals = "equal", direction = "exact", search = "auto", fallback = "nearest", codec = "auto";
+  std::string normals = "equal", direction = "exact", search = "auto", fallback = "nearest", codec = "auto", capture_control = "embed";
   double min_coverage = 0.99;
   std::string memory_limit;
 };

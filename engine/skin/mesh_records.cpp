@@ -287,7 +287,8 @@ bool same_record(const MappingRecord& a, const MappingRecord& b) {
 
 bool encode_position_skin(const Control& capture, Span<const float> control_xyz, const HeuristicSettings& heuristics, Span<const float> xyz,
                           Span<const VertexIndex> triangles, Span<const MappingRecord> records, bool reorder, double tolerance,
-                          const float origin[3], int zstd_level, PositionSkinEncoding* out, std::vector<std::uint32_t>* new_of_old) {
+                          const float origin[3], int zstd_level, PositionSkinEncoding* out, std::vector<std::uint32_t>* new_of_old,
+                          bool control_reference) {
   const std::size_t nv = xyz.size() / 3;
   std::vector<std::uint32_t> old_of_new, point_of_new;
   std::vector<std::pair<std::uint32_t, std::uint32_t>> links;
@@ -405,13 +406,13 @@ bool encode_position_skin(const Control& capture, Span<const float> control_xyz,
     new_of_old->assign(nv, 0);
     for (std::uint32_t k = 0; k < nv; ++k) (*new_of_old)[old_of_new[k]] = k;
   }
-  out->chunk = encode_positions_chunk(control_xyz, faces, reorder ? &rt.bytes : nullptr, links, q, step > 0 ? origin : nullptr, escapes, zstd_level, &out->matches);
+  out->chunk = encode_positions_chunk(control_xyz, faces, reorder ? &rt.bytes : nullptr, links, q, step > 0 ? origin : nullptr, escapes, zstd_level, &out->coded, control_reference);
   return true;
 }
 
 bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weighting, double alpha, Span<const float> xyz,
                       Span<const VertexIndex> triangles, Span<const MappingRecord> records, double tolerance, const float origin[3],
-                      int zstd_level, MeshSkinEncoding* out, std::vector<std::uint32_t>* new_of_old) {
+                      int zstd_level, MeshSkinEncoding* out, std::vector<std::uint32_t>* new_of_old, bool control_reference) {
   const std::size_t nv = xyz.size() / 3;
   DracoRoundTrip rt;
   const double step = 2 * tolerance / std::sqrt(3.0) * kMeshGridShare;
@@ -484,7 +485,7 @@ bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weig
   out->links = links.size();
   new_of_old->assign(nv, 0);
   for (std::uint32_t k = 0; k < nv; ++k) (*new_of_old)[old_of_new[k]] = k;
-  out->chunk = encode_mesh_chunk(nv, control_xyz, rt.bytes, links, escapes, zstd_level);
+  out->chunk = encode_mesh_chunk(nv, control_xyz, rt.bytes, links, escapes, zstd_level, control_reference);
   return true;
 }
 

@@ -10,6 +10,7 @@
 
 #include "engine/skin/control.hpp"
 #include "formats/skin.hpp"
+#include "formats/skin_mesh.hpp"
 #include "kernels/mapping.hpp"
 
 namespace dermis {
@@ -95,20 +96,23 @@ struct MeshSkinEncoding {
 // `tolerance` > 0 (absolute): the positions on the cube grid of step 2 kMeshGridShare tolerance
 // / sqrt(3) from `origin`, and a record stands where it rebuilds within the tolerance on the
 // capture control (as 2.1's: the walk's when bound alike to the capture's).
+// `control_reference` (both encoders): the chunk refers to the capture control by its hash
+// (skin 2.4) instead of carrying its positions.
 struct PositionSkinEncoding {
   EncodedChunk chunk;
   std::uint64_t escapes_triangle = 0, escapes_exact = 0, unmapped = 0, links = 0;
   double step = 0;       // the grid (0: exact positions)
-  bool matches = false;  // the positions code with match classes (skin 2.3)
+  PositionCoding coded;  // coordinates as near values and as lattice values
   double max_error = 0;  // the largest distance of a vertex rebuilt on the capture control to the scan's
   std::string fallback;
 };
 bool encode_position_skin(const Control& capture, Span<const float> control_xyz, const HeuristicSettings& heuristics, Span<const float> xyz,
                           Span<const VertexIndex> triangles, Span<const MappingRecord> records, bool reorder, double tolerance,
-                          const float origin[3], int zstd_level, PositionSkinEncoding* out, std::vector<std::uint32_t>* new_of_old);
+                          const float origin[3], int zstd_level, PositionSkinEncoding* out, std::vector<std::uint32_t>* new_of_old,
+                          bool control_reference = false);
 
 bool encode_mesh_skin(const TriangleMesh& base, int levels, NormalWeighting weighting, double alpha, Span<const float> xyz,
                       Span<const VertexIndex> triangles, Span<const MappingRecord> records, double tolerance, const float origin[3],
-                      int zstd_level, MeshSkinEncoding* out, std::vector<std::uint32_t>* new_of_old);
+                      int zstd_level, MeshSkinEncoding* out, std::vector<std::uint32_t>* new_of_old, bool control_reference = false);
 
 }  // namespace dermis

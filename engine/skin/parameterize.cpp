@@ -564,9 +564,10 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
   bool pos_ok = false;
   const auto write_positions = [&] {
     h.record_encoding = kSkinEncodingPositions;
-    h.minor = pos.matches ? 3 : 2;  // 2.3: match classes in the positions
+    h.minor = 4;  // 2.4: lattice tables in the positions, the capture control carried or by reference
     h.grid = RecordGrid{0, pos.step};  // the positions' cube grid (0: exact)
     rep.positions_coded = true;
+    rep.position_coding = pos.coded;
     return write_mesh_chunk(pos.chunk, pos.escapes_triangle, pos.escapes_exact, pos.links, pos.max_error, &pos_order);
   };
   if (try_positions) {
@@ -579,7 +580,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     else if (lone) rep.positions_fallback = std::to_string(lone) + (lone == 1 ? " vertex" : " vertices") + " in no triangle";
     const float origin[3] = {scan_box.lo[0], scan_box.lo[1], scan_box.lo[2]};
     pos_ok = rep.positions_fallback.empty() && encode_position_skin(control, capture_xyz, ms.heuristics, scan_xyz, file_triangles, file_records,
-                                                                     s.reorder, h.tolerance, origin, level, &pos, &pos_order);
+                                                                     s.reorder, h.tolerance, origin, level, &pos, &pos_order, s.capture_control_reference);
     if (pos_ok && !mesh_possible) return write_positions();
     if (!pos_ok) {
       if (rep.positions_fallback.empty()) rep.positions_fallback = pos.fallback;
@@ -601,7 +602,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     else if (lone) rep.mesh_fallback = std::to_string(lone) + (lone == 1 ? " vertex" : " vertices") + " in no triangle (Draco keeps only the vertices of faces)";
     if (rep.mesh_fallback.empty() &&
         encode_mesh_skin(base, s.subdivide_levels, s.normals, s.alpha, scan_xyz, file_triangles, file_records, h.tolerance, origin, level,
-                         &enc, &order)) {
+                         &enc, &order, s.capture_control_reference)) {
       if (pos_ok && pos.chunk.bytes.size() <= enc.chunk.bytes.size()) {
         rep.mesh_fallback = "the positions' own coder is smaller (" + std::to_string(pos.chunk.bytes.size()) + " against " +
                             std::to_string(enc.chunk.bytes.size()) + " bytes through Draco)";
@@ -611,7 +612,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
         rep.positions_fallback = "the scan through Draco is smaller (" + std::to_string(enc.chunk.bytes.size()) + " against " +
                                  std::to_string(pos.chunk.bytes.size()) + " bytes)";
       h.record_encoding = kSkinEncodingMesh;
-      h.minor = 1;
+      h.minor = s.capture_control_reference ? 4 : 1;  // 2.4 for MESH 4: its capture control by reference
       h.order = VertexOrder::kReordered;
       rep.mesh_coded = true;
       return write_mesh_chunk(enc.chunk, enc.escapes_triangle, enc.escapes_exact, enc.links, enc.max_error, &order);

@@ -7,6 +7,7 @@
 #include "engine/spatial/surface_query.hpp"
 #include "engine/skin/mapping.hpp"
 #include "formats/skin.hpp"
+#include "formats/skin_mesh.hpp"
 
 namespace dermis {
 
@@ -62,6 +63,10 @@ struct ParameterizeSettings {
   // --tolerance --reorder only): the scan through Draco on the tolerance's grid and the capture
   // control (skin 2.1).
   enum class Codec { kAuto, kRecords, kPositions, kDraco } codec = Codec::kAuto;
+  // A MESH chunk's capture control (kPositions, kDraco) by reference (skin 2.4): its count and
+  // a hash instead of its positions, so that a rebuild needs the control it was captured on
+  // (as --control, or beside an edited one as --capture-control). No effect on the records.
+  bool capture_control_reference = false;
   // Bytes the capture may hold for scan vertices waiting in their tiles and for the records
   // before they are encoded in vertex order (the control and its search structures are apart);
   // past it, tiles are mapped before they fill and the records spill to a folder beside the
@@ -117,6 +122,7 @@ struct ParameterizeReport {
   std::vector<std::uint32_t> skin_vertex_of_scan;  // mesh_coded, reordered: each scan vertex's number in the skin (and its rebuild)
   // --codec positions: whether the skin holds the positions (2.2), or why not.
   bool positions_coded = false;
+  PositionCoding position_coding;  // with positions_coded: coordinates as near values, as lattice values
   std::string positions_fallback;
 };
 

@@ -239,6 +239,40 @@ bool reconstruct_in_one_pass(const ReconstructSettings& s, const Control& contro
 void write_mesh_skin_output(const ReconstructSettings& s, const SkinChunk& c, const std::vector<MappingRecord>& records,
                             const std::vector<float>& xyz, ReconstructReport* rep);
 
+// The capture control's positions in order of first use: those the chunk carries, or (2.4, by
+// reference) those of the control given or of --capture-control, whichever the chunk's hash
+// names. `given`: first_use_positions of the control given. InputError when neither is it.
+std::vector<float> capture_positions(const ReconstructSettings& s, const TriangleMesh& base, const SkinChunk& c, const std::vector<float>& given) {
+  const auto hash_line = [&](Span<const float> xyz) {
+    return std::to_string(xyz.size() / 3) + " vertices, positions hash " + hex64(capture_control_hash(xyz));
+  };
+  const std::string held = c.capture_control_referenced
+                               ? std::to_string(c.capture_control_vertices) + " vertices, positions hash " + hex64(c.capture_control_hash)
+                               : hash_line(c.capture_control_xyz);
+  const auto is_it = [&](const std::vector<float>& xyz) {
+    return c.capture_control_referenced
+               ? xyz.size() == 3 * std::size_t(c.capture_control_vertices) && capture_control_hash(xyz) == c.capture_control_hash
+               : xyz.size() == c.capture_control_xyz.size() && std::memcmp(xyz.data(), c.capture_control_xyz.data(), xyz.size() * sizeof(float)) == 0;
+  };
+  if (!s.capture_control_path.empty()) {
+    const TriangleMesh cap = read_valid_mesh(s.capture_control_path);
+    const ControlFingerprint a = fingerprint_of(cap), b = fingerprint_of(base);
+    if (!(a == b))
+      throw InputError(s.capture_control_path, "", "--capture-control has other triangles than --control " + s.control_path + " (" +
+                                                       std::to_string(a.vertices) + " vertices, " + std::to_string(a.triangles) + " triangles, face hash " +
+                                                       hex64(a.face_hash) + " against " + std::to_string(b.vertices) + ", " + std::to_string(b.triangles) +
+                                                       ", " + hex64(b.face_hash) + "): a capture control and its edit share their triangles");
+    std::vector<float> xyz = first_use_positions(cap);
+    if (!is_it(xyz))
+      throw InputError(s.capture_control_path, "", "is not the control " + s.skin_path + " was captured on (" + hash_line(xyz) + "; the skin's: " + held + ")");
+    return xyz;
+  }
+  if (!c.capture_control_referenced) return c.capture_control_xyz;
+  if (is_it(given)) return given;
+  throw InputError(s.control_path, "", "is not the control " + s.skin_path + " was captured on, which that skin (2.4) holds by reference (" + held +
+                                           "; this control: " + hash_line(given) + "): give the capture control as --capture-control FILE beside this one, or as --control");
+}
+
 // A skin of one MESH chunk (2.1 through Draco, 2.2 its positions): decoded, its records resolved on the
 // capture control it carries, rebuilt on this control. Unmapped vertices go with their
 // triangles, and a vertex left in no kept triangle goes too (thesis 4.4, first course).
@@ -251,11 +285,11 @@ void reconstruct_mesh_skin(const ReconstructSettings& s, const TriangleMesh& bas
   if (skin.next(&end)) throw InputError(s.skin_path, "", "a second chunk after the MESH chunk");
   // 2.2 on the control it was captured on, along the exact direction, offsets unscaled: the
   // rebuild is the scan's own positions (which the records rebuild to within float precision).
+  const std::vector<float> given = first_use_positions(base);
+  const std::vector<float> capture_xyz = capture_positions(s, base, c, given);
   if (h.record_encoding == kSkinEncodingPositions && rep->direction == Direction::kExact && rep->offset_factor == 1 &&
       rep->subdivide_levels == static_cast<int>(h.params.subdivide_levels)) {
-    const std::vector<float> given = first_use_positions(base);
-    if (given.size() == c.capture_control_xyz.size() &&
-        std::memcmp(given.data(), c.capture_control_xyz.data(), given.size() * sizeof(float)) == 0) {
+    if (given.size() == capture_xyz.size() && std::memcmp(given.data(), capture_xyz.data(), given.size() * sizeof(float)) == 0) {
       std::vector<MappingRecord> records(c.mesh_xyz.size() / 3, MappingRecord{0, 0, 0, 0});
       for (const MeshEscape& e : c.mesh_escapes)
         if (e.kind == MeshEscape::kUnmapped) records[e.vertex].triangle = kNoTriangle;
@@ -264,7 +298,7 @@ void reconstruct_mesh_skin(const ReconstructSettings& s, const TriangleMesh& bas
       return;
     }
   }
-  const Control capture = capture_control(c.capture_control_xyz, base, static_cast<int>(h.params.subdivide_levels), h.params.normals, s.skin_path);
+  const Control capture = capture_control(capture_xyz, base, static_cast<int>(h.params.subdivide_levels), h.params.normals, s.skin_path);
   HeuristicSettings heuristics;
   heuristics.alpha = h.params.alpha;
   heuristics.beta = h.params.beta;

@@ -14,6 +14,11 @@ namespace dermis {
 
 struct ReconstructSettings {
   std::string skin_path, control_path, output_path;
+  // A skin of the scan's positions resolves its records on the control it was captured on. A
+  // 2.4 skin holds that control by reference: it is `control_path` itself, or this file (the
+  // capture control beside an edited `control_path`). For a skin that carries it, this file
+  // must be the same.
+  std::string capture_control_path;
   std::optional<int> subdivide_levels;  // default: the skin's
   std::optional<Direction> direction;   // default: the skin's
   // How d follows the control. kNone: d is a length, as in eq. 4.2 and 4.5 (the thesis; skin
