@@ -1,6 +1,7 @@
 // Skin 2.2 (issue 12, `--codec positions`): a lossless skin of the scan's exact positions and the
 // capture control, the records found again by the decoder bit for bit; the position coder; damaged
-// 2.2 skins refused naming the byte.
+// 2.2 skins refused naming the byte. Skin 2.4: lattice values in the position coder, the capture
+// control by reference.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -9,6 +10,7 @@
 #include <filesystem>
 #include <random>
 
+#include <nlohmann/json.hpp>
 #include <zstd.h>
 
 #include "engine/mesh/simplify.hpp"
@@ -560,6 +562,29 @@ TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused 
     std::memcpy(&x[0][0], &nc, 4);
     CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("capture control"));
   }
+  {  // 2.4's lattice tables (this scan has none: three counts of 0 before the classes)
+    REQUIRE(sec[4].compare(0, 3, std::string(3, '\0')) == 0);
+    auto x = sec;
+    x[4][0] = char(5);  // five x values, none there: the classes read as values, or run out
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("bit lengths"));
+    x = sec;
+    x[4].insert(0, std::string("\xff\xff\xff\xff\x0f", 5));  // a count of 2^32 - 1 values
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("lattice table"));
+    x = sec;
+    x[4].replace(0, 1, std::string("\x01\xfe\xff\xff\xff\x1f", 6));  // one x value, zigzag 2^33 - 2: 2^32 - 1, out of range
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("lattice value 0 is out of range"));
+    x = sec;
+    x[4][10] = char(kLatticeClass);  // a lattice class with no table
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("unknown class"));
+  }
+  {  // the capture control by reference: 12 bytes, a count under 3 refused
+    auto x = sec;
+    x[0] = std::string(12, '\0');
+    x[0][0] = char(2);
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("capture control reference: 2 vertices"));
+    x[0][0] = char(200);  // a plausible one verifies (the hash is checked against a control at rebuild)
+    CHECK(skin_error(with(x)).empty());
+  }
   // Truncated anywhere, or a byte of the stored chunk flipped: refused, naming a byte.
   for (std::size_t len : {std::size_t(m) + 10, std::size_t(m) + 36 + 50, bytes.size() / 2, bytes.size() - 20}) {
     INFO("cut at " << len);
@@ -579,5 +604,75 @@ TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused 
     CHECK(r.exit_code == 3);
     CHECK_THAT(r.err, Catch::Contains("cut.skin") && Catch::Contains(at));
     CHECK_FALSE(std::filesystem::exists(t.path("cut.ply")));
+  }
+}
+
+TEST_CASE("v2.4: a skin that holds its capture control by reference rebuilds as the one that carries it, given that control, and names it when not", "[skin][v2][positions][cli]") {
+  TempDir t;
+  const std::string scan_path = shared_scan("ict_face_identity000");
+  const TriangleMesh scan = read_mesh(scan_path);
+  SimplifySettings ss;
+  ss.target_triangles = scan.triangle_count() / 50;
+  const TriangleMesh control = first_use(simplify_mesh(scan, ss));
+  const std::string ctl = t.path("control.ply");
+  write_ply(ctl, control);
+  TriangleMesh edited = control;
+  for (std::size_t i = 0; i < edited.xyz.size(); i += 3) edited.xyz[i + 1] += 0.02f * edited.xyz[i];
+  const std::string edit = t.path("edited.ply");
+  write_ply(edit, edited);
+  // Lossless positions (MESH 5) and the scan through Draco (MESH 4, --tolerance --reorder).
+  for (bool draco : {false, true}) {
+    INFO("draco " << draco);
+    ParameterizeSettings ps = settings(scan_path, ctl, t.path("carried.skin"), true, draco);
+    if (draco) {
+      ps.tolerance = 1e-5;
+      ps.codec = ParameterizeSettings::Codec::kDraco;
+    }
+    const ParameterizeReport carried = parameterize(ps);
+    ps.capture_control_reference = true;
+    ps.output_path = t.path("referenced.skin");
+    const ParameterizeReport referenced = parameterize(ps);
+    REQUIRE(referenced.header.record_encoding == (draco ? kSkinEncodingMesh : kSkinEncodingPositions));
+    CHECK(referenced.header.minor == 4);
+    CHECK(carried.header.minor == (draco ? 1 : 4));
+    // The control's positions (12 bytes a vertex before compression) leave the skin.
+    INFO("carried " << carried.skin_bytes << ", referenced " << referenced.skin_bytes);
+    CHECK(referenced.skin_bytes + 6 * control.vertex_count() < carried.skin_bytes);
+    using nlohmann::json;
+    const auto last_line = [](const std::string& out) {  // --json: the last line
+      const std::size_t start = out.find_last_of('\n', out.size() >= 2 ? out.size() - 2 : 0);
+      return json::parse(out.substr(start == std::string::npos ? 0 : start + 1));
+    };
+    const json info = last_line(run_dermis({"info", t.path("referenced.skin"), "--json"}).out);
+    CHECK(info["capture_control"]["stored"] == "reference");
+    CHECK(info["capture_control"]["vertices"] == control.vertex_count());
+    CHECK(last_line(run_dermis({"info", t.path("carried.skin"), "--json"}).out)["capture_control"]["stored"] == "embedded");
+
+    // On the capture control, and on an edit of it beside the capture control: the carried
+    // skin's rebuild, byte for byte.
+    rebuild(t.path("carried.skin"), ctl, t.path("c.ply"));
+    rebuild(t.path("referenced.skin"), ctl, t.path("r.ply"));
+    CHECK(read_file(t.path("c.ply")) == read_file(t.path("r.ply")));
+    rebuild(t.path("carried.skin"), edit, t.path("ce.ply"));
+    RunResult r = run_dermis({"reconstruct", t.path("referenced.skin"), "--control", edit, "--capture-control", ctl, "-o", t.path("re.ply")});
+    REQUIRE(r.exit_code == 0);
+    CHECK(read_file(t.path("ce.ply")) == read_file(t.path("re.ply")));
+    // The edit alone: refused, naming the control, the skin and the option; no output.
+    r = run_dermis({"reconstruct", t.path("referenced.skin"), "--control", edit, "-o", t.path("x.ply")});
+    CHECK(r.exit_code == 3);
+    CHECK_THAT(r.err, Catch::Contains("edited.ply") && Catch::Contains("referenced.skin") && Catch::Contains("--capture-control") &&
+                          Catch::Contains("positions hash"));
+    CHECK_FALSE(std::filesystem::exists(t.path("x.ply")));
+    // A --capture-control that is not it (the edit), or has other triangles (the scan): refused.
+    r = run_dermis({"reconstruct", t.path("referenced.skin"), "--control", ctl, "--capture-control", edit, "-o", t.path("x.ply")});
+    CHECK(r.exit_code == 3);
+    CHECK_THAT(r.err, Catch::Contains("edited.ply: is not the control"));
+    r = run_dermis({"reconstruct", t.path("carried.skin"), "--control", ctl, "--capture-control", edit, "-o", t.path("x.ply")});
+    CHECK(r.exit_code == 3);
+    CHECK_THAT(r.err, Catch::Contains("edited.ply: is not the control"));
+    r = run_dermis({"reconstruct", t.path("referenced.skin"), "--control", ctl, "--capture-control", scan_path, "-o", t.path("x.ply")});
+    CHECK(r.exit_code == 3);
+    CHECK_THAT(r.err, Catch::Contains("other triangles"));
+    CHECK_FALSE(std::filesystem::exists(t.path("x.ply")));
   }
 }
