@@ -870,7 +870,7 @@ json codec_rows(const std::string& data, const Options& o) {
                                    {"generated_2m", gen, 0.01}, {"generated_2m_shuffled", gen_sh, 0.01}};
   json rows = json::array();
   std::printf("\ncodec: skin bytes per vertex (all-in) and max vertex error (of the bbox diagonal), median seconds of %d, 2 threads\n", o.repeat);
-  std::printf("%-24s %-36s %9s %11s %9s %9s %9s\n", "dataset", "encoding", "B/vertex", "max_err", "encode_s", "decode_s", "edited_s");
+  std::printf("%-24s %-60s %9s %11s %9s %9s %9s\n", "dataset", "encoding", "B/vertex", "max_err", "encode_s", "decode_s", "edited_s");
   for (const Case& c : cases) {
     const TriangleMesh scan = read_mesh(c.scan);
     const double diag = bounding_box(scan.xyz).diagonal();
@@ -891,18 +891,24 @@ json codec_rows(const std::string& data, const Options& o) {
     const auto row = [&](const std::string& encoding, double bytes, double max_err, const std::vector<double>& enc, const std::vector<double>& dec,
                          const std::vector<double>& ed) {
       const double e = median(enc), d = dec.empty() ? 0 : median(dec), x = ed.empty() ? 0 : median(ed);
-      std::printf("%-24s %-36s %9.3f %11.3e %9.3f %9.3f %9.3f\n", c.name.c_str(), encoding.c_str(), bytes / double(scan.vertex_count()), max_err, e, d, x);
+      std::printf("%-24s %-60s %9.3f %11.3e %9.3f %9.3f %9.3f\n", c.name.c_str(), encoding.c_str(), bytes / double(scan.vertex_count()), max_err, e, d, x);
       rows.push_back({{"dataset", c.name}, {"encoding", encoding}, {"vertices", scan.vertex_count()}, {"bytes", bytes},
                       {"bytes_per_vertex", bytes / double(scan.vertex_count())}, {"max_error_rel", max_err}, {"encode_seconds", e}, {"decode_seconds", d},
                       {"rebuild_edited_seconds", ed.empty() ? json(nullptr) : json(x)}});
     };
     using Codec = ParameterizeSettings::Codec;
-    struct Variant { const char* name; double tolerance; bool reorder; Codec codec; };
+    // `reference`: --capture-control reference (skin 2.4), the edited control's rebuild given the
+    // capture control beside it.
+    struct Variant { const char* name; double tolerance; bool reorder; Codec codec; bool reference = false; };
     for (const Variant& v : {Variant{"lossless", 0, false, Codec::kRecords}, Variant{"lossless --reorder", 0, true, Codec::kRecords},
                              Variant{"lossless --codec positions", 0, false, Codec::kPositions},
+                             Variant{"lossless --codec positions, control by reference", 0, false, Codec::kPositions, true},
                              Variant{"lossless --codec positions --reorder", 0, true, Codec::kPositions},
                              Variant{"--tolerance 1e-5 --codec records", 1e-5, false, Codec::kRecords},
-                             Variant{"--tolerance 1e-5", 1e-5, false, Codec::kAuto}, Variant{"--tolerance 1e-5 --reorder", 1e-5, true, Codec::kAuto},
+                             Variant{"--tolerance 1e-5", 1e-5, false, Codec::kAuto},
+                             Variant{"--tolerance 1e-5, control by reference", 1e-5, false, Codec::kAuto, true},
+                             Variant{"--tolerance 1e-5 --reorder", 1e-5, true, Codec::kAuto},
+                             Variant{"--tolerance 1e-5 --reorder, control by reference", 1e-5, true, Codec::kAuto, true},
                              Variant{"--tolerance 1e-5 --reorder --codec draco", 1e-5, true, Codec::kDraco}}) {
       const std::string skin = o.cache + "/codec.skin", out = o.cache + "/codec_rebuilt.ply";
       std::vector<double> enc, dec, ed;
@@ -917,11 +923,13 @@ json codec_rows(const std::string& data, const Options& o) {
         ps.tolerance = v.tolerance;
         ps.reorder = v.reorder;
         ps.codec = v.codec;
+        ps.capture_control_reference = v.reference;
         pr = parameterize(ps);
         enc.push_back(pr.seconds_total);
         ReconstructSettings rs;
         rs.skin_path = skin;
         rs.control_path = edited;
+        if (v.reference) rs.capture_control_path = control;
         rs.output_path = out;
         auto t0 = std::chrono::steady_clock::now();
         reconstruct(rs);

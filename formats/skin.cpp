@@ -753,30 +753,35 @@ EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const Ve
     }
     return total;
   };
-  const bool try_matches = shared_coordinate_share(q, triangles) >= kMatchEdgeShare;
-  const LatticeTables* lattice = found.empty() ? nullptr : &found;
-  PositionStreams p = encode_positions(q, triangles, try_matches, lattice);
-  if (p.on_lattice == 0) lattice = nullptr;
-  std::size_t best = cost(p, lattice ? found : none);
-  if (lattice) {
-    PositionStreams without = encode_positions(q, triangles, try_matches);
-    if (const std::size_t c = cost(without, none); c <= best) {
-      p = std::move(without), best = c;
-      lattice = nullptr;
-    }
+  // With a lattice (a table value for at least a quarter of the vertices) the near values add
+  // little (measured: the dragon -0.5 % to +0.5 %, the shuffled generated scan -0.1 %) at twice
+  // the time, so they are not tried; else the near values (where edges share coordinates) and
+  // the plain coding (which beats a lattice of few hits by the table's bytes: the generated
+  // height field's 16,700 values, 20 KB).
+  const std::size_t n_vertices = q.size() / 3;
+  PositionStreams p;
+  std::size_t best = ~std::size_t(0);
+  bool lattice = false;
+  const auto consider = [&](PositionStreams s, bool with_lattice) {
+    if (const std::size_t c = cost(s, with_lattice ? found : none); c < best) p = std::move(s), best = c, lattice = with_lattice;
+  };
+  bool done = false;
+  if (!found.empty()) {
+    PositionStreams a = encode_positions(q, triangles, false, &found);
+    done = a.on_lattice >= n_vertices / 4;
+    const bool hit = a.on_lattice > 0;
+    consider(std::move(a), hit);
   }
-  if (p.matched > 0) {
-    PositionStreams plain = encode_positions(q, triangles, false, lattice);
-    if (const std::size_t c = cost(plain, lattice ? found : none); c <= best) p = std::move(plain), best = c;
-  }
+  if (!done && shared_coordinate_share(q, triangles) >= kMatchEdgeShare) consider(encode_positions(q, triangles, true), false);
+  if (!done) consider(encode_positions(q, triangles, false), false);
   coded->matched = p.matched;
   coded->on_lattice = lattice ? p.on_lattice : 0;
   coded->lattice_values = lattice ? found.axis[0].size() + found.axis[1].size() + found.axis[2].size() : 0;
   std::vector<unsigned char> lengths;
   if (grid_origin) lengths.assign(reinterpret_cast<const unsigned char*>(grid_origin), reinterpret_cast<const unsigned char*>(grid_origin) + 12);
   const std::vector<unsigned char> tables = table_bytes(lattice ? found : none);
-  lengths.insert(lengths.end(), tables.begin(), tables.end());
   lengths.insert(lengths.end(), p.classes.begin(), p.classes.end());
+  lengths.insert(lengths.end(), tables.begin(), tables.end());  // (after the classes, their planes stay where 2.3 has them)
   sections.push_back({kSectionPositionLengths, std::move(lengths)});
   sections.push_back({kSectionPositionBits, std::move(p.bits)});
   sections.push_back({kSectionMeshEscapes, escapes_section(escapes)});
@@ -1501,22 +1506,29 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
       skip = 12;
     }
     LatticeTables lattice;
-    if (h.since(2, 4)) {
+    std::size_t classes_end = raw[4].size();
+    if (h.since(2, 4)) {  // the lattice tables after the 3 n classes
+      if (raw[4].size() < skip + 3 * std::size_t(n))
+        m.fail(at, "position bit lengths: " + std::to_string(raw[4].size() - skip) + " bytes for the " + std::to_string(3 * std::size_t(n)) +
+                       " classes of " + std::to_string(n) + " vertices and the lattice tables");
+      classes_end = skip + 3 * std::size_t(n);
+      std::size_t t = classes_end;
       for (int x = 0; x < 3; ++x) {
         std::uint64_t count = 0, z = 0;
-        if (!get_varint(raw[4], &skip, &count) || count > n)
+        if (!get_varint(raw[4], &t, &count) || count > n)
           m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice table is truncated or counts more values than the " + std::to_string(n) + " vertices");
         std::vector<std::int64_t>& axis = lattice.axis[x];
         axis.reserve(static_cast<std::size_t>(count));
         for (std::uint64_t k = 0; k < count; ++k) {
-          if (!get_varint(raw[4], &skip, &z)) m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice table ends at value " + std::to_string(k) + " of " + std::to_string(count));
+          if (!get_varint(raw[4], &t, &z)) m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice table ends at value " + std::to_string(k) + " of " + std::to_string(count));
           const std::int64_t v = k ? axis.back() + std::int64_t(z) + 1 : unzigzag(z);
           if (v < lo || v > hi) m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice value " + std::to_string(k) + " is out of range");
           axis.push_back(v);
         }
       }
+      if (t != raw[4].size()) m.fail(at, "position bit lengths: " + std::to_string(raw[4].size() - t) + " bytes after the lattice tables");
     }
-    const std::vector<unsigned char> lengths(raw[4].begin() + std::ptrdiff_t(skip), raw[4].end());
+    const std::vector<unsigned char> lengths(raw[4].begin() + std::ptrdiff_t(skip), raw[4].begin() + std::ptrdiff_t(classes_end));
     if (!decode_positions(lengths, raw[5], chunk->triangles, n, lo, hi, &q, &why, h.since(2, 3), lattice.empty() ? nullptr : &lattice))
       m.fail(at, "positions: " + why);
     for (std::size_t i = 0; i < q.size(); ++i) {

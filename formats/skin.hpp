@@ -62,7 +62,8 @@
 //            capture control: u32 count C, then the control's 3 x C binary32 coordinates before
 //            subdivision, its vertices in order of first use in its face list, each value's bits
 //            as zigzag(bits - the previous vertex's same coordinate's bits) in 4 byte planes.
-//            In a 2.4 skin instead: u32 count C, u64 capture_control_hash (by reference, 12 bytes).
+//            In a 2.4 skin it may instead be u32 count C, u64 capture_control_hash (by reference:
+//            12 bytes, where a carried control takes at least 40).
 //            Draco mesh: a Draco buffer (Edgebreaker) of the scan, its positions on a cube grid.
 //            links: varint L, then L pairs (point, gap): the decoded point (its change from the
 //            previous link's point minus one, after the first) and how far back (minus one) the
@@ -90,8 +91,13 @@
 //            values of the vertices before it in its triangles, then the other distinct values
 //            of the vertices before it in theirs, each group ranked by distance to the
 //            prediction, then by value (at most 64 near vertices, as met: the vertex's triangles
-//            in triangle order, corners in order, then each first-ring vertex's likewise). The
-//            values: each coordinate's
+//            in triangle order, corners in order, then each first-ring vertex's likewise). In a
+//            2.4 skin the bit lengths section holds, after the bytes per coordinate, the lattice
+//            tables: for x, y, z a varint count L, then L
+//            ascending values as varints, the first zigzag(value), each next its change from
+//            the previous minus one; and a bit length may be a lattice class 96 + j (j < 8, no
+//            bits): the coordinate is the j-th of its axis's table values by distance to the
+//            prediction (then by value), tried before the near values. The values: each coordinate's
 //            binary32 bits in the order of the values (lossless) or its grid step count (0 to
 //            2^30). The records are resolved as engine/skin/mesh_records.hpp says: in blocks of
 //            2^15 vertices, walks from a neighbour before the vertex in its block (else from the
@@ -126,9 +132,11 @@ constexpr std::uint16_t kSkinMajor = 2;
 // 2.2 is written only for it.
 // 2.3: the same, its positions with match classes (written when they make the chunk smaller,
 // else 2.2).
-// 2.4: a MESH chunk (record encoding 4 or 5, match classes allowed as in 2.3) whose capture
-// control is stored by reference (`parameterize --capture-control reference`): the decoder
-// takes its positions from the control it is given, or from `--capture-control FILE`.
+// 2.4: record encoding 5's positions with lattice tables (formats/skin_positions.hpp), match
+// classes allowed as in 2.3; written for every skin of positions. A MESH chunk (encoding 4 or 5)
+// of a 2.4 skin may hold its capture control by reference (`parameterize --capture-control
+// reference`, a 12-byte section): the decoder takes the positions from the control it is given,
+// or from `reconstruct --capture-control FILE`; encoding 4 is written as 2.4 only then, else 2.1.
 constexpr std::uint16_t kSkinMinor = 0;
 constexpr std::uint32_t kSkinEncodingFloat32 = 1;  // 1.x records and triangles; HOLE chunks
 constexpr std::uint32_t kSkinEncodingLossless = 2;  // 2.0 records: delta ids, binary32 planes

@@ -208,10 +208,18 @@ LatticeTables lattice_tables(Span<const std::int64_t> q) {
   LatticeTables t;
   const std::size_t n = q.size() / 3;
   if (n < kLatticeMinCount) return t;
+  // The candidates from every 8th vertex (a value 50 vertices hold, about 6 of those), each then
+  // counted over all: a hash table of an eighth of the values, then of the few candidates.
+  constexpr std::size_t kSample = 8;
   for (int x = 0; x < 3; ++x) {
-    std::unordered_map<std::int64_t, std::uint32_t> count;
-    count.reserve(n / 4);
-    for (std::size_t i = 0; i < n; ++i) ++count[q[3 * i + x]];
+    std::unordered_map<std::int64_t, std::uint32_t> sample, count;
+    sample.reserve(n / kSample + 1);
+    for (std::size_t i = 0; i < n; i += kSample) ++sample[q[3 * i + x]];
+    for (const auto& [v, c] : sample)
+      if (c >= 2) count.emplace(v, 0);
+    if (count.empty()) continue;
+    for (std::size_t i = 0; i < n; ++i)
+      if (const auto it = count.find(q[3 * i + x]); it != count.end()) ++it->second;
     for (const auto& [v, c] : count)
       if (c >= kLatticeMinCount) t.axis[x].push_back(v);
     std::sort(t.axis[x].begin(), t.axis[x].end());

@@ -51,7 +51,8 @@ struct LatticeTables {
   std::vector<std::int64_t> axis[3];
   bool empty() const { return axis[0].empty() && axis[1].empty() && axis[2].empty(); }
 };
-// The values at least kLatticeMinCount of the vertices hold, on each axis.
+// The values at least kLatticeMinCount of the vertices hold, on each axis (found among those
+// that two of every eighth vertex hold: a value that barely reaches the count may be missed).
 LatticeTables lattice_tables(Span<const std::int64_t> q);
 constexpr double kMatchEdgeShare = 0.05;  // match classes tried from this shared_coordinate_share on
 

@@ -562,17 +562,24 @@ TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused 
     std::memcpy(&x[0][0], &nc, 4);
     CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("capture control"));
   }
-  {  // 2.4's lattice tables (this scan has none: three counts of 0 before the classes)
-    REQUIRE(sec[4].compare(0, 3, std::string(3, '\0')) == 0);
+  {  // 2.4's lattice tables (this scan has none: three counts of 0 after the classes)
+    const std::size_t tables = sec[4].size() - 3;
+    REQUIRE(sec[4].compare(tables, 3, std::string(3, '\0')) == 0);
     auto x = sec;
-    x[4][0] = char(5);  // five x values, none there: the classes read as values, or run out
-    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("bit lengths"));
+    x[4][tables] = char(5);  // five x values: the two zero bytes after read as two, then the end
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("lattice table ends at value 2 of 5"));
     x = sec;
-    x[4].insert(0, std::string("\xff\xff\xff\xff\x0f", 5));  // a count of 2^32 - 1 values
-    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("lattice table"));
+    x[4].replace(tables, 1, std::string("\xff\xff\xff\xff\x0f", 5));  // a count of 2^32 - 1 values
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("lattice table is truncated or counts more values"));
     x = sec;
-    x[4].replace(0, 1, std::string("\x01\xfe\xff\xff\xff\x1f", 6));  // one x value, zigzag 2^33 - 2: 2^32 - 1, out of range
+    x[4].replace(tables, 1, std::string("\x01\xfe\xff\xff\xff\x1f", 6));  // one x value, zigzag 2^33 - 2: 2^32 - 1, out of range
     CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("lattice value 0 is out of range"));
+    x = sec;
+    x[4] += '\0';  // a byte after them
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("1 bytes after the lattice tables"));
+    x = sec;
+    x[4].resize(tables - 2);  // the classes short: nothing left for the tables
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("classes of " + std::to_string(s.vertex_count()) + " vertices"));
     x = sec;
     x[4][10] = char(kLatticeClass);  // a lattice class with no table
     CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("unknown class"));
