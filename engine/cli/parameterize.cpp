@@ -61,7 +61,8 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
                      {"escapes_exact", r.positions_coded || r.mesh_coded ? json(r.mesh_escapes_exact) : json(nullptr)},
                      {"coordinates_matched", r.positions_coded ? json(r.position_coding.matched) : json(nullptr)},
                      {"coordinates_on_lattice", r.positions_coded ? json(r.position_coding.on_lattice) : json(nullptr)},
-                     {"lattice_values", r.positions_coded ? json(r.position_coding.lattice_values) : json(nullptr)}}},
+                     {"lattice_values", r.positions_coded ? json(r.position_coding.lattice_values) : json(nullptr)},
+                     {"capture_control", r.positions_coded || r.mesh_coded ? json(r.capture_control_referenced ? "reference" : "embedded") : json(nullptr)}}},
           {"order", h.order == VertexOrder::kReordered ? "reordered" : "file"},
           {"reorder_compared_bytes", ps.reorder && r.reorder_file_bytes ? json{{"file", r.reorder_file_bytes}, {"codec", r.reorder_codec_bytes}} : json(nullptr)}, {"streamed", r.streamed},
           {"search", to_string(r.search)}, {"tile_vertices", r.tile_vertices},
@@ -148,7 +149,8 @@ std::string parameterize_summary(const ParameterizeReport& r) {
   const SkinHeader& h = r.header;
   const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
   const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
-  const std::string codec = h.record_encoding == kSkinEncodingPositions ? "positions" : h.record_encoding == kSkinEncodingMesh ? "the scan through Draco" : "records";
+  const std::string codec = std::string(h.record_encoding == kSkinEncodingPositions ? "positions" : h.record_encoding == kSkinEncodingMesh ? "the scan through Draco" : "records") +
+                            (r.capture_control_referenced ? "; the capture control by reference: a rebuild needs it, as --control or beside an edit as --capture-control" : "");
   return   "captured " + std::to_string(h.mapped_vertices) + " of " + std::to_string(h.scan_vertices) + " vertices (" +
              format_number("%.4f", 100 * cov) + " %) on a control of " + std::to_string(h.control.triangles) + " triangles; " +
              std::to_string(h.kept_triangles) + " of " + std::to_string(h.scan_triangles) + " triangles kept\n" +

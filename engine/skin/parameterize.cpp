@@ -568,6 +568,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     h.grid = RecordGrid{0, pos.step};  // the positions' cube grid (0: exact)
     rep.positions_coded = true;
     rep.position_coding = pos.coded;
+    rep.capture_control_referenced = s.capture_control_reference;
     return write_mesh_chunk(pos.chunk, pos.escapes_triangle, pos.escapes_exact, pos.links, pos.max_error, &pos_order);
   };
   if (try_positions) {
@@ -613,6 +614,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
                                  std::to_string(pos.chunk.bytes.size()) + " bytes)";
       h.record_encoding = kSkinEncodingMesh;
       h.minor = s.capture_control_reference ? 4 : 1;  // 2.4 for MESH 4: its capture control by reference
+      rep.capture_control_referenced = s.capture_control_reference;
       h.order = VertexOrder::kReordered;
       rep.mesh_coded = true;
       return write_mesh_chunk(enc.chunk, enc.escapes_triangle, enc.escapes_exact, enc.links, enc.max_error, &order);

@@ -123,6 +123,7 @@ struct ParameterizeReport {
   // --codec positions: whether the skin holds the positions (2.2), or why not.
   bool positions_coded = false;
   PositionCoding position_coding;  // with positions_coded: coordinates as near values, as lattice values
+  bool capture_control_referenced = false;  // a MESH chunk written with the capture control by reference (2.4)
   std::string positions_fallback;
 };
 
