@@ -1518,7 +1518,7 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
         if (!get_varint(raw[4], &t, &count) || count > n)
           m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice table is truncated or counts more values than the " + std::to_string(n) + " vertices");
         std::vector<std::int64_t>& axis = lattice.axis[x];
-        axis.reserve(static_cast<std::size_t>(count));
+        axis.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(count, raw[4].size() - t)));  // (a value takes a byte at least)
         for (std::uint64_t k = 0; k < count; ++k) {
           if (!get_varint(raw[4], &t, &z)) m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice table ends at value " + std::to_string(k) + " of " + std::to_string(count));
           const std::int64_t v = k ? axis.back() + std::int64_t(z) + 1 : unzigzag(z);
