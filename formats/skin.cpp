@@ -777,11 +777,25 @@ EncodedChunk encode_positions_chunk(Span<const float> control_xyz, Span<const Ve
   coded->matched = p.matched;
   coded->on_lattice = lattice ? p.on_lattice : 0;
   coded->lattice_values = lattice ? found.axis[0].size() + found.axis[1].size() + found.axis[2].size() : 0;
+  // The classes as planes (zstd finds a grid's repeats) or range-coded in their neighbours'
+  // context (a lattice scan's), whichever is smaller; the mode in the section's last byte.
   std::vector<unsigned char> lengths;
   if (grid_origin) lengths.assign(reinterpret_cast<const unsigned char*>(grid_origin), reinterpret_cast<const unsigned char*>(grid_origin) + 12);
   const std::vector<unsigned char> tables = table_bytes(lattice ? found : none);
-  lengths.insert(lengths.end(), p.classes.begin(), p.classes.end());
-  lengths.insert(lengths.end(), tables.begin(), tables.end());  // (after the classes, their planes stay where 2.3 has them)
+  const std::vector<unsigned char> ranged = range_code_classes(p.classes, triangles, static_cast<std::size_t>(n));
+  std::vector<unsigned char> tmp(ZSTD_compressBound(p.classes.size()));
+  const std::size_t planes = ZSTD_compress(tmp.data(), tmp.size(), p.classes.data(), p.classes.size(), level);
+  const bool range_coded = !ZSTD_isError(planes) && ranged.size() + 4 < planes;
+  if (range_coded) {
+    const auto size = static_cast<std::uint32_t>(ranged.size());
+    lengths.insert(lengths.end(), reinterpret_cast<const unsigned char*>(&size), reinterpret_cast<const unsigned char*>(&size) + 4);
+    lengths.insert(lengths.end(), ranged.begin(), ranged.end());
+  } else {
+    lengths.insert(lengths.end(), p.classes.begin(), p.classes.end());  // (right after the origin, their planes where 2.3 has them)
+  }
+  lengths.insert(lengths.end(), tables.begin(), tables.end());
+  lengths.push_back(range_coded ? 1 : 0);
+  coded->range_coded_classes = range_coded;
   sections.push_back({kSectionPositionLengths, std::move(lengths)});
   sections.push_back({kSectionPositionBits, std::move(p.bits)});
   sections.push_back({kSectionMeshEscapes, escapes_section(escapes)});
@@ -1507,28 +1521,44 @@ void SkinReader::decode_mesh(const StoredChunk& c, const std::vector<unsigned ch
     }
     LatticeTables lattice;
     std::size_t classes_end = raw[4].size();
-    if (h.since(2, 4)) {  // the lattice tables after the 3 n classes
-      if (raw[4].size() < skip + 3 * std::size_t(n))
-        m.fail(at, "position bit lengths: " + std::to_string(raw[4].size() - skip) + " bytes for the " + std::to_string(3 * std::size_t(n)) +
-                       " classes of " + std::to_string(n) + " vertices and the lattice tables");
-      classes_end = skip + 3 * std::size_t(n);
-      std::size_t t = classes_end;
+    std::vector<unsigned char> lengths;
+    if (h.since(2, 4)) {  // the classes (3 n bytes, or range-coded), the lattice tables, the mode
+      const std::vector<unsigned char>& b = raw[4];
+      if (b.size() < skip + 1 || b.back() > 1) m.fail(at, "position bit lengths: no class coding mode, or an unknown one");
+      const bool range_coded = b.back() == 1;
+      std::uint32_t ranged = 0;
+      if (range_coded) {
+        if (b.size() < skip + 5) m.fail(at, "position bit lengths: the range-coded classes' size is cut off");
+        std::memcpy(&ranged, b.data() + skip, 4);
+        if (ranged > b.size() - skip - 5) m.fail(at, "position bit lengths: " + std::to_string(ranged) + " bytes of range-coded classes in a section of " + std::to_string(b.size()));
+        classes_end = skip + 4 + ranged;
+        if (!range_decode_classes(b.data() + skip + 4, ranged, chunk->triangles, n, &lengths, &why)) m.fail(at, "positions: " + why);
+      } else {
+        if (b.size() < skip + 3 * std::size_t(n) + 1)
+          m.fail(at, "position bit lengths: " + std::to_string(b.size() - skip) + " bytes for the " + std::to_string(3 * std::size_t(n)) +
+                         " classes of " + std::to_string(n) + " vertices, the lattice tables and the mode");
+        classes_end = skip + 3 * std::size_t(n);
+        lengths.assign(b.begin() + std::ptrdiff_t(skip), b.begin() + std::ptrdiff_t(classes_end));
+      }
+      const std::vector<unsigned char> tb(b.begin() + std::ptrdiff_t(classes_end), b.end() - 1);  // the tables, before the mode
+      std::size_t t = 0;
       for (int x = 0; x < 3; ++x) {
         std::uint64_t count = 0, z = 0;
-        if (!get_varint(raw[4], &t, &count) || count > n)
+        if (!get_varint(tb, &t, &count) || count > n)
           m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice table is truncated or counts more values than the " + std::to_string(n) + " vertices");
         std::vector<std::int64_t>& axis = lattice.axis[x];
-        axis.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(count, raw[4].size() - t)));  // (a value takes a byte at least)
+        axis.reserve(static_cast<std::size_t>(std::min<std::uint64_t>(count, tb.size() - t)));  // (a value takes a byte at least)
         for (std::uint64_t k = 0; k < count; ++k) {
-          if (!get_varint(raw[4], &t, &z)) m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice table ends at value " + std::to_string(k) + " of " + std::to_string(count));
+          if (!get_varint(tb, &t, &z)) m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice table ends at value " + std::to_string(k) + " of " + std::to_string(count));
           const std::int64_t v = k ? axis.back() + std::int64_t(z) + 1 : unzigzag(z);
           if (v < lo || v > hi) m.fail(at, "position bit lengths: axis " + std::to_string(x) + "'s lattice value " + std::to_string(k) + " is out of range");
           axis.push_back(v);
         }
       }
-      if (t != raw[4].size()) m.fail(at, "position bit lengths: " + std::to_string(raw[4].size() - t) + " bytes after the lattice tables");
+      if (t != tb.size()) m.fail(at, "position bit lengths: " + std::to_string(tb.size() - t) + " bytes between the lattice tables and the mode");
+    } else {
+      lengths.assign(raw[4].begin() + std::ptrdiff_t(skip), raw[4].end());
     }
-    const std::vector<unsigned char> lengths(raw[4].begin() + std::ptrdiff_t(skip), raw[4].begin() + std::ptrdiff_t(classes_end));
     if (!decode_positions(lengths, raw[5], chunk->triangles, n, lo, hi, &q, &why, h.since(2, 3), lattice.empty() ? nullptr : &lattice))
       m.fail(at, "positions: " + why);
     for (std::size_t i = 0; i < q.size(); ++i) {

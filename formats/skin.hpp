@@ -92,7 +92,9 @@
 //            of the vertices before it in theirs, each group ranked by distance to the
 //            prediction, then by value (at most 64 near vertices, as met: the vertex's triangles
 //            in triangle order, corners in order, then each first-ring vertex's likewise). In a
-//            2.4 skin the bit lengths section holds, after the bytes per coordinate, the lattice
+//            2.4 skin the bit lengths section ends with a mode byte: 0, the bytes per coordinate
+//            as above; 1, instead of them u32 size S and S bytes of range_code_classes
+//            (formats/skin_positions.hpp). Between them and the mode, the lattice
 //            tables: for x, y, z a varint count L, then L
 //            ascending values as varints, the first zigzag(value), each next its change from
 //            the previous minus one; and a bit length may be a lattice class 96 + j (j < 8, no

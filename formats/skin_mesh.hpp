@@ -40,6 +40,7 @@ EncodedChunk encode_mesh_chunk(std::uint64_t vertices, Span<const float> control
 // lattice values (2.4), and the lattice tables' values (0: none written).
 struct PositionCoding {
   std::size_t matched = 0, on_lattice = 0, lattice_values = 0;
+  bool range_coded_classes = false;  // 2.4: the classes range-coded (else zstd's planes)
 };
 // The MESH chunk of skin 2.2 (record encoding 5): the capture control; the triangles through
 // meshoptimizer's codec in their order (`draco` null: the file's order kept) or the Draco buffer

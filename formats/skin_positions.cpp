@@ -4,6 +4,8 @@
 #include <cstring>
 #include <unordered_map>
 
+#include "formats/range_coder.hpp"
+
 namespace dermis {
 
 std::int64_t ordered_bits(float f) {
@@ -202,7 +204,109 @@ std::size_t lattice_rank(const std::vector<std::int64_t>& table, std::int64_t p,
   return kNotHeld;
 }
 
+// The class model of range_code_classes: one per stream, the same on both sides.
+class ClassModel {
+ public:
+  ClassModel(std::size_t n, Span<const VertexIndex> t) : inc_(n, t), t_(t), is_lattice_(3 * 4 * 25, kProbabilityHalf),
+        rank_(3 * 4 * 8, kProbabilityHalf), other_(std::size_t(3) * 4 * 24 * 128, kProbabilityHalf) {}
+  // Vertex i's earlier neighbours (call once per vertex, before its axes).
+  void start(std::size_t i) {
+    near_.clear();
+    for (std::uint32_t j = inc_.offset[i]; j < inc_.offset[i + 1]; ++j) {
+      const VertexIndex* c = t_.data() + 3 * std::size_t(inc_.tri[j]);
+      for (int k = 0; k < 3; ++k)
+        if (c[k] < i) near_.push_back(c[k]);
+    }
+    std::sort(near_.begin(), near_.end());
+    near_.erase(std::unique(near_.begin(), near_.end()), near_.end());
+    earlier_lattice_ = 0;
+  }
+  // Axis x's contexts from the classes decoded so far (`classes`: 3 planes of n).
+  struct Contexts {
+    Probability* is_lattice;
+    Probability* rank;   // 8 (a 3-level tree)
+    Probability* other;  // 128 (a 7-level tree)
+  };
+  Contexts contexts(int x, const unsigned char* plane) {
+    int lattice = 0, others = 0, lengths = 0, sum = 0;
+    for (const VertexIndex v : near_) {
+      const unsigned c = plane[v];
+      if (is_lattice_class(c)) ++lattice;
+      else ++others;
+      if (c < kMatchClass) sum += int(c), ++lengths;
+    }
+    const int mean = lengths ? std::min(23, (2 * sum + lengths) / (2 * lengths)) : 23;  // rounded
+    const int before = x == 0 ? 0 : x == 1 ? 1 + earlier_lattice_ : std::min(3, 1 + earlier_lattice_);
+    const std::size_t a = std::size_t(x) * 4 + std::size_t(before);
+    return {&is_lattice_[a * 25 + std::size_t(std::min(lattice, 4) * 5 + std::min(others, 4))], &rank_[a * 8], &other_[(a * 24 + std::size_t(mean)) * 128]};
+  }
+  void coded(unsigned c) { earlier_lattice_ += is_lattice_class(c); }
+  static bool is_lattice_class(unsigned c) { return c >= kLatticeClass && c < kLatticeClass + kLatticeCandidates; }
+
+ private:
+  Incidence inc_;
+  Span<const VertexIndex> t_;
+  std::vector<Probability> is_lattice_, rank_, other_;
+  std::vector<VertexIndex> near_;
+  int earlier_lattice_ = 0;
+};
+
 }  // namespace
+
+std::vector<unsigned char> range_code_classes(const std::vector<unsigned char>& classes, Span<const VertexIndex> triangles, std::size_t n) {
+  ClassModel model(n, triangles);
+  RangeEncoder rc;
+  for (std::size_t i = 0; i < n; ++i) {
+    model.start(i);
+    for (int x = 0; x < 3; ++x) {
+      const unsigned c = classes[x * n + i];
+      const ClassModel::Contexts ctx = model.contexts(x, classes.data() + x * n);
+      const bool lattice = ClassModel::is_lattice_class(c);
+      rc.bit(*ctx.is_lattice, lattice);
+      const unsigned value = lattice ? c - kLatticeClass : c;
+      const int levels = lattice ? 3 : 7;
+      Probability* tree = lattice ? ctx.rank : ctx.other;
+      for (int b = levels - 1, node = 1; b >= 0; --b) {
+        const int bit = int(value >> b) & 1;
+        rc.bit(tree[node], bit);
+        node = 2 * node + bit;
+      }
+      model.coded(c);
+    }
+  }
+  return rc.finish();
+}
+
+bool range_decode_classes(const unsigned char* data, std::size_t size, Span<const VertexIndex> triangles, std::size_t n,
+                          std::vector<unsigned char>* classes, std::string* why) {
+  for (VertexIndex v : triangles)
+    if (v >= n) {
+      *why = "a triangle refers to vertex " + std::to_string(v) + " of " + std::to_string(n);
+      return false;
+    }
+  ClassModel model(n, triangles);
+  RangeDecoder rc(data, size);
+  classes->assign(3 * n, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    model.start(i);
+    for (int x = 0; x < 3; ++x) {
+      const ClassModel::Contexts ctx = model.contexts(x, classes->data() + x * n);
+      const bool lattice = rc.bit(*ctx.is_lattice) != 0;
+      const int levels = lattice ? 3 : 7;
+      Probability* tree = lattice ? ctx.rank : ctx.other;
+      int node = 1;
+      for (int b = 0; b < levels; ++b) node = 2 * node + rc.bit(tree[node]);
+      const unsigned c = unsigned(node - (1 << levels)) + (lattice ? kLatticeClass : 0);
+      (*classes)[x * n + i] = static_cast<unsigned char>(c);
+      model.coded(c);
+    }
+    if (rc.overran()) {
+      *why = "the range-coded classes end before vertex " + std::to_string(i) + " of " + std::to_string(n) + " (truncated)";
+      return false;
+    }
+  }
+  return true;
+}
 
 LatticeTables lattice_tables(Span<const std::int64_t> q) {
   LatticeTables t;

@@ -67,6 +67,18 @@ PositionStreams encode_positions(Span<const std::int64_t> q, Span<const VertexIn
 // a coordinate: high on a lattice scan (marching cubes, a height field on a grid), where match
 // classes pay, near 0 on others.
 double shared_coordinate_share(Span<const std::int64_t> q, Span<const VertexIndex> triangles);
+// The classes (3 planes of n bytes, as encode_positions gives them) through an adaptive binary
+// range coder (skin 2.4), each in the context of its axis, whether its vertex's earlier axes
+// took lattice classes, and its earlier neighbours' classes on that axis (how many are lattice
+// classes and how many not, the mean bit length of those that are lengths): first whether it is
+// a lattice class, then its rank (3 bits) or its class (7 bits). On the dragon's classes 0.87x
+// (within a tolerance) and 0.82x (lossless) of zstd's planes; on a grid's, whose planes repeat,
+// more (the writer keeps the smaller).
+std::vector<unsigned char> range_code_classes(const std::vector<unsigned char>& classes, Span<const VertexIndex> triangles, std::size_t n);
+// The inverse: false with *why when the stream does not decode to 3 n classes within its bytes
+// (or a triangle names a vertex past n).
+bool range_decode_classes(const unsigned char* data, std::size_t size, Span<const VertexIndex> triangles, std::size_t n,
+                          std::vector<unsigned char>* classes, std::string* why);
 // The inverse. `lo`, `hi`: the range every decoded integer must lie in. False with *why (the
 // first vertex that fails and how) on streams that do not decode to `vertices` positions in range.
 bool decode_positions(const std::vector<unsigned char>& classes, const std::vector<unsigned char>& bits, Span<const VertexIndex> triangles,

@@ -312,6 +312,7 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
     if (std::string(name) == "stanford_dragon_vrip") {
       CHECK(pp.position_coding.on_lattice > scan.vertex_count());  // measured 1.46 a vertex
       CHECK(pp.position_coding.lattice_values < 3000);  // its voxel planes: about 600 an axis
+      CHECK(pp.position_coding.range_coded_classes);    // 0.82x of zstd's planes there
     }
     if (std::string(name) == "ict_face_identity000") {  // edges sharing a coordinate: 0.02 %
       CHECK(pp.position_coding.matched == 0);
@@ -320,11 +321,11 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
     CHECK(pp.header.order == VertexOrder::kFile);
     CHECK(pp.header.mapped_vertices == pl.header.mapped_vertices);
     CHECK(pp.header.kept_triangles == pl.header.kept_triangles);
-    // Smaller than the records (measured: dragon 8.10 against 15.67 bytes a vertex, 8.69 before
-    // the lattice values, 12.95 before the match classes; igea about half).
+    // Smaller than the records (measured: dragon 7.87 against 15.67 bytes a vertex, 8.69 before
+    // the lattice values and the range-coded classes, 12.95 before the match classes; igea about half).
     INFO("bytes a vertex: records " << double(pl.skin_bytes) / double(scan.vertex_count()) << ", positions " << double(pp.skin_bytes) / double(scan.vertex_count()));
     CHECK(double(pp.skin_bytes) < 0.8 * double(pl.skin_bytes));
-    if (std::string(name) == "stanford_dragon_vrip") CHECK(double(pp.skin_bytes) < 8.4 * double(scan.vertex_count()));
+    if (std::string(name) == "stanford_dragon_vrip") CHECK(double(pp.skin_bytes) < 8.0 * double(scan.vertex_count()));
     // Few escapes: the decoder's walk and heuristics find the capture's triangle (measured: dragon
     // 0.7 %; the small face 7 %, its control of 190 triangles before Loop folding more).
     INFO("escapes " << pp.mesh_escapes_triangle + pp.mesh_escapes_exact);
@@ -562,12 +563,13 @@ TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused 
     std::memcpy(&x[0][0], &nc, 4);
     CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("capture control"));
   }
-  {  // 2.4's lattice tables (this scan has none: three counts of 0 after the classes)
-    const std::size_t tables = sec[4].size() - 3;
-    REQUIRE(sec[4].compare(tables, 3, std::string(3, '\0')) == 0);
+  {  // 2.4's classes (this scan's as zstd's planes), lattice tables (none: three counts of 0) and mode byte
+    const std::size_t tables = sec[4].size() - 4, n3 = 3 * s.vertex_count();
+    REQUIRE(tables == n3);
+    REQUIRE(sec[4].compare(tables, 4, std::string(4, '\0')) == 0);
     auto x = sec;
     x[4][tables] = char(5);  // five x values: the two zero bytes after read as two, then the end
-    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("lattice table ends at value 2 of 5"));
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("axis 0's lattice table ends at value 2 of 5"));
     x = sec;
     x[4].replace(tables, 1, std::string("\xff\xff\xff\xff\x0f", 5));  // a count of 2^32 - 1 values
     CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("lattice table is truncated or counts more values"));
@@ -575,14 +577,37 @@ TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused 
     x[4].replace(tables, 1, std::string("\x01\xfe\xff\xff\xff\x1f", 6));  // one x value, zigzag 2^33 - 2: 2^32 - 1, out of range
     CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("lattice value 0 is out of range"));
     x = sec;
-    x[4] += '\0';  // a byte after them
-    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("1 bytes after the lattice tables"));
+    x[4].insert(x[4].size() - 1, 1, '\0');  // a byte between them and the mode
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("1 bytes between the lattice tables and the mode"));
     x = sec;
-    x[4].resize(tables - 2);  // the classes short: nothing left for the tables
+    x[4].back() = char(2);  // a mode no writer gives
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("an unknown one"));
+    x = sec;
+    x[4].erase(0, 10);  // the classes short
     CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("classes of " + std::to_string(s.vertex_count()) + " vertices"));
     x = sec;
     x[4][10] = char(kLatticeClass);  // a lattice class with no table
     CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("unknown class"));
+    // The same classes range-coded (mode 1: u32 size, the stream, the tables, the mode): they
+    // decode to the same skin; a stream cut short or a size past the section is refused.
+    const std::vector<unsigned char> classes(sec[4].begin(), sec[4].begin() + std::ptrdiff_t(n3));
+    const std::vector<unsigned char> ranged = range_code_classes(classes, s.triangles, s.vertex_count());
+    const auto range_section = [&](std::uint32_t size, std::size_t keep) {
+      std::string r(reinterpret_cast<const char*>(&size), 4);
+      r.append(reinterpret_cast<const char*>(ranged.data()), keep);
+      return r + std::string(3, '\0') + std::string(1, '\x01');
+    };
+    x = sec;
+    x[4] = range_section(static_cast<std::uint32_t>(ranged.size()), ranged.size());
+    CHECK(skin_error(with(x)).empty());
+    std::vector<unsigned char> back;
+    std::string why;
+    REQUIRE(range_decode_classes(ranged.data(), ranged.size(), s.triangles, s.vertex_count(), &back, &why));
+    CHECK(back == classes);
+    x[4] = range_section(static_cast<std::uint32_t>(ranged.size() / 3), ranged.size() / 3);
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("range-coded classes end before vertex"));
+    x[4] = range_section(static_cast<std::uint32_t>(ranged.size() + 100), ranged.size());
+    CHECK_THAT(skin_error(with(x)), Catch::Contains(at) && Catch::Contains("bytes of range-coded classes in a section of"));
   }
   {  // the capture control by reference: 12 bytes, a count under 3 refused
     auto x = sec;

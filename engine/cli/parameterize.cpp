@@ -62,6 +62,7 @@ json parameterize_json(const ParameterizeSettings& ps, const ParameterizeReport&
                      {"coordinates_matched", r.positions_coded ? json(r.position_coding.matched) : json(nullptr)},
                      {"coordinates_on_lattice", r.positions_coded ? json(r.position_coding.on_lattice) : json(nullptr)},
                      {"lattice_values", r.positions_coded ? json(r.position_coding.lattice_values) : json(nullptr)},
+                     {"classes_range_coded", r.positions_coded ? json(r.position_coding.range_coded_classes) : json(nullptr)},
                      {"capture_control", r.positions_coded || r.mesh_coded ? json(r.capture_control_referenced ? "reference" : "embedded") : json(nullptr)}}},
           {"order", h.order == VertexOrder::kReordered ? "reordered" : "file"},
           {"reorder_compared_bytes", ps.reorder && r.reorder_file_bytes ? json{{"file", r.reorder_file_bytes}, {"codec", r.reorder_codec_bytes}} : json(nullptr)}, {"streamed", r.streamed},
