@@ -707,4 +707,14 @@ TEST_CASE("v2.4: a skin that holds its capture control by reference rebuilds as 
     CHECK_THAT(r.err, Catch::Contains("other triangles"));
     CHECK_FALSE(std::filesystem::exists(t.path("x.ply")));
   }
+  // A skin of records has no capture control: the option is refused, not ignored; an empty name too.
+  ParameterizeSettings pr = settings(scan_path, ctl, t.path("records.skin"), false, false);
+  pr.capture_control_reference = true;
+  CHECK(parameterize(pr).capture_control_unused);
+  RunResult r = run_dermis({"reconstruct", t.path("records.skin"), "--control", ctl, "--capture-control", ctl, "-o", t.path("x.ply")});
+  CHECK(r.exit_code == 2);
+  CHECK_THAT(r.err, Catch::Contains("a skin of records"));
+  r = run_dermis({"reconstruct", t.path("records.skin"), "--control", ctl, "--capture-control", "", "-o", t.path("x.ply")});
+  CHECK(r.exit_code == 2);
+  CHECK_FALSE(std::filesystem::exists(t.path("x.ply")));
 }

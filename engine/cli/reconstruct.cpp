@@ -23,7 +23,7 @@ Run attach_reconstruct(CLI::App* app, Common& common) {
   app->add_option("skin", cfg.skin_path, "Input .skin")->required();
   app->add_option("--control", cfg.control_path, "Control model (same structure as at capture)")->required();
   app->add_option("-o,--output", cfg.output_path, "Output mesh (.ply .obj .stl .drc, by its extension)")->required();
-  app->add_option("--capture-control", cfg.capture_control_path, "The control the skin was captured on, when --control is an edit of it (the same triangles, moved) and the skin holds it by reference (skin 2.4, parameterize --capture-control reference); a skin of positions that carries it checks it is the same. Ignored by a skin of records");
+  app->add_option("--capture-control", cfg.capture_control_path, "The control the skin was captured on, when --control is an edit of it (the same triangles, moved) and the skin holds it by reference (skin 2.4, parameterize --capture-control reference); a skin of positions that carries it checks it is the same. A skin of records needs none (refused)")->check(CLI::Validator([](std::string& v) { return v.empty() ? std::string("an empty file name") : std::string(); }, "FILE"));
   app->add_option("--subdivide-control", o->levels, "Override the skin's subdivision level")->check(CLI::Range(0, 6));
   app->add_option("--direction", o->direction, "thesis (eq. 4.5) or exact (default: the skin's)")->check(CLI::IsMember({"thesis", "exact"}));
   app->add_option("--offset-scale", o->offsets, "none: d is a length (eq. 4.5); control-size: d scales with the control's size (sqrt of its area)")->check(CLI::IsMember({"none", "control-size"}))->capture_default_str();

@@ -527,6 +527,7 @@ ParameterizeReport parameterize(const ParameterizeSettings& s) {
     rep.map_cpu_seconds = map_cpu;
     rep.write_seconds = write_s;
     rep.header = h;
+    rep.capture_control_unused = s.capture_control_reference && !mesh_encoding(h.record_encoding);
     rep.seconds_total = since(t_start);
     return rep;
   };

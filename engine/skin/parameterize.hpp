@@ -124,6 +124,7 @@ struct ParameterizeReport {
   bool positions_coded = false;
   PositionCoding position_coding;  // with positions_coded: coordinates as near values, as lattice values
   bool capture_control_referenced = false;  // a MESH chunk written with the capture control by reference (2.4)
+  bool capture_control_unused = false;      // --capture-control reference asked, a skin of records written
   std::string positions_fallback;
 };
 

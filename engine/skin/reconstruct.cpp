@@ -261,7 +261,8 @@ std::vector<float> capture_positions(const ReconstructSettings& s, const Triangl
       throw InputError(s.capture_control_path, "", "--capture-control has other triangles than --control " + s.control_path + " (" +
                                                        std::to_string(a.vertices) + " vertices, " + std::to_string(a.triangles) + " triangles, face hash " +
                                                        hex64(a.face_hash) + " against " + std::to_string(b.vertices) + ", " + std::to_string(b.triangles) +
-                                                       ", " + hex64(b.face_hash) + "): a capture control and its edit share their triangles");
+                                                       ", " + hex64(b.face_hash) + "): a capture control and its edit share their triangles, in the same order "
+                                                       "and each from the same corner (the vertices may be numbered otherwise)");
     std::vector<float> xyz = first_use_positions(cap);
     if (!is_it(xyz))
       throw InputError(s.capture_control_path, "", "is not the control " + s.skin_path + " was captured on (" + hash_line(xyz) + "; the skin's: " + held + ")");
@@ -388,6 +389,8 @@ ReconstructReport reconstruct(const ReconstructSettings& s) {
   rep.subdivide_levels = s.subdivide_levels.value_or(static_cast<int>(h.params.subdivide_levels));
   if (h.scan_triangles == 0)
     throw InputError(s.skin_path, "", "the skin holds no triangles (its scan was a point set): nothing to rebuild");
+  if (!s.capture_control_path.empty() && !mesh_encoding(h.record_encoding))
+    throw SettingsError("--capture-control", s.skin_path + " is a skin of records, which rebuild on the control given: it has no capture control to find");
 
   auto t = Clock::now();
   const TriangleMesh base = read_valid_mesh(s.control_path);
