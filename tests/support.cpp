@@ -139,4 +139,12 @@ std::vector<VertexIndex> skin_triangles(const std::string& path) {
   return out;
 }
 
+nlohmann::json last_json(const std::string& out) {
+  const std::size_t end = out.find_last_not_of('\n');
+  if (end == std::string::npos) throw std::runtime_error("no output, so no JSON line");
+  const std::size_t start = out.rfind('\n', end);
+  const std::size_t from = start == std::string::npos ? 0 : start + 1;
+  return nlohmann::json::parse(out.substr(from, end + 1 - from));
+}
+
 }  // namespace dermis::test

@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "engine/face/hierarchy.hpp"
 #include "kernels/loop_subdivision.hpp"
 #include "kernels/mapping.hpp"
@@ -39,6 +41,9 @@ RunResult run_dermis(const std::vector<std::string>& args);
 // program's own peak RSS: a child spawned by this (large) test process would carry the test's
 // high-water mark in its rusage, a grandchild forked by `time` does not.
 RunResult run_dermis_measured(const std::vector<std::string>& args);
+// The JSON object a verb prints as its last line with --json (trailing newlines skipped).
+nlohmann::json last_json(const std::string& out);
+inline nlohmann::json last_json(const RunResult& r) { return last_json(r.out); }
 
 std::string read_file(const std::string& path);
 void write_file(const std::string& path, const std::string& bytes);

@@ -20,11 +20,6 @@ namespace {
 
 double mean_distance(const TriangleMesh& a, const TriangleMesh& b) { return compare_meshes(a, b).a_to_b.mean(); }
 
-// The JSON object a verb prints last with --json.
-nlohmann::json json_line(const RunResult& r) {
-  const std::size_t start = r.out.rfind('\n', r.out.size() >= 2 ? r.out.size() - 2 : 0);
-  return nlohmann::json::parse(r.out.substr(start == std::string::npos ? 0 : start + 1));
-}
 
 }  // namespace
 
@@ -150,7 +145,7 @@ TEST_CASE("applications on hierarchy with 3D skins: transfer between ICT identit
       INFO(pg.folder);
       const RunResult rr = run_dermis({"report", t.path(pg.folder), "-o", t.path(std::string(pg.folder) + ".html"), "--json"});
       REQUIRE(rr.exit_code == 0);
-      const nlohmann::json rj = json_line(rr);
+      const nlohmann::json rj = last_json(rr);
       CHECK(rj["kind"] == pg.kind);
       CHECK(rj["images"] == pg.images);  // X6: the level and the rebuilt scan; C: its levels and each of the two members
       const std::string html = read_file(t.path(std::string(pg.folder) + ".html"));

@@ -54,10 +54,6 @@ void write_archive(const std::string& path, const std::vector<std::pair<std::str
   archive_write_free(a);
 }
 
-json last_json(const RunResult& r) {
-  const std::size_t start = r.out.rfind('\n', r.out.size() >= 2 ? r.out.size() - 2 : 0);
-  return json::parse(r.out.substr(start == std::string::npos ? 0 : start + 1));
-}
 
 const std::vector<std::string> kSmall = {"npm_bunny", "rvcg_humface", "goast_smile"};
 

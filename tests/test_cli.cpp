@@ -18,12 +18,6 @@ using namespace dermis::test;
 using json = nlohmann::json;
 
 namespace {
-json last_json(const RunResult& r) {
-  const std::size_t end = r.out.find_last_not_of('\n');
-  REQUIRE(end != std::string::npos);
-  const std::size_t start = r.out.rfind('\n', end);
-  return json::parse(r.out.substr(start == std::string::npos ? 0 : start + 1, end + 1));
-}
 bool no_part_files(const std::string& dir) {
   for (const auto& e : std::filesystem::directory_iterator(dir))
     if (e.path().filename().string().find(".part-") != std::string::npos) return false;

@@ -27,11 +27,6 @@ double vertex_distance(const TriangleMesh& a, const TriangleMesh& b, std::size_t
   return std::sqrt(s);
 }
 
-nlohmann::json last_json_line(const std::string& out) {
-  std::size_t end = out.find_last_not_of('\n');
-  const std::size_t start = out.rfind('\n', end);
-  return nlohmann::json::parse(out.substr(start == std::string::npos ? 0 : start + 1, end + 1 - (start == std::string::npos ? 0 : start + 1)));
-}
 
 }  // namespace
 
@@ -190,7 +185,7 @@ TEST_CASE("RBF fill (4.4, second course): unmapped vertices come back where a fu
     const RunResult cli = run_dermis({"reconstruct", t.path("many.skin"), "--control", t.path("control.ply"), "--unmapped", "rbf",
                                       "-o", t.path("many_cli.ply"), "--json", "--min-coverage", "0"});
     REQUIRE(cli.exit_code == 0);
-    const auto j = last_json_line(cli.out);
+    const auto j = last_json(cli.out);
     CHECK(j["unmapped"]["filled"] == r.holes_filled);
     CHECK(j["unmapped"]["not_filled_no_neighbour"] == r.holes_unfilled);
     CHECK(read_file(t.path("many_cli.ply")) == read_file(t.path("many.ply")));

@@ -32,12 +32,6 @@ namespace {
 const std::string kSmallScan = test_data("golden/small_scan.ply");        // 594 vertices, 1092 triangles, open
 const std::string kSmallControl = test_data("golden/small_control.ply");  // 75 vertices, 125 triangles
 
-json last_json(const RunResult& r) {
-  const std::size_t end = r.out.find_last_not_of('\n');
-  REQUIRE(end != std::string::npos);
-  const std::size_t start = r.out.rfind('\n', end);
-  return json::parse(r.out.substr(start == std::string::npos ? 0 : start + 1, end + 1));
-}
 
 bool contains(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
 

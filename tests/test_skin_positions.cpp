@@ -671,14 +671,10 @@ TEST_CASE("v2.4: a skin that holds its capture control by reference rebuilds as 
     INFO("carried " << carried.skin_bytes << ", referenced " << referenced.skin_bytes);
     CHECK(referenced.skin_bytes + 6 * control.vertex_count() < carried.skin_bytes);
     using nlohmann::json;
-    const auto last_line = [](const std::string& out) {  // --json: the last line
-      const std::size_t start = out.find_last_of('\n', out.size() >= 2 ? out.size() - 2 : 0);
-      return json::parse(out.substr(start == std::string::npos ? 0 : start + 1));
-    };
-    const json info = last_line(run_dermis({"info", t.path("referenced.skin"), "--json"}).out);
+    const json info = last_json(run_dermis({"info", t.path("referenced.skin"), "--json"}).out);
     CHECK(info["capture_control"]["stored"] == "reference");
     CHECK(info["capture_control"]["vertices"] == control.vertex_count());
-    CHECK(last_line(run_dermis({"info", t.path("carried.skin"), "--json"}).out)["capture_control"]["stored"] == "embedded");
+    CHECK(last_json(run_dermis({"info", t.path("carried.skin"), "--json"}).out)["capture_control"]["stored"] == "embedded");
 
     // On the capture control, and on an edit of it beside the capture control: the carried
     // skin's rebuild, byte for byte.
