@@ -52,6 +52,21 @@ TriangleMesh first_use(const TriangleMesh& m) {
   return r;
 }
 
+// The scan simplified to 2 % of its triangles, in first-use order, written to `path`.
+TriangleMesh write_control(const TriangleMesh& scan, const std::string& path) {
+  SimplifySettings ss;
+  ss.target_triangles = scan.triangle_count() / 50;
+  const TriangleMesh control = first_use(simplify_mesh(scan, ss));
+  write_ply(path, control);
+  return control;
+}
+
+// A control edited: sheared, y += 0.02 x.
+TriangleMesh sheared(TriangleMesh m) {
+  for (std::size_t i = 0; i < m.xyz.size(); i += 3) m.xyz[i + 1] += 0.02f * m.xyz[i];
+  return m;
+}
+
 ParameterizeSettings settings(const std::string& scan, const std::string& control, const std::string& out, bool positions, bool reorder) {
   ParameterizeSettings ps;
   ps.scan_path = scan;
@@ -293,11 +308,8 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
     INFO(name);
     const std::string scan_path = shared_scan(name);
     const TriangleMesh scan = read_mesh(scan_path);
-    SimplifySettings ss;
-    ss.target_triangles = scan.triangle_count() / 50;
-    const TriangleMesh control = first_use(simplify_mesh(scan, ss));
     const std::string ctl = t.path("control.ply");
-    write_ply(ctl, control);
+    const TriangleMesh control = write_control(scan, ctl);
 
     const ParameterizeReport pl = parameterize(settings(scan_path, ctl, t.path("records.skin"), false, false));
     const ParameterizeReport pp = parameterize(settings(scan_path, ctl, t.path("positions.skin"), true, false));
@@ -347,9 +359,7 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
     CHECK(same_floats(back.xyz, scan.xyz));
     CHECK(back.triangles == scan.triangles);
     // On an edited control: the records rebuilt, as the records skin's are (to float precision).
-    TriangleMesh edited = control;
-    for (std::size_t i = 0; i < edited.xyz.size(); i += 3) edited.xyz[i + 1] += 0.02f * edited.xyz[i];
-    write_ply(t.path("edited.ply"), edited);
+    write_ply(t.path("edited.ply"), sheared(control));
     const TriangleMesh ep = rebuild(t.path("positions.skin"), t.path("edited.ply"), t.path("ep.ply"), &rr);
     CHECK_FALSE(rr.positions_as_stored);
     const TriangleMesh er = rebuild(t.path("records.skin"), t.path("edited.ply"), t.path("er.ply"));
@@ -643,15 +653,10 @@ TEST_CASE("v2.4: a skin that holds its capture control by reference rebuilds as 
   TempDir t;
   const std::string scan_path = shared_scan("ict_face_identity000");
   const TriangleMesh scan = read_mesh(scan_path);
-  SimplifySettings ss;
-  ss.target_triangles = scan.triangle_count() / 50;
-  const TriangleMesh control = first_use(simplify_mesh(scan, ss));
   const std::string ctl = t.path("control.ply");
-  write_ply(ctl, control);
-  TriangleMesh edited = control;
-  for (std::size_t i = 0; i < edited.xyz.size(); i += 3) edited.xyz[i + 1] += 0.02f * edited.xyz[i];
+  const TriangleMesh control = write_control(scan, ctl);
   const std::string edit = t.path("edited.ply");
-  write_ply(edit, edited);
+  write_ply(edit, sheared(control));
   // Lossless positions (MESH 5) and the scan through Draco (MESH 4, --tolerance --reorder).
   for (bool draco : {false, true}) {
     INFO("draco " << draco);
