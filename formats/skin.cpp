@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <functional>
+#include <memory>
 #include <cmath>
 #include <cstring>
 
@@ -374,13 +375,16 @@ namespace {
 void renumber_by_first_use(Span<const VertexIndex> input, std::vector<VertexIndex>* local, std::vector<std::uint32_t>* table) {
   constexpr std::uint64_t kEmpty = ~std::uint64_t(0);  // no vertex is 2^32 - 1 (counts are below 2^32)
   constexpr unsigned kCacheBits = 14;
-  std::vector<std::uint64_t> cache(std::size_t(1) << kCacheBits, kEmpty);
+  // The thread's tables, kept from chunk to chunk: allocated afresh, each chunk's 4 MB came
+  // zeroed from the kernel, 0.3 s of CPU over the shuffled 100M scan.
+  static thread_local std::vector<std::uint64_t> cache, slots;
+  cache.assign(std::size_t(1) << kCacheBits, kEmpty);
   // Sized for a closed mesh's vertices (about one per two triangles) at half load, so that it
   // seldom grows (each growth places every entry again at random: a shuffled file's chunk of
   // 2^20 triangles took 40 ns an index growing from 2^16 slots, 34 sized so).
   unsigned bits = 16;
   while ((std::size_t(1) << bits) < input.size() / 3 + 2048) ++bits;
-  std::vector<std::uint64_t> slots(std::size_t(1) << bits, kEmpty);
+  slots.assign(std::size_t(1) << bits, kEmpty);
   const auto slot_of = [&](std::uint32_t id) { return static_cast<std::size_t>((std::uint64_t(id) * 0x9E3779B97F4A7C15ull) >> (64 - bits)); };
   local->resize(input.size());
   table->clear();
@@ -422,22 +426,27 @@ void renumber_by_first_use(Span<const VertexIndex> input, std::vector<VertexInde
 
 // Mode 3's vertex table: zigzag(vertex - the previous one - 1) (the first: its vertex) in
 // B bits each, least significant first; B (at most 34) is the widest.
-std::vector<unsigned char> vertex_table(const std::vector<std::uint32_t>& table) {
-  std::vector<std::uint64_t> z(table.size());
+// After a leading mode byte.
+std::vector<unsigned char> vertex_table(const std::vector<std::uint32_t>& table, unsigned char mode) {
+  static thread_local std::vector<std::uint64_t> z;
+  z.resize(table.size());
   std::int64_t prev = -1;
-  int bits = 0;
+  std::uint64_t any = 0;
   for (std::size_t k = 0; k < table.size(); ++k) {
     z[k] = zigzag(std::int64_t(table[k]) - prev - 1);
     prev = table[k];
-    while (bits < 64 && (z[k] >> bits) != 0) ++bits;
+    any |= z[k];
   }
-  std::vector<unsigned char> out(5 + (table.size() * std::size_t(bits) + 7) / 8, 0);
+  int bits = 0;
+  while (bits < 64 && (any >> bits) != 0) ++bits;
+  std::vector<unsigned char> out(6 + (table.size() * std::size_t(bits) + 7) / 8, 0);
+  out[0] = mode;
   const auto count = static_cast<std::uint32_t>(table.size());
-  std::memcpy(out.data(), &count, 4);
-  out[4] = static_cast<unsigned char>(bits);
+  std::memcpy(out.data() + 1, &count, 4);
+  out[5] = static_cast<unsigned char>(bits);
   std::uint64_t acc = 0;  // bits not yet stored, the lowest first
   int have = 0;
-  std::size_t at = 5;
+  std::size_t at = 6;
   for (std::uint64_t v : z) {
     acc |= v << have;  // have < 8, bits <= 34: no bit lost
     have += bits;
@@ -448,9 +457,21 @@ std::vector<unsigned char> vertex_table(const std::vector<std::uint32_t>& table)
 }
 
 // Bytes zstd's fastest level takes for `n` bytes (what the triangle codec's choices compare).
+// One context and output buffer per thread, kept between calls.
 std::size_t compressed_size(const unsigned char* data, std::size_t n) {
-  std::vector<unsigned char> tmp(ZSTD_compressBound(n));
-  const std::size_t z = ZSTD_compress(tmp.data(), tmp.size(), data, n, 1);
+  struct Scratch {
+    ZSTD_CCtx* cctx = ZSTD_createCCtx();
+    std::unique_ptr<unsigned char[]> out;
+    std::size_t capacity = 0;
+    ~Scratch() { ZSTD_freeCCtx(cctx); }
+  };
+  static thread_local Scratch t;
+  const std::size_t bound = ZSTD_compressBound(n);
+  if (t.capacity < bound) {
+    t.out.reset(new unsigned char[bound]);
+    t.capacity = bound;
+  }
+  const std::size_t z = t.cctx ? ZSTD_compressCCtx(t.cctx, t.out.get(), bound, data, n, 1) : ZSTD_compress(t.out.get(), bound, data, n, 1);
   return ZSTD_isError(z) ? n : z;
 }
 
@@ -490,13 +511,20 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
   const std::size_t vertex_count = std::size_t(1) << 32;  // the bounds for any 32-bit index
   // meshoptimizer's codec over `tris` after a prefix (the mode byte and its fields).
   const auto with_mode = [&](const std::vector<VertexIndex>& tris, std::vector<unsigned char> prefix, bool buffer) {
+    // Into the thread's scratch (the bound is several bytes an index, most never written),
+    // then after the prefix.
+    static thread_local std::unique_ptr<unsigned char[]> scratch;
+    static thread_local std::size_t capacity = 0;
     const std::size_t bound = buffer ? meshopt_encodeIndexBufferBound(n, vertex_count) : meshopt_encodeIndexSequenceBound(n, vertex_count);
-    const std::size_t at = prefix.size();
-    prefix.resize(at + bound);
-    const std::size_t k = buffer ? meshopt_encodeIndexBuffer(prefix.data() + at, bound, tris.data(), n)
-                                 : meshopt_encodeIndexSequence(prefix.data() + at, bound, tris.data(), n);
+    if (capacity < bound) {
+      scratch.reset(new unsigned char[bound]);
+      capacity = bound;
+    }
+    const std::size_t k = buffer ? meshopt_encodeIndexBuffer(scratch.get(), bound, tris.data(), n)
+                                 : meshopt_encodeIndexSequence(scratch.get(), bound, tris.data(), n);
     if (k == 0) throw WriteError("internal: meshoptimizer's index codec failed");
-    return std::vector<unsigned char>(prefix.begin(), prefix.begin() + std::ptrdiff_t(at + k));  // not the bound's capacity
+    prefix.insert(prefix.end(), scratch.get(), scratch.get() + k);
+    return prefix;
   };
   // The sequence codec keeps an index's change only within [-2^30, 2^30) (its zigzag loses the
   // top bit): checked by decoding unless every index, as a signed 32-bit number, lies in
@@ -545,23 +573,30 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
   const bool scattered = 2 * far > n;
   bool offered = false;
   if (scattered) {
-    // The chunk's vertices by first use (mode 3).
-    std::vector<VertexIndex> local;
-    std::vector<unsigned char> local_head;
-    {
-      std::vector<std::uint32_t> table;
-      renumber_by_first_use(input, &local, &table);
-      local_head = vertex_table(table);
-    }
-    local_head.insert(local_head.begin(), 3);
+    // The chunk's vertices by first use, with their table.
+    static thread_local std::vector<VertexIndex> local;
+    static thread_local std::vector<std::uint32_t> table;
+    renumber_by_first_use(input, &local, &table);
+    std::vector<unsigned char> local_head = vertex_table(table, 6);
+    // First meshoptimizer's sequence codec over them (mode 6: the file's corners, no rotations
+    // to find, and no decode; local numbers are below 2^29, which the sequence codec keeps).
+    // A coherent order shuffled codes to almost nothing that way, as with the buffer codec: on
+    // the generated 100M scan shuffled, the buffer codec's encode, decode and rotations took
+    // 2.5 s of CPU in a 30 s capture for the same 0.000 bytes a triangle.
+    std::vector<unsigned char> seq = with_mode(local, local_head, false);
+    const bool fine = compressed_size(seq.data() + local_head.size(), seq.size() - local_head.size()) <= nt / 32;
+    offer({std::move(seq), {}});
+    if (fine) return;
+    // Past a quarter bit a triangle: the buffer codec with its rotations (mode 3), and, past
+    // 2 bits a triangle once compressed (a marching-cubes order, shuffled), the order-keeping
+    // codec too (mode 5), the smallest kept. (Below that, mode 5, about 0.1 us a triangle, cannot
+    // win: on the generated scan shuffled, meshoptimizer's 2 bytes a triangle compress to 0.001
+    // with the rotations, mode 5 takes 0.165; the shuffled dragon's are 2.7 and 1.7, igea's 0.5
+    // and 0.44.)
+    local_head[0] = 3;
     std::vector<unsigned char> rot;
     std::vector<unsigned char> lbuf = with_mode(local, local_head, true);
     if (buffer_rotations(local, lbuf, local_head.size(), &rot)) {
-      // meshoptimizer's code over the first uses past 2 bits a triangle once compressed (a
-      // marching-cubes order, shuffled): the order-keeping codec over them too (mode 5), the
-      // smaller kept. (Below that, mode 5, about 0.1 us a triangle, cannot win: on the generated
-      // scan shuffled, meshoptimizer's 2 bytes a triangle compress to 0.001 with the rotations,
-      // mode 5 takes 0.165; the shuffled dragon's are 2.7 and 1.7, igea's 0.5 and 0.44.)
       const bool poor = compressed_size(lbuf.data() + local_head.size(), lbuf.size() - local_head.size()) +
                             compressed_size(rot.data(), rot.size()) >
                         nt / 4;
@@ -572,8 +607,8 @@ void triangle_candidates(Span<const VertexIndex> input, bool keep_corners, const
         local_head.insert(local_head.end(), ordered.begin(), ordered.end());
         offer({std::move(local_head), {}});
       }
-      return;
     }
+    return;
   }
   // The file's numbers: the sequence codec, then, unless that is small enough once compressed
   // (at most a bit per triangle: a file in scan-line order; on the generated 100M scan the
@@ -878,7 +913,7 @@ struct SkinReader::Impl {
   std::uint64_t holes_at = 0;
   std::uint64_t section[kSectionCount] = {};
   std::uint64_t escapes = 0;
-  std::uint64_t triangle_modes[6] = {};
+  std::uint64_t triangle_modes[7] = {};
   void read_holes(std::uint64_t at, std::uint64_t payload_at, const unsigned char* p, std::uint32_t stored,
                   std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count, std::uint64_t first_);
   explicit Impl(ByteSource s) : src(std::move(s)) {}
@@ -1157,9 +1192,9 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
                                           std::uint64_t first, std::uint64_t payload_at, std::vector<VertexIndex>* triangles) const {
   const Impl& m = *impl_;
   const SkinHeader& h = m.h;
-  if (x.empty() || x[0] > 5) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
+  if (x.empty() || x[0] > 6) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
   const int mode = x[0];
-  const bool rotated = mode == 1 || mode == 3, sequence = mode == 0;
+  const bool rotated = mode == 1 || mode == 3, sequence = mode == 0 || mode == 6;
   // Modes 4 and 5: the order-keeping codec, whose triangles keep the file's corners (no
   // rotations section), over the numbers above a base (4) or over a vertex table's entries (5).
   const bool ordered = mode == 4 || mode == 5;
@@ -1189,10 +1224,11 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
   }
   if (mode == 2 && h.order != VertexOrder::kReordered) m.fail(payload_at, "triangle indices without their corners' order in a skin kept in the file's order");
   if (rot.size() != (rotated ? n : 0)) m.fail(payload_at, "triangle rotations: " + std::to_string(rot.size()) + " bytes for " + std::to_string(n) + " triangles in mode " + std::to_string(mode));
-  // Modes 3 and 5: the table of the scan vertices the chunk numbers by first use.
+  // Modes 3, 5 and 6: the table of the scan vertices the chunk numbers by first use.
+  const bool first_use = mode == 3 || mode == 5 || mode == 6;
   std::vector<std::uint32_t> table;
   std::size_t code_at = 5;
-  if (mode == 3 || mode == 5) {
+  if (first_use) {
     std::uint32_t count = 0;
     if (x.size() < 6) m.fail(payload_at, "triangle indices: a vertex table's header cut short");
     std::memcpy(&count, x.data() + 1, 4);
@@ -1232,12 +1268,12 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
   }
   if (x.size() < code_at + (sequence ? 3 * n : n / 2)) m.fail(payload_at, "triangle indices: " + std::to_string(x.size()) + " bytes for " + std::to_string(n) + " triangles");
   std::uint32_t base = 0;
-  if (mode < 3) std::memcpy(&base, x.data() + 1, 4);
+  if (!first_use) std::memcpy(&base, x.data() + 1, 4);
   triangles->resize(3 * n);
   const int e = sequence ? meshopt_decodeIndexSequence(triangles->data(), 3 * n, 4, x.data() + code_at, x.size() - code_at)
                          : meshopt_decodeIndexBuffer(triangles->data(), 3 * n, 4, x.data() + code_at, x.size() - code_at);
   if (e != 0) m.fail(payload_at, "triangle indices: meshoptimizer's decoder refused them (error " + std::to_string(e) + ")");
-  if (mode == 3) {
+  if (first_use) {
     for (std::size_t i = 0; i < triangles->size(); ++i) {
       const VertexIndex l = (*triangles)[i];
       if (l >= table.size())
@@ -1665,7 +1701,7 @@ void SkinReader::account(const SkinChunk& chunk) {
   Impl& m = *impl_;
   for (int k = 0; k < kSectionCount; ++k) m.section[k] += chunk.section_bytes[k];
   m.escapes += chunk.escapes;
-  if (chunk.triangle_mode >= 0 && chunk.triangle_mode < 6) ++m.triangle_modes[chunk.triangle_mode];
+  if (chunk.triangle_mode >= 0 && chunk.triangle_mode < 7) ++m.triangle_modes[chunk.triangle_mode];
   if (chunk.type == SkinChunk::Type::kMesh) {
     m.vertex_mapped.assign(chunk.mesh_xyz.size() / 3, 1);
     for (const MeshEscape& e : chunk.mesh_escapes)

@@ -46,7 +46,9 @@
 //            minus the base (formats/skin_connectivity.hpp: u32 range, range-coded bytes), the
 //            rotations section empty (the corners come out in the file's order); mode 5 (the
 //            same) mode 3's vertex table, then the order-keeping codec's stream over the
-//            positions in it, the rotations section empty.
+//            positions in it, the rotations section empty; mode 6 (likewise) mode 3's vertex
+//            table, then meshoptimizer's sequence codec over the positions in it, the rotations
+//            section empty.
 //   1.x      VREC 1: count records as byte planes: triangle id (u32, 0xffffffff = unmapped) as 4
 //            planes, u, v, d as 4 planes each, then one flags byte per record (bit 0: mapped);
 //            TRIS 1: 3 u32 vertex indices per triangle as 4 byte planes; each one zstd frame.

@@ -27,7 +27,7 @@ add_executable(dermis_tests
   test_applications.cpp
   test_hole_fill.cpp
   support.cpp)
-target_link_libraries(dermis_tests PRIVATE dermis_engine dermis_process dermis_warnings Catch2::Catch2WithMain nlohmann_json::nlohmann_json PkgConfig::ARCHIVE)
+target_link_libraries(dermis_tests PRIVATE dermis_engine dermis_process dermis_warnings Catch2::Catch2WithMain nlohmann_json::nlohmann_json PkgConfig::ARCHIVE meshoptimizer::meshoptimizer)
 target_compile_definitions(dermis_tests PRIVATE
   DERMIS_SHARED_DATA="${DERMIS_SHARED_DATA}"
   DERMIS_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"

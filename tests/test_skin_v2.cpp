@@ -11,6 +11,7 @@
 #include <numeric>
 #include <random>
 
+#include <meshoptimizer.h>
 #include <zstd.h>
 
 #include "engine/mesh/simplify.hpp"
@@ -627,7 +628,7 @@ std::string with_section(const std::string& bytes, std::size_t chunk, int k, con
 }
 }  // namespace
 
-TEST_CASE("v2: a vertex-shuffled scan's triangle chunks carry their vertices' table (mode 3); a damaged table is refused naming the byte", "[skin][v2][bad]") {
+TEST_CASE("v2: a vertex-shuffled scan's triangle chunks carry their vertices' table (mode 6; mode 3 as earlier builds wrote it still decodes); a damaged table is refused naming the byte", "[skin][v2][bad]") {
   TempDir t;
   const TriangleMesh s = small_scan(20000);
   const std::size_t n = s.vertex_count();
@@ -657,10 +658,11 @@ TEST_CASE("v2: a vertex-shuffled scan's triangle chunks carry their vertices' ta
   for (std::size_t k : chunk_offsets(bytes))
     if (bytes.compare(k, 4, "TRIS") == 0) tris = k;
   REQUIRE(tris);
-  // The indices section: mode 3, u32 table count, u8 bits, the table, meshoptimizer's code.
+  // The indices section: mode 6, u32 table count, u8 bits, the table, meshoptimizer's sequence
+  // code over the positions in the table (the file's corners: no rotations).
   const std::string raw = first_section(bytes, tris);
   REQUIRE(raw.size() > 6);
-  CHECK(int(raw[0]) == 3);
+  CHECK(int(raw[0]) == 6);
   std::uint32_t count;
   std::memcpy(&count, raw.data() + 1, 4);
   CHECK(count == n);  // one chunk: every vertex once
@@ -670,9 +672,44 @@ TEST_CASE("v2: a vertex-shuffled scan's triangle chunks carry their vertices' ta
   {  // dermis info says how the triangle sections are coded
     const RunResult r = run_dermis({"info", ps.output_path});
     CHECK(r.exit_code == 0);
-    CHECK_THAT(r.out, Catch::Contains("triangle sections: 1 by first use with a vertex table"));
+    CHECK_THAT(r.out, Catch::Contains("triangle sections: 1 sequence codec by first use with a vertex table"));
+    CHECK(last_json(run_dermis({"info", ps.output_path, "--json"}))["triangle_modes"]["first_use_sequence"] == 1);
   }
   const std::string at = "byte " + std::to_string(tris + 36);
+  const std::size_t table_end = 6 + (std::size_t(count) * std::size_t(bits) + 7) / 8;
+  {  // mode 3, as builds before mode 6 wrote such a chunk: the same table, then meshoptimizer's
+     // triangle code over the table's positions and the corner each triangle starts at
+    std::vector<unsigned int> local(3 * std::size_t(sh.triangle_count()));
+    REQUIRE(meshopt_decodeIndexSequence(local.data(), local.size(), 4, reinterpret_cast<const unsigned char*>(raw.data()) + table_end, raw.size() - table_end) == 0);
+    std::vector<unsigned char> code(meshopt_encodeIndexBufferBound(local.size(), count));
+    code.resize(meshopt_encodeIndexBuffer(code.data(), code.size(), local.data(), local.size()));
+    std::vector<unsigned int> back(local.size());
+    REQUIRE(meshopt_decodeIndexBuffer(back.data(), back.size(), 4, code.data(), code.size()) == 0);
+    std::string rot(sh.triangle_count(), '\0');
+    std::size_t turned = 0;
+    for (std::size_t k = 0; k < rot.size(); ++k) {
+      int r = 0;
+      while (r < 3 && !(back[3 * k + std::size_t(r)] == local[3 * k] && back[3 * k + std::size_t(r + 1) % 3] == local[3 * k + 1])) ++r;
+      REQUIRE(r < 3);
+      rot[k] = static_cast<char>(r);
+      turned += r != 0;
+    }
+    std::string b = raw.substr(0, table_end);
+    b[0] = 3;
+    b.append(code.begin(), code.end());
+    const std::string old = with_section(with_section(bytes, tris, 0, b), tris, 1, rot);
+    REQUIRE(skin_error(old).empty());
+    const std::string p = t.path("mode3.skin");
+    write_file(p, old);
+    CHECK(same_triangles(decode(p).triangles, sh.triangles));
+    CHECK(turned > 0);  // the rotations mattered
+    CHECK_THAT(run_dermis({"info", p}).out, Catch::Contains("triangle sections: 1 by first use with a vertex table"));
+    // and mode 6 beside a rotations section is refused
+    CHECK_THAT(skin_error(with_section(bytes, tris, 1, rot)), Catch::Contains(at) && Catch::Contains("rotations"));
+  }
+  {  // the sequence code cut short
+    CHECK_THAT(skin_error(with_section(bytes, tris, 0, raw.substr(0, table_end + 10))), Catch::Contains(at));
+  }
   {  // the first entry before vertex 0 (all its bits set: the zigzag of -2^(bits-1))
     std::string b = raw;
     for (int k = 0; k < (bits + 7) / 8; ++k) b[6 + std::size_t(k)] = static_cast<char>(0xff);

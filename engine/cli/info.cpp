@@ -63,12 +63,13 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   // The triangles' codec, chunk by chunk (in a shuffled file, mode 3's vertex tables are part of
   // the triangle indices above).
   const std::uint64_t* tm = reader.triangle_modes();
-  static const char* const kModeNames[6] = {"sequence codec", "triangle codec", "triangle codec, reordered", "by first use with a vertex table", "order-keeping codec", "order-keeping codec by first use with a vertex table"};
+  static const char* const kModeNames[7] = {"sequence codec", "triangle codec", "triangle codec, reordered", "by first use with a vertex table", "order-keeping codec", "order-keeping codec by first use with a vertex table", "sequence codec by first use with a vertex table"};
+  static const char* const kModeKeys[7] = {"sequence", "triangle", "triangle_reordered", "first_use", "order_kept", "order_kept_first_use", "first_use_sequence"};
   json modes = json::object();
   std::string mode_line;
-  for (int k = 0; k < 6; ++k) {
+  for (int k = 0; k < 7; ++k) {
     if (!tm[k]) continue;
-    modes[k == 0 ? "sequence" : k == 1 ? "triangle" : k == 2 ? "triangle_reordered" : k == 3 ? "first_use" : k == 4 ? "order_kept" : "order_kept_first_use"] = tm[k];
+    modes[kModeKeys[k]] = tm[k];
     mode_line += (mode_line.empty() ? "" : ", ") + std::to_string(tm[k]) + " " + kModeNames[k];
   }
   if (!mode_line.empty()) cost_lines += "  (triangle sections: " + mode_line + ")\n";
