@@ -128,6 +128,7 @@ TriangleMesh read_valid_mesh(const std::string& path) {
 }
 
 void check_mesh_output(const std::string& path) {
+  if (path.empty()) throw SettingsError("-o", "an empty name: a mesh is written as a file named *.ply, *.obj, *.stl or *.drc");
   const std::string e = extension(path);
   if (e != "ply" && e != "obj" && e != "stl" && e != "drc")
     throw SettingsError("-o", path + ": a mesh is written as .ply, .obj, .stl or .drc" +

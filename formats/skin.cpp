@@ -984,6 +984,23 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   h.kept_triangles = in.get<std::uint64_t>();
   h.scan_diagonal = in.get<double>();
   h.chunk_vertices = in.get<std::uint32_t>();
+  // The capture's settings, as the writers produce them (a damaged header behind a forged
+  // checksum would otherwise reach `info` and the rebuild as NaN or absurd values).
+  const SkinParameters& q = h.params;
+  const auto finite_at_least = [](double x, double lo) { return std::isfinite(x) && x >= lo; };
+  if (!finite_at_least(q.expansion, 0)) m.fail(28, "expansion e " + std::to_string(q.expansion) + " is negative or not finite");
+  if (q.expansion_retries > 30) m.fail(36, "expansion retries " + std::to_string(q.expansion_retries) + " out of range (0..30)");
+  if (!std::isfinite(q.alpha) || !std::isfinite(q.beta) || !(q.alpha < q.beta))
+    m.fail(std::isfinite(q.alpha) ? 48 : 40, "accepted barycentric range [" + std::to_string(q.alpha) + ", " + std::to_string(q.beta) + "] is not finite and increasing");
+  if (!(q.max_abs_d >= 0)) m.fail(56, "|d| threshold " + std::to_string(q.max_abs_d) + " is negative or not a number");
+  if (!(q.max_error >= 0)) m.fail(64, "reconstruction-error threshold " + std::to_string(q.max_error) + " is negative or not a number");
+  if (!(q.max_error_relative >= 0))
+    m.fail(72, "relative reconstruction-error threshold " + std::to_string(q.max_error_relative) + " is negative or not a number");
+  if (!finite_at_least(h.control_diagonal, 0)) m.fail(104, "control diagonal " + std::to_string(h.control_diagonal) + " is negative or not finite");
+  if (!finite_at_least(h.control_size, 0)) m.fail(112, "control size " + std::to_string(h.control_size) + " is negative or not finite");
+  if (!finite_at_least(h.scan_diagonal, 0)) m.fail(152, "scan diagonal " + std::to_string(h.scan_diagonal) + " is negative or not finite");
+  if (h.chunk_vertices > kMaxChunkCount)
+    m.fail(160, "chunk vertices " + std::to_string(h.chunk_vertices) + " past the " + std::to_string(kMaxChunkCount) + " a chunk holds at most");
   if (major == 2) {
     const std::uint64_t at = in.at;
     h.tolerance_relative = in.get<double>();
@@ -1033,7 +1050,8 @@ void SkinReader::Impl::read_holes(std::uint64_t at, std::uint64_t payload_at, co
   t->radius = in.get<double>();
   const auto ns = in.get<std::uint32_t>(), nh = in.get<std::uint32_t>();
   if (!(t->radius > 0) || !std::isfinite(t->radius)) fail(payload_at, "HOLE radius is not a positive finite number");
-  if (nh != count || nh == 0) fail(at, "HOLE chunk count disagrees with its payload");
+  if (nh != count || nh == 0)
+    fail(at, "HOLE chunk count " + std::to_string(count) + " disagrees with its payload's " + std::to_string(nh) + " unmapped vertices" + (nh == 0 ? " (at least 1)" : ""));
   if (first_ != 0) fail(at, "HOLE chunk with a first index of " + std::to_string(first_));
   if (nh > h.scan_vertices - h.mapped_vertices || ns > h.mapped_vertices)
     fail(payload_at, "HOLE chunk claims " + std::to_string(nh) + " unmapped vertices and " + std::to_string(ns) + " neighbours; the header has " +
@@ -1109,6 +1127,9 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   if (chunk_tag == kTagEnd) {
     if (crc32(p, stored_size) != payload_crc) m.fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
     if (stored_size != 32) m.fail(at, "END! trailer has the wrong size");
+    if (encoding != 0 || first != 0 || count != 0 || raw_size != 32)
+      m.fail(at, "END! trailer's encoding, first, count and raw size are " + std::to_string(encoding) + ", " + std::to_string(first) + ", " +
+                     std::to_string(count) + ", " + std::to_string(raw_size) + " (0, 0, 0, 32)");
     m.section[kSectionFraming] += kChunkHeader + 32;
     In t{p, 32};
     const auto v = t.get<std::uint64_t>(), tr = t.get<std::uint64_t>(), mp = t.get<std::uint64_t>(), kp = t.get<std::uint64_t>();
@@ -1148,9 +1169,12 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
                      ": the header's vertices from " + std::to_string(first) + ")");
     // 2.0: each record takes at least a byte of ids (so a count is never trusted past the bytes
     // claimed), and a chunk holds at most kMaxChunkCount of them.
-    if (v2 ? raw_size > std::uint64_t(count) * 40 + 64 || raw_size < 33 + std::uint64_t(count) || count > kMaxChunkCount
-           : raw_size != std::uint64_t(count) * kRecordBytes)
-      m.fail(at, "vertex chunk raw size " + std::to_string(raw_size) + " disagrees with its count " + std::to_string(count));
+    if (v2 && count > kMaxChunkCount)
+      m.fail(at, "vertex chunk count " + std::to_string(count) + " past the " + std::to_string(kMaxChunkCount) + " records a 2.x chunk holds at most");
+    if (v2 ? raw_size > std::uint64_t(count) * 40 + 64 || raw_size < 33 + std::uint64_t(count) : raw_size != std::uint64_t(count) * kRecordBytes)
+      m.fail(at, "vertex chunk raw size " + std::to_string(raw_size) + " disagrees with its count " + std::to_string(count) +
+                     (v2 ? " (" + std::to_string(33 + std::uint64_t(count)) + " to " + std::to_string(std::uint64_t(count) * 40 + 64) + " bytes)"
+                         : " (" + std::to_string(std::uint64_t(count) * kRecordBytes) + " bytes)"));
     m.next_vertex += count;
   } else if (chunk_tag == kTagTriangles) {
     if (m.next_vertex != h.scan_vertices) m.fail(at, "triangle chunk before all vertex chunks");
@@ -1159,9 +1183,12 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
     if (count == 0 || std::uint64_t(count) > h.scan_triangles - first)
       m.fail(at, "triangle chunk count " + std::to_string(count) + " out of range (1 to " + std::to_string(h.scan_triangles - first) +
                      ": the header's triangles from " + std::to_string(first) + ")");
-    if (v2 ? raw_size > std::uint64_t(count) * 64 + 64 || raw_size < 21 + std::uint64_t(count) / 16 || count > kMaxChunkCount
-           : raw_size != std::uint64_t(count) * 12)
-      m.fail(at, "triangle chunk raw size " + std::to_string(raw_size) + " disagrees with its count " + std::to_string(count));
+    if (v2 && count > kMaxChunkCount)
+      m.fail(at, "triangle chunk count " + std::to_string(count) + " past the " + std::to_string(kMaxChunkCount) + " triangles a 2.x chunk holds at most");
+    if (v2 ? raw_size > std::uint64_t(count) * 64 + 64 || raw_size < 21 + std::uint64_t(count) / 16 : raw_size != std::uint64_t(count) * 12)
+      m.fail(at, "triangle chunk raw size " + std::to_string(raw_size) + " disagrees with its count " + std::to_string(count) +
+                     (v2 ? " (" + std::to_string(21 + std::uint64_t(count) / 16) + " to " + std::to_string(std::uint64_t(count) * 64 + 64) + " bytes)"
+                         : " (" + std::to_string(std::uint64_t(count) * 12) + " bytes)"));
     m.next_triangle += count;
   } else if (chunk_tag == kTagMesh) {
     // One chunk: every vertex and every triangle of the scan.
@@ -1374,7 +1401,8 @@ void SkinReader::decode_v2(const StoredChunk& c, SkinChunk* chunk) const {
       t = (cache.size ? std::int64_t(cache.id[j]) : 0) + unzigzag(x / kIdCache);
     }
     if (t < 0 || std::uint64_t(t) >= h.control.triangles)
-      m.fail(payload_at, vid(i) + " refers to triangle " + std::to_string(t) + " beyond the control's " + std::to_string(h.control.triangles));
+      m.fail(payload_at, vid(i) + " refers to triangle " + std::to_string(t) + (t < 0 ? ", below 0 (the control has " : " beyond the control's ") +
+                             std::to_string(h.control.triangles) + (t < 0 ? ")" : ""));
     chunk->records[i].triangle = static_cast<TriangleIndex>(t);
     prev = std::uint64_t(t);
     if (cached) cache.touch(hit, static_cast<std::uint32_t>(t));
@@ -1725,7 +1753,8 @@ void SkinReader::finish() {
   const Impl& m = *impl_;
   if (!m.ended) m.fail(m.src.offset(), "internal: finish() before the END! trailer");
   if (m.mapped != m.h.mapped_vertices || m.kept != m.h.kept_triangles)
-    m.fail(m.end_at, "mapped-vertex or kept-triangle count disagrees with the header");
+    m.fail(m.end_at, "the chunks hold " + std::to_string(m.mapped) + " mapped vertices and " + std::to_string(m.kept) + " kept triangles; the header says " +
+                         std::to_string(m.h.mapped_vertices) + " and " + std::to_string(m.h.kept_triangles));
   if (m.holes) {
     for (std::uint32_t v : m.holes->holes)
       if (m.vertex_mapped[v]) m.fail(m.holes_at, "HOLE chunk lists vertex " + std::to_string(v) + " as unmapped; its record is mapped");

@@ -337,6 +337,16 @@ TEST_CASE("new user: an output name with an extension dermis cannot write exits 
     CHECK_FALSE(exists(args.back()));
     CHECK(no_staging_left(t.dir()));
   }
+  // An empty name says so (it once read "-o: : a mesh is written ...").
+  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
+           {"reconstruct", t.path("s.skin"), "--control", kSmallControl, "-o", ""},
+           {"parameterize", kSmallScan, "--control", kSmallControl, "-o", ""},
+           {"subdivide", kSmallControl, "--levels", "1", "-o", ""}}) {
+    INFO("dermis " + args[0] + " -o ''");
+    const RunResult r = run_dermis(args);
+    CHECK(r.exit_code == 2);
+    CHECK(contains(r.err, "-o: an empty name"));
+  }
 }
 
 TEST_CASE("new user: a control saved as .drc, .obj or .stl still matches its skin and rebuilds the same mesh", "[newuser][formats]") {

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <numeric>
 #include <random>
 
@@ -376,7 +377,26 @@ TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chu
       const std::uint32_t hcrc = crc32(reinterpret_cast<const unsigned char*>(b.data()), header_size - 4);
       std::memcpy(&b[header_size - 4], &hcrc, 4);
       b = with_count(b, chunk, 1000000);
-      CHECK_THAT(skin_error(b), Catch::Contains("byte " + std::to_string(chunk)) && Catch::Contains("disagrees with its count"));
+      CHECK_THAT(skin_error(b), Catch::Contains("byte " + std::to_string(chunk)) && Catch::Contains("disagrees with its count") &&
+                                    Catch::Contains(" to "));  // the range of sizes that count allows
+    }
+    // A count past the 2^21 a 2.x chunk holds: the cap is named.
+    for (std::size_t chunk : {v0, chunks[chunks.size() - 2]}) {
+      std::string b = bytes;
+      const std::uint32_t over = (1u << 21) + 1;
+      {
+        const std::size_t at = chunk == v0 ? 120 : 128;
+        std::uint64_t x;
+        std::memcpy(&x, b.data() + at, 8);
+        x += over;
+        std::memcpy(&b[at], &x, 8);
+      }
+      std::uint32_t header_size;
+      std::memcpy(&header_size, b.data() + 12, 4);
+      const std::uint32_t hcrc = crc32(reinterpret_cast<const unsigned char*>(b.data()), header_size - 4);
+      std::memcpy(&b[header_size - 4], &hcrc, 4);
+      b = with_count(b, chunk, over);
+      CHECK_THAT(skin_error(b), Catch::Contains("byte " + std::to_string(chunk)) && Catch::Contains("past the 2097152"));
     }
     // Damage inside the payload with the checksums made right: a section size, the ids' frame.
     for (std::size_t at : {v0 + 36, v0 + 36 + 4, v0 + 36 + 12, v0 + 36 + 20}) {
@@ -450,6 +470,56 @@ std::vector<std::string> mesh_sections(const std::string& bytes, std::size_t chu
   return out;
 }
 }  // namespace
+
+TEST_CASE("v2: a header whose settings no capture writes (NaN, negative, infinite, past the chunk cap) and an END! trailer with stray fields are refused behind valid checksums, naming the byte", "[skin][v2][bad]") {
+  TempDir t;
+  const TriangleMesh s = small_scan(3000);
+  write_ply(t.path("scan.ply"), s);
+  SimplifySettings ss;
+  ss.target_triangles = 150;
+  write_ply(t.path("control.ply"), simplify_mesh(s, ss));
+  ParameterizeSettings ps;
+  ps.scan_path = t.path("scan.ply");
+  ps.control_path = t.path("control.ply");
+  ps.output_path = t.path("x.skin");
+  parameterize(ps);
+  const std::string bytes = read_file(ps.output_path);
+  REQUIRE(skin_error(bytes).empty());
+  std::uint32_t header_size;
+  std::memcpy(&header_size, bytes.data() + 12, 4);
+  // The header with one field replaced, its checksum made right.
+  const auto with_field = [&](std::size_t at, const void* value, std::size_t n) {
+    std::string b = bytes;
+    std::memcpy(&b[at], value, n);
+    const std::uint32_t crc = crc32(reinterpret_cast<const unsigned char*>(b.data()), header_size - 4);
+    std::memcpy(&b[header_size - 4], &crc, 4);
+    return b;
+  };
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity(), negative = -1;
+  const struct {
+    std::size_t at;
+    double value;
+    const char* says;
+  } doubles[] = {{28, nan, "expansion e"},    {28, inf, "expansion e"},         {40, nan, "barycentric range"}, {48, -5, "barycentric range"},
+                 {56, nan, "|d| threshold"},  {64, negative, "error threshold"}, {72, nan, "error threshold"},   {104, inf, "control diagonal"},
+                 {112, negative, "size"},     {152, nan, "scan diagonal"}};
+  for (const auto& d : doubles) {
+    INFO("byte " << d.at << " = " << d.value);
+    CHECK_THAT(skin_error(with_field(d.at, &d.value, 8)), Catch::Contains("byte " + std::to_string(d.at)) && Catch::Contains(d.says));
+  }
+  const std::uint32_t retries = 99, chunk = 1u << 30;
+  CHECK_THAT(skin_error(with_field(36, &retries, 4)), Catch::Contains("byte 36") && Catch::Contains("retries 99"));
+  CHECK_THAT(skin_error(with_field(160, &chunk, 4)), Catch::Contains("byte 160") && Catch::Contains("past the 2097152"));
+  // The END! trailer: encoding, first and count must be 0 (its chunk header resealed).
+  const std::size_t end = chunk_offsets(bytes).back();
+  REQUIRE(bytes.compare(end, 4, "END!") == 0);
+  for (std::size_t field : {std::size_t(4), std::size_t(8), std::size_t(16)}) {
+    std::string b = bytes;
+    b[end + field] = 1;
+    INFO("END! field at +" << field);
+    CHECK_THAT(skin_error(reseal(b, end)), Catch::Contains("byte " + std::to_string(end)) && Catch::Contains("END! trailer's encoding, first, count"));
+  }
+}
 
 TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums is refused naming the byte, never a crash", "[skin][v2][bad]") {
   TempDir t;

@@ -210,6 +210,7 @@ void check_mesh_verb_output(const std::string& out, const std::vector<std::strin
 }
 
 void require_extension(const std::string& path, const char* extension, const char* what) {
+  if (path.empty()) throw SettingsError("-o", std::string("an empty name: ") + what + " is written as a file named *" + extension);
   std::string e = std::filesystem::path(path).extension().string();
   for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   if (e != extension)
