@@ -5,7 +5,7 @@ namespace dermis {
 
 namespace {
 std::string compose(const std::string& file, const std::string& where, const std::string& reason) {
-  std::string s = file;
+  std::string s = file.empty() ? std::string("(an empty file name)") : file;
   if (!where.empty()) s += ": " + where;
   return s + ": " + reason;
 }

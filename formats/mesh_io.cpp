@@ -6,6 +6,7 @@
 #include <cstring>
 #include <cerrno>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <fcntl.h>
 #include <poll.h>
@@ -129,10 +130,14 @@ TriangleMesh read_valid_mesh(const std::string& path) {
 
 void check_mesh_output(const std::string& path) {
   if (path.empty()) throw SettingsError("-o", "an empty name: a mesh is written as a file named *.ply, *.obj, *.stl or *.drc");
+  if (path == "-") throw SettingsError("-o", "-: a mesh is written to a file named *.ply, *.obj, *.stl or *.drc, not to stdout");
   const std::string e = extension(path);
+  std::error_code ec;
   if (e != "ply" && e != "obj" && e != "stl" && e != "drc")
     throw SettingsError("-o", path + ": a mesh is written as .ply, .obj, .stl or .drc" +
-                                  (e.empty() ? std::string(" (the name has no extension)") : ", not ." + e));
+                                  (std::filesystem::is_directory(path, ec) ? std::string(" (that name is a folder)")
+                                   : e.empty()                             ? std::string(" (the name has no extension)")
+                                                                           : ", not ." + e));
 }
 
 void write_mesh(const std::string& path, const TriangleMesh& mesh, const std::string& comment) {

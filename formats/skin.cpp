@@ -10,6 +10,7 @@
 #include <functional>
 #include <memory>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 
 #include <draco/compression/decode.h>
@@ -29,6 +30,12 @@
 namespace dermis {
 
 namespace {
+// A double as %g prints it (std::to_string's %f shows -1e-9 as -0.000000).
+std::string number(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", x);
+  return b;
+}
 
 constexpr char kMagic[8] = {'D', 'R', 'M', 'S', 'K', 'I', 'N', '\x1a'};
 constexpr std::uint32_t tag(const char (&s)[5]) {
@@ -988,17 +995,17 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
   // checksum would otherwise reach `info` and the rebuild as NaN or absurd values).
   const SkinParameters& q = h.params;
   const auto finite_at_least = [](double x, double lo) { return std::isfinite(x) && x >= lo; };
-  if (!finite_at_least(q.expansion, 0)) m.fail(28, "expansion e " + std::to_string(q.expansion) + " is negative or not finite");
+  if (!finite_at_least(q.expansion, 0)) m.fail(28, "expansion e " + number(q.expansion) + " is negative or not finite");
   if (q.expansion_retries > 30) m.fail(36, "expansion retries " + std::to_string(q.expansion_retries) + " out of range (0..30)");
   if (!std::isfinite(q.alpha) || !std::isfinite(q.beta) || !(q.alpha < q.beta))
-    m.fail(std::isfinite(q.alpha) ? 48 : 40, "accepted barycentric range [" + std::to_string(q.alpha) + ", " + std::to_string(q.beta) + "] is not finite and increasing");
-  if (!(q.max_abs_d >= 0)) m.fail(56, "|d| threshold " + std::to_string(q.max_abs_d) + " is negative or not a number");
-  if (!(q.max_error >= 0)) m.fail(64, "reconstruction-error threshold " + std::to_string(q.max_error) + " is negative or not a number");
+    m.fail(std::isfinite(q.alpha) ? 48 : 40, "accepted barycentric range [" + number(q.alpha) + ", " + number(q.beta) + "] is not finite and increasing");
+  if (!(q.max_abs_d >= 0)) m.fail(56, "|d| threshold " + number(q.max_abs_d) + " is negative or not a number");
+  if (!(q.max_error >= 0)) m.fail(64, "reconstruction-error threshold " + number(q.max_error) + " is negative or not a number");
   if (!(q.max_error_relative >= 0))
-    m.fail(72, "relative reconstruction-error threshold " + std::to_string(q.max_error_relative) + " is negative or not a number");
-  if (!finite_at_least(h.control_diagonal, 0)) m.fail(104, "control diagonal " + std::to_string(h.control_diagonal) + " is negative or not finite");
-  if (!finite_at_least(h.control_size, 0)) m.fail(112, "control size " + std::to_string(h.control_size) + " is negative or not finite");
-  if (!finite_at_least(h.scan_diagonal, 0)) m.fail(152, "scan diagonal " + std::to_string(h.scan_diagonal) + " is negative or not finite");
+    m.fail(72, "relative reconstruction-error threshold " + number(q.max_error_relative) + " is negative or not a number");
+  if (!finite_at_least(h.control_diagonal, 0)) m.fail(104, "control diagonal " + number(h.control_diagonal) + " is negative or not finite");
+  if (!finite_at_least(h.control_size, 0)) m.fail(112, "control size " + number(h.control_size) + " is negative or not finite");
+  if (!finite_at_least(h.scan_diagonal, 0)) m.fail(152, "scan diagonal " + number(h.scan_diagonal) + " is negative or not finite");
   if (h.chunk_vertices > kMaxChunkCount)
     m.fail(160, "chunk vertices " + std::to_string(h.chunk_vertices) + " past the " + std::to_string(kMaxChunkCount) + " a chunk holds at most");
   if (major == 2) {
@@ -1024,9 +1031,12 @@ SkinReader::SkinReader(ByteSource source) : impl_(new Impl(std::move(source))) {
       m.fail(at, "a skin on a tolerance's grid without a positive finite tolerance, uv steps and d step");
     }
   }
-  if (h.scan_vertices >= kNoTriangle || h.control.triangles >= kNoTriangle || h.mapped_vertices > h.scan_vertices ||
-      h.kept_triangles > h.scan_triangles)
-    m.fail(0, "inconsistent counts in the header");
+  if (h.scan_vertices >= kNoTriangle) m.fail(120, "scan vertices " + std::to_string(h.scan_vertices) + " past the 2^32 - 1 a skin numbers");
+  if (h.control.triangles >= kNoTriangle) m.fail(88, "control triangles " + std::to_string(h.control.triangles) + " past the 2^32 - 1 a skin numbers");
+  if (h.mapped_vertices > h.scan_vertices)
+    m.fail(136, "mapped vertices " + std::to_string(h.mapped_vertices) + " above the scan's " + std::to_string(h.scan_vertices));
+  if (h.kept_triangles > h.scan_triangles)
+    m.fail(144, "kept triangles " + std::to_string(h.kept_triangles) + " above the scan's " + std::to_string(h.scan_triangles));
   m.src.consume(header_size);
   m.section[kSectionFraming] += header_size;
   // Nothing is sized from the header's counts: per-vertex state grows with the chunks actually read.

@@ -347,6 +347,23 @@ TEST_CASE("new user: an output name with an extension dermis cannot write exits 
     CHECK(r.exit_code == 2);
     CHECK(contains(r.err, "-o: an empty name"));
   }
+  // stdout, and a folder of that name, are said as such (both read "the name has no extension").
+  fs::create_directories(t.path("folder"));
+  for (const char* out : {"-", "folder"}) {
+    const std::string o = std::string(out) == "-" ? "-" : t.path(out);
+    for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
+             {"reconstruct", t.path("s.skin"), "--control", kSmallControl, "-o", o}, {"parameterize", kSmallScan, "--control", kSmallControl, "-o", o}}) {
+      INFO("dermis " + args[0] + " -o " + o);
+      const RunResult r = run_dermis(args);
+      CHECK(r.exit_code == 2);
+      CHECK(contains(r.err, std::string(out) == "-" ? "not to stdout" : "(that name is a folder)"));
+    }
+  }
+  {  // an empty input name
+    const RunResult r = run_dermis({"info", ""});
+    CHECK(r.exit_code == 3);
+    CHECK(contains(r.err, "(an empty file name): cannot open"));
+  }
 }
 
 TEST_CASE("new user: a control saved as .drc, .obj or .stl still matches its skin and rebuilds the same mesh", "[newuser][formats]") {

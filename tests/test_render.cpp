@@ -63,6 +63,26 @@ TEST_CASE("a fixed camera renders the same pixels as the golden image", "[render
   CHECK(surface > std::size_t(now.width * now.height / 5));
 }
 
+TEST_CASE("a render has no pin-holes where rays meet the edges two triangles share", "[render]") {
+  // A generated scan front-on: without Embree's robust (watertight) ray tests, 16 pixels of this
+  // picture showed the background through the surface, dots that read as cracks in the mesh.
+  const TriangleMesh m = small_scan(300000);
+  const Image img = render_view({&m, nullptr, 1, ""}, parse_view("front"), Camera{}, 1500, 500).image;
+  const auto background = [&](int x, int y) {
+    const std::uint8_t* p = img.at(x, y);
+    const std::uint8_t* b = img.at(0, img.height - 1);
+    return p[0] == b[0] && p[1] == b[1] && p[2] == b[2];
+  };
+  std::size_t holes = 0, surface = 0;
+  for (int y = 1; y + 1 < img.height; ++y)
+    for (int x = 1; x + 1 < img.width; ++x) {
+      surface += !background(x, y);
+      holes += background(x, y) && !background(x - 1, y) && !background(x + 1, y) && !background(x, y - 1) && !background(x, y + 1);
+    }
+  CHECK(surface > std::size_t(img.width) * std::size_t(img.height) / 10);
+  CHECK(holes == 0);
+}
+
 TEST_CASE("write the golden render", "[.generate-golden-images]") { write_png(test_data(kGolden), golden_render()); }
 
 TEST_CASE("the heat map is zero where the meshes coincide and at its maximum on a known bump", "[render]") {

@@ -507,6 +507,18 @@ TEST_CASE("v2: a header whose settings no capture writes (NaN, negative, infinit
     INFO("byte " << d.at << " = " << d.value);
     CHECK_THAT(skin_error(with_field(d.at, &d.value, 8)), Catch::Contains("byte " + std::to_string(d.at)) && Catch::Contains(d.says));
   }
+  {  // counts: more mapped vertices than the scan's, more kept triangles than its triangles
+    std::uint64_t scan_vertices, scan_triangles;
+    std::memcpy(&scan_vertices, bytes.data() + 120, 8);
+    std::memcpy(&scan_triangles, bytes.data() + 128, 8);
+    const std::uint64_t mapped = scan_vertices + 1, kept = scan_triangles + 1;
+    CHECK_THAT(skin_error(with_field(136, &mapped, 8)), Catch::Contains("byte 136") && Catch::Contains("mapped vertices " + std::to_string(mapped)));
+    CHECK_THAT(skin_error(with_field(144, &kept, 8)), Catch::Contains("byte 144") && Catch::Contains("kept triangles " + std::to_string(kept)));
+  }
+  {  // a tiny negative value is printed as such (std::to_string said -0.000000)
+    const double tiny = -1e-9;
+    CHECK_THAT(skin_error(with_field(28, &tiny, 8)), Catch::Contains("expansion e -1e-09"));
+  }
   const std::uint32_t retries = 99, chunk = 1u << 30;
   CHECK_THAT(skin_error(with_field(36, &retries, 4)), Catch::Contains("byte 36") && Catch::Contains("retries 99"));
   CHECK_THAT(skin_error(with_field(160, &chunk, 4)), Catch::Contains("byte 160") && Catch::Contains("past the 2097152"));

@@ -211,11 +211,15 @@ void check_mesh_verb_output(const std::string& out, const std::vector<std::strin
 
 void require_extension(const std::string& path, const char* extension, const char* what) {
   if (path.empty()) throw SettingsError("-o", std::string("an empty name: ") + what + " is written as a file named *" + extension);
+  if (path == "-") throw SettingsError("-o", std::string("-: ") + what + " is written to a file named *" + extension + ", not to stdout");
   std::string e = std::filesystem::path(path).extension().string();
   for (char& c : e) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  std::error_code ec;
   if (e != extension)
     throw SettingsError("-o", path + ": " + what + " is written as " + extension +
-                                  (e.empty() ? std::string(" (the name has no extension)") : ", not " + e));
+                                  (std::filesystem::is_directory(path, ec) ? std::string(" (that name is a folder)")
+                                   : e.empty()                             ? std::string(" (the name has no extension)")
+                                                                           : ", not " + e));
   refuse_folder(path);
 }
 

@@ -10,6 +10,9 @@ TriangleScene::TriangleScene(const TriangleMesh& mesh) {
   if (!device_) throw std::runtime_error("Embree: cannot create a device");
   scene_ = rtcNewScene(device_);
   rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_MEDIUM);
+  // Watertight ray tests: without it a ray along an edge two triangles share can pass between
+  // them, a pin-hole in a picture that reads as a crack in the mesh.
+  rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
   if (mesh.triangle_count() > 0) {
     padded_.assign(mesh.xyz.begin(), mesh.xyz.end());
     padded_.push_back(0);
