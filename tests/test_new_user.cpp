@@ -735,6 +735,10 @@ TEST_CASE("new user: an unknown verb is named, with the verbs there are, exit 2"
       CHECK(contains(r.err, verb));
     CHECK(r.out.empty());
   }
+  // The parser's own errors in the same form as every other error.
+  const RunResult r = run_dermis({"reconstruct", "x.skin"});
+  CHECK(r.exit_code == 2);
+  CHECK(contains(r.err, "dermis: error: --control is required"));
 }
 
 TEST_CASE("new user: info on an empty or a 4-byte .skin says the skin is empty or truncated, exit 3", "[newuser][info]") {
@@ -1281,7 +1285,7 @@ TEST_CASE("new user: parameterize says how the vertices were mapped when the sea
   const long retried = j["mapped_by_retry"].get<long>(), fallback = j["mapped_by_fallback"].get<long>();
   REQUIRE(retried + fallback > 0);
   CHECK(contains(r.out, std::to_string(fallback) + " by the nearest fallback"));
-  CHECK(contains(r.out, std::to_string(retried - fallback) + " by the retries with larger e"));
+  CHECK(contains(r.out, std::to_string(retried - fallback) + " by the retries with 2e, 4e"));
 }
 
 TEST_CASE("new user: simplify of a mesh of many small pieces whose border extension passes the target says so, exit 2, and writes nothing", "[newuser][simplify]") {

@@ -85,6 +85,10 @@ int main(int argc, char** argv) {
   install_interrupt_handlers();
   pthread_sigmask(SIG_UNBLOCK, &stop_signals, nullptr);
   CLI::App app{"dermis: 3D-skin capture and reconstruction of high-resolution scans (Soon 2006)"};
+  // The parser's errors in the same form as the others ("dermis: error: ...").
+  app.failure_message([](const CLI::App*, const CLI::Error& e) {
+    return "dermis: error: " + std::string(e.what()) + "\nRun with --help for more information.\n";
+  });
   app.formatter(std::make_shared<HelpFormatter>());
   app.require_subcommand(1);
   app.set_version_flag("--version", "dermis 0.1.0 (writes skin formats 2.0, 2.1 and 2.4; reads 1.0-2.4: 2.4, its lattice classes, range-coded classes and capture control by reference, from 2026-12-25; triangle chunks of modes 0-5: the order-keeping codec, modes 4 and 5, from 2026-12-25)");

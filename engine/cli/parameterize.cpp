@@ -18,8 +18,8 @@ static std::string how_mapped(const ParameterizeReport& r) {
   const MappingStats& m = r.stats;
   if (m.retried == 0 && m.by_fallback == 0) return "";
   const std::uint64_t retries = m.retried - m.by_fallback;
-  std::string s = std::to_string(m.mapped - m.retried) + " mapped by the search with e, " + std::to_string(retries) +
-                  " by the retries with larger e, " + std::to_string(m.by_fallback) + " by the nearest fallback";
+  std::string s = std::to_string(m.mapped - m.retried) + " mapped by the search with e (the bounding-box expansion, header \"expansion\"), " +
+                  std::to_string(retries) + " by the retries with 2e, 4e, ..., " + std::to_string(m.by_fallback) + " by the nearest fallback";
   if (m.out_of_range) s += " (" + std::to_string(m.out_of_range) + " of them outside heuristic 2's range, as a last resort)";
   return s + "\n";
 }

@@ -30,11 +30,11 @@ Run attach_preview(CLI::App* app, Common& common) {
   app->add_option("--view", o->views, "front, side, iso, or AZ,EL in degrees; repeat for several rows (default front)");
   app->add_option("--size", o->size, "Image size WxH, 1..16384 per side")->capture_default_str();
   app->add_option("--against", cfg.against, "Reference mesh: colour each mesh by its distance to it (exact point queries, full resolution)");
-  app->add_option("--range", o->range, "Heat-map maximum: auto (a percentile), an absolute distance, or N% of the reference's diagonal")->capture_default_str();
+  app->add_option("--range", o->range, "Heat-map maximum: auto (the --percentile of the distances, at least 1e-9 of the reference's diagonal, so that float-level differences stay dark), an absolute distance, or N% of the reference's diagonal")->capture_default_str();
   app->add_option("--percentile", cfg.percentile, "Percentile of the distances for --range auto")->check(CLI::Range(0.5, 1.0))->capture_default_str();
   app->add_flag("--compare", cfg.compare, "With --against: panels reference | mesh | error");
   app->add_option("--landmarks", cfg.landmarks_path, "Feature points (name,x,y,z CSV or MeshLab .pp) drawn as discs on every panel (a ring where the surface hides one)");
-  app->add_flag("!--own-frames,--same-frame", cfg.same_frame, "Panels share one frame, so sizes compare (default); --own-frames frames each on its own box");
+  app->add_flag("!--own-frames,--same-frame", cfg.same_frame, "--same-frame (default): the panels share one frame, so sizes compare; --own-frames: each panel is framed on its own mesh's box");
   app->add_option("--camera", o->camera, "Eye position X Y Z (aimed at the bounding-box center; must lie outside the mesh's bounding box)")->expected(3);
   app->add_option("--up", o->up, "Up axis of the model (default 0 1 0)")->expected(3);
   app->add_option("--forward", o->forward, "Where the model looks (default 0 0 1)")->expected(3);

@@ -51,10 +51,12 @@ Run attach_simplify(CLI::App* app, Common& common) {
     if (r.copied)
       std::cerr << "dermis: note: the target (" << target << " triangles) is not below the input's " << m.triangle_count()
                 << ": the input is copied" << (r.border_triangles ? ", with its border extended" : "") << "\n";
-    emit(common, j, "simplified " + std::to_string(m.triangle_count()) + " -> " + std::to_string(r.output_triangles) +
-                        " triangles (" + std::to_string(r.output_vertices) + " vertices), error " + format_number("%.3g", r.relative_error) +
-                        " of the extent" + (r.sloppy ? " (sloppy fallback)" : "") +
-                        (r.border_triangles ? ", border extended by " + std::to_string(r.border_triangles) + " triangles" : "") + "\n");
+    emit(common, j, "simplified " + std::to_string(m.triangle_count()) + " -> " + std::to_string(r.output_triangles) + " triangles (" +
+                        (r.border_triangles ? std::to_string(r.output_triangles - r.border_triangles) + " of the surface and " +
+                                                  std::to_string(r.border_triangles) + " of the border's extension, "
+                                            : std::string()) +
+                        std::to_string(r.output_vertices) + " vertices), error " + format_number("%.3g", r.relative_error) + " of the extent" +
+                        (r.sloppy ? " (sloppy fallback)" : "") + "\n");
     return 0;
   };
 }
