@@ -755,6 +755,9 @@ TEST_CASE("v2: a vertex-shuffled scan's triangle chunks carry their vertices' ta
     const RunResult r = run_dermis({"info", ps.output_path});
     CHECK(r.exit_code == 0);
     CHECK_THAT(r.out, Catch::Contains("triangle sections: 1 sequence codec by first use with a vertex table"));
+    // The header as lines of settings, not a JSON block (which read as leftover debug output).
+    CHECK_THAT(r.out, Catch::Contains("capture settings (the skin's header):\n  version: 2.0\n") && Catch::Contains("\n  tolerance: none\n") &&
+                          Catch::Contains("\n  control.triangles: ") && !Catch::Contains("{"));
     CHECK(last_json(run_dermis({"info", ps.output_path, "--json"}))["triangle_modes"]["first_use_sequence"] == 1);
   }
   const std::string at = "byte " + std::to_string(tris + 36);

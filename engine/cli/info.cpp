@@ -1,5 +1,7 @@
 // dermis info: a .skin described with every chunk verified, or a mesh's soundness counts.
 #include <filesystem>
+#include <functional>
+#include <string>
 
 #include "engine/cli/verbs.hpp"
 #include "engine/timing.hpp"
@@ -11,6 +13,33 @@
 namespace dermis::cli {
 
 namespace {
+// The header as "key: value" lines (nested objects as dotted keys), for the text output; the
+// JSON keeps its structure.
+std::string settings_lines(const json& header) {
+  std::string out = "capture settings (the skin's header):\n";
+  const std::function<void(const json&, const std::string&)> walk = [&](const json& j, const std::string& prefix) {
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      const std::string key = prefix.empty() ? it.key() : prefix + "." + it.key();
+      if (it->is_object()) {
+        walk(*it, key);
+      } else {
+        std::string value;
+        if (it->is_string()) {
+          value = it->get<std::string>();
+        } else if (it->is_null()) {
+          value = "none";
+        } else if (it->is_number_float()) {
+          value = format_number("%.6g", it->get<double>());  // --json keeps every digit
+        } else {
+          value = it->dump(-1, ' ', false, nlohmann::detail::error_handler_t::replace);
+        }
+        out += "  " + key + ": " + value + "\n";
+      }
+    }
+  };
+  walk(header, "");
+  return out;
+}
 
 json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, std::string* human) {
   SkinReader reader(std::move(probe));
@@ -86,7 +115,7 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
                                                                                           : "all " + std::to_string(vchunks + tchunks + mchunks + (holes.is_null() ? 0 : 1)) + " chunks verified") +
            (mchunks ? " (one MESH chunk: the scan's positions and triangles; its records are found again " + capture_line + ")" : "") +
            "\n" + mapped_line + hole_line +
-           cost_lines + header_json(h).dump(2, ' ', false, nlohmann::detail::error_handler_t::replace) + "\n";
+           cost_lines + settings_lines(header_json(h));
   return {{"schema", "dermis.info/1"}, {"file", path}, {"kind", "skin"}, {"bytes", reader.file_size()},
           {"subject_vertices", h.scan_vertices}, {"subject_triangles", h.scan_triangles},
           {"mapped_vertices", h.mapped_vertices}, {"unmapped_vertices", h.scan_vertices - h.mapped_vertices},
