@@ -920,7 +920,7 @@ struct SkinReader::Impl {
   std::uint64_t holes_at = 0;
   std::uint64_t section[kSectionCount] = {};
   std::uint64_t escapes = 0;
-  std::uint64_t triangle_modes[7] = {};
+  std::uint64_t triangle_modes[SkinReader::kTriangleModes] = {};
   void read_holes(std::uint64_t at, std::uint64_t payload_at, const unsigned char* p, std::uint32_t stored,
                   std::uint32_t raw_size, std::uint32_t crc, std::uint32_t count, std::uint64_t first_);
   explicit Impl(ByteSource s) : src(std::move(s)) {}
@@ -1229,7 +1229,7 @@ int SkinReader::decode_triangle_sections(const std::vector<unsigned char>& x, co
                                           std::uint64_t first, std::uint64_t payload_at, std::vector<VertexIndex>* triangles) const {
   const Impl& m = *impl_;
   const SkinHeader& h = m.h;
-  if (x.empty() || x[0] > 6) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
+  if (x.empty() || x[0] >= SkinReader::kTriangleModes) m.fail(payload_at, "triangle indices: unknown mode " + std::to_string(x.empty() ? -1 : int(x[0])));
   const int mode = x[0];
   const bool rotated = mode == 1 || mode == 3, sequence = mode == 0 || mode == 6;
   // Modes 4 and 5: the order-keeping codec, whose triangles keep the file's corners (no
@@ -1739,7 +1739,7 @@ void SkinReader::account(const SkinChunk& chunk) {
   Impl& m = *impl_;
   for (int k = 0; k < kSectionCount; ++k) m.section[k] += chunk.section_bytes[k];
   m.escapes += chunk.escapes;
-  if (chunk.triangle_mode >= 0 && chunk.triangle_mode < 7) ++m.triangle_modes[chunk.triangle_mode];
+  if (chunk.triangle_mode >= 0 && chunk.triangle_mode < SkinReader::kTriangleModes) ++m.triangle_modes[chunk.triangle_mode];
   if (chunk.type == SkinChunk::Type::kMesh) {
     m.vertex_mapped.assign(chunk.mesh_xyz.size() / 3, 1);
     for (const MeshEscape& e : chunk.mesh_escapes)

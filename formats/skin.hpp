@@ -345,9 +345,11 @@ class SkinReader {
   const std::uint64_t* section_bytes() const;
   // Mapped records off the grid, in a VREC 3 skin, accounted so far.
   std::uint64_t escapes() const;
-  // Triangle sections accounted so far by their indices' mode (0 sequence codec, 1 triangle
-  // codec and rotations, 2 triangle codec reordered, 3 the chunk's vertices by first use, 4 the
-  // order-keeping codec, 5 the order-keeping codec over the chunk's vertices by first use).
+  // Triangle sections accounted so far by their indices' mode (kTriangleModes entries: 0
+  // sequence codec, 1 triangle codec and rotations, 2 triangle codec reordered, 3 the chunk's
+  // vertices by first use, 4 the order-keeping codec, 5 the order-keeping codec over the chunk's
+  // vertices by first use, 6 the sequence codec over them).
+  static constexpr int kTriangleModes = 7;
   const std::uint64_t* triangle_modes() const;
 
   // The same in three steps, for decoding in parallel: next_stored() frames the next chunk in

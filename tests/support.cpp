@@ -15,7 +15,9 @@
 #include <stdexcept>
 
 #include "engine/mesh/generate.hpp"
+#include "engine/mesh/simplify.hpp"
 #include "formats/error.hpp"
+#include "formats/ply.hpp"
 #include "formats/skin.hpp"
 
 extern char** environ;
@@ -145,6 +147,20 @@ nlohmann::json last_json(const std::string& out) {
   const std::size_t start = out.rfind('\n', end);
   const std::size_t from = start == std::string::npos ? 0 : start + 1;
   return nlohmann::json::parse(out.substr(from, end + 1 - from));
+}
+
+ParameterizeSettings small_case(const std::string& dir, std::size_t control_triangles, TriangleMesh* scan) {
+  const TriangleMesh s = small_scan(3000);
+  if (scan) *scan = s;
+  write_ply(dir + "/scan.ply", s);
+  SimplifySettings ss;
+  ss.target_triangles = control_triangles;
+  write_ply(dir + "/control.ply", simplify_mesh(s, ss));
+  ParameterizeSettings ps;
+  ps.scan_path = dir + "/scan.ply";
+  ps.control_path = dir + "/control.ply";
+  ps.output_path = dir + "/x.skin";
+  return ps;
 }
 
 }  // namespace dermis::test

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "engine/face/hierarchy.hpp"
+#include "engine/skin/parameterize.hpp"
 #include "kernels/loop_subdivision.hpp"
 #include "kernels/mapping.hpp"
 
@@ -54,6 +55,10 @@ HierarchySettings face_hierarchy(const std::string& scan_path, const std::string
 
 // A small scan-like mesh: an open, curved height field with detail.
 TriangleMesh small_scan(std::size_t triangles);
+// small_scan(3000) and its control simplified to `control_triangles`, written into `dir` as
+// scan.ply and control.ply (the scan also into *scan when given); settings that capture them
+// into dir/x.skin (defaults otherwise).
+ParameterizeSettings small_case(const std::string& dir, std::size_t control_triangles, TriangleMesh* scan = nullptr);
 
 // Two records the same to the bit.
 bool same_bits(const MappingRecord& a, const MappingRecord& b);

@@ -471,11 +471,8 @@ TEST_CASE("v2.2: --codec positions gives every record back bit for bit and the s
 
 TEST_CASE("v2.2: a positions skin with damage inside valid checksums is refused naming the byte, never a crash", "[skin][v2][positions][bad]") {
   TempDir t;
-  const TriangleMesh s = small_scan(3000);
-  write_ply(t.path("scan.ply"), s);
-  SimplifySettings ss;
-  ss.target_triangles = 600;
-  write_ply(t.path("control.ply"), simplify_mesh(s, ss));
+  TriangleMesh s;
+  small_case(t.dir(), 600, &s);
   ParameterizeSettings ps = settings(t.path("scan.ply"), t.path("control.ply"), t.path("x.skin"), true, false);
   ps.subdivide_levels = 1;
   const ParameterizeReport pr = parameterize(ps);

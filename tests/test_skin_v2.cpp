@@ -145,6 +145,7 @@ TriangleMesh rebuild(const Capture& c, const std::string& skin, const std::strin
   return read_mesh(out);
 }
 
+
 }  // namespace
 
 TEST_CASE("v2: lossless skins re-encode to the same bytes; --tolerance keeps every vertex within T, triangles identical; --reorder keeps every vertex and triangle", "[skin][v2][slow]") {
@@ -289,17 +290,11 @@ TEST_CASE("v2: lossless skins re-encode to the same bytes; --tolerance keeps eve
 
 TEST_CASE("v2: damaged chunks inside valid checksums, reordered chunks and a chunk claiming vertices it lacks are refused naming the byte", "[skin][v2][bad]") {
   TempDir t;
-  const TriangleMesh s = small_scan(3000);
-  write_ply(t.path("scan.ply"), s);
-  SimplifySettings ss;
-  ss.target_triangles = 150;
-  write_ply(t.path("control.ply"), simplify_mesh(s, ss));
+  TriangleMesh s;
+  const ParameterizeSettings base = small_case(t.dir(), 150, &s);
   for (double tol : {0.0, 1e-4}) {
     INFO("tolerance " << tol);
-    ParameterizeSettings ps;
-    ps.scan_path = t.path("scan.ply");
-    ps.control_path = t.path("control.ply");
-    ps.output_path = t.path("x.skin");
+    ParameterizeSettings ps = base;
     ps.subdivide_levels = 1;
     ps.tile_vertices = 500;
     ps.tolerance = tol;
@@ -473,15 +468,7 @@ std::vector<std::string> mesh_sections(const std::string& bytes, std::size_t chu
 
 TEST_CASE("v2: a header whose settings no capture writes (NaN, negative, infinite, past the chunk cap) and an END! trailer with stray fields are refused behind valid checksums, naming the byte", "[skin][v2][bad]") {
   TempDir t;
-  const TriangleMesh s = small_scan(3000);
-  write_ply(t.path("scan.ply"), s);
-  SimplifySettings ss;
-  ss.target_triangles = 150;
-  write_ply(t.path("control.ply"), simplify_mesh(s, ss));
-  ParameterizeSettings ps;
-  ps.scan_path = t.path("scan.ply");
-  ps.control_path = t.path("control.ply");
-  ps.output_path = t.path("x.skin");
+  const ParameterizeSettings ps = small_case(t.dir(), 150);
   parameterize(ps);
   const std::string bytes = read_file(ps.output_path);
   REQUIRE(skin_error(bytes).empty());
@@ -535,15 +522,8 @@ TEST_CASE("v2: a header whose settings no capture writes (NaN, negative, infinit
 
 TEST_CASE("v2.1: a skin coded through Draco with damage inside valid checksums is refused naming the byte, never a crash", "[skin][v2][bad]") {
   TempDir t;
-  const TriangleMesh s = small_scan(3000);
-  write_ply(t.path("scan.ply"), s);
-  SimplifySettings ss;
-  ss.target_triangles = 600;
-  write_ply(t.path("control.ply"), simplify_mesh(s, ss));
-  ParameterizeSettings ps;
-  ps.scan_path = t.path("scan.ply");
-  ps.control_path = t.path("control.ply");
-  ps.output_path = t.path("x.skin");
+  TriangleMesh s;
+  ParameterizeSettings ps = small_case(t.dir(), 600, &s);
   ps.subdivide_levels = 1;
   ps.tolerance = 1e-4;
   ps.reorder = true;

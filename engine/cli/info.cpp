@@ -92,11 +92,11 @@ json skin_info(const std::string& path, ByteSource probe, Clock::time_point t0, 
   // The triangles' codec, chunk by chunk (in a shuffled file, mode 3's vertex tables are part of
   // the triangle indices above).
   const std::uint64_t* tm = reader.triangle_modes();
-  static const char* const kModeNames[7] = {"sequence codec", "triangle codec", "triangle codec, reordered", "by first use with a vertex table", "order-keeping codec", "order-keeping codec by first use with a vertex table", "sequence codec by first use with a vertex table"};
-  static const char* const kModeKeys[7] = {"sequence", "triangle", "triangle_reordered", "first_use", "order_kept", "order_kept_first_use", "first_use_sequence"};
+  static const char* const kModeNames[SkinReader::kTriangleModes] = {"sequence codec", "triangle codec", "triangle codec, reordered", "by first use with a vertex table", "order-keeping codec", "order-keeping codec by first use with a vertex table", "sequence codec by first use with a vertex table"};
+  static const char* const kModeKeys[SkinReader::kTriangleModes] = {"sequence", "triangle", "triangle_reordered", "first_use", "order_kept", "order_kept_first_use", "first_use_sequence"};
   json modes = json::object();
   std::string mode_line;
-  for (int k = 0; k < 7; ++k) {
+  for (int k = 0; k < SkinReader::kTriangleModes; ++k) {
     if (!tm[k]) continue;
     modes[kModeKeys[k]] = tm[k];
     mode_line += (mode_line.empty() ? "" : ", ") + std::to_string(tm[k]) + " " + kModeNames[k];

@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
   });
   app.formatter(std::make_shared<HelpFormatter>());
   app.require_subcommand(1);
-  app.set_version_flag("--version", "dermis 0.1.0 (writes skin formats 2.0, 2.1 and 2.4; reads 1.0-2.4: 2.4, its lattice classes, range-coded classes and capture control by reference, from 2026-12-25; triangle chunks of modes 0-5: the order-keeping codec, modes 4 and 5, from 2026-12-25)");
+  app.set_version_flag("--version", "dermis 0.1.0 (writes skin formats 2.0, 2.1 and 2.4; reads 1.0-2.4: 2.4, its lattice classes, range-coded classes and capture control by reference, from 2026-12-25; triangle chunks of modes 0-6: the order-keeping codec, modes 4 and 5, and first uses through the sequence codec, mode 6, from 2026-12-25)");
   Common common;
   std::map<const CLI::App*, Run> runs;
   for (const Verb& v : kVerbs) {
