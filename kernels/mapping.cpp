@@ -74,6 +74,38 @@ bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direct
   return true;
 }
 
+RangeFilter make_range_filter(const MappingTriangle& t, double alpha, double beta) {
+  RangeFilter f;
+  std::copy_n(t.a, 3, f.a);
+  std::copy_n(t.n, 3, f.n);
+  const float inf = std::numeric_limits<float>::infinity();
+  if (!t.usable) {  // passes every point: map_point rejects them
+    std::fill_n(f.g1, 3, 0.0f);
+    std::fill_n(f.g2, 3, 0.0f);
+    std::fill_n(f.c, 3, inf);
+    f.g = inf;
+    return f;
+  }
+  const Vec3 n = ld(t.n), e1 = ld(t.e1), e2 = ld(t.e2);
+  const double den = dot(cross(e1, e2), n);
+  const Vec3 g1 = cross(e2, n) * (1.0 / den), g2 = cross(n, e1) * (1.0 / den), g0 = -(g1 + g2);
+  st(f.g1, g1);
+  st(f.g2, g2);
+  // The in-plane parts of N_i / (N_i . n) at A, B, C, against the unit normal.
+  const Vec3 u = normalized(n), ma = ld(t.ma), mb = ma + ld(t.db), mc = ma + ld(t.dc);
+  double m = 0;
+  for (const Vec3& x : {ma, mb, mc}) m = std::max(m, norm(x - u * dot(x, u)));
+  const double L = 1 + 2 * (2 * std::max(0.0, -alpha) + std::max(0.0, beta - 1));
+  const double gn[3] = {norm(g0), norm(g1), norm(g2)};
+  for (int i = 0; i < 3; ++i) f.c[i] = static_cast<float>(L * m * gn[i] * (1 + 1e-3) + 1e-6 * gn[i]);
+  f.g = static_cast<float>(std::max({gn[0], gn[1], gn[2]}));
+  if (!(den > 0) || !std::isfinite(f.g) || !std::isfinite(f.c[0] + f.c[1] + f.c[2])) {
+    std::fill_n(f.c, 3, inf);
+    f.g = inf;
+  }
+  return f;
+}
+
 double rebuild_distance(const MappingTriangle& t, const Vec3& V, double u, double v, double d, Direction direction) {
   const Vec3 P = ld(t.a) + ld(t.e1) * u + ld(t.e2) * v;
   const Vec3 D = direction == Direction::kExact ? ld(t.ma) + ld(t.db) * u + ld(t.dc) * v : ld(t.na) + ld(t.dnb) * u + ld(t.dnc) * v;

@@ -16,6 +16,8 @@
 // which rebuilds V exactly on the unmodified control. The stored d is the same in both.
 #pragma once
 
+#include <cmath>
+
 #include "kernels/types.hpp"
 
 namespace dermis {
@@ -60,6 +62,37 @@ struct HeuristicSettings;
 // (u, v) fails heuristic 2 (a candidate that would be rejected whatever the incumbent).
 bool map_point(const MappingTriangle& t, TriangleIndex id, const Vec3& V, Direction direction, Candidate* out,
                const HeuristicSettings* range = nullptr);
+
+// A necessary condition for heuristic 2, cheaper than map_point: the parallel triangle at V's
+// height h has its vertices moved in the plane by at most |h| m (m the largest in-plane part of
+// N_i / (N_i . n)) from A, B, C, so a V that map_point places with u, v, u + v in [alpha, beta]
+// has its barycentric coordinates in ABC itself (b_i, gradients g_i in the plane) within
+// L |h| m |g_i| of that range, L = 1 + 2 (2 max(0, -alpha) + max(0, beta - 1)) bounding the sum
+// of |w_i| over the accepted weights. `may_pass_range` is false only for points map_point
+// rejects with that range (with a margin for its arithmetic: the floats of t and rounding);
+// an unusable or degenerate triangle always passes (map_point rejects it). One cache line.
+struct alignas(64) RangeFilter {
+  float a[3];        // vertex A, as in MappingTriangle
+  float n[3];        // unit face normal, as in MappingTriangle
+  float g1[3];       // gradient of b1 = u at h = 0: (e2 x n) / ((e1 x e2) . n)
+  float g2[3];       // gradient of b2 = v at h = 0: (n x e1) / ((e1 x e2) . n)
+  float c[3];        // slack per unit |h| of b0, b1, b2: L m |g_i|, padded
+  float g = 0;       // largest |g_i|, for the rounding margin
+};
+RangeFilter make_range_filter(const MappingTriangle& t, double alpha, double beta);
+inline bool may_pass_range(const RangeFilter& f, const Vec3& V, double alpha, double beta) {
+  const double wx = V.x - f.a[0], wy = V.y - f.a[1], wz = V.z - f.a[2];
+  const double h = wx * f.n[0] + wy * f.n[1] + wz * f.n[2];
+  const double b1 = wx * f.g1[0] + wy * f.g1[1] + wz * f.g1[2];
+  const double b2 = wx * f.g2[0] + wy * f.g2[1] + wz * f.g2[2];
+  const double b0 = 1 - b1 - b2;
+  const double ah = std::fabs(h);
+  const double tol = 1e-4 + 1e-5 * double(f.g) * (std::fabs(wx) + std::fabs(wy) + std::fabs(wz));
+  const double s0 = f.c[0] * ah + tol, s1 = f.c[1] * ah + tol, s2 = f.c[2] * ah + tol;
+  // Written as rejections, so that a NaN (a degenerate triangle) passes.
+  return !(b1 < alpha - s1 || b1 > beta + s1 || b2 < alpha - s2 || b2 > beta + s2 || b0 < 1 - beta - s0 ||
+           b0 > 1 - alpha + s0);
+}
 
 // |V - rebuilt| for a mapping (u, v, d) to t rebuilt along `direction` (map_point's error for
 // the other direction without solving the mapping again; 0 when the direction is undefined).

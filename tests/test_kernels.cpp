@@ -245,6 +245,66 @@ TEST_CASE("accepted-region boxes hold every point that passes heuristic 2", "[ke
   }
 }
 
+TEST_CASE("the range filter passes every point map_point accepts with heuristic 2, and rejects most of the rest", "[kernels][mapping]") {
+  // Points built on the edges of the accepted range (u, v or u + v at alpha or beta, where a
+  // loose bound would show), inside it and outside, at every height; triangles with vertex
+  // normals close to the face normal (a fine control) and far from it.
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> U(-0.3, 1.3), H(-1.5, 1.5), T(-1e-6, 1e-6);
+  HeuristicSettings h;
+  h.alpha = -0.1;
+  h.beta = 1.1;
+  for (double spread : {0.02, 0.4, 1.2}) {
+    std::size_t accepted = 0, refused = 0, far = 0, far_filtered = 0;
+    for (int i = 0; i < 400; ++i) {
+      const Tri t = random_triangle(rng, spread);
+      const MappingTriangle mt = t.mt();
+      const RangeFilter f = make_range_filter(mt, h.alpha, h.beta);
+      for (int j = 0; j < 200; ++j) {
+        double u = U(rng), v = U(rng);
+        switch (j % 4) {  // three in four on an edge of the range, to a millionth
+          case 0: u = (j & 4 ? h.alpha : h.beta) + T(rng); break;
+          case 1: v = (j & 4 ? h.alpha : h.beta) + T(rng); break;
+          case 2: v = (j & 4 ? h.alpha : h.beta) - u + T(rng); break;
+          default: break;
+        }
+        const Vec3 P = load3(mt.a) + load3(mt.e1) * u + load3(mt.e2) * v;
+        const Vec3 M = load3(mt.ma) + load3(mt.db) * u + load3(mt.dc) * v;
+        const Vec3 X = P + M * H(rng);
+        const float p[3] = {float(X.x), float(X.y), float(X.z)};
+        const Vec3 V = load3(p);
+        Candidate c;
+        const bool passes = may_pass_range(f, V, h.alpha, h.beta);
+        if (map_point(mt, 0, V, Direction::kExact, &c, &h)) {
+          ++accepted;
+          if (!passes) FAIL_CHECK("spread " << spread << ": u " << c.u << " v " << c.v << " d " << c.d << " filtered out");
+        } else {
+          ++refused;
+          // Built a tenth or more outside the range (on the edges, a bound cannot tell).
+          const double out = std::max({h.alpha - u, u - h.beta, h.alpha - v, v - h.beta, h.alpha - u - v, u + v - h.beta});
+          if (out > 0.1) {
+            ++far;
+            far_filtered += !passes;
+          }
+        }
+      }
+    }
+    INFO("spread " << spread << ": " << accepted << " accepted, " << refused << " refused, " << far
+                    << " of those a tenth out, " << far_filtered << " of those filtered");
+    CHECK(accepted > 10000);
+    CHECK(far > 10000);
+    // Tight where the normals are close to the face's, as on a subdivided control.
+    if (spread < 0.1) CHECK(far_filtered * 20 > far * 19);
+    if (spread < 0.5) CHECK(far_filtered * 10 > far * 4);
+  }
+  // An unusable triangle passes everything (map_point refuses it).
+  Tri flat = random_triangle(rng, 0.1);
+  flat.na = normalized(cross(flat.b - flat.a, flat.c - flat.a) * 0.0 + (flat.b - flat.a));  // tangent
+  const MappingTriangle mt = flat.mt();
+  REQUIRE(mt.usable == 0);
+  CHECK(may_pass_range(make_range_filter(mt, h.alpha, h.beta), flat.a + Vec3{5, 5, 5}, h.alpha, h.beta));
+}
+
 TEST_CASE("a group's region cone holds every point that passes heuristic 2 on one of its triangles", "[kernels][mapping]") {
   // The children of each triangle of a Loop-subdivided octahedron (sixteen per group, as in a
   // control subdivided twice), with their vertex normals; points at all heights, near and far.

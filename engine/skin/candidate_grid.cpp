@@ -52,15 +52,16 @@ CandidateGrid CandidateGrid::build(std::vector<Box3> expanded, const std::vector
   g.inv_cell_ = 1.0 / cell;
   const std::size_t ncell = std::size_t(g.dims_[0]) * g.dims_[1] * g.dims_[2];
   for (int k = 0; k < 3; ++k) g.qscale_[k] = 65535.0 / size[k];
-  std::vector<Entry> boxes(search.size());
+  // Each search box's corners on the lattice.
+  std::vector<std::int16_t> corners(6 * search.size());
+  std::vector<TriangleIndex> owner(search.size());
   for (std::size_t t = 0; t < nt; ++t)
     for (std::uint32_t s = search_offsets[t]; s < search_offsets[t + 1]; ++s) {
-      Entry& e = boxes[s];
       for (int k = 0; k < 3; ++k) {
-        e.lo[k] = g.quantize(k, search[s].lo[k]);
-        e.hi[k] = g.quantize(k, search[s].hi[k]);
+        corners[6 * s + k] = g.lattice(k, search[s].lo[k]);
+        corners[6 * s + 3 + k] = g.lattice(k, search[s].hi[k]);
       }
-      e.owner = static_cast<TriangleIndex>(t);
+      owner[s] = static_cast<TriangleIndex>(t);
     }
   const auto for_cells = [&](const Box3& b, auto&& fn) {
     int lo[3], hi[3];
@@ -75,15 +76,27 @@ CandidateGrid CandidateGrid::build(std::vector<Box3> expanded, const std::vector
   g.offsets_.assign(ncell + 1, 0);
   for (const Box3& b : search) for_cells(b, [&](std::size_t c) { ++g.offsets_[c + 1]; });
   for (std::size_t c = 0; c < ncell; ++c) g.offsets_[c + 1] += g.offsets_[c];
-  g.entries_.resize(g.offsets_[ncell]);
+  const std::size_t n = g.offsets_[ncell];
+  g.stride_ = n + kPad;
+  // The padding never passes: lo above every lattice value, hi below.
+  g.planes_.assign(6 * g.stride_, 0);
+  for (int k = 0; k < 3; ++k) {
+    std::fill_n(g.planes_.begin() + std::ptrdiff_t(k * g.stride_ + n), kPad, std::int16_t(32767));
+    std::fill_n(g.planes_.begin() + std::ptrdiff_t((k + 3) * g.stride_ + n), kPad, std::int16_t(-32768));
+  }
+  g.owners_.resize(n);
   std::vector<std::uint32_t> fill(g.offsets_.begin(), g.offsets_.end() - 1);
   for (std::size_t s = 0; s < search.size(); ++s)
-    for_cells(search[s], [&](std::size_t c) { g.entries_[fill[c]++] = boxes[s]; });
+    for_cells(search[s], [&](std::size_t c) {
+      const std::uint32_t at = fill[c]++;
+      for (int k = 0; k < 6; ++k) g.planes_[std::size_t(k) * g.stride_ + at] = corners[6 * s + k];
+      g.owners_[at] = owner[s];
+    });
   return g;
 }
 
 std::size_t CandidateGrid::memory_bytes() const {
-  return boxes_.size() * sizeof(Box3) + offsets_.size() * 4 + entries_.size() * sizeof(Entry);
+  return boxes_.size() * sizeof(Box3) + offsets_.size() * 4 + planes_.size() * 2 + owners_.size() * sizeof(TriangleIndex);
 }
 
 }  // namespace dermis

@@ -18,6 +18,10 @@
 #include <cstdint>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "kernels/types.hpp"
 
 namespace dermis {
@@ -48,34 +52,51 @@ class CandidateGrid {
   std::size_t for_each_candidate(const float p[3], F&& fn) const {
     const std::size_t cell = cell_of(p);
     if (cell == cell_count()) return 0;
-    const std::uint16_t q0 = quantize(0, p[0]), q1 = quantize(1, p[1]), q2 = quantize(2, p[2]);
+    const std::uint32_t begin = offsets_[cell], end = offsets_[cell + 1];
+    const std::int16_t q[3] = {lattice(0, p[0]), lattice(1, p[1]), lattice(2, p[2])};
     TriangleIndex last = kNoTriangle;
-    // The lattice test without a branch (about one entry in four passes, unpredictably): the
-    // owners of the entries that pass, a block at a time, then the exact tests on those.
-    constexpr std::ptrdiff_t kBlock = 64;
-    TriangleIndex hit[kBlock];
-    for (const Entry *e = entries_.data() + offsets_[cell], *end = entries_.data() + offsets_[cell + 1]; e != end;) {
-      const Entry* stop = e + std::min(kBlock, end - e);
-      int n = 0;
-      for (; e != stop; ++e) {
-        hit[n] = e->owner;
-        n += int(q0 >= e->lo[0]) & int(q0 <= e->hi[0]) & int(q1 >= e->lo[1]) & int(q1 <= e->hi[1]) & int(q2 >= e->lo[2]) &
-             int(q2 <= e->hi[2]);
-      }
-      for (int i = 0; i < n; ++i) {
-        const TriangleIndex t = hit[i];
-        if (t == last || !boxes_[t].contains(p)) continue;
-        last = t;  // a triangle's search boxes are adjacent in a cell's list
-        fn(t);
+    const auto visit = [&](std::uint32_t i) {
+      const TriangleIndex t = owners_[i];
+      if (t == last || !boxes_[t].contains(p)) return;
+      last = t;  // a triangle's search boxes are adjacent in a cell's list
+      fn(t);
+    };
+    std::uint32_t i = begin;
+#if defined(__SSE2__)
+    // The lattice test eight entries at a time (about one entry in four passes,
+    // unpredictably): a mask of the entries whose box holds q, then the exact tests on those,
+    // in list order. The planes carry kPad entries past the end, so the last load stays inside.
+    const __m128i q0 = _mm_set1_epi16(q[0]), q1 = _mm_set1_epi16(q[1]), q2 = _mm_set1_epi16(q[2]);
+    const auto plane = [&](int k, std::uint32_t at) {
+      return _mm_loadu_si128(reinterpret_cast<const __m128i*>(planes_.data() + std::size_t(k) * stride_ + at));
+    };
+    for (; i < end; i += 8) {
+      __m128i out = _mm_or_si128(_mm_cmpgt_epi16(plane(0, i), q0), _mm_cmpgt_epi16(q0, plane(3, i)));
+      out = _mm_or_si128(out, _mm_or_si128(_mm_cmpgt_epi16(plane(1, i), q1), _mm_cmpgt_epi16(q1, plane(4, i))));
+      out = _mm_or_si128(out, _mm_or_si128(_mm_cmpgt_epi16(plane(2, i), q2), _mm_cmpgt_epi16(q2, plane(5, i))));
+      unsigned pass = ~static_cast<unsigned>(_mm_movemask_epi8(out)) & 0x5555u;  // one bit per entry
+      const std::uint32_t n = std::min<std::uint32_t>(8, end - i);
+      pass &= (1u << (2 * n)) - 1;
+      while (pass) {
+        visit(i + (static_cast<unsigned>(__builtin_ctz(pass)) >> 1));
+        pass &= pass - 1;
       }
     }
-    return offsets_[cell + 1] - offsets_[cell];
+#else
+    for (; i < end; ++i) {
+      bool in = true;
+      for (int k = 0; k < 3; ++k)
+        in = in && planes_[std::size_t(k) * stride_ + i] <= q[k] && q[k] <= planes_[std::size_t(k + 3) * stride_ + i];
+      if (in) visit(i);
+    }
+#endif
+    return end - begin;
   }
 
   const Box3& box(TriangleIndex t) const { return boxes_[t]; }
   std::size_t triangle_count() const { return boxes_.size(); }
   std::size_t cell_count() const { return offsets_.empty() ? 0 : offsets_.size() - 1; }
-  std::size_t entry_count() const { return entries_.size(); }
+  std::size_t entry_count() const { return owners_.size(); }
   std::size_t list_length(std::size_t cell) const { return offsets_[cell + 1] - offsets_[cell]; }
   std::size_t memory_bytes() const;
 
@@ -89,17 +110,19 @@ class CandidateGrid {
   // A search box as listed in a cell: its corners on the grid's 16-bit lattice (quantize, which
   // is monotone, so a point inside the box is inside the lattice box: the test keeps every
   // candidate the float test keeps, and the few more fail heuristic 2 as the others outside do),
-  // inline so that a query reads its cell's list in sequence.
-  struct Entry {
-    std::uint16_t lo[3], hi[3];
-    TriangleIndex owner;
-  };
+  // stored as six planes (lo x, y, z, hi x, y, z; each `stride_` long, biased to signed so that
+  // SSE2's signed compares order them) beside the owners, so that a query reads its cell's
+  // list in sequence, eight entries a load.
   std::uint16_t quantize(int k, float x) const {
     const double q = (double(x) - origin_[k]) * qscale_[k];
     return static_cast<std::uint16_t>(!(q > 0) ? 0.0 : q >= 65535.0 ? 65535.0 : std::floor(q));
   }
+  std::int16_t lattice(int k, float x) const { return static_cast<std::int16_t>(int(quantize(k, x)) - 32768); }
+  static constexpr std::size_t kPad = 8;
   double qscale_[3] = {0, 0, 0};
-  std::vector<Entry> entries_;  // per cell, ascending search-box ids (so triangles ascending)
+  std::size_t stride_ = 0;              // entries + kPad
+  std::vector<std::int16_t> planes_;    // 6 x stride_
+  std::vector<TriangleIndex> owners_;   // per cell, ascending search-box ids (so triangles ascending)
 };
 
 // The expanded bounding box (each side moved out by e, in float) of one triangle.

@@ -106,6 +106,7 @@ Mapper::Local Mapper::local_search(const Box3& box, double expansion, const floa
   std::vector<std::uint32_t> offsets(1, 0);
   local.ids.reserve(found.size());
   local.triangles.reserve(found.size());
+  local.filters.reserve(found.size());
   expanded.reserve(found.size());
   const float* X = control_.mesh.xyz.data();
   const VertexIndex* T = control_.mesh.triangles.data();
@@ -131,6 +132,7 @@ Mapper::Local Mapper::local_search(const Box3& box, double expansion, const floa
     if (kept == 0) continue;  // heuristic 2 rejects it for every vertex of the tile
     local.ids.push_back(t);
     local.triangles.push_back(mt);
+    local.filters.push_back(make_range_filter(mt, settings_.heuristics.alpha, settings_.heuristics.beta));
     expanded.push_back(eb);
     offsets.push_back(static_cast<std::uint32_t>(search.size()));
   }
@@ -144,14 +146,18 @@ bool Mapper::map_with(const Local& local, const float* p, Candidate* best, std::
   bool have = false;
   s->visited += local.grid.for_each_candidate(p, [&](TriangleIndex i) {
     ++s->candidates;
-    const MappingTriangle& t = local.triangles[i];
+    const RangeFilter& f = local.filters[i];
     // Heuristic 5 before the mapping: d = h |M| with M . n = 1 (M interpolates N_i / (N_i . n)),
     // so |d| >= |h|, the height above the triangle's plane; a candidate that far (with room for
     // the floats' rounding) loses to the incumbent whatever its u, v.
-    if (have && std::fabs(dot(V - load3(t.a), load3(t.n))) * (1 - 1e-5) > std::fabs(best->d)) {
+    if (have && std::fabs(dot(V - load3(f.a), load3(f.n))) * (1 - 1e-5) > std::fabs(best->d)) {
       ++s->pruned;
       return;
     }
+    // Heuristic 2's necessary test (about two thirds of the candidates left fail it), then
+    // the mapping, which decides.
+    if (!may_pass_range(f, V, settings_.heuristics.alpha, settings_.heuristics.beta)) return;
+    const MappingTriangle& t = local.triangles[i];
     if (!map_point(t, local.ids[i], V, settings_.direction, &cand, &settings_.heuristics)) return;
     if (heuristics_accept(settings_.heuristics, have ? best : nullptr, cand)) {
       *best = cand;

@@ -40,6 +40,7 @@ class Mapper {
   struct Local {
     std::vector<TriangleIndex> ids;
     std::vector<MappingTriangle> triangles;
+    std::vector<RangeFilter> filters;  // per triangle: heuristic 2's cheap necessary test
     CandidateGrid grid;
   };
   Local local_search(const Box3& box, double expansion, const float* points = nullptr, std::size_t n = 0) const;
