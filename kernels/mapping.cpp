@@ -292,37 +292,36 @@ RegionCone region_cone(const MappingTriangle* t, std::size_t n, double alpha, do
   return cone;
 }
 
+RebuildFrame rebuild_frame(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb, const Vec3& nc) {
+  RebuildFrame f{a, b, c, na, nb, nc};
+  const Vec3 n = normalized(cross(b - a, c - a));
+  f.ka = dot(na, n);
+  f.kb = dot(nb, n);
+  f.kc = dot(nc, n);
+  return f;
+}
+
 Vec3 reconstruct_point(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb,
                        const Vec3& nc, double u, double v, double d, Direction direction) {
-  const double w = 1.0 - u - v;
-  const Vec3 P = a * w + b * u + c * v;  // eq. 4.4
-  Vec3 dir;
-  if (direction == Direction::kExact) {
-    const Vec3 n = normalized(cross(b - a, c - a));
-    const double ka = dot(na, n), kb = dot(nb, n), kc = dot(nc, n);
-    if (ka != 0 && kb != 0 && kc != 0) {
-      dir = na * (w / ka) + nb * (u / kb) + nc * (v / kc);
-    } else {
-      dir = na * w + nb * u + nc * v;  // tangent normal on an edited control: fall back to N_P
-    }
-  } else {
-    dir = na * w + nb * u + nc * v;  // N_P, eq. 4.4
-  }
-  const double len = norm(dir);
-  return len > 0 ? P + dir * (d / len) : P;  // eq. 4.5
+  return rebuild(rebuild_frame(a, b, c, na, nb, nc), u, v, d, direction);
 }
 
 void reconstruct_points(Span<const float> xyz, Span<const float> normals, Span<const VertexIndex> triangles,
                         Span<const MappingRecord> records, Direction direction, Span<float> out, double d_scale) {
   const float* X = xyz.data();
   const float* N = normals.data();
+  // Consecutive records often name one triangle (a scan in its file's order): its frame is kept.
+  TriangleIndex last = kNoTriangle;
+  RebuildFrame f;
   for (std::size_t i = 0; i < records.size(); ++i) {
     const MappingRecord& r = records[i];
     if (r.triangle == kNoTriangle) continue;
-    const VertexIndex* t = triangles.data() + 3 * std::size_t(r.triangle);
-    const Vec3 p = reconstruct_point(load3(X, t[0]), load3(X, t[1]), load3(X, t[2]), load3(N, t[0]),
-                                     load3(N, t[1]), load3(N, t[2]), r.u, r.v, d_scale * r.d, direction);
-    store3(out.data() + 3 * i, p);
+    if (r.triangle != last) {
+      const VertexIndex* t = triangles.data() + 3 * std::size_t(r.triangle);
+      f = rebuild_frame(load3(X, t[0]), load3(X, t[1]), load3(X, t[2]), load3(N, t[0]), load3(N, t[1]), load3(N, t[2]));
+      last = r.triangle;
+    }
+    store3(out.data() + 3 * i, rebuild(f, r.u, r.v, d_scale * r.d, direction));
   }
 }
 

@@ -168,6 +168,27 @@ Box3 region_cone_box(const RegionCone& c, const Box3& box);
 Vec3 reconstruct_point(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb,
                        const Vec3& nc, double u, double v, double d, Direction direction);
 
+// The same in two steps, for many points on one triangle: what depends on the triangle alone
+// (its corners, normals and N_i . n), then each point. The arithmetic is reconstruct_point's,
+// operation for operation, so the results are the same to the bit.
+struct RebuildFrame {
+  Vec3 a, b, c, na, nb, nc;
+  double ka = 0, kb = 0, kc = 0;  // N_i . n (exact direction)
+};
+RebuildFrame rebuild_frame(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& na, const Vec3& nb, const Vec3& nc);
+inline Vec3 rebuild(const RebuildFrame& f, double u, double v, double d, Direction direction) {
+  const double w = 1.0 - u - v;
+  const Vec3 P = f.a * w + f.b * u + f.c * v;  // eq. 4.4
+  Vec3 dir;
+  if (direction == Direction::kExact && f.ka != 0 && f.kb != 0 && f.kc != 0) {
+    dir = f.na * (w / f.ka) + f.nb * (u / f.kb) + f.nc * (v / f.kc);
+  } else {
+    dir = f.na * w + f.nb * u + f.nc * v;  // N_P, eq. 4.4 (and a tangent normal on an edited control)
+  }
+  const double len = norm(dir);
+  return len > 0 ? P + dir * (d / len) : P;  // eq. 4.5
+}
+
 // One stored mapping record, as in the skin file.
 struct MappingRecord {
   TriangleIndex triangle;  // kNoTriangle when unmapped

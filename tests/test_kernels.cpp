@@ -145,6 +145,76 @@ TEST_CASE("random round trips: the exact direction inverts eq. 4.3, eq. 4.5 does
   CHECK(worst_thesis > 1e-3);  // the subtlety the brief names is real
 }
 
+TEST_CASE("reconstruction's arithmetic is pinned to the bit, one point or a run of records on one triangle", "[kernels][mapping]") {
+  // Lossless skins hold the floats whose rebuild rounds to the scan's positions, so the rebuild
+  // must keep its arithmetic, operation for operation: eq. 4.4 and 4.5 written out here as the
+  // first skins were decoded, against reconstruct_point and against reconstruct_points, which
+  // keeps a triangle's frame across consecutive records.
+  const auto literal = [](const Tri& t, double u, double v, double d, Direction dir) {
+    const double w = 1.0 - u - v;
+    const Vec3 P = t.a * w + t.b * u + t.c * v;
+    Vec3 m = t.na * w + t.nb * u + t.nc * v;
+    if (dir == Direction::kExact) {
+      const Vec3 n = normalized(cross(t.b - t.a, t.c - t.a));
+      const double ka = dot(t.na, n), kb = dot(t.nb, n), kc = dot(t.nc, n);
+      if (ka != 0 && kb != 0 && kc != 0) m = t.na * (w / ka) + t.nb * (u / kb) + t.nc * (v / kc);
+    }
+    const double len = norm(m);
+    return len > 0 ? P + m * (d / len) : P;
+  };
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<double> U(-0.1, 1.1), D(-0.3, 0.3);
+  std::uniform_int_distribution<int> Run(1, 6);
+  // A control of random triangles (one with a normal in its plane: the N_P fallback).
+  std::vector<Tri> tris;
+  for (int i = 0; i < 40; ++i) tris.push_back(random_triangle(rng, 0.4));
+  tris[7] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 0}, normalized(Vec3{0, 1, 1})};  // N_B . n = 0
+  std::vector<float> xyz, normals;
+  std::vector<VertexIndex> faces;
+  for (const Tri& t : tris) {
+    for (const Vec3* p : {&t.a, &t.b, &t.c}) { const float f[3] = {float(p->x), float(p->y), float(p->z)}; xyz.insert(xyz.end(), f, f + 3); }
+    for (const Vec3* p : {&t.na, &t.nb, &t.nc}) { const float f[3] = {float(p->x), float(p->y), float(p->z)}; normals.insert(normals.end(), f, f + 3); }
+    for (int k = 0; k < 3; ++k) faces.push_back(static_cast<VertexIndex>(faces.size()));
+  }
+  // As the kernel sees them: corners and normals through float.
+  std::vector<Tri> seen(tris.size());
+  for (std::size_t i = 0; i < tris.size(); ++i) {
+    const std::size_t o = 9 * i;
+    seen[i] = {load3(&xyz[o]), load3(&xyz[o + 3]), load3(&xyz[o + 6]), load3(&normals[o]), load3(&normals[o + 3]), load3(&normals[o + 6])};
+  }
+  // Records in runs on one triangle, then another (sometimes the same again), and holes.
+  std::vector<MappingRecord> records;
+  std::uniform_int_distribution<int> Pick(0, int(tris.size()) - 1);
+  while (records.size() < 3000) {
+    const int t = Pick(rng), run = Run(rng);
+    for (int k = 0; k < run; ++k)
+      records.push_back({static_cast<TriangleIndex>(t), float(U(rng)), float(U(rng)), float(D(rng))});
+    if (records.size() % 7 == 0) records.push_back({kNoTriangle, 0, 0, 0});
+  }
+  for (Direction dir : {Direction::kExact, Direction::kThesis}) {
+    for (double scale : {1.0, 1.7}) {
+      std::vector<float> out(3 * records.size(), -7.0f);
+      reconstruct_points(xyz, normals, faces, records, dir, out, scale);
+      std::size_t differ = 0;
+      for (std::size_t i = 0; i < records.size(); ++i) {
+        const MappingRecord& r = records[i];
+        if (r.triangle == kNoTriangle) {
+          CHECK(out[3 * i] == -7.0f);  // left alone
+          continue;
+        }
+        const Tri& t = seen[r.triangle];
+        const Vec3 want = literal(t, r.u, r.v, scale * r.d, dir);
+        const Vec3 one = reconstruct_point(t.a, t.b, t.c, t.na, t.nb, t.nc, r.u, r.v, scale * r.d, dir);
+        float w[3];
+        store3(w, want);
+        differ += !(one.x == want.x && one.y == want.y && one.z == want.z);
+        differ += !(out[3 * i] == w[0] && out[3 * i + 1] == w[1] && out[3 * i + 2] == w[2]);
+      }
+      CHECK(differ == 0);
+    }
+  }
+}
+
 TEST_CASE("mapping stores the same d whichever direction is chosen", "[kernels][mapping]") {
   std::mt19937 rng(4);
   for (int i = 0; i < 200; ++i) {

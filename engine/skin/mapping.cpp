@@ -28,8 +28,8 @@ void MappingStats::merge(const MappingStats& o) {
 namespace {
 
 struct Corners {
-  Vec3 a, b, c, na, nb, nc;
-  Vec3 rebuild(double u, double v, double d) const { return reconstruct_point(a, b, c, na, nb, nc, u, v, d, Direction::kExact); }
+  RebuildFrame f;
+  Vec3 rebuild(double u, double v, double d) const { return dermis::rebuild(f, u, v, d, Direction::kExact); }
 };
 
 // Distance from a rebuilt point to p once stored as float (what the rebuilt mesh holds), and in double.
@@ -50,7 +50,7 @@ MappingRecord polished_record(const Control& control, const Candidate& best, con
   const VertexIndex* t = control.mesh.triangles.data() + 3 * std::size_t(best.triangle);
   const float* X = control.mesh.xyz.data();
   const float* N = control.normals.data();
-  const Corners k{load3(X, t[0]), load3(X, t[1]), load3(X, t[2]), load3(N, t[0]), load3(N, t[1]), load3(N, t[2])};
+  const Corners k{rebuild_frame(load3(X, t[0]), load3(X, t[1]), load3(X, t[2]), load3(N, t[0]), load3(N, t[1]), load3(N, t[2]))};
   const auto record = [&](double u, double v, double d) {
     return MappingRecord{best.triangle, static_cast<float>(u), static_cast<float>(v), static_cast<float>(d)};
   };
@@ -65,7 +65,7 @@ MappingRecord polished_record(const Control& control, const Candidate& best, con
   // Newton on (u, v, d) in double: the mapping was solved on the float triangle data.
   const Vec3 V = load3(p);
   double x[3] = {best.u, best.v, best.d};
-  const double scale = std::max({norm(k.b - k.a), norm(k.c - k.a), 1e-30});
+  const double scale = std::max({norm(k.f.b - k.f.a), norm(k.f.c - k.f.a), 1e-30});
   for (int it = 0; it < 3; ++it) {
     const Vec3 R = k.rebuild(x[0], x[1], x[2]);
     const Vec3 r = V - R;
