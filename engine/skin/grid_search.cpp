@@ -318,12 +318,13 @@ void Mapper::map(const float* xyz, std::size_t n, MappingRecord* out, MappingSta
   std::vector<std::uint32_t> left;
   {
     const Local l = local_search(box, settings_.expansion, local.data(), n);
+    FrameCache frames;
     for (std::size_t j = 0; j < n; ++j) {
       const std::uint32_t k = static_cast<std::uint32_t>(j);
       Candidate best;
       std::uint32_t i = 0;
       if (map_with(l, point(k), &best, &i, &s)) {
-        record_mapping(control_, &best, &l.triangles[i], point(k), dir, false, &s, &records[k]);
+        record_mapping(control_, &best, &l.triangles[i], point(k), dir, false, &s, &records[k], &frames);
       } else {
         left.push_back(k);
       }

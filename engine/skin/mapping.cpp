@@ -46,11 +46,19 @@ Miss miss(const Vec3& r, const float* p) {
 
 }  // namespace
 
-MappingRecord polished_record(const Control& control, const Candidate& best, const float* p, double* error, bool* moved) {
-  const VertexIndex* t = control.mesh.triangles.data() + 3 * std::size_t(best.triangle);
-  const float* X = control.mesh.xyz.data();
-  const float* N = control.normals.data();
-  const Corners k{rebuild_frame(load3(X, t[0]), load3(X, t[1]), load3(X, t[2]), load3(N, t[0]), load3(N, t[1]), load3(N, t[2]))};
+MappingRecord polished_record(const Control& control, const Candidate& best, const float* p, double* error, bool* moved,
+                              FrameCache* cache) {
+  const auto frame = [&] {
+    const VertexIndex* t = control.mesh.triangles.data() + 3 * std::size_t(best.triangle);
+    const float* X = control.mesh.xyz.data();
+    const float* N = control.normals.data();
+    return rebuild_frame(load3(X, t[0]), load3(X, t[1]), load3(X, t[2]), load3(N, t[0]), load3(N, t[1]), load3(N, t[2]));
+  };
+  if (cache && cache->triangle != best.triangle) {
+    cache->frame = frame();
+    cache->triangle = best.triangle;
+  }
+  const Corners k{cache ? cache->frame : frame()};
   const auto record = [&](double u, double v, double d) {
     return MappingRecord{best.triangle, static_cast<float>(u), static_cast<float>(v), static_cast<float>(d)};
   };
@@ -120,7 +128,7 @@ MappingRecord polished_record(const Control& control, const Candidate& best, con
 }
 
 void record_mapping(const Control& control, const Candidate* best, const MappingTriangle* t, const float* p,
-                    Direction chosen, bool retried, MappingStats* s, MappingRecord* out) {
+                    Direction chosen, bool retried, MappingStats* s, MappingRecord* out, FrameCache* cache) {
   ++s->vertices;
   if (!best) {
     *out = {kNoTriangle, 0, 0, 0};
@@ -129,7 +137,7 @@ void record_mapping(const Control& control, const Candidate* best, const Mapping
   double error = best->error;
   if (chosen == Direction::kExact) {
     bool moved = false;
-    *out = polished_record(control, *best, p, &error, &moved);
+    *out = polished_record(control, *best, p, &error, &moved, cache);
     s->polished += moved;
   } else {
     *out = {best->triangle, static_cast<float>(best->u), static_cast<float>(best->v), static_cast<float>(best->d)};

@@ -50,13 +50,20 @@ struct MappingStats {
 // direction the record is polished (polished_record) against `control`'s triangle, so that the
 // rebuild on the unmodified control gives the vertex's own float coordinates wherever float
 // u, v, d can.
+// `cache`, when given, keeps the last triangle's rebuild frame for the next call (consecutive
+// vertices of a tile, in Morton order, mostly map to one triangle); one per thread and control.
+struct FrameCache {
+  TriangleIndex triangle = kNoTriangle;
+  RebuildFrame frame;
+};
 void record_mapping(const Control& control, const Candidate* best, const MappingTriangle* t, const float* p,
-                    Direction chosen, bool retried, MappingStats* s, MappingRecord* out);
+                    Direction chosen, bool retried, MappingStats* s, MappingRecord* out, FrameCache* cache = nullptr);
 
 // The float record (triangle, u, v, d) whose rebuild along the exact direction on `control`
 // (reconstruct_point, as `dermis reconstruct` computes it) comes closest to p: the candidate's
 // (u, v, d) refined by Newton steps in double, rounded, then the neighbouring floats tried when
 // the rounded rebuild still misses p's coordinates. `error`: the distance to p of the rebuild stored as float.
-MappingRecord polished_record(const Control& control, const Candidate& best, const float* p, double* error, bool* moved);
+MappingRecord polished_record(const Control& control, const Candidate& best, const float* p, double* error, bool* moved,
+                              FrameCache* cache = nullptr);
 
 }  // namespace dermis

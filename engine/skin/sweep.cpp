@@ -302,6 +302,7 @@ void SweepMapper::map(const float* xyz, std::size_t n, MappingRecord* out, Mappi
   run_fallback();
   parallel_for(n, 4096, [&](const IndexRange& r) {
     MappingStats& ps = part.local();
+    FrameCache frames;
     for (std::size_t i = r.begin(); i < r.end(); ++i) {
       ps.by_fallback += by_fallback[i];
       if (!have[i]) {
@@ -309,7 +310,8 @@ void SweepMapper::map(const float* xyz, std::size_t n, MappingRecord* out, Mappi
         continue;
       }
       const MappingTriangle mt = mapping_triangle(control_, best[i].triangle);
-      record_mapping(control_, &best[i], &mt, xyz + 3 * i, settings_.direction, retried[i] != 0 || by_fallback[i] != 0, &ps, out + i);
+      record_mapping(control_, &best[i], &mt, xyz + 3 * i, settings_.direction, retried[i] != 0 || by_fallback[i] != 0, &ps, out + i,
+                     &frames);
     }
   });
   part.combine_each([&](const MappingStats& ps) { s.merge(ps); });
