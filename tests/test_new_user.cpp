@@ -1306,3 +1306,23 @@ TEST_CASE("new user: simplify of a mesh of many small pieces whose border extens
   CHECK(r.exit_code == 0);
   CHECK(load(t.path("c.ply")).triangle_count() > 0);
 }
+
+TEST_CASE("new user: with --tolerance the summary leads with what the skin rebuilds, then the exact records; one thread is singular",
+          "[newuser][summary]") {
+  TempDir t;
+  const RunResult r = run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("s.skin"), "--tolerance", "1e-5", "-j", "1"});
+  REQUIRE(r.exit_code == 0);
+  INFO(r.out);
+  const std::size_t grid = r.out.find("--tolerance 1e-05: every vertex rebuilt within"), exact = r.out.find("round-trip error max");
+  REQUIRE(grid != std::string::npos);
+  REQUIRE(exact != std::string::npos);
+  CHECK(grid < exact);
+  CHECK(contains(r.out, "the exact records found on the way: round-trip error max"));
+  CHECK(contains(r.out, " s on 1 thread\n"));
+  // Lossless records: the records are the skin, their error comes first.
+  const RunResult l = run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("l.skin"), "-j", "2"});
+  REQUIRE(l.exit_code == 0);
+  CHECK(contains(l.out, "round-trip error max"));
+  CHECK(contains(l.out, "(the exact records, direction exact); skin 2.0 (records)"));
+  CHECK(contains(l.out, " s on 2 threads\n"));
+}

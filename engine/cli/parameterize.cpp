@@ -148,6 +148,19 @@ static std::string tolerance_line(const ParameterizeReport& r) {
          (r.mesh_fallback.empty() ? std::string(")") : "; not through Draco: " + r.mesh_fallback + ")");
 }
 
+// What a rebuild of the skin on the unmodified control gives, first; a skin of positions (or
+// of records on a grid) then says what the exact records found on the way gave.
+static std::string stored_error(const ParameterizeReport& r, double diag) {
+  const SkinHeader& h = r.header;
+  const std::string exact = "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal";
+  const std::string direction = "direction " + std::string(to_string(h.params.direction));
+  const std::string stored = tolerance_line(r);
+  const bool not_the_records = h.record_encoding == kSkinEncodingPositions || h.record_encoding == kSkinEncodingGrid ||
+                               h.record_encoding == kSkinEncodingMesh;
+  if (!not_the_records || stored.size() < 2) return exact + " (the exact records, " + direction + ")" + stored;
+  return stored.substr(2) + "; the exact records found on the way: " + exact + " (" + direction + ")";
+}
+
 std::string parameterize_summary(const ParameterizeReport& r) {
   const SkinHeader& h = r.header;
   const double cov = h.scan_vertices ? double(h.mapped_vertices) / double(h.scan_vertices) : 0;
@@ -163,11 +176,10 @@ std::string parameterize_summary(const ParameterizeReport& r) {
                                          "(lower --fill-neighbours, or map them: --fallback nearest)\n"
                                    : std::string()) +
              how_mapped(r) +
-             "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal (the exact records, direction " +
-             to_string(h.params.direction) + ")" + tolerance_line(r) + "; skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + " (" + codec + "), " +
+             stored_error(r, diag) + "; skin " + std::to_string(h.major) + "." + std::to_string(h.minor) + " (" + codec + "), " +
              std::to_string(r.skin_bytes) + " bytes (" +
              format_number("%.2f", h.scan_vertices ? double(r.skin_bytes) / double(h.scan_vertices) : 0) + " per vertex); " +
-             format_number("%.3f", r.seconds_total) + " s on " + std::to_string(thread_count()) + " threads\n";
+             format_number("%.3f", r.seconds_total) + " s on " + std::to_string(thread_count()) + (thread_count() == 1 ? " thread\n" : " threads\n");
 }
 
 int parameterize_verdict(const ParameterizeReport& r, double min_coverage) {
