@@ -77,13 +77,8 @@ CandidateGrid CandidateGrid::build(std::vector<Box3> expanded, const std::vector
   for (const Box3& b : search) for_cells(b, [&](std::size_t c) { ++g.offsets_[c + 1]; });
   for (std::size_t c = 0; c < ncell; ++c) g.offsets_[c + 1] += g.offsets_[c];
   const std::size_t n = g.offsets_[ncell];
-  g.stride_ = n + kPad;
-  // The padding never passes: lo above every lattice value, hi below.
-  g.planes_.assign(6 * g.stride_, 0);
-  for (int k = 0; k < 3; ++k) {
-    std::fill_n(g.planes_.begin() + std::ptrdiff_t(k * g.stride_ + n), kPad, std::int16_t(32767));
-    std::fill_n(g.planes_.begin() + std::ptrdiff_t((k + 3) * g.stride_ + n), kPad, std::int16_t(-32768));
-  }
+  g.stride_ = n;
+  g.planes_.resize(6 * n);
   g.owners_.resize(n);
   std::vector<std::uint32_t> fill(g.offsets_.begin(), g.offsets_.end() - 1);
   for (std::size_t s = 0; s < search.size(); ++s)

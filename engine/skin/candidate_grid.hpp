@@ -65,31 +65,28 @@ class CandidateGrid {
 #if defined(__SSE2__)
     // The lattice test eight entries at a time (about one entry in four passes,
     // unpredictably): a mask of the entries whose box holds q, then the exact tests on those,
-    // in list order. The planes carry kPad entries past the end, so the last load stays inside.
+    // in list order.
     const __m128i q0 = _mm_set1_epi16(q[0]), q1 = _mm_set1_epi16(q[1]), q2 = _mm_set1_epi16(q[2]);
     const auto plane = [&](int k, std::uint32_t at) {
       return _mm_loadu_si128(reinterpret_cast<const __m128i*>(planes_.data() + std::size_t(k) * stride_ + at));
     };
-    for (; i < end; i += 8) {
+    for (; i + 8 <= end; i += 8) {
       __m128i out = _mm_or_si128(_mm_cmpgt_epi16(plane(0, i), q0), _mm_cmpgt_epi16(q0, plane(3, i)));
       out = _mm_or_si128(out, _mm_or_si128(_mm_cmpgt_epi16(plane(1, i), q1), _mm_cmpgt_epi16(q1, plane(4, i))));
       out = _mm_or_si128(out, _mm_or_si128(_mm_cmpgt_epi16(plane(2, i), q2), _mm_cmpgt_epi16(q2, plane(5, i))));
       unsigned pass = ~static_cast<unsigned>(_mm_movemask_epi8(out)) & 0x5555u;  // one bit per entry
-      const std::uint32_t n = std::min<std::uint32_t>(8, end - i);
-      pass &= (1u << (2 * n)) - 1;
       while (pass) {
         visit(i + (static_cast<unsigned>(__builtin_ctz(pass)) >> 1));
         pass &= pass - 1;
       }
     }
-#else
+#endif
+    // The rest (every entry without SSE2) one at a time.
     for (; i < end; ++i) {
       bool in = true;
-      for (int k = 0; k < 3; ++k)
-        in = in && planes_[std::size_t(k) * stride_ + i] <= q[k] && q[k] <= planes_[std::size_t(k + 3) * stride_ + i];
+      for (int k = 0; k < 3; ++k) in &= planes_[std::size_t(k) * stride_ + i] <= q[k] && q[k] <= planes_[std::size_t(k + 3) * stride_ + i];
       if (in) visit(i);
     }
-#endif
     return end - begin;
   }
 
@@ -118,9 +115,8 @@ class CandidateGrid {
     return static_cast<std::uint16_t>(!(q > 0) ? 0.0 : q >= 65535.0 ? 65535.0 : std::floor(q));
   }
   std::int16_t lattice(int k, float x) const { return static_cast<std::int16_t>(int(quantize(k, x)) - 32768); }
-  static constexpr std::size_t kPad = 8;
   double qscale_[3] = {0, 0, 0};
-  std::size_t stride_ = 0;              // entries + kPad
+  std::size_t stride_ = 0;              // the entry count
   std::vector<std::int16_t> planes_;    // 6 x stride_
   std::vector<TriangleIndex> owners_;   // per cell, ascending search-box ids (so triangles ascending)
 };
