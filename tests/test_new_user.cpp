@@ -1307,7 +1307,7 @@ TEST_CASE("new user: simplify of a mesh of many small pieces whose border extens
   CHECK(load(t.path("c.ply")).triangle_count() > 0);
 }
 
-TEST_CASE("new user: with --tolerance the summary leads with what the skin rebuilds, then the exact records; one thread is singular",
+TEST_CASE("new user: the summary leads with what the skin rebuilds, then the mapping found on the way; the control before and after Loop; one thread is singular",
           "[newuser][summary]") {
   TempDir t;
   const RunResult r = run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("s.skin"), "--tolerance", "1e-5", "-j", "1"});
@@ -1317,12 +1317,23 @@ TEST_CASE("new user: with --tolerance the summary leads with what the skin rebui
   REQUIRE(grid != std::string::npos);
   REQUIRE(exact != std::string::npos);
   CHECK(grid < exact);
-  CHECK(contains(r.out, "the exact records found on the way: round-trip error max"));
+  CHECK(contains(r.out, "the mapping found on the way, unrounded: round-trip error max"));
   CHECK(contains(r.out, " s on 1 thread\n"));
   // Lossless records: the records are the skin, their error comes first.
   const RunResult l = run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("l.skin"), "-j", "2"});
   REQUIRE(l.exit_code == 0);
   CHECK(contains(l.out, "round-trip error max"));
-  CHECK(contains(l.out, "(the exact records, direction exact); skin 2.0 (records)"));
+  CHECK(contains(l.out, "(the records bit for bit, direction exact); skin 2.0 (records)"));
+  CHECK(contains(l.out, "on a control of 125 triangles; "));
+  const RunResult x2 = run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("x2.skin"), "--subdivide-control", "2"});
+  REQUIRE(x2.exit_code == 0);
+  CHECK(contains(x2.out, "on a control of 125 triangles (2000 after Loop x2); "));
+  // A skin of the scan's positions is exact; --direction thesis says which equation rebuilds.
+  const RunResult p = run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("p.skin"), "--codec", "positions"});
+  REQUIRE(p.exit_code == 0);
+  CHECK(contains(p.out, "every vertex rebuilt exactly, the scan's positions ("));
+  const RunResult th = run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("t.skin"), "--direction", "thesis"});
+  REQUIRE(th.exit_code == 0);
+  CHECK(contains(th.out, "(the records bit for bit, along eq. 4.5, --direction thesis)"));
   CHECK(contains(l.out, " s on 2 threads\n"));
 }

@@ -1,4 +1,7 @@
 // dermis parameterize: a scan captured as a 3D skin on a control (engine/skin/parameterize.hpp).
+#include <cstdio>
+#include <cstdlib>
+
 #include "engine/cli/verbs.hpp"
 #include "engine/process/progress.hpp"
 #include "engine/skin/parameterize.hpp"
@@ -126,20 +129,33 @@ void resolve_parameterize_options(ParameterizeOptions* o) {
 }
 
 // What a tolerance skin keeps to: the bound its records reached on the capture control.
+// x (at most t) with enough digits that it does not read as more than t, or as t when below it.
+static std::string within(double x, double t) {
+  std::string out;
+  for (int digits = 4; digits <= 9; ++digits) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.*g", digits, x);
+    out = buf;
+    const double back = std::strtod(buf, nullptr);
+    if (back == x || (back < t && x < t) || (back <= t && x == t)) break;
+  }
+  return out;
+}
+
 static std::string tolerance_line(const ParameterizeReport& r) {
   const SkinHeader& h = r.header;
   const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
   if (h.record_encoding == kSkinEncodingPositions)
     return (h.tolerance > 0 ? "; --tolerance " + format_number("%.3g", h.tolerance_relative) + ": every vertex rebuilt within " +
-                                  format_number("%.3g", r.grid_max_error / diag) + " of the diagonal, the scan's positions on a grid ("
-                            : std::string("; the scan's exact positions (")) +
+                                  within(r.grid_max_error / diag, h.tolerance_relative) + " of the diagonal, the scan's positions on a grid ("
+                            : std::string("; every vertex rebuilt exactly, the scan's positions (")) +
            std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle or record stored" +
            (r.mesh_fallback.empty() ? std::string() : "; not through Draco: " + r.mesh_fallback) + ")";
   if (!r.positions_fallback.empty() && h.record_encoding != kSkinEncodingMesh && h.record_encoding != kSkinEncodingGrid)
     return "; records (not positions: " + r.positions_fallback + ")";
   if (h.record_encoding != kSkinEncodingGrid && h.record_encoding != kSkinEncodingMesh) return "";
   std::string s = "; --tolerance " + format_number("%.3g", h.tolerance_relative) + ": every vertex rebuilt within " +
-                  format_number("%.3g", r.grid_max_error / diag) + " of the diagonal, ";
+                  within(r.grid_max_error / diag, h.tolerance_relative) + " of the diagonal, ";
   if (h.record_encoding == kSkinEncodingMesh)
     return s + "the scan through Draco (" + std::to_string(r.mesh_escapes_triangle + r.mesh_escapes_exact) + " vertices with their triangle stored" +
            (r.positions_fallback.empty() ? std::string(")") : "; not positions: " + r.positions_fallback + ")");
@@ -148,17 +164,20 @@ static std::string tolerance_line(const ParameterizeReport& r) {
          (r.mesh_fallback.empty() ? std::string(")") : "; not through Draco: " + r.mesh_fallback + ")");
 }
 
-// What a rebuild of the skin on the unmodified control gives, first; a skin of positions (or
-// of records on a grid) then says what the exact records found on the way gave.
+// What a rebuild of the skin on the unmodified control gives, first. A skin of records says
+// how they were stored and along which direction they rebuild; a skin of positions (or of
+// records on a grid) then says how closely the mapping found on the way rebuilds the scan
+// (what a rebuild on an edited control starts from).
 static std::string stored_error(const ParameterizeReport& r, double diag) {
   const SkinHeader& h = r.header;
-  const std::string exact = "round-trip error max " + format_number("%.3g", r.stats.max_error / diag) + " of the diagonal";
-  const std::string direction = "direction " + std::string(to_string(h.params.direction));
+  const std::string error = format_number("%.3g", r.stats.max_error / diag) + " of the diagonal";
+  const std::string direction = h.params.direction == Direction::kThesis ? "along eq. 4.5, --direction thesis" : "direction exact";
   const std::string stored = tolerance_line(r);
   const bool not_the_records = h.record_encoding == kSkinEncodingPositions || h.record_encoding == kSkinEncodingGrid ||
                                h.record_encoding == kSkinEncodingMesh;
-  if (!not_the_records || stored.size() < 2) return exact + " (the exact records, " + direction + ")" + stored;
-  return stored.substr(2) + "; the exact records found on the way: " + exact + " (" + direction + ")";
+  if (!not_the_records || stored.size() < 2)
+    return "round-trip error max " + error + " (the records bit for bit, " + direction + ")" + stored;
+  return stored.substr(2) + "; the mapping found on the way, unrounded: round-trip error max " + error + " (" + direction + ")";
 }
 
 std::string parameterize_summary(const ParameterizeReport& r) {
@@ -169,7 +188,9 @@ std::string parameterize_summary(const ParameterizeReport& r) {
                             (r.capture_control_referenced ? "; the capture control by reference: a rebuild needs it, as --control or beside an edit as --capture-control"
                              : r.capture_control_unused ? "; --capture-control reference unused: a skin of records holds no capture control" : "");
   return   "captured " + std::to_string(h.mapped_vertices) + " of " + std::to_string(h.scan_vertices) + " vertices (" +
-             format_number("%.4f", 100 * cov) + " %) on a control of " + std::to_string(h.control.triangles) + " triangles; " +
+             format_number("%.4f", 100 * cov) + " %) on a control of " + std::to_string(r.control_base_triangles) + " triangles" +
+             (h.params.subdivide_levels > 0 ? " (" + std::to_string(h.control.triangles) + " after Loop x" + std::to_string(h.params.subdivide_levels) + ")" : std::string()) +
+             "; " +
              std::to_string(h.kept_triangles) + " of " + std::to_string(h.scan_triangles) + " triangles kept\n" +
            (r.hole_table_too_large ? "note: the neighbourhoods of the " + std::to_string(r.hole_table_too_large) +
                                          " unmapped vertices would pass a skin chunk's 64 MiB and were not recorded: a rebuild removes them "
