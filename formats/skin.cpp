@@ -37,6 +37,13 @@ std::string number(double x) {
   return b;
 }
 
+// A payload whose CRC-32 fails: named at its first byte, with the span the damage is in (a CRC
+// says that some byte changed, not which).
+std::string payload_crc_error(std::uint64_t payload_at, std::uint64_t size) {
+  return "chunk payload checksum mismatch (corrupted data somewhere in its " + std::to_string(size) + " bytes, " +
+         std::to_string(payload_at) + " to " + std::to_string(payload_at + size - (size > 0)) + ")";
+}
+
 constexpr char kMagic[8] = {'D', 'R', 'M', 'S', 'K', 'I', 'N', '\x1a'};
 constexpr std::uint32_t tag(const char (&s)[5]) {
   return std::uint32_t(std::uint8_t(s[0])) | std::uint32_t(std::uint8_t(s[1])) << 8 |
@@ -1047,7 +1054,7 @@ void SkinReader::Impl::read_holes(std::uint64_t at, std::uint64_t payload_at, co
   if (holes) fail(at, "a second HOLE chunk");
   if (next_vertex != h.scan_vertices) fail(at, "HOLE chunk before all vertex chunks");
   if (next_triangle != 0) fail(at, "HOLE chunk after a triangle chunk");
-  if (crc32(p, stored) != crc) fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
+  if (crc32(p, stored) != crc) fail(payload_at, payload_crc_error(payload_at, stored));
   std::vector<unsigned char> raw;
   const std::string why = zstd_decompress_exact(p, stored, raw_size, &raw);
   if (!why.empty()) fail(payload_at, "HOLE payload: " + why);
@@ -1135,7 +1142,7 @@ bool SkinReader::next_stored(StoredChunk* chunk) {
   const std::uint64_t payload_at = m.src.offset();
   p = m.src.need(stored_size, "chunk payload");
   if (chunk_tag == kTagEnd) {
-    if (crc32(p, stored_size) != payload_crc) m.fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
+    if (crc32(p, stored_size) != payload_crc) m.fail(payload_at, payload_crc_error(payload_at, stored_size));
     if (stored_size != 32) m.fail(at, "END! trailer has the wrong size");
     if (encoding != 0 || first != 0 || count != 0 || raw_size != 32)
       m.fail(at, "END! trailer's encoding, first, count and raw size are " + std::to_string(encoding) + ", " + std::to_string(first) + ", " +
@@ -1681,7 +1688,7 @@ void SkinReader::decode(const StoredChunk& c, SkinChunk* chunk) const {
   const SkinHeader& h = m.h;
   const std::uint64_t payload_at = c.payload_at, first = c.first;
   if (crc32(c.payload.data(), c.payload.size()) != c.payload_crc)
-    m.fail(payload_at, "chunk payload checksum mismatch (corrupted data)");
+    m.fail(payload_at, payload_crc_error(payload_at, c.payload.size()));
   chunk->at = c.at;
   if (h.major >= 2) return decode_v2(c, chunk);
   // The chunk's raw size is a claim: the buffer grows only as the frame produces bytes.

@@ -1,6 +1,8 @@
 // The .skin format: round trip, and rejection of every corruption the issue lists.
 #include <catch2/catch.hpp>
 
+#include <cstdio>
+
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -260,15 +262,28 @@ TEST_CASE("a flipped bit in the header or in any chunk is detected", "[skin][bad
     for (std::size_t p = chunks[k]; p < end; p += std::max<std::size_t>(1, (end - chunks[k]) / 97)) positions.push_back(p);
     positions.push_back(end - 1);
   }
+  std::size_t spans = 0;
   for (std::size_t p : positions) {
     if (p >= bytes.size()) continue;
     for (int bit : {0, 5}) {
       std::string b = bytes;
       b[p] = static_cast<char>(b[p] ^ (1 << bit));
       INFO("bit " << bit << " of byte " << p);
-      CHECK_FALSE(error_of(b).empty());
+      const std::string e = error_of(b);
+      CHECK_FALSE(e.empty());
+      // A payload's failed checksum gives the span the flipped byte is in.
+      const std::size_t at = e.find("somewhere in its ");
+      if (at == std::string::npos) continue;
+      unsigned long long n = 0, lo = 0, hi = 0;
+      REQUIRE(std::sscanf(e.c_str() + at, "somewhere in its %llu bytes, %llu to %llu)", &n, &lo, &hi) == 3);
+      INFO(e);
+      CHECK(lo <= p);
+      CHECK(p <= hi);
+      CHECK(hi - lo + 1 == n);
+      ++spans;
     }
   }
+  CHECK(spans > 100);
 }
 
 TEST_CASE("wrong magic, unknown major version, unknown encoding, and a triangle id beyond the control", "[skin][bad]") {
