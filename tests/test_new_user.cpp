@@ -1337,3 +1337,19 @@ TEST_CASE("new user: the summary leads with what the skin rebuilds, then the map
   CHECK(contains(th.out, "(the records bit for bit, along eq. 4.5, --direction thesis)"));
   CHECK(contains(l.out, " s on 2 threads\n"));
 }
+
+TEST_CASE("new user: a file output into a folder that does not exist, or under a file, says so (exit 4) before any work", "[newuser][formats]") {
+  TempDir t;
+  RunResult r = run_dermis({"parameterize", kSmallScan, "--control", kSmallControl, "-o", t.path("nodir/x.skin")});
+  CHECK(r.exit_code == 4);
+  CHECK(contains(r.err, "cannot write " + t.path("nodir/x.skin") + ": the folder "));
+  CHECK(contains(r.err, "nodir does not exist"));
+  write_file(t.path("plain"), "x");
+  r = run_dermis({"simplify", kSmallScan, "--triangles", "100", "-o", t.path("plain/x.ply")});
+  CHECK(r.exit_code == 4);
+  CHECK(contains(r.err, "plain is a file"));
+  // Nothing written: the folder holds the one file it had.
+  std::size_t entries = 0;
+  for (const auto& e : std::filesystem::directory_iterator(t.path("."))) entries += e.path().filename() != "plain" ? 100 : 1;
+  CHECK(entries == 1);
+}

@@ -139,10 +139,15 @@ void remove_stale_parts(const std::string& out) {
 
 }  // namespace
 
-void check_output(const std::string& out, const std::vector<std::string>& inputs) {
+void check_output(const std::string& out, const std::vector<std::string>& inputs, bool file) {
   namespace fs = std::filesystem;
-  remove_stale_parts(out);
   std::error_code ec;
+  // A file's missing folder, said as the folder outputs say it (the .part's open said "No such
+  // file or directory").
+  const fs::path parent = fs::absolute(out, ec).lexically_normal().parent_path();
+  if (file && !parent.empty() && !fs::is_directory(parent, ec))
+    throw WriteError("cannot write " + out + ": the folder " + parent.string() + (fs::exists(parent, ec) ? " is a file" : " does not exist"));
+  remove_stale_parts(out);
   if (!fs::exists(out, ec)) return;
   for (const std::string& in : inputs)
     if (!in.empty() && fs::equivalent(out, in, ec))
@@ -200,7 +205,7 @@ void check_folder_output(const std::string& out, const std::vector<std::string>&
     if (!parent.empty() && !fs::exists(parent, ec))
       throw WriteError("cannot write " + out + ": the folder " + parent.string() + " does not exist");
   }
-  check_output(out, inputs);
+  check_output(out, inputs, false);
 }
 
 void check_mesh_verb_output(const std::string& out, const std::vector<std::string>& inputs) {

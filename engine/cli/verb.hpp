@@ -57,9 +57,10 @@ void add_common(CLI::App* app, Common& c);
 // The human summary on stdout (unless --quiet), then the JSON object as the last line (--json).
 void emit(const Common& c, const json& j, const std::string& human);
 int thread_count();
-// Refuses (WriteError) to write `out` over one of the inputs. Removes, with a note on stderr,
-// the OUT.part-PID left beside it by a process that no longer runs (a SIGKILL, a power cut).
-void check_output(const std::string& out, const std::vector<std::string>& inputs);
+// Refuses (WriteError) to write `out` over one of the inputs, or (`file`) into a folder that
+// does not exist. Removes, with a note on stderr, the OUT.part-PID left beside it by a process
+// that no longer runs (a SIGKILL, a power cut).
+void check_output(const std::string& out, const std::vector<std::string>& inputs, bool file = true);
 
 // check_output, then the checks of a verb that writes a folder: a name ending like a file
 // (x.ply, x.skin, x.json...) is refused (SettingsError, exit 2: the user meant a file), and so is
