@@ -128,7 +128,6 @@ void resolve_parameterize_options(ParameterizeOptions* o) {
   ps.search = o->search == "grid" ? SearchMode::kGrid : o->search == "sweep" ? SearchMode::kSweep : SearchMode::kAuto;
 }
 
-// What a tolerance skin keeps to: the bound its records reached on the capture control.
 // x (at most t) with enough digits that it does not read as more than t, or as t when below it.
 static std::string within(double x, double t) {
   std::string out;
@@ -142,6 +141,7 @@ static std::string within(double x, double t) {
   return out;
 }
 
+// What a tolerance skin keeps to: the bound its records reached on the capture control.
 static std::string tolerance_line(const ParameterizeReport& r) {
   const SkinHeader& h = r.header;
   const double diag = h.scan_diagonal > 0 ? h.scan_diagonal : 1;
